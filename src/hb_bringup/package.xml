@@ -1,0 +1,19 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>hb_bringup</name>
+  <version>0.1.0</version>
+  <description>Launch files and parameter files of the hydrostatic bearing rig.</description>
+  <maintainer email="maintainers@hbrig.invalid">hbrig maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>hb_plant</exec_depend>
+  <exec_depend>hb_controller</exec_depend>
+  <exec_depend>hb_valve_driver</exec_depend>
+  <exec_depend>launch</exec_depend>
+  <exec_depend>launch_ros</exec_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,62 @@
+"""Publishing a node's health on /diagnostics (diagnostic_msgs/DiagnosticArray)."""
+
+from __future__ import annotations
+
+from typing import Callable, Mapping
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+
+from hb_common import qos, topics
+
+OK, WARN, ERROR, STALE = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR, DiagnosticStatus.STALE
+
+StatusReport = tuple[int, str, Mapping[str, object]]
+"""(level, message, key-values) returned by a node's status callback."""
+
+
+class DiagnosticsPublisher:
+    """Publishes one DiagnosticStatus for ``node`` every ``period`` seconds of wall time.
+
+    Wall (steady) time, not ROS time: in lockstep, simulated time stands still when the
+    loop stalls, and that is exactly when the diagnostics must keep coming.
+
+    Args:
+        node: the node reporting.
+        report: returns (level, message, values) for the status.
+        period: publishing period (s).
+        hardware_id: DiagnosticStatus.hardware_id.
+    """
+
+    def __init__(self, node: Node, report: Callable[[], StatusReport], period: float = 0.5,
+                 hardware_id: str = "hbrig") -> None:
+        self._node = node
+        self._report = report
+        self._hardware_id = hardware_id
+        self._pub = node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
+        self._timer = node.create_timer(period, self.publish, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    def publish(self) -> None:
+        level, message, values = self._report()
+        status = DiagnosticStatus(level=level, name=self._node.get_fully_qualified_name(), message=message,
+                                  hardware_id=self._hardware_id,
+                                  values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self._node.get_clock().now().to_msg()
+        self._pub.publish(array)
+
+
+class DropCounter:
+    """Counts dropped messages by reason and remembers the last reason, for diagnostics."""
+
+    def __init__(self) -> None:
+        self.total = 0
+        self.last_reason = ""
+
+    def drop(self, reason: str) -> None:
+        self.total += 1
+        self.last_reason = reason
+
+    def values(self, prefix: str) -> dict[str, object]:
+        return {f"{prefix}_dropped": self.total, f"{prefix}_last_drop_reason": self.last_reason or "-"}

@@ -1,0 +1,120 @@
+"""Conversion between hb_msgs messages and numpy arrays, with validation.
+
+Receivers never trust a message: ``*_from_msg`` return ``None`` and a reason for any
+array of the wrong length or with a non-finite value, so the node can drop, count and
+report it.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+from builtin_interfaces.msg import Time
+from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
+from numpy.typing import NDArray
+
+NS_PER_S = 1_000_000_000
+FRAME_ID = "bearing"
+"""header.frame_id of rig data: x, y axes of the bearing (paper Figure 3)."""
+
+Checked = tuple[NDArray[np.float64] | None, str]
+
+
+def ns_to_stamp(ns: int) -> Time:
+    return Time(sec=ns // NS_PER_S, nanosec=ns % NS_PER_S)
+
+
+def stamp_to_ns(stamp: Time) -> int:
+    return stamp.sec * NS_PER_S + stamp.nanosec
+
+
+def _finite_vector(values: Sequence[float], length: int, what: str) -> Checked:
+    if len(values) != length:
+        return None, f"{what} has {len(values)} elements, expected {length}"
+    a = np.asarray(values, dtype=float)
+    if not np.all(np.isfinite(a)):
+        return None, f"{what} has a non-finite value"
+    return a, ""
+
+
+def state_from_msg(msg: ShaftState) -> Checked:
+    """x = [delta_x, v_x, delta_y, v_y] (m, m/s) or (None, reason)."""
+    d, why = _finite_vector(msg.displacement, 2, "displacement")
+    if d is None:
+        return None, why
+    v, why = _finite_vector(msg.velocity, 2, "velocity")
+    if v is None:
+        return None, why
+    return np.array([d[0], v[0], d[1], v[1]]), ""
+
+
+def state_msg(stamp_ns: int, x: NDArray[np.float64]) -> ShaftState:
+    msg = ShaftState()
+    msg.header.stamp = ns_to_stamp(stamp_ns)
+    msg.header.frame_id = FRAME_ID
+    msg.displacement = [float(x[0]), float(x[2])]
+    msg.velocity = [float(x[1]), float(x[3])]
+    return msg
+
+
+def pressure_from_msg(msg: RecessPressure) -> Checked:
+    """P_s1..P_s4 (Pa) or (None, reason)."""
+    return _finite_vector(msg.pressure, 4, "pressure")
+
+
+def pressure_msg(stamp_ns: int, pressure: NDArray[np.float64]) -> RecessPressure:
+    msg = RecessPressure()
+    msg.header.stamp = ns_to_stamp(stamp_ns)
+    msg.header.frame_id = FRAME_ID
+    msg.pressure = [float(p) for p in pressure]
+    return msg
+
+
+def voltage_from_msg(msg: ValveVoltage) -> Checked:
+    """Valve voltages (V, 4) or (None, reason)."""
+    return _finite_vector(msg.voltage, 4, "voltage")
+
+
+def voltage_msg(stamp_ns: int, voltage: NDArray[np.float64]) -> ValveVoltage:
+    msg = ValveVoltage()
+    msg.header.stamp = ns_to_stamp(stamp_ns)
+    msg.header.frame_id = FRAME_ID
+    msg.voltage = [float(v) for v in voltage]
+    return msg
+
+
+def load_from_msg(msg: BearingLoad) -> tuple[tuple[float, float] | None, str]:
+    """(W (N), theta (rad)) or (None, reason)."""
+    if not (np.isfinite(msg.magnitude) and np.isfinite(msg.angle)):
+        return None, "load has a non-finite value"
+    if msg.magnitude < 0.0:
+        return None, "load magnitude is negative"
+    return (float(msg.magnitude), float(msg.angle)), ""
+
+
+def load_msg(stamp_ns: int, load: tuple[float, float]) -> BearingLoad:
+    msg = BearingLoad()
+    msg.header.stamp = ns_to_stamp(stamp_ns)
+    msg.header.frame_id = FRAME_ID
+    msg.magnitude, msg.angle = float(load[0]), float(load[1])
+    return msg
+
+
+def _topic_types() -> dict[str, type]:
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rosgraph_msgs.msg import Clock
+
+    from hb_common import topics
+    return {topics.STATE: ShaftState, topics.RECESS_PRESSURE: RecessPressure, topics.LOAD: BearingLoad,
+            topics.PRESSURE_COMMAND: RecessPressure, topics.VOLTAGE_COMMAND: ValveVoltage,
+            topics.CLOCK: Clock, topics.DIAGNOSTICS: DiagnosticArray}
+
+
+TOPIC_TYPES: dict[str, type] = _topic_types()
+"""Message class of every topic of the rig graph, by (unresolved) topic name."""
+
+
+def type_name(msg_class: type) -> str:
+    """'pkg/msg/Name' of a generated message class."""
+    return f"{msg_class.__module__.split('.')[0]}/msg/{msg_class.__name__}"

@@ -1,0 +1,108 @@
+"""Parameter tables: what a node's parameters are, their units and allowed values.
+
+Pure Python (no ROS import): the nodes declare these rows through ``hb_common.params``,
+and tests, benchmarks and the in-process reference loop read the same rows, so a
+default or a range is written once.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Mapping, Sequence
+
+from hb_model.bearing import SUPPLY_PRESSURE
+from hb_model.errors import ParameterError
+from hb_model.valve import PAPER_DENOMINATOR, PAPER_NUMERATOR_BAR_PER_V
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter.
+
+    Attributes:
+        name: the ROS parameter name.
+        default: its default (its type fixes the parameter type).
+        description: what it is; the unit goes in ``unit``.
+        unit: SI unit (or the non-SI unit its name carries, e.g. ``_deg``).
+        low, high: inclusive range for numbers (each element of an array).
+        choices: allowed strings.
+        length: required array length (None: any non-empty).
+        read_only: fixed after start-up (values that need a re-design or a restart).
+    """
+
+    name: str
+    default: Any
+    description: str
+    unit: str = ""
+    low: float | None = None
+    high: float | None = None
+    choices: tuple[str, ...] | None = None
+    length: int | None = None
+    read_only: bool = True
+
+    def allowed(self) -> str:
+        if self.choices is not None:
+            return f"one of {list(self.choices)}"
+        lo = "-inf" if self.low is None else f"{self.low:g}"
+        hi = "inf" if self.high is None else f"{self.high:g}"
+        rng = f"[{lo}, {hi}]" + (f" {self.unit}" if self.unit else "")
+        if isinstance(self.default, (list, tuple)):
+            n = f"{self.length} " if self.length else "1 or more "
+            if self.default and isinstance(self.default[0], str):
+                return f"{n}names"
+            return f"{n}finite values in {rng}"
+        return rng
+
+    def check(self, value: Any) -> None:
+        """Raise ParameterError if ``value`` is not allowed."""
+        if self.choices is not None:
+            if value not in self.choices:
+                raise ParameterError(self.name, value, self.allowed())
+            return
+        if isinstance(value, (bool, str)):
+            return
+        values = list(value) if isinstance(value, (list, tuple)) else [value]
+        if isinstance(self.default, (list, tuple)):
+            if (self.length is not None and len(values) != self.length) or not values:
+                raise ParameterError(self.name, values, self.allowed())
+            if all(isinstance(v, str) for v in values):
+                return
+        for v in values:
+            if not math.isfinite(v) or (self.low is not None and v < self.low) or (
+                    self.high is not None and v > self.high):
+                raise ParameterError(self.name, value, self.allowed())
+
+
+def defaults(specs: Sequence[ParamSpec], **overrides: Any) -> dict[str, Any]:
+    """The table's default values by name, with ``overrides`` applied and checked."""
+    by_name = {s.name: s for s in specs}
+    values = {s.name: (list(s.default) if isinstance(s.default, tuple) else s.default) for s in specs}
+    for name, value in overrides.items():
+        if name not in by_name:
+            raise ParameterError(name, value, f"one of the parameters {sorted(by_name)}")
+        by_name[name].check(value)
+        values[name] = value
+    return values
+
+
+def check_all(specs: Sequence[ParamSpec], values: Mapping[str, Any]) -> None:
+    """Check every value of ``values`` that the table knows."""
+    for s in specs:
+        if s.name in values:
+            s.check(values[s.name])
+
+
+SHARED_PARAMETERS = (
+    ParamSpec("control_period", 1.0e-3, "control / command period T of the rig", "s", low=1.0e-5, high=0.1),
+    ParamSpec("supply_pressure", SUPPLY_PRESSURE, "supply pressure P_s (Table 1: 30 bar); recess pressures live in [0, P_s]",
+              "Pa", low=1.0e3, high=1.0e8),
+    ParamSpec("bias_pressure", SUPPLY_PRESSURE / 2.0, "operating-point pressure P_0 of every recess, inside (0, P_s)",
+              "Pa", low=1.0, high=1.0e8),
+    ParamSpec("valve_numerator", PAPER_NUMERATOR_BAR_PER_V,
+              "numerator of the valve model G(s), highest power first (paper Eq. 12; volts to bar)", "bar/V",
+              low=-1.0e12, high=1.0e12),
+    ParamSpec("valve_denominator", PAPER_DENOMINATOR,
+              "denominator of the valve model G(s), highest power first (paper Eq. 12)", "", low=-1.0e12, high=1.0e12),
+)
+"""Parameters every rig node reads; bringup's YAML sets them once under ``/**``."""

@@ -1,0 +1,22 @@
+"""The rig's topic names: the one place they are spelled (REP 144).
+
+Rig topics are relative, so a launch file can push the whole graph into a namespace
+(one per rig); in the root namespace they resolve to the absolute names below.
+"""
+
+STATE = "bearing/state"
+"""hb_msgs/ShaftState, published by the plant each control period."""
+RECESS_PRESSURE = "bearing/recess_pressure"
+"""hb_msgs/RecessPressure, measured, published by the plant."""
+LOAD = "bearing/load"
+"""hb_msgs/BearingLoad, the applied (measured) load, published by the plant."""
+PRESSURE_COMMAND = "controller/pressure_command"
+"""hb_msgs/RecessPressure, commanded, published by the controller."""
+VOLTAGE_COMMAND = "valve/voltage_command"
+"""hb_msgs/ValveVoltage, published by the valve driver."""
+CLOCK = "/clock"
+"""rosgraph_msgs/Clock, owned by the plant in lockstep mode."""
+DIAGNOSTICS = "/diagnostics"
+"""diagnostic_msgs/DiagnosticArray, every node."""
+
+RIG_TOPICS = (STATE, RECESS_PRESSURE, LOAD, PRESSURE_COMMAND, VOLTAGE_COMMAND)

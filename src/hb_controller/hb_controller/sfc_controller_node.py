@@ -1,0 +1,97 @@
+"""``ros2 run hb_controller sfc_controller``: state feedback on the rig's topics.
+
+Consumes /bearing/state (and /bearing/load with feedforward), publishes
+/controller/pressure_command with the stamp of the state it answers. Gains and
+control law live in ``design`` and ``control_law``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from hb_common import messages, qos, topics
+from hb_common.diagnostics import OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
+from hb_common.node_main import run_node
+from hb_common.params import declare_parameters
+from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState
+from numpy.typing import NDArray
+from rclpy.node import Node
+
+from hb_controller.config import CONTROLLER_PARAMETERS, controller_from_parameters
+from hb_controller.pairing import StampPairer
+
+
+class SfcController(Node):
+    def __init__(self) -> None:
+        super().__init__("sfc_controller")
+        self.p = declare_parameters(self, CONTROLLER_PARAMETERS)
+        self.law = controller_from_parameters(self.p)
+        self.pairer: StampPairer[NDArray[np.float64], tuple[float, float]] = StampPairer()
+        self.dropped = DropCounter()
+        self.commands = 0
+        self.saturations = 0
+        self.repeats = 0
+        self._last_stamp_ns = -1
+        self._last_command: RecessPressure | None = None
+
+        self.pub_command = self.create_publisher(RecessPressure, topics.PRESSURE_COMMAND, qos.RIG_DATA)
+        self.sub_state = self.create_subscription(ShaftState, topics.STATE, self.on_state, qos.RIG_DATA)
+        self.sub_load = (self.create_subscription(BearingLoad, topics.LOAD, self.on_load, qos.RIG_DATA)
+                         if self.p["load_feedforward"] else None)
+        self.diagnostics = DiagnosticsPublisher(self, self.report)
+        poles = np.log(self.law.gains.closed_loop_poles.astype(complex)) / self.p["control_period"]
+        self.get_logger().info("sfc_controller: closed-loop poles (rad/s) "
+                               + ", ".join(f"{p.real:.3f}" for p in sorted(poles, key=lambda p: p.real)))
+
+    def on_state(self, msg: ShaftState) -> None:
+        x, why = messages.state_from_msg(msg)
+        if x is None:
+            self.dropped.drop(why)
+            return
+        stamp_ns = messages.stamp_to_ns(msg.header.stamp)
+        if stamp_ns == self._last_stamp_ns and self._last_command is not None:
+            # The plant resent a sample nobody answered: answer again, do not integrate twice.
+            self.repeats += 1
+            self.pub_command.publish(self._last_command)
+            return
+        if stamp_ns < self._last_stamp_ns:
+            self.dropped.drop(f"state stamp {stamp_ns} ns is older than the last one answered")
+            return
+        if self.sub_load is None:
+            self.compute(stamp_ns, x, None)
+        elif (pair := self.pairer.add_state(stamp_ns, x)) is not None:
+            self.compute(stamp_ns, *pair)
+
+    def on_load(self, msg: BearingLoad) -> None:
+        load, why = messages.load_from_msg(msg)
+        if load is None:
+            self.dropped.drop(why)
+            return
+        stamp_ns = messages.stamp_to_ns(msg.header.stamp)
+        if stamp_ns > self._last_stamp_ns and (pair := self.pairer.add_load(stamp_ns, load)) is not None:
+            self.compute(stamp_ns, *pair)
+
+    def compute(self, stamp_ns: int, x: NDArray[np.float64], load: tuple[float, float] | None) -> None:
+        command = self.law.update(x, load)
+        self.saturations += command.saturated
+        self.commands += 1
+        self._last_stamp_ns = stamp_ns
+        self._last_command = messages.pressure_msg(stamp_ns, command.pressure)
+        self.pub_command.publish(self._last_command)
+
+    def links_matched(self) -> bool:
+        return self.sub_state.get_publisher_count() > 0 and self.pub_command.get_subscription_count() > 0
+
+    def report(self) -> StatusReport:
+        values = {"commands": self.commands, "saturated_commands": self.saturations, "repeats": self.repeats,
+                  "links_matched": self.links_matched(), **self.dropped.values("input")}
+        if self.dropped.total:
+            return WARN, f"{self.dropped.total} invalid input messages dropped", values
+        return OK, "running", values
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(SfcController, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,112 @@
+"""rosbag2 bags of the rig: types, writing raw CDR, reading back to arrays (no ROS import).
+
+Bags are MCAP with rosbag2 metadata version 9 (what ``ros2 bag info/play`` read on
+Jazzy and newer), written and read with rosbags. The hb_msgs definitions are taken
+from the installed ``share/hb_msgs/msg/*.msg``, the standard ones from rosbags' Kilted
+type store, so the bag carries every definition a reader needs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from types import TracebackType
+
+import numpy as np
+from ament_index_python.packages import get_package_share_directory
+from numpy.typing import NDArray
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+from rosbags.typesys.store import Typestore
+
+NS_PER_S = 1_000_000_000
+
+
+class BagError(ValueError):
+    """A bag that cannot be written or read as asked."""
+
+
+def rig_typestore() -> Typestore:
+    """Kilted's standard types plus hb_msgs, read from its installed .msg files."""
+    store = get_typestore(Stores.ROS2_KILTED)
+    msg_dir = Path(get_package_share_directory("hb_msgs")) / "msg"
+    types = {}
+    for path in sorted(msg_dir.glob("*.msg")):
+        types.update(get_types_from_msg(path.read_text(), f"hb_msgs/msg/{path.stem}"))
+    store.register(types)
+    return store
+
+
+class BagWriter:
+    """Writes raw CDR messages to an MCAP bag; a context manager.
+
+    Args:
+        path: the bag directory to create (must not exist).
+        connections: (topic, msgtype) pairs, e.g. ("/bearing/state", "hb_msgs/msg/ShaftState").
+        typestore: where the definitions come from (default: ``rig_typestore()``).
+    """
+
+    def __init__(self, path: Path | str, connections: list[tuple[str, str]],
+                 typestore: Typestore | None = None) -> None:
+        self.path = Path(path)
+        if self.path.exists():
+            raise BagError(f"{self.path} exists already, not overwriting.")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        store = typestore or rig_typestore()
+        self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self._writer.open()
+        self._connections = {topic: self._writer.add_connection(topic, msgtype, typestore=store)
+                             for topic, msgtype in connections}
+        self.counts = {topic: 0 for topic, _ in connections}
+
+    def write(self, topic: str, timestamp_ns: int, cdr: bytes) -> None:
+        self._writer.write(self._connections[topic], timestamp_ns, cdr)
+        self.counts[topic] += 1
+
+    def close(self) -> None:
+        self._writer.close()
+
+    def __enter__(self) -> BagWriter:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+
+@dataclass
+class Series:
+    """One topic's messages as arrays: header stamps (s) and the message fields."""
+
+    stamp: NDArray[np.float64]
+    values: NDArray[np.float64]
+
+
+def read_series(path: Path | str, typestore: Typestore | None = None) -> dict[str, Series]:
+    """Read the rig topics of a bag into arrays keyed by topic (header stamps, in s).
+
+    /bearing/state values are [delta_x, v_x, delta_y, v_y]; pressure topics [P1..P4];
+    /valve/voltage_command [V1..V4]; /bearing/load [W, theta]. Other topics are skipped.
+
+    Raises:
+        BagError: the bag cannot be read.
+    """
+    store = typestore or rig_typestore()
+    extract = {
+        "hb_msgs/msg/ShaftState": lambda m: [m.displacement[0], m.velocity[0], m.displacement[1], m.velocity[1]],
+        "hb_msgs/msg/RecessPressure": lambda m: list(m.pressure),
+        "hb_msgs/msg/ValveVoltage": lambda m: list(m.voltage),
+        "hb_msgs/msg/BearingLoad": lambda m: [m.magnitude, m.angle],
+    }
+    rows: dict[str, tuple[list[float], list[list[float]]]] = {}
+    try:
+        with Reader(path) as reader:
+            conns = [c for c in reader.connections if c.msgtype in extract]
+            for conn, _, raw in reader.messages(connections=conns):
+                msg = store.deserialize_cdr(raw, conn.msgtype)
+                stamps, values = rows.setdefault(conn.topic, ([], []))
+                stamps.append(msg.header.stamp.sec + msg.header.stamp.nanosec / NS_PER_S)
+                values.append(extract[conn.msgtype](msg))
+    except Exception as err:  # rosbags raises several types; say which bag failed
+        raise BagError(f"{path}: cannot read bag: {err}") from err
+    return {topic: Series(np.asarray(s), np.asarray(v, dtype=float)) for topic, (s, v) in rows.items()}

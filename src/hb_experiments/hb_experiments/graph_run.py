@@ -1,0 +1,174 @@
+"""Running the rig graph as separate node processes, recorded, until a lockstep run ends.
+
+The runner process holds the bag recorder and a small monitor node. It starts the
+controller, valve driver and plant as processes (``ros2 run`` paths), waits until
+every node reports on /diagnostics that its links are matched, calls the plant's
+``~/start`` service, and waits until the plant reports the run complete and the
+recorder holds every message of it. Any node that dies is named with its last output.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Sequence
+
+import rclpy
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from hb_common import qos, topics
+from hb_common.messages import TOPIC_TYPES
+from hb_common.node_main import make_executor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from std_srvs.srv import Trigger
+
+from hb_experiments.bag_recorder_node import DEFAULT_TOPICS, BagRecorder
+from hb_experiments.processes import NodeFailed, NodeProcess, ros_args
+
+RIG_NODES = (("hb_controller", "sfc_controller"), ("hb_valve_driver", "valve_driver"), ("hb_plant", "sim_plant"))
+"""(package, executable) of the rig graph; the executable is also the node name."""
+
+
+class RunFailed(RuntimeError):
+    """The experiment could not be completed; the message says which part failed and why."""
+
+
+class GraphMonitor(Node):
+    """Keeps the latest /diagnostics status of every node, by node name."""
+
+    def __init__(self, context: rclpy.context.Context | None = None) -> None:
+        super().__init__("hb_runner", context=context)
+        self.status: dict[str, dict[str, str]] = {}
+        self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diagnostics, qos.DIAGNOSTICS)
+        self.start_client = self.create_client(Trigger, "/sim_plant/start")
+        # Times the loop where it closes: the voltage commands (raw: nothing deserialised).
+        self.voltage_count = 0
+        self.first_voltage_ns = self.last_voltage_ns = 0
+        self.create_subscription(TOPIC_TYPES[topics.VOLTAGE_COMMAND], topics.VOLTAGE_COMMAND, self.on_voltage,
+                                 qos.RIG_DATA, raw=True)
+
+    def on_voltage(self, _: bytes) -> None:
+        now = time.monotonic_ns()
+        if not self.voltage_count:
+            self.first_voltage_ns = now
+        self.last_voltage_ns = now
+        self.voltage_count += 1
+
+    def on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for s in msg.status:
+            self.status[s.name] = {"message": s.message, "level": str(s.level[0]),
+                                   **{kv.key: kv.value for kv in s.values}}
+
+    def value(self, node: str, key: str) -> str | None:
+        return self.status.get(node, {}).get(key)
+
+
+@dataclass
+class RunResult:
+    bag: Path | None
+    counts: dict[str, int]
+    steps: int
+    wall_time: float
+    """Seconds from the first to the last voltage command (N steps of the loop)."""
+    plant_status: dict[str, str] = field(default_factory=dict)
+    node_logs: dict[str, Path] = field(default_factory=dict)
+
+
+def run_graph(out_dir: Path, params_files: Sequence[Path], steps: int, *,
+              plant_parameters: dict[str, object] | None = None, record: bool = True,
+              timeout: float = 120.0, env: dict[str, str] | None = None) -> RunResult:
+    """Run the lockstep rig graph for ``steps`` steps (the plant's ``duration`` must match).
+
+    Args:
+        out_dir: where the bag (``bag/``) and the node logs (``logs/``) go.
+        params_files: YAML parameter files given to every node, in order.
+        steps: N; the run is complete when every rig topic has N + 1 messages.
+        plant_parameters: extra ``-p`` overrides for the plant.
+        record: record the bag (else only the counts the monitor sees are checked).
+        timeout: wall-time limit of the whole run (s).
+        env: environment of the node processes.
+
+    Raises:
+        RunFailed: a node died, would not start, or the run did not finish in time.
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    logs = out_dir / "logs"
+    logs.mkdir(exist_ok=True)
+    # Node-specific YAML sections outrank command-line -p values, so the run's own
+    # settings go in a last YAML file of their own.
+    overrides = out_dir / "run_parameters.yaml"
+    overrides.write_text(yaml.safe_dump({
+        "sim_plant": {"ros__parameters": {**(plant_parameters or {}), "wait_for_start": True,
+                                          "timing_mode": "lockstep"}},
+        **{exe: {"ros__parameters": {"use_sim_time": True}} for _, exe in RIG_NODES if exe != "sim_plant"}}))
+    files = [*params_files, overrides]
+    processes = [NodeProcess(pkg, exe, ros_args(files), log_path=logs / f"{exe}.log", env=env or dict(os.environ))
+                 for pkg, exe in RIG_NODES]
+    context = rclpy.Context()
+    rclpy.init(context=context)
+    executor = make_executor(context)
+    monitor = GraphMonitor(context=context)
+    executor.add_node(monitor)
+    recorder = None
+    if record:
+        recorder = BagRecorder(context=context, parameter_overrides=[
+            Parameter("output", value=str(out_dir / "bag")), Parameter("use_sim_time", value=True),
+            Parameter("topics", value=list(DEFAULT_TOPICS))])
+        executor.add_node(recorder)
+    deadline = time.monotonic() + timeout
+
+    def spin_until(done, what: str) -> None:
+        while not done():
+            executor.spin_once(timeout_sec=0.02)
+            for proc in processes:
+                try:
+                    proc.check_alive()
+                except NodeFailed as err:
+                    raise RunFailed(f"{what}: {err}") from err
+            if time.monotonic() > deadline:
+                raise RunFailed(f"{what}: not done within {timeout:g} s; node status: {monitor.status}")
+
+    try:
+        for proc in processes:
+            proc.start()
+        names = [f"/{exe}" for _, exe in RIG_NODES]
+        spin_until(lambda: all(monitor.value(n, "links_matched") == "True" for n in names)
+                   and (recorder is None or recorder.links_matched()),
+                   "waiting for every node to match its topics")
+        spin_until(monitor.start_client.service_is_ready, "waiting for the /sim_plant/start service")
+        future = monitor.start_client.call_async(Trigger.Request())
+        spin_until(future.done, "calling /sim_plant/start")
+        rig = [monitor.resolve_topic_name(t) for t in topics.RIG_TOPICS + (topics.CLOCK,)]
+
+        def complete() -> bool:
+            if monitor.voltage_count < steps + 1 or monitor.value("/sim_plant", "complete") != "True":
+                return False
+            return recorder is None or all(recorder.counts.get(t, 0) >= steps + 1 for t in rig)
+        spin_until(complete, f"running {steps} lockstep steps")
+        wall = (monitor.last_voltage_ns - monitor.first_voltage_ns) / 1e9
+        counts = recorder.counts if recorder else {}
+        plant_status = dict(monitor.status.get("/sim_plant", {}))
+    finally:
+        failures = []
+        for proc in reversed(processes):
+            if proc.process is not None:
+                try:
+                    code = proc.stop()
+                    if code not in (0, -2):
+                        failures.append(f"node {proc.label} ended with status {code}:\n{proc.output_tail()}")
+                except NodeFailed as err:
+                    failures.append(str(err))
+        if recorder is not None:
+            executor.remove_node(recorder)
+            recorder.destroy_node()
+        executor.remove_node(monitor)
+        monitor.destroy_node()
+        executor.shutdown()
+        rclpy.shutdown(context=context)
+    if failures:
+        raise RunFailed("; ".join(failures))
+    return RunResult(bag=recorder.path if recorder else None, counts=counts, steps=steps, wall_time=wall,
+                     plant_status=plant_status, node_logs={p.name: p.log_path for p in processes if p.log_path})

@@ -1,0 +1,80 @@
+"""The main job: the paper's step-load experiment on the simulated rig, recorded and reported.
+
+``python -m hb_experiments.step_load`` (or ``ros2 run hb_experiments step_load_experiment``)
+starts plant, controller and valve driver as separate processes in lockstep, records
+every topic to ``runs/<timestamp>/bag`` (MCAP, rosbag2 metadata v9), then writes
+``figure7.png`` and ``metrics.json`` beside it and prints where they are.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from datetime import datetime
+from pathlib import Path
+
+import yaml
+from ament_index_python.packages import get_package_share_directory
+
+from hb_experiments.analysis import plot_step_run, step_metrics, write_metrics
+from hb_experiments.bag import read_series
+from hb_experiments.graph_run import RunFailed, run_graph
+
+
+def config_files() -> list[Path]:
+    """rig.yaml (hb_bringup), then step_load.yaml (hb_experiments), as installed."""
+    return [Path(get_package_share_directory("hb_bringup")) / "config" / "rig.yaml",
+            Path(get_package_share_directory("hb_experiments")) / "config" / "step_load.yaml"]
+
+
+def plant_settings(files: list[Path]) -> dict:
+    """The sim_plant and shared (/**) values the files give, later files winning."""
+    merged: dict = {}
+    for f in files:
+        doc = yaml.safe_load(f.read_text()) or {}
+        for section in ("/**", "sim_plant", "/sim_plant"):
+            merged.update((doc.get(section) or {}).get("ros__parameters", {}))
+    return merged
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs-dir", type=Path, default=Path("runs"), help="where runs/<timestamp>/ goes")
+    parser.add_argument("--params-file", type=Path, action="append", default=[],
+                        help="extra parameter file(s) given to every node after the defaults")
+    parser.add_argument("--timeout", type=float, default=300.0, help="wall-time limit of the run (s)")
+    args = parser.parse_args(argv)
+
+    files = config_files() + args.params_file
+    settings = plant_settings(files)
+    steps = round(settings["duration"] / settings["control_period"])
+    out = args.runs_dir / datetime.now().strftime("%Y%m%d-%H%M%S")
+    print(f"step_load: {steps} lockstep steps, output in {out}", flush=True)
+    try:
+        result = run_graph(out, files, steps, timeout=args.timeout)
+    except RunFailed as err:
+        print(f"step_load: FAILED: {err}", file=sys.stderr)
+        print(f"step_load: node logs are in {out / 'logs'}", file=sys.stderr)
+        return 1
+    series = read_series(result.bag)
+    metrics = step_metrics(series, load_start=settings["load_start"], load_duration=settings["load_duration"],
+                           supply_pressure=settings["supply_pressure"])
+    metrics["loop_steps_per_second"] = steps / result.wall_time if result.wall_time else None
+    metrics["plant_retransmissions"] = int(result.plant_status.get("retransmissions", 0))
+    write_metrics(metrics, out / "metrics.json")
+    plot_step_run(series, out / "figure7.png", title=f"{settings['load_magnitude']:g} N step")
+    print(f"bag:     {result.bag}")
+    print(f"plot:    {out / 'figure7.png'}")
+    print(f"metrics: {out / 'metrics.json'}")
+    um = 1e6
+    t_on, t_off = metrics["settling_time_load_on_s"], metrics["settling_time_load_off_s"]
+    print(f"peak eccentricity {metrics['peak_eccentricity_m'] * um:.3f} um at {metrics['peak_eccentricity_time_s']:.3f} s; "
+          f"settling into 1 um: load on {t_on} s, load off {t_off} s; "
+          f"pressure commands {metrics['pressure_command_min_pa'] / 1e5:.3f}..{metrics['pressure_command_max_pa'] / 1e5:.3f} bar; "
+          f"voltages {metrics['voltage_min_v']:.3f}..{metrics['voltage_max_v']:.3f} V; "
+          f"{metrics['loop_steps_per_second']:.0f} steps/s")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,25 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>hb_experiments</name>
+  <version>0.1.0</version>
+  <description>Experiments on the rig: bag recorder, step-load experiment runner, bag analysis and plots.</description>
+  <maintainer email="maintainers@hbrig.invalid">hbrig maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>hb_msgs</exec_depend>
+  <exec_depend>hb_common</exec_depend>
+  <exec_depend>hb_model</exec_depend>
+  <exec_depend>hb_plant</exec_depend>
+  <exec_depend>hb_controller</exec_depend>
+  <exec_depend>hb_valve_driver</exec_depend>
+  <exec_depend>hb_bringup</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+  <exec_depend>std_srvs</exec_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>

@@ -1,0 +1,5 @@
+"""hbrig's physics: the bearing of paper Eq. 1-8 / Table 1 and the valve of Eq. 12.
+
+Pure Python (numpy, scipy, python-control); no ROS imports, so it runs in tests,
+benchmarks and notebooks unchanged.
+"""

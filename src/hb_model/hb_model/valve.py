@@ -1,0 +1,73 @@
+"""Proportional pressure valve: the identified model G(s) of paper Eq. 12.
+
+G(s) = (3300.9 s + 5609.6) / (s^2 + 943.8 s + 1132.7) maps valve voltage (V) to
+restrictor-input pressure in bar; ``ValveModel`` keeps the paper's coefficients as
+identified and converts to Pa at its outputs, so everything outside sees Pa/V.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import control
+import numpy as np
+from numpy.typing import NDArray
+
+from hb_model.errors import ParameterError
+from hb_model.units import PA_PER_BAR
+
+PAPER_NUMERATOR_BAR_PER_V: tuple[float, ...] = (3300.9, 5609.6)
+PAPER_DENOMINATOR: tuple[float, ...] = (1.0, 943.8, 1132.7)
+
+
+@dataclass(frozen=True)
+class ValveModel:
+    """G(s) = num(s) / den(s), coefficients in descending powers of s.
+
+    ``numerator_bar_per_v`` is in bar/V (as identified); ``den`` is monic-normalised.
+    """
+
+    numerator_bar_per_v: tuple[float, ...] = PAPER_NUMERATOR_BAR_PER_V
+    denominator: tuple[float, ...] = PAPER_DENOMINATOR
+
+    def __post_init__(self) -> None:
+        num, den = np.asarray(self.numerator_bar_per_v, float), np.asarray(self.denominator, float)
+        if den.ndim != 1 or den.size < 2 or den[0] == 0.0 or not np.all(np.isfinite(den)):
+            raise ParameterError("valve_denominator", list(den),
+                                 "finite coefficients, highest power first, leading one non-zero, order >= 1")
+        if num.ndim != 1 or num.size == 0 or num.size >= den.size or not np.all(np.isfinite(num)):
+            raise ParameterError("valve_numerator", list(num),
+                                 f"finite coefficients, fewer than the denominator's {den.size} "
+                                 "(a strictly proper G: a valve has no direct feed-through)")
+        if np.any(np.real(np.roots(den)) >= 0.0):
+            raise ParameterError("valve_denominator", list(den), "a stable denominator (all roots in Re s < 0)")
+        if self.dc_gain == 0.0:
+            raise ParameterError("valve_numerator", list(num), "a non-zero DC gain")
+
+    @property
+    def transfer_function(self) -> control.TransferFunction:
+        """G(s) in Pa/V."""
+        return control.tf(np.asarray(self.numerator_bar_per_v) * PA_PER_BAR, self.denominator)
+
+    @property
+    def dc_gain(self) -> float:
+        """G(0) (Pa/V)."""
+        return float(self.numerator_bar_per_v[-1] / self.denominator[-1] * PA_PER_BAR)
+
+    def state_space(self) -> control.StateSpace:
+        """A minimal continuous realisation of G(s) (Pa/V)."""
+        return control.ss(self.transfer_function)
+
+    @property
+    def relative_degree(self) -> int:
+        """Order of the denominator minus that of the numerator (>= 1)."""
+        return len(self.denominator) - len(self.numerator_bar_per_v)
+
+    def voltage_for_pressure(self, pressure: float) -> float:
+        """Steady-state voltage (V) that holds ``pressure`` (Pa)."""
+        return pressure / self.dc_gain
+
+
+def steady_state(sys: control.StateSpace, u: NDArray[np.float64] | float) -> NDArray[np.float64]:
+    """State x with A x + B u = 0 for a constant input u (continuous-time ``sys``)."""
+    return np.asarray(-np.linalg.solve(sys.A, sys.B @ np.atleast_1d(u)), dtype=float)

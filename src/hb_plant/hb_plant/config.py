@@ -1,0 +1,72 @@
+"""The simulated plant's parameters, and the simulator they describe (no ROS import).
+
+The node declares ``PLANT_PARAMETERS``; ``simulator_from_parameters`` turns the values
+into a ``BearingSimulator``. Tests and benchmarks build the very same simulator from
+the same values, which is what lets a lockstep run over DDS be compared with an
+in-process one.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+from hb_common.param_spec import SHARED_PARAMETERS, ParamSpec
+from hb_model.bearing import BearingParameters
+from hb_model.load_profiles import LOAD_PROFILES, StepLoad, make_load_profile
+from hb_model.units import deg_to_rad
+from hb_model.valve import ValveModel
+
+from hb_plant.simulator import BearingSimulator, SensorNoise
+
+TIMING_MODES = ("lockstep", "realtime")
+_STEP = StepLoad()
+
+PLANT_PARAMETERS = SHARED_PARAMETERS + (
+    ParamSpec("timing_mode", "lockstep",
+              "lockstep: own /clock and advance step k only when the voltage for step k has arrived; "
+              "realtime: integrate on a steady 1/T loop holding the latest voltages", choices=TIMING_MODES),
+    ParamSpec("duration", 0.0, "simulated time after which the plant stops stepping (0: run until stopped)",
+              "s", low=0.0, high=1.0e6),
+    ParamSpec("wait_for_start", False,
+              "lockstep: wait for a call of the ~/start service before step 0 (the experiment runner uses it)"),
+    ParamSpec("lockstep_retry_period", 0.5,
+              "lockstep: wall time after which the current step's messages are sent again if no voltage "
+              "came back (covers a link not yet matched at start-up; receivers answer repeats from cache)",
+              "s", low=0.01, high=60.0),
+    ParamSpec("load_profile", "step", "external load profile", choices=tuple(LOAD_PROFILES)),
+    ParamSpec("load_magnitude", _STEP.magnitude, "load magnitude W", "N", low=0.0, high=1.0e5),
+    ParamSpec("load_angle_deg", 35.0, "load angle theta from +x (converted to rad at start-up)", "deg",
+              low=-360.0, high=360.0),
+    ParamSpec("load_start", _STEP.start, "time the load is applied", "s", low=0.0, high=1.0e6),
+    ParamSpec("load_duration", _STEP.duration, "how long the load is applied", "s", low=0.0, high=1.0e6),
+    ParamSpec("load_frequency", 10.0, "rotation frequency of the 'rotating' (unbalance) profile", "Hz",
+              low=0.0, high=1.0e4),
+    ParamSpec("noise_displacement_std", 0.0, "displacement sensor noise, standard deviation", "m",
+              low=0.0, high=1.0e-3),
+    ParamSpec("noise_velocity_std", 0.0, "velocity sensor noise, standard deviation", "m/s", low=0.0, high=1.0),
+    ParamSpec("noise_pressure_std", 0.0, "pressure sensor noise, standard deviation", "Pa", low=0.0, high=1.0e6),
+    ParamSpec("noise_seed", 0, "seed of the sensor-noise generator", low=0, high=2**31 - 1),
+)
+
+
+def simulator_from_parameters(p: Mapping[str, Any]) -> BearingSimulator:
+    """Build the simulator the plant parameters ``p`` describe.
+
+    Raises:
+        ParameterError: a value the model refuses (e.g. a bias outside [0, P_s]).
+    """
+    bearing = BearingParameters(supply_pressure=p["supply_pressure"])
+    valve = ValveModel(numerator_bar_per_v=tuple(p["valve_numerator"]),
+                       denominator=tuple(p["valve_denominator"]))
+    load = make_load_profile(p["load_profile"], magnitude=p["load_magnitude"],
+                             angle=deg_to_rad(p["load_angle_deg"]), start=p["load_start"],
+                             duration=p["load_duration"], frequency=p["load_frequency"])
+    noise = SensorNoise(displacement=p["noise_displacement_std"], velocity=p["noise_velocity_std"],
+                        pressure=p["noise_pressure_std"], seed=p["noise_seed"])
+    return BearingSimulator(p["control_period"], p["bias_pressure"], bearing=bearing, valve=valve,
+                            load=load, noise=noise)
+
+
+def step_count(p: Mapping[str, Any]) -> int:
+    """Number of steps N in ``duration`` (0: unbounded)."""
+    return round(p["duration"] / p["control_period"])

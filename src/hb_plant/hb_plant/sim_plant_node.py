@@ -1,0 +1,184 @@
+"""``ros2 run hb_plant sim_plant``: the simulated rig on the rig's topics.
+
+Publishes /bearing/state, /bearing/recess_pressure, /bearing/load (and /clock in
+lockstep), consumes /valve/voltage_command. All physics is in ``simulator``; all
+timing bookkeeping in ``timing``; this module only wires them to ROS.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+from hb_common import messages, qos, topics
+from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
+from hb_common.node_main import run_node
+from hb_common.params import declare_parameters
+from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock as ClockMsg
+from std_srvs.srv import Trigger
+
+from hb_plant.config import PLANT_PARAMETERS, simulator_from_parameters, step_count
+from hb_plant.simulator import Measurement
+from hb_plant.timing import CycleTimer, LockstepGate
+
+
+class SimPlant(Node):
+    def __init__(self) -> None:
+        super().__init__("sim_plant")
+        self.p = declare_parameters(self, PLANT_PARAMETERS)
+        self.sim = simulator_from_parameters(self.p)
+        self.period_ns = round(self.p["control_period"] * 1e9)
+        self.n_steps = step_count(self.p)
+        self.lockstep = self.p["timing_mode"] == "lockstep"
+        self.complete = False
+        self.dropped = DropCounter()
+        self.ignored_voltages = 0
+
+        self.pub_state = self.create_publisher(ShaftState, topics.STATE, qos.RIG_DATA)
+        self.pub_pressure = self.create_publisher(RecessPressure, topics.RECESS_PRESSURE, qos.RIG_DATA)
+        self.pub_load = self.create_publisher(BearingLoad, topics.LOAD, qos.RIG_DATA)
+        self.sub_voltage = self.create_subscription(ValveVoltage, topics.VOLTAGE_COMMAND, self.on_voltage,
+                                                    qos.RIG_DATA)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        if self.lockstep:
+            self.pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos.RIG_DATA)
+            self.gate = LockstepGate(self.period_ns)
+            self.started = False
+            self.start_requested = not self.p["wait_for_start"]
+            self.retransmissions = 0
+            self._last_send_ns = 0
+            if self.p["wait_for_start"]:
+                self.create_service(Trigger, "~/start", self.on_start)
+            self.create_timer(0.01, self.lockstep_watch, clock=steady)
+        else:
+            self.cycle_timer = CycleTimer(self.period_ns)
+            self._latest_voltage = np.full(4, self.sim.bias_voltage)
+            self._lock = threading.Lock()
+            self._stop = threading.Event()
+            self._loop = threading.Thread(target=self.realtime_loop, name="plant_loop", daemon=True)
+            self._loop.start()
+        self.diagnostics = DiagnosticsPublisher(self, self.report)
+        self.get_logger().info(f"sim_plant: {self.p['timing_mode']} at {1.0 / self.p['control_period']:g} Hz, "
+                               f"load '{self.p['load_profile']}', "
+                               f"{self.n_steps or 'unbounded'} steps")
+
+    # -- publishing ---------------------------------------------------------------
+    def publish_measurement(self, m: Measurement, stamp_ns: int) -> None:
+        """Publish one sample; the state goes last because it is what starts the loop's chain."""
+        if self.lockstep:
+            self.pub_clock.publish(ClockMsg(clock=messages.ns_to_stamp(stamp_ns)))
+        self.pub_load.publish(messages.load_msg(stamp_ns, m.load))
+        self.pub_pressure.publish(messages.pressure_msg(stamp_ns, m.pressure))
+        self.pub_state.publish(messages.state_msg(stamp_ns, m.state))
+
+    # -- lockstep -----------------------------------------------------------------
+    def links_matched(self) -> bool:
+        return self.sub_voltage.get_publisher_count() > 0 and self.pub_state.get_subscription_count() > 0
+
+    def on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        self.start_requested = True
+        response.success = True
+        response.message = "started" if not self.started else "already running"
+        return response
+
+    def lockstep_send(self) -> None:
+        self._measurement = self.sim.measure()
+        self.publish_measurement(self._measurement, self.gate.stamp_ns)
+        self._last_send_ns = time.monotonic_ns()
+        if self.n_steps and self.gate.step >= self.n_steps:
+            self.complete = True
+            self.get_logger().info(f"experiment complete after {self.gate.step} steps")
+
+    def lockstep_watch(self) -> None:
+        """Start once the links are matched (and start was asked for); resend a stalled step."""
+        if not self.started:
+            if self.start_requested and self.links_matched():
+                self.started = True
+                self.lockstep_send()
+            return
+        stalled_ns = time.monotonic_ns() - self._last_send_ns
+        if not self.complete and stalled_ns > self.p["lockstep_retry_period"] * 1e9:
+            self.retransmissions += 1
+            self.publish_measurement(self._measurement, self.gate.stamp_ns)
+            self._last_send_ns = time.monotonic_ns()
+
+    # -- voltage input ------------------------------------------------------------
+    def on_voltage(self, msg: ValveVoltage) -> None:
+        v, why = messages.voltage_from_msg(msg)
+        if v is None:
+            self.dropped.drop(why)
+            return
+        stamp_ns = messages.stamp_to_ns(msg.header.stamp)
+        if self.lockstep:
+            if not self.started or self.complete or not self.gate.accepts(stamp_ns):
+                self.ignored_voltages += 1
+                return
+            self.sim.step(v)
+            self.gate.advance()
+            self.lockstep_send()
+        else:
+            with self._lock:
+                self._latest_voltage = v
+            self.cycle_timer.answered(stamp_ns)
+
+    # -- real time ----------------------------------------------------------------
+    def realtime_loop(self) -> None:
+        """Steady 1/T loop with absolute deadlines, holding the latest voltages."""
+        ct = self.cycle_timer
+        ct.start()
+        first = True
+        while not self._stop.is_set():
+            ct.wait_for_deadline()
+            if not first:
+                with self._lock:
+                    v = self._latest_voltage
+                self.sim.step(v)
+            first = False
+            stamp_ns = self.get_clock().now().nanoseconds
+            ct.published(stamp_ns)
+            self.publish_measurement(self.sim.measure(), stamp_ns)
+            if self.n_steps and self.sim.step_index >= self.n_steps:
+                self.complete = True
+                self.get_logger().info(f"experiment complete after {self.sim.step_index} steps")
+                return
+
+    def destroy_node(self) -> None:
+        if not self.lockstep:
+            self._stop.set()
+            self._loop.join(timeout=1.0)
+        super().destroy_node()
+
+    # -- health -------------------------------------------------------------------
+    def report(self) -> StatusReport:
+        values: dict[str, object] = {"timing_mode": self.p["timing_mode"], "step": self.sim.step_index,
+                                     "sim_time": f"{self.sim.time:.6f}", "complete": self.complete,
+                                     "links_matched": self.links_matched(),
+                                     "ignored_voltages": self.ignored_voltages, **self.dropped.values("voltage")}
+        level, message = OK, "running"
+        if self.lockstep:
+            values["retransmissions"] = self.retransmissions
+            if not self.started:
+                level, message = WARN, "waiting for start" if not self.start_requested else "waiting for links"
+            elif not self.complete and time.monotonic_ns() - self._last_send_ns > 1e9:
+                level, message = ERROR, f"stalled: no voltage command for step {self.gate.step}"
+        else:
+            values.update(self.cycle_timer.summary())
+            if self.cycle_timer.missed_deadlines:
+                level, message = WARN, f"{self.cycle_timer.missed_deadlines} missed deadlines"
+        if self.complete:
+            message = "experiment complete"
+        if self.dropped.total:
+            level = max(level, WARN)
+        return level, message, values
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(SimPlant, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,151 @@
+"""The simulated rig: bearing (Eq. 1-8) fed by four valves (Eq. 12), stepped exactly.
+
+The bearing and the four valves form one linear system with 12 states
+xi = [x (4), valve states (4 x n_v)] driven by the valve voltages v (4) and the load
+w = W [cos, sin] (2). Its zero-order-hold discretisation is exact for voltages and
+load held over each period. The recess pressures are physically limited to
+[0, P_s]; when a valve's linear output leaves that range, the clipped-off excess is
+fed back to the bearing as a held pressure input for that period.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.linalg import block_diag
+
+from hb_model.bearing import BearingParameters, bearing_model, load_components
+from hb_model.errors import ParameterError, require_range
+from hb_model.load_profiles import LoadProfile, NoLoad
+from hb_model.sampling import zoh
+from hb_model.valve import ValveModel, steady_state
+
+N_RECESSES = 4
+
+
+@dataclass(frozen=True)
+class SensorNoise:
+    """Standard deviations of white Gaussian sensor noise (0 = noiseless)."""
+
+    displacement: float = 0.0
+    """m"""
+    velocity: float = 0.0
+    """m/s"""
+    pressure: float = 0.0
+    """Pa"""
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        for name in ("displacement", "velocity", "pressure"):
+            require_range(f"noise_{name}_std", getattr(self, name), 0.0, np.inf, high_open=True)
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """What the sensors report at t_k."""
+
+    time: float
+    """t_k (s)"""
+    state: NDArray[np.float64]
+    """x = [delta_x, v_x, delta_y, v_y] (m, m/s)"""
+    pressure: NDArray[np.float64]
+    """P_s1..P_s4 (Pa)"""
+    load: tuple[float, float]
+    """(W (N), theta (rad))"""
+
+
+class BearingSimulator:
+    """Steps the rig by one control period per call of ``step``.
+
+    Args:
+        period: T, control period (s).
+        bias_pressure: operating-point pressure of every recess (Pa); the valves start
+            settled at the voltage that holds it and the shaft at rest at the centre.
+        bearing: bearing parameters (Table 1 by default).
+        valve: valve model (Eq. 12 by default).
+        load: load profile.
+        noise: sensor noise.
+        initial_displacement: [delta_x, delta_y] at t = 0 (m).
+    """
+
+    def __init__(self, period: float, bias_pressure: float, *,
+                 bearing: BearingParameters = BearingParameters(),
+                 valve: ValveModel = ValveModel(),
+                 load: LoadProfile = NoLoad(),
+                 noise: SensorNoise = SensorNoise(),
+                 initial_displacement: tuple[float, float] = (0.0, 0.0)) -> None:
+        require_range("bias_pressure", bias_pressure, 0.0, bearing.supply_pressure)
+        self.period = require_range("control_period", period, 0.0, np.inf, low_open=True, high_open=True)
+        self.supply_pressure = bearing.supply_pressure
+        self._load = load
+        self._noise = noise
+        self._rng = np.random.default_rng(noise.seed)
+
+        model = bearing_model(bearing)
+        vss = valve.state_space()
+        n_v = vss.A.shape[0]
+        Av, Bv, Cv = (block_diag(*([m] * N_RECESSES)) for m in (vss.A, vss.B, vss.C))
+        n = 4 + Av.shape[0]
+        A = np.zeros((n, n))
+        A[:4, :4] = model.A
+        A[:4, 4:] = model.B @ Cv
+        A[4:, 4:] = Av
+        B_v = np.vstack([np.zeros((4, N_RECESSES)), Bv])
+        B_w = np.vstack([model.E, np.zeros((Av.shape[0], 2))])
+        B_e = np.vstack([model.B, np.zeros((Av.shape[0], N_RECESSES))])
+        self._Phi, Gamma = zoh(A, np.hstack([B_v, B_w, B_e]), self.period)
+        self._Gamma_v, self._Gamma_w, self._Gamma_e = np.split(Gamma, [N_RECESSES, N_RECESSES + 2], axis=1)
+        self._C_pressure = Cv          # valve states -> linear (unclipped) pressures, Pa
+
+        self._xi = np.zeros(n)
+        self._xi[[0, 2]] = initial_displacement
+        self.bias_voltage = valve.voltage_for_pressure(bias_pressure)
+        """Voltage that holds the bias pressure (V)."""
+        self._xi[4:] = np.tile(steady_state(vss, self.bias_voltage), N_RECESSES)
+        self._n_valve_states = n_v
+        self.step_index = 0
+
+    @property
+    def time(self) -> float:
+        """t_k = k T (s)."""
+        return self.step_index * self.period
+
+    @property
+    def state(self) -> NDArray[np.float64]:
+        """True bearing state x (m, m/s), a copy."""
+        return self._xi[:4].copy()
+
+    def _linear_pressure(self) -> NDArray[np.float64]:
+        return self._C_pressure @ self._xi[4:]
+
+    @property
+    def pressure(self) -> NDArray[np.float64]:
+        """True recess pressures, clipped to [0, P_s] (Pa)."""
+        return np.clip(self._linear_pressure(), 0.0, self.supply_pressure)
+
+    def measure(self) -> Measurement:
+        """The sensors' reading at t_k (noise added when configured)."""
+        x, p = self.state, self.pressure
+        if self._noise.displacement or self._noise.velocity or self._noise.pressure:
+            std = np.array([self._noise.displacement, self._noise.velocity] * 2)
+            x = x + std * self._rng.standard_normal(4)
+            p = p + self._noise.pressure * self._rng.standard_normal(N_RECESSES)
+        return Measurement(time=self.time, state=x, pressure=p, load=self._load.at(self.time))
+
+    def step(self, voltage: NDArray[np.float64]) -> None:
+        """Hold ``voltage`` (V, 4 valves) over [t_k, t_k+1) and advance to k+1.
+
+        Raises:
+            ParameterError: voltage not a finite 4-vector (the state is left unchanged).
+        """
+        v = np.asarray(voltage, dtype=float)
+        if v.shape != (N_RECESSES,) or not np.all(np.isfinite(v)):
+            raise ParameterError("voltage", voltage, "a finite 4-vector (V)")
+        W, theta = self._load.at(self.time)
+        p_lin = self._linear_pressure()
+        excess = np.clip(p_lin, 0.0, self.supply_pressure) - p_lin
+        self._xi = (self._Phi @ self._xi + self._Gamma_v @ v
+                    + self._Gamma_w @ load_components(W, theta) + self._Gamma_e @ excess)
+        self.step_index += 1

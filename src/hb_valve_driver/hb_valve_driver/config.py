@@ -1,0 +1,31 @@
+"""The valve driver's parameters and the inverse-valve bank they describe (no ROS import)."""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+from hb_common.param_spec import SHARED_PARAMETERS, ParamSpec
+from hb_model.valve import ValveModel
+
+from hb_valve_driver.inverse_valve import InverseValveBank
+
+VALVE_DRIVER_PARAMETERS = SHARED_PARAMETERS + (
+    ParamSpec("rolloff_corner", 2000.0, "corner w_c of the low-pass that makes the inverse valve proper",
+              "rad/s", low=1.0, high=1.0e6),
+    ParamSpec("voltage_min", 0.0, "lowest valve input voltage", "V", low=-100.0, high=100.0),
+    ParamSpec("voltage_max", 10.0, "highest valve input voltage", "V", low=-100.0, high=100.0),
+    ParamSpec("watchdog_timeout", 0.05,
+              "time without a valid pressure command after which the safe voltage (the one holding "
+              "bias_pressure) is sent and /diagnostics reports an error (ROS time: simulated in lockstep)",
+              "s", low=1.0e-3, high=10.0, read_only=False),
+)
+
+
+def valve_bank_from_parameters(p: Mapping[str, Any]) -> InverseValveBank:
+    """Build the inverse-valve bank the parameters ``p`` describe.
+
+    Raises:
+        ParameterError: a value the model refuses (e.g. voltage_min >= voltage_max).
+    """
+    valve = ValveModel(numerator_bar_per_v=tuple(p["valve_numerator"]), denominator=tuple(p["valve_denominator"]))
+    return InverseValveBank(valve, p["control_period"], p["rolloff_corner"], (p["voltage_min"], p["voltage_max"]))

@@ -1,0 +1,82 @@
+"""Inverse valve model: pressure command (Pa) to valve voltage (V), one filter per valve.
+
+G(s) of Eq. 12 is strictly proper, so G^-1(s) is improper. The driver realises
+
+    H(s) = G^-1(s) * (w_c / (s + w_c))^r,   r = relative degree of G,
+
+which is biproper and equals G^-1 below the roll-off corner w_c. H is discretised
+by zero-order hold at the command period. Voltages are then clamped to the valve's
+input range.
+"""
+
+from __future__ import annotations
+
+import control
+import numpy as np
+from numpy.typing import NDArray
+
+from hb_model.errors import ParameterError, require_range
+from hb_model.sampling import zoh
+from hb_model.valve import ValveModel
+
+N_VALVES = 4
+
+
+def inverse_transfer_function(valve: ValveModel, rolloff_corner: float) -> control.TransferFunction:
+    """H(s) = G^-1(s) (w_c/(s + w_c))^r in V/Pa.
+
+    Args:
+        valve: the valve model G.
+        rolloff_corner: w_c (rad/s), > 0.
+    """
+    w_c = require_range("rolloff_corner", rolloff_corner, 0.0, np.inf, low_open=True, high_open=True)
+    G = valve.transfer_function
+    rolloff = control.tf([w_c], [1.0, w_c]) ** valve.relative_degree
+    return control.tf(G.den[0][0], G.num[0][0]) * rolloff
+
+
+class InverseValveBank:
+    """Four independent discrete inverse-valve filters with output clamping.
+
+    Args:
+        valve: the valve model G (shared by the four valves).
+        period: command period T (s).
+        rolloff_corner: w_c (rad/s).
+        voltage_limits: (v_min, v_max) of the valves' input (V).
+    """
+
+    def __init__(self, valve: ValveModel, period: float, rolloff_corner: float,
+                 voltage_limits: tuple[float, float]) -> None:
+        v_min, v_max = voltage_limits
+        if not (np.isfinite(v_min) and np.isfinite(v_max) and v_min < v_max):
+            raise ParameterError("voltage_limits", list(voltage_limits), "finite [v_min, v_max] with v_min < v_max")
+        self.voltage_limits = (float(v_min), float(v_max))
+        self.valve = valve
+        H = control.ss(inverse_transfer_function(valve, rolloff_corner))
+        self._A_c, self._B_c = H.A, H.B
+        self._Phi, self._Gamma = zoh(H.A, H.B, period)
+        self._C, self._D = np.asarray(H.C), np.asarray(H.D)
+        n = H.A.shape[0]
+        self._x = np.zeros((N_VALVES, n))
+        self.initialised = False
+
+    def reset(self, pressure: NDArray[np.float64]) -> None:
+        """Settle every filter at the steady state for ``pressure`` (Pa, 4)."""
+        p = np.asarray(pressure, float)
+        xs = -np.linalg.solve(self._A_c, self._B_c)       # state per unit constant input
+        self._x = np.outer(p, xs[:, 0])
+        self.initialised = True
+
+    def update(self, pressure: NDArray[np.float64]) -> tuple[NDArray[np.float64], bool]:
+        """Voltages (V, 4) for this period's pressure command (Pa, 4), and whether any was clamped.
+
+        The first command settles the filters on itself, so start-up has no transient.
+        The caller guarantees a finite 4-vector.
+        """
+        p = np.asarray(pressure, float)
+        if not self.initialised:
+            self.reset(p)
+        v_raw = (self._x @ self._C.T)[:, 0] + self._D[0, 0] * p
+        self._x = self._x @ self._Phi.T + np.outer(p, self._Gamma[:, 0])
+        v = np.clip(v_raw, *self.voltage_limits)
+        return v, bool(np.any(v != v_raw))

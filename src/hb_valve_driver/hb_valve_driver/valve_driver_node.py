@@ -1,0 +1,115 @@
+"""``ros2 run hb_valve_driver valve_driver``: pressure commands to valve voltages.
+
+Consumes /controller/pressure_command, publishes /valve/voltage_command with the
+stamp of the command it answers. Invalid commands (wrong length, non-finite) are
+dropped and counted and never reach the valves; with no valid command for
+``watchdog_timeout`` the driver sends the safe voltage and reports an error.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from hb_common import messages, qos, topics
+from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
+from hb_common.node_main import run_node
+from hb_common.params import declare_parameters
+from hb_msgs.msg import RecessPressure, ValveVoltage
+from rclpy.node import Node
+
+from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS, valve_bank_from_parameters
+from hb_valve_driver.inverse_valve import N_VALVES
+
+
+class ValveDriver(Node):
+    def __init__(self) -> None:
+        super().__init__("valve_driver")
+        self.p = declare_parameters(self, VALVE_DRIVER_PARAMETERS, on_change=self.on_parameters)
+        self.bank = valve_bank_from_parameters(self.p)
+        v_min, v_max = self.bank.voltage_limits
+        safe = self.bank.valve.voltage_for_pressure(self.p["bias_pressure"])
+        self.safe_voltage = np.full(N_VALVES, float(np.clip(safe, v_min, v_max)))
+        self.watchdog_timeout_ns = round(self.p["watchdog_timeout"] * 1e9)
+        self.dropped = DropCounter()
+        self.commands = 0
+        self.clamped = 0
+        self.repeats = 0
+        self.watchdog_trips = 0
+        self.tripped = False
+        self._last_valid_ns: int | None = None
+        self._last_stamp_ns = -1
+        self._last_voltage: ValveVoltage | None = None
+
+        self.pub_voltage = self.create_publisher(ValveVoltage, topics.VOLTAGE_COMMAND, qos.RIG_DATA)
+        self.sub_command = self.create_subscription(RecessPressure, topics.PRESSURE_COMMAND, self.on_command,
+                                                    qos.RIG_DATA)
+        self._watchdog = self.create_timer(self.p["watchdog_timeout"] / 2.0, self.check_watchdog)
+        self.diagnostics = DiagnosticsPublisher(self, self.report)
+        self.get_logger().info(f"valve_driver: roll-off {self.p['rolloff_corner']:g} rad/s, "
+                               f"voltages [{v_min:g}, {v_max:g}] V, safe {self.safe_voltage[0]:.4f} V")
+
+    def on_parameters(self, changed: dict[str, Any]) -> str | None:
+        if "watchdog_timeout" in changed:
+            self.watchdog_timeout_ns = round(changed["watchdog_timeout"] * 1e9)
+        return None
+
+    def on_command(self, msg: RecessPressure) -> None:
+        pressure, why = messages.pressure_from_msg(msg)
+        if pressure is None:
+            self.dropped.drop(why)
+            return
+        stamp_ns = messages.stamp_to_ns(msg.header.stamp)
+        if stamp_ns == self._last_stamp_ns and self._last_voltage is not None:
+            self.repeats += 1       # a resent command: answer again from cache
+            self.pub_voltage.publish(self._last_voltage)
+            return
+        if stamp_ns < self._last_stamp_ns:
+            self.dropped.drop(f"command stamp {stamp_ns} ns is older than the last one answered")
+            return
+        if self.tripped:
+            self.bank.reset(pressure)   # resume from the new command, not from stale filter state
+            self.tripped = False
+            self.get_logger().info("valid pressure commands again: watchdog cleared")
+        voltage, clamped = self.bank.update(pressure)
+        self.clamped += clamped
+        self.commands += 1
+        self._last_valid_ns = self.get_clock().now().nanoseconds
+        self._last_stamp_ns = stamp_ns
+        self._last_voltage = messages.voltage_msg(stamp_ns, voltage)
+        self.pub_voltage.publish(self._last_voltage)
+
+    def check_watchdog(self) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        if self._last_valid_ns is None:
+            self._last_valid_ns = now_ns       # the timeout counts from start-up
+        if now_ns - self._last_valid_ns < self.watchdog_timeout_ns:
+            return
+        if not self.tripped:
+            self.tripped = True
+            self.watchdog_trips += 1
+            self.get_logger().error(f"no valid pressure command for {self.p['watchdog_timeout']:g} s: "
+                                    f"sending the safe voltage {self.safe_voltage[0]:.4f} V")
+            self.diagnostics.publish()
+        self.pub_voltage.publish(messages.voltage_msg(now_ns, self.safe_voltage))
+
+    def links_matched(self) -> bool:
+        return self.sub_command.get_publisher_count() > 0 and self.pub_voltage.get_subscription_count() > 0
+
+    def report(self) -> StatusReport:
+        values = {"commands": self.commands, "clamped_commands": self.clamped, "repeats": self.repeats,
+                  "watchdog_trips": self.watchdog_trips, "links_matched": self.links_matched(),
+                  **self.dropped.values("command")}
+        if self.tripped:
+            return ERROR, "watchdog: no valid pressure command, sending the safe voltage", values
+        if self.dropped.total:
+            return WARN, f"{self.dropped.total} invalid pressure commands dropped", values
+        return OK, "running", values
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(ValveDriver, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,27 @@
+from glob import glob
+
+from setuptools import find_packages, setup
+
+package_name = 'hb_valve_driver'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    package_data={package_name: ['py.typed']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    zip_safe=True,
+    maintainer='hbrig maintainers',
+    maintainer_email='maintainers@hbrig.invalid',
+    description='Valve driver: recess-pressure commands to valve voltages through the inverse valve model, with limits and a watchdog.',
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+            'valve_driver = hb_valve_driver.valve_driver_node:main',
+        ],
+    },
+)
