@@ -13,7 +13,7 @@ import os
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import rclpy
 import yaml
@@ -77,83 +77,106 @@ class RunResult:
     node_logs: dict[str, Path] = field(default_factory=dict)
 
 
-def run_graph(out_dir: Path, params_files: Sequence[Path], steps: int, *,
-              plant_parameters: dict[str, object] | None = None, record: bool = True,
-              timeout: float = 120.0, env: dict[str, str] | None = None) -> RunResult:
-    """Run the lockstep rig graph for ``steps`` steps (the plant's ``duration`` must match).
+class RigGraph:
+    """The lockstep rig graph as separate processes, with the recorder and the monitor here.
+
+    A context manager: entering starts the node processes and waits until every link
+    is matched; ``start`` calls the plant's ``~/start``; ``spin_until`` runs the
+    runner's executor until a condition holds (or fails naming the node that died);
+    leaving stops every process with SIGINT and closes the bag.
 
     Args:
-        out_dir: where the bag (``bag/``) and the node logs (``logs/``) go.
+        out_dir: where the bag (``bag/``), the node logs (``logs/``) and the run's
+            parameter file go.
         params_files: YAML parameter files given to every node, in order.
-        steps: N; the run is complete when every rig topic has N + 1 messages.
-        plant_parameters: extra ``-p`` overrides for the plant.
-        record: record the bag (else only the counts the monitor sees are checked).
+        plant_parameters: values for the plant that override the files.
+        record: record a bag.
         timeout: wall-time limit of the whole run (s).
         env: environment of the node processes.
-
-    Raises:
-        RunFailed: a node died, would not start, or the run did not finish in time.
     """
-    out_dir.mkdir(parents=True, exist_ok=True)
-    logs = out_dir / "logs"
-    logs.mkdir(exist_ok=True)
-    # Node-specific YAML sections outrank command-line -p values, so the run's own
-    # settings go in a last YAML file of their own.
-    overrides = out_dir / "run_parameters.yaml"
-    overrides.write_text(yaml.safe_dump({
-        "sim_plant": {"ros__parameters": {**(plant_parameters or {}), "wait_for_start": True,
-                                          "timing_mode": "lockstep"}},
-        **{exe: {"ros__parameters": {"use_sim_time": True}} for _, exe in RIG_NODES if exe != "sim_plant"}}))
-    files = [*params_files, overrides]
-    processes = [NodeProcess(pkg, exe, ros_args(files), log_path=logs / f"{exe}.log", env=env or dict(os.environ))
-                 for pkg, exe in RIG_NODES]
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    executor = make_executor(context)
-    monitor = GraphMonitor(context=context)
-    executor.add_node(monitor)
-    recorder = None
-    if record:
-        recorder = BagRecorder(context=context, parameter_overrides=[
-            Parameter("output", value=str(out_dir / "bag")), Parameter("use_sim_time", value=True),
-            Parameter("topics", value=list(DEFAULT_TOPICS))])
-        executor.add_node(recorder)
-    deadline = time.monotonic() + timeout
 
-    def spin_until(done, what: str) -> None:
+    def __init__(self, out_dir: Path, params_files: Sequence[Path], *,
+                 plant_parameters: dict[str, object] | None = None, record: bool = True,
+                 timeout: float = 120.0, env: dict[str, str] | None = None) -> None:
+        self.out_dir = out_dir
+        self.record = record
+        self.timeout = timeout
+        out_dir.mkdir(parents=True, exist_ok=True)
+        logs = out_dir / "logs"
+        logs.mkdir(exist_ok=True)
+        # Node-specific YAML sections outrank command-line -p values, so the run's own
+        # settings go in a last YAML file of their own.
+        overrides = out_dir / "run_parameters.yaml"
+        overrides.write_text(yaml.safe_dump({
+            "sim_plant": {"ros__parameters": {**(plant_parameters or {}), "wait_for_start": True,
+                                              "timing_mode": "lockstep"}},
+            **{exe: {"ros__parameters": {"use_sim_time": True}} for _, exe in RIG_NODES if exe != "sim_plant"}}))
+        self.params_files = [*params_files, overrides]
+        self.processes = [NodeProcess(pkg, exe, ros_args(self.params_files), log_path=logs / f"{exe}.log",
+                                      env=env or dict(os.environ)) for pkg, exe in RIG_NODES]
+        self.context: rclpy.context.Context | None = None
+        self.recorder: BagRecorder | None = None
+
+    def __enter__(self) -> RigGraph:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.executor = make_executor(self.context)
+        self.monitor = GraphMonitor(context=self.context)
+        self.executor.add_node(self.monitor)
+        if self.record:
+            self.recorder = BagRecorder(context=self.context, parameter_overrides=[
+                Parameter("output", value=str(self.out_dir / "bag")), Parameter("use_sim_time", value=True),
+                Parameter("topics", value=list(DEFAULT_TOPICS))])
+            self.executor.add_node(self.recorder)
+        self._deadline = time.monotonic() + self.timeout
+        try:
+            for proc in self.processes:
+                proc.start()
+            names = [f"/{exe}" for _, exe in RIG_NODES]
+            self.spin_until(lambda: all(self.monitor.value(n, "links_matched") == "True" for n in names)
+                            and (self.recorder is None or self.recorder.links_matched()),
+                            "waiting for every node to match its topics")
+        except BaseException:
+            self.__exit__(None, None, None)
+            raise
+        return self
+
+    def spin_until(self, done: Callable[[], bool], what: str) -> None:
+        """Spin until ``done()``; raise RunFailed if a node dies or the run's time is up."""
         while not done():
-            executor.spin_once(timeout_sec=0.02)
-            for proc in processes:
+            self.executor.spin_once(timeout_sec=0.02)
+            for proc in self.processes:
                 try:
                     proc.check_alive()
                 except NodeFailed as err:
                     raise RunFailed(f"{what}: {err}") from err
-            if time.monotonic() > deadline:
-                raise RunFailed(f"{what}: not done within {timeout:g} s; node status: {monitor.status}")
+            if time.monotonic() > self._deadline:
+                raise RunFailed(f"{what}: not done within {self.timeout:g} s; node status: {self.monitor.status}")
 
-    try:
-        for proc in processes:
-            proc.start()
-        names = [f"/{exe}" for _, exe in RIG_NODES]
-        spin_until(lambda: all(monitor.value(n, "links_matched") == "True" for n in names)
-                   and (recorder is None or recorder.links_matched()),
-                   "waiting for every node to match its topics")
-        spin_until(monitor.start_client.service_is_ready, "waiting for the /sim_plant/start service")
-        future = monitor.start_client.call_async(Trigger.Request())
-        spin_until(future.done, "calling /sim_plant/start")
-        rig = [monitor.resolve_topic_name(t) for t in topics.RIG_TOPICS + (topics.CLOCK,)]
+    def start(self) -> None:
+        """Call /sim_plant/start: step 0 goes out."""
+        self.spin_until(self.monitor.start_client.service_is_ready, "waiting for the /sim_plant/start service")
+        future = self.monitor.start_client.call_async(Trigger.Request())
+        self.spin_until(future.done, "calling /sim_plant/start")
+
+    def wait_complete(self, steps: int) -> RunResult:
+        """Wait until the plant has done ``steps`` steps and every message of them is in."""
+        rig = [self.monitor.resolve_topic_name(t) for t in topics.RIG_TOPICS + (topics.CLOCK,)]
+        recorder, monitor = self.recorder, self.monitor
 
         def complete() -> bool:
             if monitor.voltage_count < steps + 1 or monitor.value("/sim_plant", "complete") != "True":
                 return False
             return recorder is None or all(recorder.counts.get(t, 0) >= steps + 1 for t in rig)
-        spin_until(complete, f"running {steps} lockstep steps")
-        wall = (monitor.last_voltage_ns - monitor.first_voltage_ns) / 1e9
-        counts = recorder.counts if recorder else {}
-        plant_status = dict(monitor.status.get("/sim_plant", {}))
-    finally:
+        self.spin_until(complete, f"running {steps} lockstep steps")
+        return RunResult(bag=recorder.path if recorder else None, counts=recorder.counts if recorder else {},
+                         steps=steps, wall_time=(monitor.last_voltage_ns - monitor.first_voltage_ns) / 1e9,
+                         plant_status=dict(monitor.status.get("/sim_plant", {})),
+                         node_logs={p.name: p.log_path for p in self.processes if p.log_path})
+
+    def __exit__(self, *exc: object) -> None:
         failures = []
-        for proc in reversed(processes):
+        for proc in reversed(self.processes):
             if proc.process is not None:
                 try:
                     code = proc.stop()
@@ -161,14 +184,26 @@ def run_graph(out_dir: Path, params_files: Sequence[Path], steps: int, *,
                         failures.append(f"node {proc.label} ended with status {code}:\n{proc.output_tail()}")
                 except NodeFailed as err:
                     failures.append(str(err))
-        if recorder is not None:
-            executor.remove_node(recorder)
-            recorder.destroy_node()
-        executor.remove_node(monitor)
-        monitor.destroy_node()
-        executor.shutdown()
-        rclpy.shutdown(context=context)
-    if failures:
-        raise RunFailed("; ".join(failures))
-    return RunResult(bag=recorder.path if recorder else None, counts=counts, steps=steps, wall_time=wall,
-                     plant_status=plant_status, node_logs={p.name: p.log_path for p in processes if p.log_path})
+        if self.recorder is not None:
+            self.executor.remove_node(self.recorder)
+            self.recorder.destroy_node()
+        self.executor.remove_node(self.monitor)
+        self.monitor.destroy_node()
+        self.executor.shutdown()
+        rclpy.shutdown(context=self.context)
+        if failures and exc[0] is None:
+            raise RunFailed("; ".join(failures))
+
+
+def run_graph(out_dir: Path, params_files: Sequence[Path], steps: int, *,
+              plant_parameters: dict[str, object] | None = None, record: bool = True,
+              timeout: float = 120.0, env: dict[str, str] | None = None) -> RunResult:
+    """Run the lockstep rig graph for ``steps`` steps (the plant's ``duration`` must match).
+
+    Raises:
+        RunFailed: a node died, would not start, or the run did not finish in time.
+    """
+    with RigGraph(out_dir, params_files, plant_parameters=plant_parameters, record=record,
+                  timeout=timeout, env=env) as graph:
+        graph.start()
+        return graph.wait_complete(steps)

@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any, Mapping
 
 from hb_common.param_spec import SHARED_PARAMETERS, ParamSpec
+from hb_model.errors import ParameterError
 from hb_model.valve import ValveModel
 
 from hb_valve_driver.inverse_valve import InverseValveBank
@@ -27,5 +28,7 @@ def valve_bank_from_parameters(p: Mapping[str, Any]) -> InverseValveBank:
     Raises:
         ParameterError: a value the model refuses (e.g. voltage_min >= voltage_max).
     """
+    if not p["voltage_min"] < p["voltage_max"]:
+        raise ParameterError("voltage_max", p["voltage_max"], f"> voltage_min = {p['voltage_min']:g} V")
     valve = ValveModel(numerator_bar_per_v=tuple(p["valve_numerator"]), denominator=tuple(p["valve_denominator"]))
     return InverseValveBank(valve, p["control_period"], p["rolloff_corner"], (p["voltage_min"], p["voltage_max"]))

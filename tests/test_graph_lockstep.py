@@ -1,0 +1,84 @@
+"""The rig graph over real DDS: three node processes in lockstep, the paper's step load, a real bag.
+
+The bag is read back with mcap-ros2-support, a reader independent of rosbags (which
+wrote it), and compared with an in-process run of the same core objects.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+from hb_experiments.reference import run_in_process
+from hb_experiments.step_load import config_files
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+STEPS = 1000   # tests/conftest.py runs the 1 s experiment at 1 kHz
+
+RIG = ["/bearing/state", "/bearing/recess_pressure", "/bearing/load", "/controller/pressure_command",
+       "/valve/voltage_command", "/clock"]
+
+
+@pytest.fixture(scope="module")
+def bag_messages(step_run):
+    mcap_files = sorted(Path(step_run.bag).glob("*.mcap"))
+    assert len(mcap_files) == 1
+    by_topic: dict[str, list] = {}
+    with open(mcap_files[0], "rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        for _, channel, _, msg in reader.iter_decoded_messages():
+            by_topic.setdefault(channel.topic, []).append(msg)
+    return by_topic
+
+
+def test_metadata_is_rosbag2_version_9_mcap(step_run):
+    import yaml
+    meta = yaml.safe_load((Path(step_run.bag) / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert meta["version"] == 9
+    assert meta["storage_identifier"] == "mcap"
+
+
+def test_every_topic_has_the_expected_message_count(bag_messages, step_run):
+    assert step_run.steps == STEPS
+    assert step_run.plant_status.get("retransmissions") == "0"
+    for topic in RIG:
+        assert len(bag_messages.get(topic, [])) == STEPS + 1, topic
+    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in bag_messages["/bearing/state"]]
+    assert stamps == [k * 1_000_000 for k in range(STEPS + 1)]
+    reporters = {s.name for a in bag_messages["/diagnostics"] for s in a.status}
+    assert {"/sim_plant", "/sfc_controller", "/valve_driver"} <= reporters
+
+
+def _array(msgs, field):
+    return np.array([list(getattr(m, field)) for m in msgs], dtype=float)
+
+
+def test_shaft_recentred_within_1um_within_100ms_of_the_step(bag_messages):
+    d = _array(bag_messages["/bearing/state"], "displacement")
+    t = np.arange(STEPS + 1) * 1e-3
+    eccentricity = np.hypot(d[:, 0], d[:, 1])
+    for t_step in (0.1, 0.6):   # load on, load off
+        after = eccentricity[(t >= t_step + 0.1 - 1e-9) & (t < t_step + 0.5)]
+        assert after.size and after.max() < 1e-6, t_step
+    load = np.array([m.magnitude for m in bag_messages["/bearing/load"]])
+    assert load[(t >= 0.1 - 1e-9) & (t < 0.6 - 1e-9)].min() == 100.0 and load[t < 0.1 - 1e-9].max() == 0.0
+    p = _array(bag_messages["/controller/pressure_command"], "pressure")
+    assert p.min() > 0.0 and p.max() < 3.0e6
+    assert np.ptp(p) > 1e4   # the controller did act on the load
+
+
+def test_lockstep_over_dds_reproduces_the_in_process_loop(bag_messages):
+    ref = run_in_process(config_files(), STEPS)
+    d = _array(bag_messages["/bearing/state"], "displacement")
+    v = _array(bag_messages["/bearing/state"], "velocity")
+    state = np.column_stack([d[:, 0], v[:, 0], d[:, 1], v[:, 1]])
+    for name, got, want in (("state", state, ref.state),
+                            ("recess_pressure", _array(bag_messages["/bearing/recess_pressure"], "pressure"),
+                             ref.recess_pressure),
+                            ("pressure_command", _array(bag_messages["/controller/pressure_command"], "pressure"),
+                             ref.pressure_command),
+                            ("voltage", _array(bag_messages["/valve/voltage_command"], "voltage"), ref.voltage)):
+        scale = np.abs(want).max()
+        assert np.abs(got - want).max() <= 1e-9 * scale, name
