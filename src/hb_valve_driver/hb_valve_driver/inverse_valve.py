@@ -5,8 +5,11 @@ G(s) of Eq. 12 is strictly proper, so G^-1(s) is improper. The driver realises
     H(s) = G^-1(s) * (w_c / (s + w_c))^r,   r = relative degree of G,
 
 which is biproper and equals G^-1 below the roll-off corner w_c. H is discretised
-by zero-order hold at the command period. Voltages are then clamped to the valve's
-input range.
+at the command period by the bilinear (Tustin) map, which keeps its frequency
+response: in series with the ZOH-sampled valve, a pressure step is followed in one
+period without overshoot, where a ZOH-discretised H overshoots by ~30 % at
+w_c = 2000 rad/s (``test_inverse_valve`` measures both). Voltages are then clamped
+to the valve's input range.
 """
 
 from __future__ import annotations
@@ -16,7 +19,6 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hb_model.errors import ParameterError, require_range
-from hb_model.sampling import zoh
 from hb_model.valve import ValveModel
 
 N_VALVES = 4
@@ -52,19 +54,17 @@ class InverseValveBank:
             raise ParameterError("voltage_limits", list(voltage_limits), "finite [v_min, v_max] with v_min < v_max")
         self.voltage_limits = (float(v_min), float(v_max))
         self.valve = valve
-        H = control.ss(inverse_transfer_function(valve, rolloff_corner))
-        self._A_c, self._B_c = H.A, H.B
-        self._Phi, self._Gamma = zoh(H.A, H.B, period)
-        self._C, self._D = np.asarray(H.C), np.asarray(H.D)
-        n = H.A.shape[0]
-        self._x = np.zeros((N_VALVES, n))
+        H = control.c2d(control.ss(inverse_transfer_function(valve, rolloff_corner)), period, "tustin")
+        self._Phi, self._Gamma = np.asarray(H.A), np.asarray(H.B)[:, 0]
+        self._C, self._D = np.asarray(H.C)[0], float(np.asarray(H.D)[0, 0])
+        # State per unit constant input, to settle the filters: x = Phi x + Gamma u.
+        self._x_per_unit = np.linalg.solve(np.eye(self._Phi.shape[0]) - self._Phi, self._Gamma)
+        self._x = np.zeros((N_VALVES, self._Phi.shape[0]))
         self.initialised = False
 
     def reset(self, pressure: NDArray[np.float64]) -> None:
         """Settle every filter at the steady state for ``pressure`` (Pa, 4)."""
-        p = np.asarray(pressure, float)
-        xs = -np.linalg.solve(self._A_c, self._B_c)       # state per unit constant input
-        self._x = np.outer(p, xs[:, 0])
+        self._x = np.outer(np.asarray(pressure, float), self._x_per_unit)
         self.initialised = True
 
     def update(self, pressure: NDArray[np.float64]) -> tuple[NDArray[np.float64], bool]:
@@ -76,7 +76,7 @@ class InverseValveBank:
         p = np.asarray(pressure, float)
         if not self.initialised:
             self.reset(p)
-        v_raw = (self._x @ self._C.T)[:, 0] + self._D[0, 0] * p
-        self._x = self._x @ self._Phi.T + np.outer(p, self._Gamma[:, 0])
+        v_raw = self._x @ self._C + self._D * p
+        self._x = self._x @ self._Phi.T + np.outer(p, self._Gamma)
         v = np.clip(v_raw, *self.voltage_limits)
         return v, bool(np.any(v != v_raw))
