@@ -44,6 +44,10 @@ class ParamSpec:
     def allowed(self) -> str:
         if self.choices is not None:
             return f"one of {list(self.choices)}"
+        if isinstance(self.default, bool):
+            return "true or false"
+        if isinstance(self.default, str):
+            return "any text"
         lo = "-inf" if self.low is None else f"{self.low:g}"
         hi = "inf" if self.high is None else f"{self.high:g}"
         rng = f"[{lo}, {hi}]" + (f" {self.unit}" if self.unit else "")
@@ -106,3 +110,14 @@ SHARED_PARAMETERS = (
               "denominator of the valve model G(s), highest power first (paper Eq. 12)", "", low=-1.0e12, high=1.0e12),
 )
 """Parameters every rig node reads; bringup's YAML sets them once under ``/**``."""
+
+
+def markdown_table(specs: Sequence[ParamSpec]) -> str:
+    """The parameter table as Markdown (the README embeds it; a test keeps the two equal)."""
+    rows = ["| parameter | default | unit | allowed | set at run time | description |",
+            "|---|---|---|---|---|---|"]
+    for s in specs:
+        default = list(s.default) if isinstance(s.default, tuple) else s.default
+        rows.append(f"| `{s.name}` | `{default}` | {s.unit or '-'} | {s.allowed()} | "
+                    f"{'no' if s.read_only else 'yes'} | {s.description} |")
+    return "\n".join(rows)

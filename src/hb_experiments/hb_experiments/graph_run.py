@@ -78,7 +78,7 @@ class RunResult:
 
 
 class RigGraph:
-    """The lockstep rig graph as separate processes, with the recorder and the monitor here.
+    """The rig graph as separate processes, with the recorder and the monitor here.
 
     A context manager: entering starts the node processes and waits until every link
     is matched; ``start`` calls the plant's ``~/start``; ``spin_until`` runs the
@@ -91,14 +91,19 @@ class RigGraph:
         params_files: YAML parameter files given to every node, in order.
         plant_parameters: values for the plant that override the files.
         record: record a bag.
+        timing_mode: "lockstep" (plant owns /clock, the others on simulated time) or
+            "realtime" (everyone on wall time).
         timeout: wall-time limit of the whole run (s).
         env: environment of the node processes.
     """
 
     def __init__(self, out_dir: Path, params_files: Sequence[Path], *,
                  plant_parameters: dict[str, object] | None = None, record: bool = True,
-                 timeout: float = 120.0, env: dict[str, str] | None = None) -> None:
+                 timing_mode: str = "lockstep", timeout: float = 120.0,
+                 env: dict[str, str] | None = None) -> None:
         self.out_dir = out_dir
+        self.timing_mode = timing_mode
+        sim_time = timing_mode == "lockstep"
         self.record = record
         self.timeout = timeout
         out_dir.mkdir(parents=True, exist_ok=True)
@@ -109,8 +114,8 @@ class RigGraph:
         overrides = out_dir / "run_parameters.yaml"
         overrides.write_text(yaml.safe_dump({
             "sim_plant": {"ros__parameters": {**(plant_parameters or {}), "wait_for_start": True,
-                                              "timing_mode": "lockstep"}},
-            **{exe: {"ros__parameters": {"use_sim_time": True}} for _, exe in RIG_NODES if exe != "sim_plant"}}))
+                                              "timing_mode": timing_mode}},
+            **{exe: {"ros__parameters": {"use_sim_time": sim_time}} for _, exe in RIG_NODES if exe != "sim_plant"}}))
         self.params_files = [*params_files, overrides]
         self.processes = [NodeProcess(pkg, exe, ros_args(self.params_files), log_path=logs / f"{exe}.log",
                                       env=env or dict(os.environ)) for pkg, exe in RIG_NODES]
@@ -125,8 +130,9 @@ class RigGraph:
         self.executor.add_node(self.monitor)
         if self.record:
             self.recorder = BagRecorder(context=self.context, parameter_overrides=[
-                Parameter("output", value=str(self.out_dir / "bag")), Parameter("use_sim_time", value=True),
-                Parameter("topics", value=list(DEFAULT_TOPICS))])
+                Parameter("output", value=str(self.out_dir / "bag")), Parameter("use_sim_time", value=self.timing_mode == "lockstep"),
+                Parameter("topics", value=list(DEFAULT_TOPICS if self.timing_mode == "lockstep"
+                                               else topics.RIG_TOPICS + (topics.DIAGNOSTICS,)))])
             self.executor.add_node(self.recorder)
         self._deadline = time.monotonic() + self.timeout
         try:
@@ -160,12 +166,17 @@ class RigGraph:
         self.spin_until(future.done, "calling /sim_plant/start")
 
     def wait_complete(self, steps: int) -> RunResult:
-        """Wait until the plant has done ``steps`` steps and every message of them is in."""
+        """Wait until the plant has done ``steps`` steps and (lockstep) every message of them is in."""
         rig = [self.monitor.resolve_topic_name(t) for t in topics.RIG_TOPICS + (topics.CLOCK,)]
         recorder, monitor = self.recorder, self.monitor
+        lockstep = self.timing_mode == "lockstep"
 
         def complete() -> bool:
-            if monitor.voltage_count < steps + 1 or monitor.value("/sim_plant", "complete") != "True":
+            if monitor.value("/sim_plant", "complete") != "True":
+                return False
+            if not lockstep:
+                return True
+            if monitor.voltage_count < steps + 1:
                 return False
             return recorder is None or all(recorder.counts.get(t, 0) >= steps + 1 for t in rig)
         self.spin_until(complete, f"running {steps} lockstep steps")

@@ -28,7 +28,8 @@ PLANT_PARAMETERS = SHARED_PARAMETERS + (
     ParamSpec("duration", 0.0, "simulated time after which the plant stops stepping (0: run until stopped)",
               "s", low=0.0, high=1.0e6),
     ParamSpec("wait_for_start", False,
-              "lockstep: wait for a call of the ~/start service before step 0 (the experiment runner uses it)"),
+              "wait for a call of the ~/start service (std_srvs/Trigger) before step 0; the experiment "
+              "runner uses it to start only once every link of the graph is matched"),
     ParamSpec("lockstep_retry_period", 0.5,
               "lockstep: wall time after which the current step's messages are sent again if no voltage "
               "came back (covers a link not yet matched at start-up; receivers answer repeats from cache)",
@@ -45,7 +46,7 @@ PLANT_PARAMETERS = SHARED_PARAMETERS + (
               low=0.0, high=1.0e-3),
     ParamSpec("noise_velocity_std", 0.0, "velocity sensor noise, standard deviation", "m/s", low=0.0, high=1.0),
     ParamSpec("noise_pressure_std", 0.0, "pressure sensor noise, standard deviation", "Pa", low=0.0, high=1.0e6),
-    ParamSpec("noise_seed", 0, "seed of the sensor-noise generator", low=0, high=2**31 - 1),
+    ParamSpec("noise_seed", 0, "seed of the sensor-noise generator", low=0, high=2_000_000_000),
 )
 
 

@@ -44,15 +44,16 @@ class SimPlant(Node):
         self.sub_voltage = self.create_subscription(ValveVoltage, topics.VOLTAGE_COMMAND, self.on_voltage,
                                                     qos.RIG_DATA)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.start_requested = not self.p["wait_for_start"]
+        self._start_event = threading.Event()
+        if self.p["wait_for_start"]:
+            self.create_service(Trigger, "~/start", self.on_start)
         if self.lockstep:
             self.pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos.RIG_DATA)
             self.gate = LockstepGate(self.period_ns)
             self.started = False
-            self.start_requested = not self.p["wait_for_start"]
             self.retransmissions = 0
             self._last_send_ns = 0
-            if self.p["wait_for_start"]:
-                self.create_service(Trigger, "~/start", self.on_start)
             self.create_timer(0.01, self.lockstep_watch, clock=steady)
         else:
             self.cycle_timer = CycleTimer(self.period_ns)
@@ -80,9 +81,10 @@ class SimPlant(Node):
         return self.sub_voltage.get_publisher_count() > 0 and self.pub_state.get_subscription_count() > 0
 
     def on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        self.start_requested = True
         response.success = True
-        response.message = "started" if not self.started else "already running"
+        response.message = "already running" if self.start_requested else "started"
+        self.start_requested = True
+        self._start_event.set()
         return response
 
     def lockstep_send(self) -> None:
@@ -129,6 +131,9 @@ class SimPlant(Node):
     def realtime_loop(self) -> None:
         """Steady 1/T loop with absolute deadlines, holding the latest voltages."""
         ct = self.cycle_timer
+        while not (self.start_requested or self._start_event.wait(0.1)):
+            if self._stop.is_set():
+                return
         ct.start()
         first = True
         while not self._stop.is_set():
