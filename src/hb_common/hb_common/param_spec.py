@@ -99,8 +99,8 @@ def check_all(specs: Sequence[ParamSpec], values: Mapping[str, Any]) -> None:
 
 SHARED_PARAMETERS = (
     ParamSpec("control_period", 1.0e-3, "control / command period T of the rig", "s", low=1.0e-5, high=0.1),
-    ParamSpec("supply_pressure", SUPPLY_PRESSURE, "supply pressure P_s (Table 1: 30 bar); recess pressures live in [0, P_s]",
-              "Pa", low=1.0e3, high=1.0e8),
+    ParamSpec("supply_pressure", SUPPLY_PRESSURE,
+              "supply pressure P_s (Table 1: 30 bar); recess pressures live in [0, P_s]", "Pa", low=1.0e3, high=1.0e8),
     ParamSpec("bias_pressure", SUPPLY_PRESSURE / 2.0, "operating-point pressure P_0 of every recess, inside (0, P_s)",
               "Pa", low=1.0, high=1.0e8),
     ParamSpec("valve_numerator", PAPER_NUMERATOR_BAR_PER_V,

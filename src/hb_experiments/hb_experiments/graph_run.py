@@ -10,6 +10,7 @@ recorder holds every message of it. Any node that dies is named with its last ou
 from __future__ import annotations
 
 import os
+import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -129,10 +130,11 @@ class RigGraph:
         self.monitor = GraphMonitor(context=self.context)
         self.executor.add_node(self.monitor)
         if self.record:
+            lockstep = self.timing_mode == "lockstep"
+            recorded = DEFAULT_TOPICS if lockstep else topics.RIG_TOPICS + (topics.DIAGNOSTICS,)
             self.recorder = BagRecorder(context=self.context, parameter_overrides=[
-                Parameter("output", value=str(self.out_dir / "bag")), Parameter("use_sim_time", value=self.timing_mode == "lockstep"),
-                Parameter("topics", value=list(DEFAULT_TOPICS if self.timing_mode == "lockstep"
-                                               else topics.RIG_TOPICS + (topics.DIAGNOSTICS,)))])
+                Parameter("output", value=str(self.out_dir / "bag")), Parameter("use_sim_time", value=lockstep),
+                Parameter("topics", value=list(recorded))])
             self.executor.add_node(self.recorder)
         self._deadline = time.monotonic() + self.timeout
         try:
@@ -143,7 +145,7 @@ class RigGraph:
                             and (self.recorder is None or self.recorder.links_matched()),
                             "waiting for every node to match its topics")
         except BaseException:
-            self.__exit__(None, None, None)
+            self.__exit__(*sys.exc_info())
             raise
         return self
 

@@ -97,10 +97,10 @@ class NodeProcess:
             self.process.send_signal(signal.SIGINT)
             try:
                 self.process.wait(timeout)
-            except subprocess.TimeoutExpired:
+            except subprocess.TimeoutExpired as err:
                 self.process.kill()
                 self.process.wait()
-                raise NodeFailed(f"node {self.label} did not stop within {timeout:g} s of SIGINT; killed")
+                raise NodeFailed(f"node {self.label} did not stop within {timeout:g} s of SIGINT; killed") from err
         if self._log is not None:
             self._log.close()
         return self.process.returncode

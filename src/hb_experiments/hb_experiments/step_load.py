@@ -68,11 +68,12 @@ def main(argv: list[str] | None = None) -> int:
     print(f"metrics: {out / 'metrics.json'}")
     um = 1e6
     t_on, t_off = metrics["settling_time_load_on_s"], metrics["settling_time_load_off_s"]
-    print(f"peak eccentricity {metrics['peak_eccentricity_m'] * um:.3f} um at {metrics['peak_eccentricity_time_s']:.3f} s; "
-          f"settling into 1 um: load on {t_on} s, load off {t_off} s; "
-          f"pressure commands {metrics['pressure_command_min_pa'] / 1e5:.3f}..{metrics['pressure_command_max_pa'] / 1e5:.3f} bar; "
+    p_lo, p_hi = metrics["pressure_command_min_pa"] / 1e5, metrics["pressure_command_max_pa"] / 1e5
+    print(f"peak eccentricity {metrics['peak_eccentricity_m'] * um:.3f} um at "
+          f"{metrics['peak_eccentricity_time_s']:.3f} s; settling into 1 um: load on {t_on} s, load off {t_off} s; "
+          f"pressure commands {p_lo:.3f}..{p_hi:.3f} bar; "
           f"voltages {metrics['voltage_min_v']:.3f}..{metrics['voltage_max_v']:.3f} V; "
-          f"{metrics['loop_steps_per_second']:.0f} steps/s")
+          f"{metrics['loop_steps_per_second']:.0f} steps/s through the graph")
     return 0
 
 

@@ -14,7 +14,8 @@ from scipy.signal import cont2discrete
 from hb_model.errors import require_range
 
 
-def zoh(A: NDArray[np.float64], B: NDArray[np.float64], period: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+def zoh(A: NDArray[np.float64], B: NDArray[np.float64],
+        period: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Phi = e^(A T), Gamma = int_0^T e^(A s) ds B.
 
     Args:

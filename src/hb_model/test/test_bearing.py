@@ -10,7 +10,7 @@ from hb_model.errors import ParameterError
 def test_open_loop_poles_match_the_paper_to_4_significant_digits():
     poles = np.sort(bearing_model().open_loop_poles.real)
     assert np.all(np.abs(bearing_model().open_loop_poles.imag) < 1e-9)
-    for got, want in zip(poles, sorted(PAPER_OPEN_LOOP_POLES)):
+    for got, want in zip(poles, sorted(PAPER_OPEN_LOOP_POLES), strict=True):
         assert got == pytest.approx(want, rel=5e-5)      # 4 significant digits, with margin
 
 
