@@ -7,6 +7,7 @@
   <maintainer email="maintainers@hbrig.invalid">hbrig maintainers</maintainer>
   <license>Apache-2.0</license>
 
+  <exec_depend>ament_index_python</exec_depend>
   <exec_depend>hb_plant</exec_depend>
   <exec_depend>hb_controller</exec_depend>
   <exec_depend>hb_valve_driver</exec_depend>

@@ -11,7 +11,8 @@
 
 sim_plant:
   ros__parameters:
-    timing_mode: lockstep            # lockstep | realtime
+    # timing_mode (lockstep | realtime) is not set here: the launch argument or
+    # `-p timing_mode:=realtime` sets it, and a node section here would outrank both.
     duration: 0.0                    # s, 0 = run until stopped
     load_profile: step               # none | step | rotating
     load_magnitude: 100.0            # N, W (Table 1)

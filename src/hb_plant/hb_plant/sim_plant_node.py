@@ -16,6 +16,7 @@ from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCou
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
+from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -145,7 +146,12 @@ class SimPlant(Node):
             first = False
             stamp_ns = self.get_clock().now().nanoseconds
             ct.published(stamp_ns)
-            self.publish_measurement(self.sim.measure(), stamp_ns)
+            try:
+                self.publish_measurement(self.sim.measure(), stamp_ns)
+            except RCLError:
+                if self.context.ok():
+                    raise
+                return          # Ctrl-C invalidated the context between two cycles
             if self.n_steps and self.sim.step_index >= self.n_steps:
                 self.complete = True
                 self.get_logger().info(f"experiment complete after {self.sim.step_index} steps")
