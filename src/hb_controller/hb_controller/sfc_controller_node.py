@@ -12,6 +12,7 @@ from hb_common import messages, qos, topics
 from hb_common.diagnostics import OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
+from hb_common.replies import ReplyCache, Verdict
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState
 from numpy.typing import NDArray
 from rclpy.node import Node
@@ -29,9 +30,7 @@ class SfcController(Node):
         self.dropped = DropCounter()
         self.commands = 0
         self.saturations = 0
-        self.repeats = 0
-        self._last_stamp_ns = -1
-        self._last_command: RecessPressure | None = None
+        self.replies: ReplyCache[RecessPressure] = ReplyCache()
 
         self.pub_command = self.create_publisher(RecessPressure, topics.PRESSURE_COMMAND, qos.RIG_DATA)
         self.sub_state = self.create_subscription(ShaftState, topics.STATE, self.on_state, qos.RIG_DATA)
@@ -48,12 +47,11 @@ class SfcController(Node):
             self.dropped.drop(why)
             return
         stamp_ns = messages.stamp_to_ns(msg.header.stamp)
-        if stamp_ns == self._last_stamp_ns and self._last_command is not None:
-            # The plant resent a sample nobody answered: answer again, do not integrate twice.
-            self.repeats += 1
-            self.pub_command.publish(self._last_command)
+        verdict = self.replies.classify(stamp_ns)
+        if verdict is Verdict.REPEAT:       # the plant resent a sample: answer again, integrate once
+            self.pub_command.publish(self.replies.reply)
             return
-        if stamp_ns < self._last_stamp_ns:
+        if verdict is Verdict.STALE:
             self.dropped.drop(f"state stamp {stamp_ns} ns is older than the last one answered")
             return
         if self.sub_load is None:
@@ -67,22 +65,22 @@ class SfcController(Node):
             self.dropped.drop(why)
             return
         stamp_ns = messages.stamp_to_ns(msg.header.stamp)
-        if stamp_ns > self._last_stamp_ns and (pair := self.pairer.add_load(stamp_ns, load)) is not None:
+        if stamp_ns > self.replies.last_stamp_ns and (pair := self.pairer.add_load(stamp_ns, load)) is not None:
             self.compute(stamp_ns, *pair)
 
     def compute(self, stamp_ns: int, x: NDArray[np.float64], load: tuple[float, float] | None) -> None:
         command = self.law.update(x, load)
         self.saturations += command.saturated
         self.commands += 1
-        self._last_stamp_ns = stamp_ns
-        self._last_command = messages.pressure_msg(stamp_ns, command.pressure)
-        self.pub_command.publish(self._last_command)
+        reply = messages.pressure_msg(stamp_ns, command.pressure)
+        self.replies.store(stamp_ns, reply)
+        self.pub_command.publish(reply)
 
     def links_matched(self) -> bool:
         return self.sub_state.get_publisher_count() > 0 and self.pub_command.get_subscription_count() > 0
 
     def report(self) -> StatusReport:
-        values = {"commands": self.commands, "saturated_commands": self.saturations, "repeats": self.repeats,
+        values = {"commands": self.commands, "saturated_commands": self.saturations, "repeats": self.replies.repeats,
                   "links_matched": self.links_matched(), **self.dropped.values("input")}
         if self.dropped.total:
             return WARN, f"{self.dropped.total} invalid input messages dropped", values

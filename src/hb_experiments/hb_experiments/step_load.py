@@ -13,28 +13,19 @@ import sys
 from datetime import datetime
 from pathlib import Path
 
-import yaml
 from ament_index_python.packages import get_package_share_directory
+from hb_plant.config import PLANT_PARAMETERS
 
 from hb_experiments.analysis import plot_step_run, step_metrics, write_metrics
 from hb_experiments.bag import read_series
 from hb_experiments.graph_run import RunFailed, run_graph
+from hb_experiments.reference import node_parameters
 
 
 def config_files() -> list[Path]:
     """rig.yaml (hb_bringup), then step_load.yaml (hb_experiments), as installed."""
     return [Path(get_package_share_directory("hb_bringup")) / "config" / "rig.yaml",
             Path(get_package_share_directory("hb_experiments")) / "config" / "step_load.yaml"]
-
-
-def plant_settings(files: list[Path]) -> dict:
-    """The sim_plant and shared (/**) values the files give, later files winning."""
-    merged: dict = {}
-    for f in files:
-        doc = yaml.safe_load(f.read_text()) or {}
-        for section in ("/**", "sim_plant", "/sim_plant"):
-            merged.update((doc.get(section) or {}).get("ros__parameters", {}))
-    return merged
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -46,7 +37,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
 
     files = config_files() + args.params_file
-    settings = plant_settings(files)
+    settings = node_parameters(files, "sim_plant", PLANT_PARAMETERS)
     steps = round(settings["duration"] / settings["control_period"])
     out = args.runs_dir / datetime.now().strftime("%Y%m%d-%H%M%S")
     print(f"step_load: {steps} lockstep steps, output in {out}", flush=True)

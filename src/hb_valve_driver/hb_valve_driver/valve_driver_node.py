@@ -15,6 +15,7 @@ from hb_common import messages, qos, topics
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
+from hb_common.replies import ReplyCache, Verdict
 from hb_msgs.msg import RecessPressure, ValveVoltage
 from rclpy.node import Node
 
@@ -34,12 +35,10 @@ class ValveDriver(Node):
         self.dropped = DropCounter()
         self.commands = 0
         self.clamped = 0
-        self.repeats = 0
         self.watchdog_trips = 0
         self.tripped = False
         self._last_valid_ns: int | None = None
-        self._last_stamp_ns = -1
-        self._last_voltage: ValveVoltage | None = None
+        self.replies: ReplyCache[ValveVoltage] = ReplyCache()
 
         self.pub_voltage = self.create_publisher(ValveVoltage, topics.VOLTAGE_COMMAND, qos.RIG_DATA)
         self.sub_command = self.create_subscription(RecessPressure, topics.PRESSURE_COMMAND, self.on_command,
@@ -60,11 +59,11 @@ class ValveDriver(Node):
             self.dropped.drop(why)
             return
         stamp_ns = messages.stamp_to_ns(msg.header.stamp)
-        if stamp_ns == self._last_stamp_ns and self._last_voltage is not None:
-            self.repeats += 1       # a resent command: answer again from cache
-            self.pub_voltage.publish(self._last_voltage)
+        verdict = self.replies.classify(stamp_ns)
+        if verdict is Verdict.REPEAT:       # a resent command: answer again, filter once
+            self.pub_voltage.publish(self.replies.reply)
             return
-        if stamp_ns < self._last_stamp_ns:
+        if verdict is Verdict.STALE:
             self.dropped.drop(f"command stamp {stamp_ns} ns is older than the last one answered")
             return
         if self.tripped:
@@ -75,9 +74,9 @@ class ValveDriver(Node):
         self.clamped += clamped
         self.commands += 1
         self._last_valid_ns = self.get_clock().now().nanoseconds
-        self._last_stamp_ns = stamp_ns
-        self._last_voltage = messages.voltage_msg(stamp_ns, voltage)
-        self.pub_voltage.publish(self._last_voltage)
+        reply = messages.voltage_msg(stamp_ns, voltage)
+        self.replies.store(stamp_ns, reply)
+        self.pub_voltage.publish(reply)
 
     def check_watchdog(self) -> None:
         now_ns = self.get_clock().now().nanoseconds
@@ -97,7 +96,7 @@ class ValveDriver(Node):
         return self.sub_command.get_publisher_count() > 0 and self.pub_voltage.get_subscription_count() > 0
 
     def report(self) -> StatusReport:
-        values = {"commands": self.commands, "clamped_commands": self.clamped, "repeats": self.repeats,
+        values = {"commands": self.commands, "clamped_commands": self.clamped, "repeats": self.replies.repeats,
                   "watchdog_trips": self.watchdog_trips, "links_matched": self.links_matched(),
                   **self.dropped.values("command")}
         if self.tripped:
