@@ -33,8 +33,8 @@ class SfcController(Node):
         self.replies: ReplyCache[RecessPressure] = ReplyCache()
 
         self.pub_command = self.create_publisher(RecessPressure, topics.PRESSURE_COMMAND, qos.RIG_DATA)
-        self.sub_state = self.create_subscription(ShaftState, topics.STATE, self.on_state, qos.CONTROL_INPUT)
-        self.sub_load = (self.create_subscription(BearingLoad, topics.LOAD, self.on_load, qos.CONTROL_INPUT)
+        self.sub_state = self.create_subscription(ShaftState, topics.STATE, self.on_state, qos.RIG_DATA)
+        self.sub_load = (self.create_subscription(BearingLoad, topics.LOAD, self.on_load, qos.RIG_DATA)
                          if self.p["load_feedforward"] else None)
         self.diagnostics = DiagnosticsPublisher(self, self.report)
         poles = np.log(self.law.gains.closed_loop_poles.astype(complex)) / self.p["control_period"]

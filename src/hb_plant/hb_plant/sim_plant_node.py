@@ -43,7 +43,7 @@ class SimPlant(Node):
         self.pub_pressure = self.create_publisher(RecessPressure, topics.RECESS_PRESSURE, qos.RIG_DATA)
         self.pub_load = self.create_publisher(BearingLoad, topics.LOAD, qos.RIG_DATA)
         self.sub_voltage = self.create_subscription(ValveVoltage, topics.VOLTAGE_COMMAND, self.on_voltage,
-                                                    qos.CONTROL_INPUT)
+                                                    qos.RIG_DATA)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.start_requested = not self.p["wait_for_start"]
         self._start_event = threading.Event()

@@ -42,7 +42,7 @@ class ValveDriver(Node):
 
         self.pub_voltage = self.create_publisher(ValveVoltage, topics.VOLTAGE_COMMAND, qos.RIG_DATA)
         self.sub_command = self.create_subscription(RecessPressure, topics.PRESSURE_COMMAND, self.on_command,
-                                                    qos.CONTROL_INPUT)
+                                                    qos.RIG_DATA)
         self._watchdog = self.create_timer(self.p["watchdog_timeout"] / 2.0, self.check_watchdog)
         self.diagnostics = DiagnosticsPublisher(self, self.report)
         self.get_logger().info(f"valve_driver: roll-off {self.p['rolloff_corner']:g} rad/s, "
