@@ -20,6 +20,7 @@ setup(
     entry_points={
         'console_scripts': [
             'sfc_controller = hb_controller.sfc_controller_node:main',
+            'design_tool = hb_controller.design_tool:main',
         ],
     },
 )

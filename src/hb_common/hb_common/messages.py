@@ -38,23 +38,30 @@ def _finite_vector(values: Sequence[float], length: int, what: str) -> Checked:
     return a, ""
 
 
-def state_from_msg(msg: ShaftState) -> Checked:
-    """x = [delta_x, v_x, delta_y, v_y] (m, m/s) or (None, reason)."""
+def state_from_msg(msg: ShaftState, *, require_velocity: bool = True) -> Checked:
+    """x = [delta_x, v_x, delta_y, v_y] (m, m/s) or (None, reason).
+
+    With ``require_velocity`` false, a message without velocity (a rig that measures
+    displacement only) is accepted and its velocities are NaN: the receiver must not
+    read them (the controller's estimator uses the displacements only).
+    """
     d, why = _finite_vector(msg.displacement, 2, "displacement")
     if d is None:
         return None, why
+    if not require_velocity and len(msg.velocity) == 0:
+        return np.array([d[0], np.nan, d[1], np.nan]), ""
     v, why = _finite_vector(msg.velocity, 2, "velocity")
     if v is None:
         return None, why
     return np.array([d[0], v[0], d[1], v[1]]), ""
 
 
-def state_msg(stamp_ns: int, x: NDArray[np.float64]) -> ShaftState:
+def state_msg(stamp_ns: int, x: NDArray[np.float64], *, with_velocity: bool = True) -> ShaftState:
     msg = ShaftState()
     msg.header.stamp = ns_to_stamp(stamp_ns)
     msg.header.frame_id = FRAME_ID
     msg.displacement = [float(x[0]), float(x[2])]
-    msg.velocity = [float(x[1]), float(x[3])]
+    msg.velocity = [float(x[1]), float(x[3])] if with_velocity else []
     return msg
 
 

@@ -2,24 +2,101 @@
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, Mapping
 
+import numpy as np
 from hb_common.param_spec import SHARED_PARAMETERS, ParamSpec
 from hb_model.bearing import BearingParameters, bearing_model
+from hb_model.valve import ValveModel
+from numpy.typing import NDArray
 
 from hb_controller.control_law import StateFeedbackController
-from hb_controller.design import DEFAULT_INTEGRAL_POLES, PAPER_POLES, DesignSpec, design
+from hb_controller.design import (
+    DEFAULT_INTEGRAL_POLES,
+    DEFAULT_VALVE_POLES,
+    DESIGN_METHODS,
+    PAPER_POLES,
+    DesignSpec,
+    LqrWeights,
+    StateFeedbackDesign,
+    design,
+)
+from hb_controller.design_models import DESIGN_MODELS, design_model
+from hb_controller.estimator import STATE_SOURCES, NoiseSpec, kalman_gain
+
+_LQR, _NOISE = LqrWeights(), NoiseSpec()
 
 CONTROLLER_PARAMETERS = SHARED_PARAMETERS + (
-    ParamSpec("poles", PAPER_POLES, "closed-loop poles of the state, continuous time (mapped to z = exp(p T))",
-              "rad/s", low=-1.0e5, high=-1.0e-6, length=4),
+    ParamSpec("design_method", "pole_placement", "how the gain is designed (discrete, at control_period)",
+              choices=DESIGN_METHODS, read_only=False),
+    ParamSpec("design_model", "bearing",
+              "model the gain is designed on: the bearing alone (pair with the valve driver's "
+              "inverse_model: dynamic) or bearing + valves (pair with inverse_model: static)",
+              choices=DESIGN_MODELS),
+    ParamSpec("state_source", "measured",
+              "measured: the bearing state of /bearing/state (needs its velocity); estimated: a Kalman "
+              "filter on the measured displacements only", choices=STATE_SOURCES),
+    ParamSpec("poles", PAPER_POLES, "pole placement: closed-loop poles of the bearing state, continuous time "
+              "(mapped to z = exp(p T))", "rad/s", low=-1.0e5, high=-1.0e-6, length=4, read_only=False),
+    ParamSpec("valve_poles", DEFAULT_VALVE_POLES,
+              "pole placement on bearing_valves: closed-loop poles of the two valves' modes", "rad/s",
+              low=-1.0e5, high=-1.0e-6, length=4, read_only=False),
     ParamSpec("integral_action", True, "integrate the displacements to remove the steady offset"),
-    ParamSpec("integral_poles", DEFAULT_INTEGRAL_POLES, "closed-loop poles of the two integrators",
-              "rad/s", low=-1.0e5, high=-1.0e-6, length=2),
+    ParamSpec("integral_poles", DEFAULT_INTEGRAL_POLES, "pole placement: closed-loop poles of the two integrators",
+              "rad/s", low=-1.0e5, high=-1.0e-6, length=2, read_only=False),
+    ParamSpec("lqr_displacement_weight", _LQR.displacement, "LQR: Q weight on delta_x and delta_y", "1/m^2",
+              low=0.0, high=1.0e30, read_only=False),
+    ParamSpec("lqr_velocity_weight", _LQR.velocity, "LQR: Q weight on v_x and v_y", "s^2/m^2",
+              low=0.0, high=1.0e30, read_only=False),
+    ParamSpec("lqr_integral_weight", _LQR.integral, "LQR: Q weight on the displacement integrals",
+              "1/(m s)^2", low=0.0, high=1.0e30, read_only=False),
+    ParamSpec("lqr_pressure_weight", _LQR.pressure, "LQR: R weight on dp_x and dp_y (must be > 0)", "1/Pa^2",
+              low=0.0, high=1.0e30, read_only=False),
+    ParamSpec("estimator_force_noise", _NOISE.force,
+              "Kalman filter: standard deviation of the unknown force on each axis, per sample", "N",
+              low=0.0, high=1.0e6, read_only=False),
+    ParamSpec("estimator_displacement_noise", _NOISE.displacement,
+              "Kalman filter: standard deviation of each displacement measurement (must be > 0)", "m",
+              low=0.0, high=1.0e-3, read_only=False),
     ParamSpec("load_feedforward", True,
               "feed the measured load (/bearing/load, the paper's F_d) forward; the state of sample k is then "
               "computed only with the load of the same stamp"),
 )
+"""``integral_action``, ``design_model``, ``state_source`` and ``load_feedforward`` change the
+controller's structure and are fixed at start-up; the design parameters can be set at run
+time (the gain is recomputed, and a request the design refuses is refused)."""
+
+
+@dataclass(frozen=True)
+class ControllerDesign:
+    """Everything the parameters design: the state-feedback gains and the estimator gain."""
+
+    gains: StateFeedbackDesign
+    estimator_gain: NDArray[np.float64] | None
+    estimator_poles: NDArray[np.complex128] | None
+
+
+def design_from_parameters(p: Mapping[str, Any]) -> ControllerDesign:
+    """Design gains (and the Kalman gain for ``state_source: estimated``) from parameters ``p``.
+
+    Raises:
+        ParameterError: a request the design refuses; the message names the parameter.
+    """
+    bearing = bearing_model(BearingParameters(supply_pressure=p["supply_pressure"]))
+    valve = ValveModel(numerator_bar_per_v=tuple(p["valve_numerator"]), denominator=tuple(p["valve_denominator"]))
+    model = design_model(p["design_model"], bearing, valve, p["control_period"])
+    spec = DesignSpec(period=p["control_period"], method=p["design_method"], poles=tuple(p["poles"]),
+                      valve_poles=tuple(p["valve_poles"]), integral_poles=tuple(p["integral_poles"]),
+                      integral_action=p["integral_action"],
+                      lqr=LqrWeights(displacement=p["lqr_displacement_weight"], velocity=p["lqr_velocity_weight"],
+                                     integral=p["lqr_integral_weight"], pressure=p["lqr_pressure_weight"]))
+    gains = design(model, spec)
+    if p["state_source"] == "estimated":
+        M, poles = kalman_gain(model, NoiseSpec(force=p["estimator_force_noise"],
+                                                displacement=p["estimator_displacement_noise"]))
+        return ControllerDesign(gains, M, poles)
+    return ControllerDesign(gains, None, None)
 
 
 def controller_from_parameters(p: Mapping[str, Any]) -> StateFeedbackController:
@@ -28,8 +105,6 @@ def controller_from_parameters(p: Mapping[str, Any]) -> StateFeedbackController:
     Raises:
         ParameterError: a value the design refuses.
     """
-    model = bearing_model(BearingParameters(supply_pressure=p["supply_pressure"]))
-    spec = DesignSpec(period=p["control_period"], poles=tuple(p["poles"]),
-                      integral_poles=tuple(p["integral_poles"]), integral_action=p["integral_action"])
-    return StateFeedbackController(design(model, spec), p["bias_pressure"], p["supply_pressure"],
-                                   load_feedforward=p["load_feedforward"])
+    d = design_from_parameters(p)
+    return StateFeedbackController(d.gains, p["bias_pressure"], p["supply_pressure"],
+                                   load_feedforward=p["load_feedforward"], estimator_gain=d.estimator_gain)

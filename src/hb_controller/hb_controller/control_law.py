@@ -7,8 +7,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from hb_controller.allocation import allocate, check_bias
+from hb_controller.allocation import allocate, check_bias, differential
 from hb_controller.design import StateFeedbackDesign
+from hb_controller.estimator import StateEstimator
 from hb_model.bearing import load_components
 
 
@@ -21,42 +22,60 @@ class PressureCommand:
 
 
 class StateFeedbackController:
-    """dp_k = -K_x x_k - K_z z_k + K_w w_k;  P_k = clip(P_0 + M dp_k, 0, P_s);  z_{k+1} = z_k + T y_k.
+    """dp_k = -K_x x_hat_k - K_z z_k + K_w w_k;  P_k = clip(P_0 + M dp_k, 0, P_s);  z_{k+1} = z_k + T y_k.
 
-    The integrators stop while the command saturates (conditional-integration
-    anti-windup), so a long saturation does not leave a windup overshoot behind.
+    x_hat comes from the estimator (the measured state itself, or a Kalman filter on the
+    displacements); y_k are the measured displacements. The integrators stop while the
+    command saturates (conditional-integration anti-windup), so a long saturation does
+    not leave a windup overshoot behind.
 
     Args:
         gains: the design.
         bias_pressure: P_0 (Pa), in (0, P_s).
         supply_pressure: P_s (Pa).
         load_feedforward: use the measured load w (else w is ignored).
+        estimator_gain: the Kalman gain for ``state_source: estimated``; None uses the
+            measured bearing state.
     """
 
     def __init__(self, gains: StateFeedbackDesign, bias_pressure: float, supply_pressure: float,
-                 *, load_feedforward: bool = True) -> None:
+                 *, load_feedforward: bool = True, estimator_gain: NDArray[np.float64] | None = None) -> None:
         self.gains = gains
         self.bias_pressure = check_bias(bias_pressure, supply_pressure)
         self.supply_pressure = supply_pressure
         self.load_feedforward = load_feedforward
+        self.estimator = StateEstimator(gains.model, estimator_gain)
         self.z = np.zeros(2)
         """Displacement integrals [int delta_x dt, int delta_y dt] (m s)."""
+        self.x_hat = np.zeros(gains.model.n)
+        """The latest x_hat_{k|k} (SI units of the design model's state)."""
 
     def reset(self) -> None:
         self.z = np.zeros(2)
+        self.estimator.reset()
+
+    def retune(self, gains: StateFeedbackDesign, estimator_gain: NDArray[np.float64] | None) -> None:
+        """New gains for the same model; the estimate and the integrals carry over."""
+        if gains.model.n != self.gains.model.n:
+            raise ValueError("retune needs a design on the same model")
+        self.gains = gains
+        self.estimator.set_gain(estimator_gain)
 
     def update(self, x: NDArray[np.float64], load: tuple[float, float] | None = None) -> PressureCommand:
-        """One control step for state x (m, m/s) and load (W (N), theta (rad)).
+        """One control step for measured x (m, m/s) and load (W (N), theta (rad)).
 
-        The caller guarantees x is a finite 4-vector (the node validates messages).
+        The caller guarantees finite displacements x[0], x[2], and finite velocities
+        x[1], x[3] unless the estimator is a Kalman filter (which does not read them).
         """
         g = self.gains
-        dp = -g.K_x @ x - g.K_z @ self.z
-        if self.load_feedforward and load is not None:
-            dp = dp + g.K_w @ load_components(*load)
+        w = load_components(*load) if self.load_feedforward and load is not None else np.zeros(2)
+        x_hat = self.estimator.correct(x)
+        dp = -g.K_x @ x_hat - g.K_z @ self.z + g.K_w @ w
         p_raw = allocate(dp, self.bias_pressure)
         p = np.clip(p_raw, 0.0, self.supply_pressure)
         saturated = bool(np.any(p != p_raw))
         if not saturated:
             self.z = self.z + g.period * x[[0, 2]]
+        self.estimator.predict(x_hat, differential(p), w)
+        self.x_hat = x_hat
         return PressureCommand(pressure=p, saturated=saturated)

@@ -13,19 +13,22 @@ from hb_common.diagnostics import OK, WARN, DiagnosticsPublisher, DropCounter, S
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
 from hb_common.replies import ReplyCache, Verdict
+from hb_model.errors import ParameterError
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState
 from numpy.typing import NDArray
 from rclpy.node import Node
 
-from hb_controller.config import CONTROLLER_PARAMETERS, controller_from_parameters
+from hb_controller.config import CONTROLLER_PARAMETERS, controller_from_parameters, design_from_parameters
 from hb_controller.pairing import StampPairer
 
 
 class SfcController(Node):
     def __init__(self) -> None:
         super().__init__("sfc_controller")
-        self.p = declare_parameters(self, CONTROLLER_PARAMETERS)
+        self.p = declare_parameters(self, CONTROLLER_PARAMETERS, on_change=self.redesign)
         self.law = controller_from_parameters(self.p)
+        self.needs_velocity = self.p["state_source"] == "measured"
+        self.redesigns = 0
         self.pairer: StampPairer[NDArray[np.float64], tuple[float, float]] = StampPairer()
         self.dropped = DropCounter()
         self.commands = 0
@@ -37,12 +40,29 @@ class SfcController(Node):
         self.sub_load = (self.create_subscription(BearingLoad, topics.LOAD, self.on_load, qos.RIG_DATA)
                          if self.p["load_feedforward"] else None)
         self.diagnostics = DiagnosticsPublisher(self, self.report)
-        poles = np.log(self.law.gains.closed_loop_poles.astype(complex)) / self.p["control_period"]
-        self.get_logger().info("sfc_controller: closed-loop poles (rad/s) "
-                               + ", ".join(f"{p.real:.3f}" for p in sorted(poles, key=lambda p: p.real)))
+        self.log_design()
+
+    def log_design(self) -> None:
+        poles = self.law.gains.closed_loop_poles_continuous
+        self.get_logger().info(f"sfc_controller: {self.p['design_method']} on '{self.p['design_model']}', state "
+                               f"{self.p['state_source']}; closed-loop poles (rad/s) "
+                               + ", ".join(f"{p.real:.3f}" + (f"{p.imag:+.3f}j" if p.imag else "") for p in poles))
+
+    def redesign(self, changed: dict) -> str | None:
+        """Recompute the gains for a parameter change; a refused design keeps the running gain."""
+        values = {**self.p, **changed}
+        try:
+            d = design_from_parameters(values)
+        except ParameterError as err:
+            return str(err)
+        self.law.retune(d.gains, d.estimator_gain)
+        self.p = values
+        self.redesigns += 1
+        self.log_design()
+        return None
 
     def on_state(self, msg: ShaftState) -> None:
-        x, why = messages.state_from_msg(msg)
+        x, why = messages.state_from_msg(msg, require_velocity=self.needs_velocity)
         if x is None:
             self.dropped.drop(why)
             return
@@ -81,6 +101,8 @@ class SfcController(Node):
 
     def report(self) -> StatusReport:
         values = {"commands": self.commands, "saturated_commands": self.saturations, "repeats": self.replies.repeats,
+                  "design": f"{self.p['design_method']} on {self.p['design_model']}, state {self.p['state_source']}",
+                  "redesigns": self.redesigns,
                   "links_matched": self.links_matched(), **self.dropped.values("input")}
         if self.dropped.total:
             return WARN, f"{self.dropped.total} invalid input messages dropped", values

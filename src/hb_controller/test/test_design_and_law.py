@@ -5,6 +5,7 @@ import pytest
 from hb_controller.allocation import ALLOCATION_MATRIX, allocate, differential
 from hb_controller.control_law import StateFeedbackController
 from hb_controller.design import PAPER_POLES, DesignSpec, design
+from hb_controller.design_models import design_model
 from hb_controller.pairing import StampPairer
 from hb_model.bearing import bearing_model
 from hb_model.errors import ParameterError
@@ -17,8 +18,12 @@ from hb_valve_driver.inverse_valve import InverseValveBank
 T, PS, P0 = 1e-3, 3.0e6, 1.5e6
 
 
+def bearing_design(spec: DesignSpec):
+    return design(design_model("bearing", bearing_model(), ValveModel(), T), spec)
+
+
 def test_poles_are_placed_in_discrete_time():
-    g = design(bearing_model(), DesignSpec())
+    g = bearing_design(DesignSpec())
     want = np.exp(np.array(PAPER_POLES + (-60.0, -60.001)) * T)
     got = np.sort(g.closed_loop_poles.real)
     assert np.max(np.abs(g.closed_loop_poles.imag)) < 1e-6
@@ -39,7 +44,7 @@ def test_allocation_is_symmetric_minimum_norm_and_keeps_the_flow():
 
 def test_feedforward_cancels_the_load_in_the_discrete_model():
     m = bearing_model()
-    g = design(m, DesignSpec())
+    g = bearing_design(DesignSpec())
     _, Gamma = zoh(m.A, np.hstack([m.B @ ALLOCATION_MATRIX, m.E]), T)
     w = np.array([81.9, 57.4])
     assert np.allclose(Gamma[:, :2] @ (g.K_w @ w) + Gamma[:, 2:] @ w, 0.0, atol=1e-18)
@@ -47,7 +52,7 @@ def test_feedforward_cancels_the_load_in_the_discrete_model():
 
 def _closed_loop(spec: DesignSpec, feedforward: bool, steps: int = 1000):
     sim = BearingSimulator(T, P0, load=StepLoad())
-    law = StateFeedbackController(design(bearing_model(), spec), P0, PS, load_feedforward=feedforward)
+    law = StateFeedbackController(bearing_design(spec), P0, PS, load_feedforward=feedforward)
     bank = InverseValveBank(ValveModel(), T, 2000.0, (0.0, 10.0))
     x, p = [], []
     for _ in range(steps):
@@ -75,7 +80,7 @@ def test_pure_state_feedback_leaves_an_offset_under_constant_load():
 
 
 def test_saturation_holds_the_integrators():
-    law = StateFeedbackController(design(bearing_model(), DesignSpec()), P0, PS)
+    law = StateFeedbackController(bearing_design(DesignSpec()), P0, PS)
     cmd = law.update(np.array([1e-3, 0.0, 0.0, 0.0]))     # 1 mm: far beyond the pressure range
     assert cmd.saturated and cmd.pressure.min() == 0.0 and cmd.pressure.max() == PS
     assert np.all(law.z == 0.0)

@@ -19,7 +19,7 @@ from hb_plant.config import PLANT_PARAMETERS
 from hb_experiments.analysis import plot_step_run, step_metrics, write_metrics
 from hb_experiments.bag import read_series
 from hb_experiments.graph_run import RunFailed, run_graph
-from hb_experiments.reference import node_parameters
+from hb_common.param_files import node_parameters
 
 
 def config_files() -> list[Path]:

@@ -67,12 +67,109 @@ class RotatingLoad:
         return self.magnitude, self.angle + 2.0 * math.pi * self.frequency * (t - self.start)
 
 
-LOAD_PROFILES: dict[str, type] = {"none": NoLoad, "step": StepLoad, "rotating": RotatingLoad}
+@dataclass(frozen=True)
+class MillingLoad:
+    """Cutting-force pulses: W during the first ``duty_cycle`` of every tooth period.
+
+    A milling cutter with z teeth at n rev/s loads the spindle bearing with one pulse
+    per tooth engagement, at the tooth-passing frequency f = z n (Hz), in a direction
+    fixed by the feed (``angle``), from ``start`` for ``duration``.
+    """
+
+    magnitude: float = 100.0
+    angle: float = math.radians(35.0)
+    start: float = 0.1
+    duration: float = 0.5
+    frequency: float = 50.0
+    duty_cycle: float = 0.3
+
+    def __post_init__(self) -> None:
+        require_range("load_magnitude", self.magnitude, 0.0, math.inf, high_open=True)
+        require_range("load_frequency", self.frequency, 0.0, math.inf, low_open=True, high_open=True)
+        require_range("load_duty_cycle", self.duty_cycle, 0.0, 1.0, low_open=True)
+
+    def at(self, t: float) -> tuple[float, float]:
+        if not self.start <= t < self.start + self.duration:
+            return 0.0, self.angle
+        phase = ((t - self.start) * self.frequency) % 1.0
+        return (self.magnitude if phase < self.duty_cycle else 0.0), self.angle
 
 
-def make_load_profile(name: str, *, magnitude: float, angle: float, start: float,
-                      duration: float, frequency: float) -> LoadProfile:
-    """Build the profile named ``name`` from the plant's load parameters.
+@dataclass(frozen=True)
+class UnbalanceLoad:
+    """Rotating unbalance: W = m e omega^2, turning with the shaft at omega (rad/s).
+
+    ``mass_eccentricity`` is m e (kg m), ``speed`` the shaft speed omega (rad/s), ``angle``
+    the unbalance's angle at ``start``.
+    """
+
+    mass_eccentricity: float = 1.0e-3
+    speed: float = 3000.0 * 2.0 * math.pi / 60.0
+    angle: float = 0.0
+    start: float = 0.1
+    duration: float = 0.5
+
+    def __post_init__(self) -> None:
+        require_range("unbalance_mass_eccentricity", self.mass_eccentricity, 0.0, math.inf, high_open=True)
+        require_range("shaft_speed_rpm", self.speed, 0.0, math.inf, high_open=True)
+
+    @property
+    def magnitude(self) -> float:
+        """m e omega^2 (N)."""
+        return self.mass_eccentricity * self.speed**2
+
+    def at(self, t: float) -> tuple[float, float]:
+        if not self.start <= t < self.start + self.duration:
+            return 0.0, self.angle
+        return self.magnitude, self.angle + self.speed * (t - self.start)
+
+
+@dataclass(frozen=True)
+class RampLoad:
+    """W rising linearly from 0 at ``start`` to ``magnitude`` at ``start + duration``, then held."""
+
+    magnitude: float = 100.0
+    angle: float = math.radians(35.0)
+    start: float = 0.1
+    duration: float = 0.5
+
+    def __post_init__(self) -> None:
+        require_range("load_magnitude", self.magnitude, 0.0, math.inf, high_open=True)
+        require_range("load_duration", self.duration, 0.0, math.inf, low_open=True, high_open=True)
+
+    def at(self, t: float) -> tuple[float, float]:
+        ramp = min(max((t - self.start) / self.duration, 0.0), 1.0)
+        return self.magnitude * ramp, self.angle
+
+
+LOAD_PROFILES: dict[str, type] = {"none": NoLoad, "step": StepLoad, "rotating": RotatingLoad,
+                                  "milling": MillingLoad, "unbalance": UnbalanceLoad, "ramp": RampLoad}
+
+
+@dataclass(frozen=True)
+class LoadSettings:
+    """Every load parameter of the plant, SI (the ``load_*`` parameters after unit conversion)."""
+
+    magnitude: float = 100.0
+    """W (N)"""
+    angle: float = math.radians(35.0)
+    """theta (rad)"""
+    start: float = 0.1
+    """s"""
+    duration: float = 0.5
+    """s"""
+    frequency: float = 10.0
+    """rotation ('rotating') or tooth-passing ('milling') frequency (Hz)"""
+    duty_cycle: float = 0.3
+    """fraction of a tooth period the tooth cuts ('milling')"""
+    mass_eccentricity: float = 1.0e-3
+    """m e of the unbalance (kg m)"""
+    shaft_speed: float = 3000.0 * 2.0 * math.pi / 60.0
+    """omega (rad/s)"""
+
+
+def make_load_profile(name: str, s: LoadSettings) -> LoadProfile:
+    """Build the profile named ``name`` from the plant's load settings.
 
     Raises:
         ParameterError: unknown name or a value out of range.
@@ -80,7 +177,16 @@ def make_load_profile(name: str, *, magnitude: float, angle: float, start: float
     if name == "none":
         return NoLoad()
     if name == "step":
-        return StepLoad(magnitude=magnitude, angle=angle, start=start, duration=duration)
+        return StepLoad(magnitude=s.magnitude, angle=s.angle, start=s.start, duration=s.duration)
     if name == "rotating":
-        return RotatingLoad(magnitude=magnitude, angle=angle, start=start, duration=duration, frequency=frequency)
+        return RotatingLoad(magnitude=s.magnitude, angle=s.angle, start=s.start, duration=s.duration,
+                            frequency=s.frequency)
+    if name == "milling":
+        return MillingLoad(magnitude=s.magnitude, angle=s.angle, start=s.start, duration=s.duration,
+                           frequency=s.frequency, duty_cycle=s.duty_cycle)
+    if name == "unbalance":
+        return UnbalanceLoad(mass_eccentricity=s.mass_eccentricity, speed=s.shaft_speed, angle=s.angle,
+                             start=s.start, duration=s.duration)
+    if name == "ramp":
+        return RampLoad(magnitude=s.magnitude, angle=s.angle, start=s.start, duration=s.duration)
     raise ParameterError("load_profile", name, f"one of {sorted(LOAD_PROFILES)}")

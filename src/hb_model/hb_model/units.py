@@ -17,3 +17,7 @@ def bar_to_pa(p_bar: float) -> float:
 
 def deg_to_rad(angle_deg: float) -> float:
     return math.radians(angle_deg)
+
+
+def rpm_to_rad_per_s(speed_rpm: float) -> float:
+    return speed_rpm * 2.0 * math.pi / 60.0

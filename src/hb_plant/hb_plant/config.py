@@ -12,8 +12,8 @@ from typing import Any, Mapping
 
 from hb_common.param_spec import SHARED_PARAMETERS, ParamSpec
 from hb_model.bearing import BearingParameters
-from hb_model.load_profiles import LOAD_PROFILES, StepLoad, make_load_profile
-from hb_model.units import deg_to_rad
+from hb_model.load_profiles import LOAD_PROFILES, LoadSettings, StepLoad, make_load_profile
+from hb_model.units import deg_to_rad, rpm_to_rad_per_s
 from hb_model.valve import ValveModel
 
 from hb_plant.simulator import BearingSimulator, SensorNoise
@@ -40,13 +40,23 @@ PLANT_PARAMETERS = SHARED_PARAMETERS + (
               low=-360.0, high=360.0),
     ParamSpec("load_start", _STEP.start, "time the load is applied", "s", low=0.0, high=1.0e6),
     ParamSpec("load_duration", _STEP.duration, "how long the load is applied", "s", low=0.0, high=1.0e6),
-    ParamSpec("load_frequency", 10.0, "rotation frequency of the 'rotating' (unbalance) profile", "Hz",
-              low=0.0, high=1.0e4),
+    ParamSpec("load_frequency", 10.0,
+              "'rotating': rotation frequency of the load; 'milling': tooth-passing frequency (teeth x rev/s)",
+              "Hz", low=0.0, high=1.0e4),
+    ParamSpec("load_duty_cycle", 0.3, "'milling': fraction of each tooth period during which the tooth cuts",
+              low=0.01, high=1.0),
+    ParamSpec("unbalance_mass_eccentricity", 1.0e-3,
+              "'unbalance': m e of the rotating unbalance; the load is m e omega^2", "kg m", low=0.0, high=10.0),
+    ParamSpec("shaft_speed_rpm", 3000.0, "'unbalance': shaft speed (converted to rad/s at start-up)", "rpm",
+              low=0.0, high=1.0e5),
     ParamSpec("noise_displacement_std", 0.0, "displacement sensor noise, standard deviation", "m",
               low=0.0, high=1.0e-3),
     ParamSpec("noise_velocity_std", 0.0, "velocity sensor noise, standard deviation", "m/s", low=0.0, high=1.0),
     ParamSpec("noise_pressure_std", 0.0, "pressure sensor noise, standard deviation", "Pa", low=0.0, high=1.0e6),
     ParamSpec("noise_seed", 0, "seed of the sensor-noise generator", low=0, high=2_000_000_000),
+    ParamSpec("publish_velocity", True,
+              "publish the shaft velocity in /bearing/state; false leaves it empty, as on the real rig, "
+              "whose sensors measure displacement only (the controller then needs state_source: estimated)"),
 )
 
 
@@ -59,9 +69,10 @@ def simulator_from_parameters(p: Mapping[str, Any]) -> BearingSimulator:
     bearing = BearingParameters(supply_pressure=p["supply_pressure"])
     valve = ValveModel(numerator_bar_per_v=tuple(p["valve_numerator"]),
                        denominator=tuple(p["valve_denominator"]))
-    load = make_load_profile(p["load_profile"], magnitude=p["load_magnitude"],
-                             angle=deg_to_rad(p["load_angle_deg"]), start=p["load_start"],
-                             duration=p["load_duration"], frequency=p["load_frequency"])
+    load = make_load_profile(p["load_profile"], LoadSettings(
+        magnitude=p["load_magnitude"], angle=deg_to_rad(p["load_angle_deg"]), start=p["load_start"],
+        duration=p["load_duration"], frequency=p["load_frequency"], duty_cycle=p["load_duty_cycle"],
+        mass_eccentricity=p["unbalance_mass_eccentricity"], shaft_speed=rpm_to_rad_per_s(p["shaft_speed_rpm"])))
     noise = SensorNoise(displacement=p["noise_displacement_std"], velocity=p["noise_velocity_std"],
                         pressure=p["noise_pressure_std"], seed=p["noise_seed"])
     return BearingSimulator(p["control_period"], p["bias_pressure"], bearing=bearing, valve=valve,

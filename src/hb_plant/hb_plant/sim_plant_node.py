@@ -75,7 +75,7 @@ class SimPlant(Node):
             self.pub_clock.publish(ClockMsg(clock=messages.ns_to_stamp(stamp_ns)))
         self.pub_load.publish(messages.load_msg(stamp_ns, m.load))
         self.pub_pressure.publish(messages.pressure_msg(stamp_ns, m.pressure))
-        self.pub_state.publish(messages.state_msg(stamp_ns, m.state))
+        self.pub_state.publish(messages.state_msg(stamp_ns, m.state, with_velocity=self.p["publish_velocity"]))
 
     # -- lockstep -----------------------------------------------------------------
     def links_matched(self) -> bool:

@@ -5,7 +5,7 @@ import pytest
 import scipy.linalg
 from hb_model.bearing import bearing_model
 from hb_model.errors import ParameterError
-from hb_model.load_profiles import StepLoad, make_load_profile
+from hb_model.load_profiles import LoadSettings, StepLoad, make_load_profile
 from hb_model.valve import ValveModel
 from hb_plant.simulator import BearingSimulator, SensorNoise
 
@@ -74,4 +74,4 @@ def test_bad_configuration_is_refused_naming_the_parameter():
     with pytest.raises(ParameterError, match="bias_pressure"):
         BearingSimulator(T, 5e6)
     with pytest.raises(ParameterError, match="load_profile"):
-        make_load_profile("earthquake", magnitude=1, angle=0, start=0, duration=1, frequency=1)
+        make_load_profile("earthquake", LoadSettings())

@@ -8,11 +8,15 @@ from hb_common.param_spec import SHARED_PARAMETERS, ParamSpec
 from hb_model.errors import ParameterError
 from hb_model.valve import ValveModel
 
-from hb_valve_driver.inverse_valve import InverseValveBank
+from hb_valve_driver.inverse_valve import INVERSE_MODELS, InverseValveBank
 
 VALVE_DRIVER_PARAMETERS = SHARED_PARAMETERS + (
     ParamSpec("rolloff_corner", 2000.0, "corner w_c of the low-pass that makes the inverse valve proper",
               "rad/s", low=1.0, high=1.0e6),
+    ParamSpec("inverse_model", "dynamic",
+              "dynamic: invert the valve model G(s) (with the roll-off), so pressures follow their commands; "
+              "static: invert only its DC gain G(0), leaving the valve dynamics to a controller designed on "
+              "bearing_valves", choices=INVERSE_MODELS),
     ParamSpec("voltage_min", 0.0, "lowest valve input voltage", "V", low=-100.0, high=100.0),
     ParamSpec("voltage_max", 10.0, "highest valve input voltage", "V", low=-100.0, high=100.0),
     ParamSpec("watchdog_timeout", 0.05,
@@ -31,4 +35,5 @@ def valve_bank_from_parameters(p: Mapping[str, Any]) -> InverseValveBank:
     if not p["voltage_min"] < p["voltage_max"]:
         raise ParameterError("voltage_max", p["voltage_max"], f"> voltage_min = {p['voltage_min']:g} V")
     valve = ValveModel(numerator_bar_per_v=tuple(p["valve_numerator"]), denominator=tuple(p["valve_denominator"]))
-    return InverseValveBank(valve, p["control_period"], p["rolloff_corner"], (p["voltage_min"], p["voltage_max"]))
+    return InverseValveBank(valve, p["control_period"], p["rolloff_corner"], (p["voltage_min"], p["voltage_max"]),
+                            inverse_model=p["inverse_model"])

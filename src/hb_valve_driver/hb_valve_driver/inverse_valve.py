@@ -10,6 +10,9 @@ response: in series with the ZOH-sampled valve, a pressure step is followed in o
 period without overshoot, where a ZOH-discretised H overshoots by ~30 % at
 w_c = 2000 rad/s (``test_inverse_valve`` measures both). Voltages are then clamped
 to the valve's input range.
+
+``inverse_model: static`` replaces H by the DC inverse 1/G(0): the valve's dynamics
+are then left in the loop, for a controller designed on the bearing + valve model.
 """
 
 from __future__ import annotations
@@ -22,6 +25,7 @@ from hb_model.errors import ParameterError, require_range
 from hb_model.valve import ValveModel
 
 N_VALVES = 4
+INVERSE_MODELS = ("dynamic", "static")
 
 
 def inverse_transfer_function(valve: ValveModel, rolloff_corner: float) -> control.TransferFunction:
@@ -45,20 +49,27 @@ class InverseValveBank:
         period: command period T (s).
         rolloff_corner: w_c (rad/s).
         voltage_limits: (v_min, v_max) of the valves' input (V).
+        inverse_model: ``dynamic`` (H above) or ``static`` (1/G(0)).
     """
 
     def __init__(self, valve: ValveModel, period: float, rolloff_corner: float,
-                 voltage_limits: tuple[float, float]) -> None:
+                 voltage_limits: tuple[float, float], inverse_model: str = "dynamic") -> None:
+        if inverse_model not in INVERSE_MODELS:
+            raise ParameterError("inverse_model", inverse_model, f"one of {list(INVERSE_MODELS)}")
         v_min, v_max = voltage_limits
         if not (np.isfinite(v_min) and np.isfinite(v_max) and v_min < v_max):
             raise ParameterError("voltage_limits", list(voltage_limits), "finite [v_min, v_max] with v_min < v_max")
         self.voltage_limits = (float(v_min), float(v_max))
         self.valve = valve
-        H = control.c2d(control.ss(inverse_transfer_function(valve, rolloff_corner)), period, "tustin")
-        self._Phi, self._Gamma = np.asarray(H.A), np.asarray(H.B)[:, 0]
-        self._C, self._D = np.asarray(H.C)[0], float(np.asarray(H.D)[0, 0])
-        # State per unit constant input, to settle the filters: x = Phi x + Gamma u.
-        self._x_per_unit = np.linalg.solve(np.eye(self._Phi.shape[0]) - self._Phi, self._Gamma)
+        if inverse_model == "dynamic":
+            H = control.c2d(control.ss(inverse_transfer_function(valve, rolloff_corner)), period, "tustin")
+            self._Phi, self._Gamma = np.asarray(H.A), np.asarray(H.B)[:, 0]
+            self._C, self._D = np.asarray(H.C)[0], float(np.asarray(H.D)[0, 0])
+            # State per unit constant input, to settle the filters: x = Phi x + Gamma u.
+            self._x_per_unit = np.linalg.solve(np.eye(self._Phi.shape[0]) - self._Phi, self._Gamma)
+        else:       # a pure gain: no filter state
+            self._Phi, self._Gamma, self._C = np.zeros((0, 0)), np.zeros(0), np.zeros(0)
+            self._D, self._x_per_unit = 1.0 / valve.dc_gain, np.zeros(0)
         self._x = np.zeros((N_VALVES, self._Phi.shape[0]))
         self.initialised = False
 

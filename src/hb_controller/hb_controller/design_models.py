@@ -1,0 +1,110 @@
+"""The plant models a controller is designed on, discretised at the control period.
+
+Two models, chosen by the ``design_model`` parameter:
+
+- ``bearing``: the paper's model (Eq. 5-7) alone, input the two differential recess
+  pressures dp (see ``allocation``). Right when the valve driver's dynamic inverse
+  (``inverse_model: dynamic``) makes the valves follow their pressure commands.
+- ``bearing_valves``: the bearing in series with the valves (Eq. 12), the paper's
+  "future work". With a symmetric allocation and four identical valves only the
+  differential valve modes move the shaft (the common modes are uncontrollable from
+  dp and invisible in the displacements), so the model adds one valve per axis:
+  dp_actual = G_n(s) dp_command with G_n = G / G(0). This is exact when the valve
+  driver applies the static inverse V = P / G(0) (``inverse_model: static``).
+
+State order: [delta_x, v_x, delta_y, v_y] (m, m/s), then the valve states of the x
+and y axes (Pa-scaled realisation of G_n; two each for Eq. 12).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import control
+import numpy as np
+from numpy.typing import NDArray
+from scipy.linalg import block_diag, matrix_balance
+
+from hb_controller.allocation import ALLOCATION_MATRIX
+from hb_model.bearing import BearingModel
+from hb_model.errors import ParameterError
+from hb_model.sampling import zoh
+from hb_model.valve import ValveModel
+
+DESIGN_MODELS = ("bearing", "bearing_valves")
+N_BEARING_STATES = 4
+
+
+@dataclass(frozen=True)
+class DesignModel:
+    """dx/dt = A x + B_u dp + B_w w;  x_{k+1} = Phi x_k + Gamma_u dp_k + Gamma_w w_k;  y = C x.
+
+    Shapes: A, Phi (n, n); B_u, Gamma_u (n, 2) per Pa of dp; B_w, Gamma_w (n, 2) per N
+    of load w = W [cos, sin]; C (2, n) gives the displacements (m).
+    """
+
+    name: str
+    period: float
+    A: NDArray[np.float64]
+    B_u: NDArray[np.float64]
+    B_w: NDArray[np.float64]
+    C: NDArray[np.float64]
+    Phi: NDArray[np.float64]
+    Gamma_u: NDArray[np.float64]
+    Gamma_w: NDArray[np.float64]
+
+    @property
+    def n(self) -> int:
+        """Number of states."""
+        return self.A.shape[0]
+
+
+def design_model(name: str, bearing: BearingModel, valve: ValveModel, period: float) -> DesignModel:
+    """Build the model ``name`` (one of DESIGN_MODELS) and discretise it by ZOH at ``period`` (s).
+
+    Raises:
+        ParameterError: unknown model name.
+    """
+    B_dp = bearing.B @ ALLOCATION_MATRIX
+    if name == "bearing":
+        A, B_u, B_w, C = bearing.A, B_dp, bearing.E, bearing.C
+    elif name == "bearing_valves":
+        g = control.ss(valve.transfer_function / valve.dc_gain)     # G_n: unit DC gain
+        Av, Bv, Cv = (np.asarray(m, float) for m in (g.A, g.B, g.C))
+        Av2, Bv2, Cv2 = block_diag(Av, Av), block_diag(Bv, Bv), block_diag(Cv, Cv)
+        nv = Av2.shape[0]
+        A = np.block([[bearing.A, B_dp @ Cv2], [np.zeros((nv, N_BEARING_STATES)), Av2]])
+        B_u = np.vstack([np.zeros((N_BEARING_STATES, 2)), Bv2])
+        B_w = np.vstack([bearing.E, np.zeros((nv, 2))])
+        C = np.hstack([bearing.C, np.zeros((2, nv))])
+    else:
+        raise ParameterError("design_model", name, f"one of {list(DESIGN_MODELS)}")
+    Phi, Gamma = zoh(A, np.hstack([B_u, B_w]), period)
+    return DesignModel(name=name, period=period, A=A, B_u=B_u, B_w=B_w, C=C,
+                       Phi=Phi, Gamma_u=Gamma[:, :2], Gamma_w=Gamma[:, 2:])
+
+
+def uncontrollable_modes(Phi: NDArray[np.float64], Gamma: NDArray[np.float64],
+                         tol: float = 1e-13) -> list[complex]:
+    """Eigenvalues of Phi that Gamma cannot move (PBH test on a balanced, input-scaled pair).
+
+    The rig's matrices span many decades (metres against pascals), so the pair is first
+    balanced (a similarity, which keeps controllability) and each input scaled to unit norm.
+    Even so, weakly coupled modes of the bearing + valve model reach relative singular
+    values of 1e-12, so only a structural loss (a pole-zero cancellation, ~1e-16) counts.
+    """
+    _, (scale, _) = matrix_balance(Phi, permute=False, separate=True)
+    Phi_b = Phi * scale[None, :] / scale[:, None]
+    Gamma_b = Gamma / scale[:, None]
+    Gamma_b = Gamma_b / np.maximum(np.linalg.norm(Gamma_b, axis=0), np.finfo(float).tiny)
+    modes = []
+    for lam in np.linalg.eigvals(Phi_b):
+        sv = np.linalg.svd(np.hstack([lam * np.eye(Phi.shape[0]) - Phi_b, Gamma_b]), compute_uv=False)
+        if sv[-1] < tol * sv[0]:
+            modes.append(complex(lam))
+    return modes
+
+
+def unobservable_modes(Phi: NDArray[np.float64], C: NDArray[np.float64], tol: float = 1e-13) -> list[complex]:
+    """Eigenvalues of Phi that the outputs C x do not show (the dual PBH test)."""
+    return uncontrollable_modes(Phi.T, C.T, tol)

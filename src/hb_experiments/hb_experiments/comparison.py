@@ -1,0 +1,264 @@
+"""Every controller design against every disturbance case, in process (no ROS import).
+
+    ros2 run hb_experiments compare_controllers --out docs      # or python -m hb_experiments.comparison
+
+Runs the plant, controller and valve-driver cores (``reference.run_in_process``, the
+loop the lockstep graph reproduces to 1e-9) for each design in ``DESIGNS`` and each
+case in ``CASES``, and writes ``controller_comparison.md`` / ``.csv`` and one plot per
+case into the output folder. Deterministic: the same code gives the same table, so the
+docs' copy is kept generated (a test compares it with a fresh run).
+
+Metrics are taken on the simulated shaft's true state (not the noisy measurement):
+
+- peak and RMS eccentricity e = |(delta_x, delta_y)| over the run (um);
+- 2 % settling after the load goes on and off: the time from the edge until e stays
+  within 2 % of its largest deviation from its final value in that segment (final =
+  mean over the segment's last 10 %); "-" for a case without that edge, "no" if it
+  never settles before the next edge;
+- steady offset: mean e over the last 10 % of the load window (um);
+- peak |P_i - P_0| of the recess pressures (bar), and the time any pressure command
+  or valve voltage sat on its limit (ms).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+from hb_common.param_files import node_parameters
+from hb_plant.config import PLANT_PARAMETERS
+from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS
+from numpy.typing import NDArray
+
+from hb_experiments.analysis import settling_time
+from hb_experiments.reference import LoopRecord, run_in_process
+
+UM_PER_M, BAR_PER_PA = 1.0e6, 1.0e-5
+SETTLING_BAND = 0.02
+
+
+@dataclass(frozen=True)
+class Design:
+    """A controller configuration: overrides of the controller's and valve driver's parameters."""
+
+    name: str
+    description: str
+    controller: Mapping[str, Any] = field(default_factory=dict)
+    valve_driver: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Case:
+    """A disturbance case: overrides of the plant's parameters, and its length."""
+
+    name: str
+    description: str
+    plant: Mapping[str, Any]
+    steps: int = 1000
+
+
+_NO_FF = {"load_feedforward": False}
+_LQR = {"design_method": "lqr"}
+_FULL = {"design_model": "bearing_valves"}
+_STATIC = {"inverse_model": "static"}
+_KF = {"state_source": "estimated"}
+
+DESIGNS: tuple[Design, ...] = (
+    Design("paper_sfc", "the paper: pole placement at -84 rad/s, no integral, no feedforward",
+           {"integral_action": False, **_NO_FF}),
+    Design("pp_integral", "pole placement + integral action", _NO_FF),
+    Design("pp_integral_ff", "pole placement + integral + load feedforward (hbrig's default)"),
+    Design("lqr_integral", "discrete LQR + integral action", {**_LQR, **_NO_FF}),
+    Design("lqr_integral_ff", "discrete LQR + integral + load feedforward", _LQR),
+    Design("lqr_kalman", "LQR + integral, Kalman filter on the displacements only", {**_LQR, **_NO_FF, **_KF}),
+    Design("lqr_full_model", "LQR on bearing + valves, static valve inverse", {**_LQR, **_NO_FF, **_FULL}, _STATIC),
+    Design("lqr_full_model_kalman", "LQR on bearing + valves, Kalman filter, static valve inverse",
+           {**_LQR, **_NO_FF, **_FULL, **_KF}, _STATIC),
+    Design("lqr_bearing_static", "LQR on the bearing alone with the static valve inverse (valve lag ignored)",
+           {**_LQR, **_NO_FF}, _STATIC),
+)
+
+_STEP = {"load_profile": "step", "load_magnitude": 100.0, "load_angle_deg": 35.0,
+         "load_start": 0.1, "load_duration": 0.5}
+_NOISE = {"noise_displacement_std": 5.0e-8, "noise_velocity_std": 7.0e-5, "noise_seed": 1}
+
+CASES: tuple[Case, ...] = (
+    Case("step", "the paper's Figure 7: 100 N at 35 deg from 0.1 s to 0.6 s", _STEP),
+    Case("step_noisy", "the step with sensor noise: 50 nm on displacement, 70 um/s on velocity",
+         {**_STEP, **_NOISE}),
+    Case("step_valve_mismatch", "the step on a plant whose valves differ from the model: DC gain 20 % lower, "
+         "fast pole at -565 rad/s instead of -943 (G = (1584.4 s + 2692.6) / (s^2 + 566.3 s + 679.6))",
+         {**_STEP, "valve_numerator": [1584.4, 2692.6], "valve_denominator": [1.0, 566.3, 679.6]}),
+    Case("milling", "milling: 100 N pulses at 50 Hz tooth passing, 30 % duty, 0.1 s to 0.6 s",
+         {**_STEP, "load_profile": "milling", "load_frequency": 50.0, "load_duty_cycle": 0.3}),
+    Case("unbalance", "rotating unbalance m e = 1e-3 kg m at 3000 rpm (98.7 N), 0.1 s to 0.6 s",
+         {**_STEP, "load_profile": "unbalance", "unbalance_mass_eccentricity": 1.0e-3, "shaft_speed_rpm": 3000.0}),
+    Case("ramp", "slow ramp: 0 to 100 N over 0.5 s from 0.1 s, then held", {**_STEP, "load_profile": "ramp"}),
+)
+
+COLUMNS = ("design", "case", "peak_um", "rms_um", "settle_on_ms", "settle_off_ms", "offset_um",
+           "peak_dp_bar", "saturated_ms")
+HEADERS = ("design", "case", "peak e (um)", "RMS e (um)", "2 % settling, load on (ms)",
+           "2 % settling, load off (ms)", "steady offset (um)", "peak abs(P - P_0) (bar)", "saturated (ms)")
+
+
+def _segment_settling(t: NDArray[np.float64], e: NDArray[np.float64], t0: float, t1: float) -> float | None:
+    window = (t >= t0) & (t < t1)
+    ew = e[window]
+    tail = ew[-max(1, ew.size // 10):]
+    final = float(tail.mean())
+    deviation = np.abs(e - final)
+    band = SETTLING_BAND * float(deviation[window].max())
+    return settling_time(t, deviation, t0, t1, band)
+
+
+def case_metrics(record: LoopRecord, plant: Mapping[str, Any], driver: Mapping[str, Any]) -> dict[str, Any]:
+    """The comparison's metrics of one run (see the module docstring)."""
+    t = record.time
+    e = np.hypot(record.true_state[:, 0], record.true_state[:, 2])
+    start, duration = plant["load_start"], plant["load_duration"]
+    stop, t_end = start + duration, float(t[-1]) + 1e-12
+    edges_off = plant["load_profile"] in ("step", "milling", "unbalance")
+    on = _segment_settling(t, e, start, stop if edges_off else t_end) if plant["load_profile"] == "step" else None
+    off = _segment_settling(t, e, stop, t_end) if edges_off and stop < t_end else None
+    load_end = stop if edges_off else t_end
+    in_load = (t >= start + 0.9 * (load_end - start)) & (t < load_end)
+    p0, ps = plant["bias_pressure"], plant["supply_pressure"]
+    cmd, v = record.pressure_command, record.voltage
+    saturated = (np.any((cmd <= 0.0) | (cmd >= ps), axis=1)
+                 | np.any((v <= driver["voltage_min"]) | (v >= driver["voltage_max"]), axis=1))
+    return {"peak_um": float(e.max()) * UM_PER_M, "rms_um": float(np.sqrt(np.mean(e**2))) * UM_PER_M,
+            "settle_on_ms": on, "settle_off_ms": off,
+            "offset_um": float(e[in_load].mean()) * UM_PER_M,
+            "peak_dp_bar": float(np.abs(record.recess_pressure - p0).max()) * BAR_PER_PA,
+            "saturated_ms": float(np.count_nonzero(saturated)) * plant["control_period"] * 1e3,
+            "_on_edge": plant["load_profile"] == "step", "_off_edge": edges_off}
+
+
+@dataclass
+class Result:
+    design: Design
+    case: Case
+    record: LoopRecord
+    metrics: dict[str, Any]
+
+
+def run_comparison(files: Sequence[Path], designs: Sequence[Design] = DESIGNS,
+                   cases: Sequence[Case] = CASES) -> list[Result]:
+    """Run every design against every case, in process."""
+    results = []
+    for case in cases:
+        plant = node_parameters(files, "sim_plant", PLANT_PARAMETERS, **case.plant)
+        for d in designs:
+            driver = node_parameters(files, "valve_driver", VALVE_DRIVER_PARAMETERS, **d.valve_driver)
+            record = run_in_process(files, case.steps, controller=d.controller, valve_driver=d.valve_driver,
+                                    **case.plant)
+            results.append(Result(d, case, record, case_metrics(record, plant, driver)))
+    return results
+
+
+def _cell(m: dict[str, Any], key: str) -> str:
+    value = m[key]
+    if key in ("settle_on_ms", "settle_off_ms"):
+        if not m["_on_edge" if key == "settle_on_ms" else "_off_edge"]:
+            return "-"
+        return "no" if value is None else f"{value * 1e3:.1f}"
+    return f"{value:.3g}" if math.isfinite(value) and abs(value) < 1e4 else f"{value:.3e}"
+
+
+def rows(results: Sequence[Result]) -> list[list[str]]:
+    return [[r.design.name, r.case.name, *(_cell(r.metrics, k) for k in COLUMNS[2:])] for r in results]
+
+
+def markdown(results: Sequence[Result]) -> str:
+    """The comparison as Markdown: the designs, the cases, then the table."""
+    designs = {r.design.name: r.design for r in results}
+    cases = {r.case.name: r.case for r in results}
+    out = ["# Controller comparison", "",
+           "Generated by `ros2 run hb_experiments compare_controllers --out docs` (hb_experiments.comparison); "
+           "do not edit by hand. Every run is the in-process loop of plant, controller and valve driver cores, "
+           "which the lockstep DDS graph reproduces to 1e-9. Metrics are on the true shaft state; see the module "
+           "docstring for their definitions.", "", "## Designs", "",
+           "| design | what |", "|---|---|"]
+    out += [f"| `{d.name}` | {d.description} |" for d in designs.values()]
+    out += ["", "## Cases", "", "| case | what |", "|---|---|"]
+    out += [f"| `{c.name}` | {c.description} |" for c in cases.values()]
+    out += ["", "## Results", "", "| " + " | ".join(HEADERS) + " |", "|" + "---|" * len(HEADERS)]
+    out += ["| " + " | ".join(row) + " |" for row in rows(results)]
+    out += ["", "Plots: `comparison_<case>.png` beside this file.", ""]
+    return "\n".join(out)
+
+
+def csv_text(results: Sequence[Result]) -> str:
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(COLUMNS)
+    w.writerows(rows(results))
+    return buf.getvalue()
+
+
+def plot_cases(results: Sequence[Result], out_dir: Path) -> list[Path]:
+    """One PNG per case: eccentricity of every design against time."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    paths = []
+    for case in dict.fromkeys(r.case.name for r in results):
+        fig, ax = plt.subplots(figsize=(9, 4.5))
+        for r in (r for r in results if r.case.name == case):
+            e = np.hypot(r.record.true_state[:, 0], r.record.true_state[:, 2]) * UM_PER_M
+            ax.plot(r.record.time, e, label=r.design.name, lw=1)
+        ax.set(xlabel="t (s)", ylabel="eccentricity (um)", yscale="log", ylim=(1e-4, None),
+               title=f"case {case}: {next(r.case.description for r in results if r.case.name == case)}")
+        ax.grid(True, which="both", alpha=0.3)
+        ax.legend(fontsize=7, ncol=3)
+        fig.tight_layout()
+        path = out_dir / f"comparison_{case}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def write_outputs(results: Sequence[Result], out_dir: Path, *, plots: bool = True) -> list[Path]:
+    out_dir.mkdir(parents=True, exist_ok=True)
+    md, table = out_dir / "controller_comparison.md", out_dir / "controller_comparison.csv"
+    md.write_text(markdown(results))
+    table.write_text(csv_text(results))
+    return [md, table, *(plot_cases(results, out_dir) if plots else [])]
+
+
+def select(items: Sequence[Any], names: Sequence[str] | None, what: str) -> list[Any]:
+    if not names:
+        return list(items)
+    by_name = {i.name: i for i in items}
+    unknown = [n for n in names if n not in by_name]
+    if unknown:
+        raise SystemExit(f"compare_controllers: unknown {what} {unknown}; known: {sorted(by_name)}")
+    return [by_name[n] for n in names]
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="compare_controllers", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--out", type=Path, default=Path("comparison"), help="output folder (default: comparison)")
+    parser.add_argument("--params-file", type=Path, action="append", default=[],
+                        help="parameter YAML the nodes would get (default: the nodes' defaults)")
+    parser.add_argument("--design", action="append", help="run only these designs (repeatable)")
+    parser.add_argument("--case", action="append", help="run only these cases (repeatable)")
+    parser.add_argument("--no-plots", action="store_true", help="write the tables only")
+    args = parser.parse_args(argv)
+    results = run_comparison(args.params_file, select(DESIGNS, args.design, "design"),
+                             select(CASES, args.case, "case"))
+    for path in write_outputs(results, args.out, plots=not args.no_plots):
+        print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
