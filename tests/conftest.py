@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import time
+
 import pytest
+import rclpy
+from rclpy.node import Node
 from hb_experiments.graph_run import run_graph
 from hb_experiments.step_load import config_files
 
@@ -15,3 +19,38 @@ def step_run(tmp_path_factory):
     """The three rig nodes as processes in lockstep over DDS, recorded to an MCAP bag."""
     out = tmp_path_factory.mktemp("step_run")
     return run_graph(out, config_files(), STEPS, timeout=240.0)
+
+
+PROBE_TIMEOUT = 30.0
+"""s a probe waits for a condition before the test fails."""
+
+
+class Probe:
+    """A node in this process, spun until conditions hold (no sleeps)."""
+
+    def __init__(self) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = Node("test_probe", context=self.context)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def spin_until(self, done, what: str, proc) -> None:
+        deadline = time.monotonic() + PROBE_TIMEOUT
+        while not done():
+            self.executor.spin_once(timeout_sec=0.05)
+            proc.check_alive()
+            assert time.monotonic() < deadline, f"timed out {what}"
+
+    def close(self) -> None:
+        self.node.destroy_node()
+        self.executor.shutdown()
+        rclpy.shutdown(context=self.context)
+
+
+@pytest.fixture
+def probe():
+    """A node in the test process, on the test's DDS domain, closed after the test."""
+    p = Probe()
+    yield p
+    p.close()

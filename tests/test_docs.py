@@ -40,3 +40,11 @@ def test_yaml_names_only_declared_parameters_with_allowed_values(path):
                 assert specs, f"{path.name}: {section} sets undeclared parameter {name}"
             for s in specs:
                 s.check(value)
+
+
+def test_docs_controller_comparison_is_generated_from_the_code():
+    from hb_experiments.comparison import csv_text, markdown, run_comparison
+    results = run_comparison([])
+    assert (ROOT / "docs/controller_comparison.md").read_text() == markdown(results), (
+        "run: ros2 run hb_experiments compare_controllers --out docs")
+    assert (ROOT / "docs/controller_comparison.csv").read_text() == csv_text(results)

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import subprocess
 
-import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from hb_common import qos, topics
@@ -14,39 +13,13 @@ from hb_msgs.msg import RecessPressure, ValveVoltage
 from hb_model.valve import ValveModel
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
-from rclpy.node import Node
 
 TIMEOUT = 30.0
 
 
-class Probe:
-    """A node in this process, spun until conditions hold (no sleeps)."""
-
-    def __init__(self) -> None:
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.node = Node("test_probe", context=self.context)
-        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-
-    def spin_until(self, done, what: str, proc: NodeProcess) -> None:
-        import time
-        deadline = time.monotonic() + TIMEOUT
-        while not done():
-            self.executor.spin_once(timeout_sec=0.05)
-            proc.check_alive()
-            assert time.monotonic() < deadline, f"timed out {what}"
-
-    def close(self) -> None:
-        self.node.destroy_node()
-        self.executor.shutdown()
-        rclpy.shutdown(context=self.context)
-
-
-def test_watchdog_sends_safe_voltage_and_reports_error_then_recovers(tmp_path):
+def test_watchdog_sends_safe_voltage_and_reports_error_then_recovers(tmp_path, probe):
     files = config_files()[:1]
     safe = ValveModel().voltage_for_pressure(1.5e6)
-    probe = Probe()
     voltages: list[list[float]] = []
     statuses: list[DiagnosticStatus] = []
     probe.node.create_subscription(ValveVoltage, topics.VOLTAGE_COMMAND, lambda m: voltages.append(list(m.voltage)),
@@ -55,25 +28,22 @@ def test_watchdog_sends_safe_voltage_and_reports_error_then_recovers(tmp_path):
                                    lambda m: statuses.extend(s for s in m.status if s.name == "/valve_driver"),
                                    qos.DIAGNOSTICS)
     pub = probe.node.create_publisher(RecessPressure, topics.PRESSURE_COMMAND, qos.RIG_DATA)
-    try:
-        with NodeProcess("hb_valve_driver", "valve_driver", ros_args(files), log_path=tmp_path / "vd.log") as proc:
-            # No controller: after watchdog_timeout the driver must hold the bias pressure.
-            probe.spin_until(lambda: any(s.level == DiagnosticStatus.ERROR for s in statuses) and voltages,
-                             "for the watchdog to trip", proc)
-            assert all(abs(v - safe) < 1e-9 for v in voltages[-1])
-            assert "watchdog" in [s for s in statuses if s.level == DiagnosticStatus.ERROR][-1].message
-            # Valid commands again: the watchdog clears and the inverse valve drives the output.
-            n_before = len(statuses)
+    with NodeProcess("hb_valve_driver", "valve_driver", ros_args(files), log_path=tmp_path / "vd.log") as proc:
+        # No controller: after watchdog_timeout the driver must hold the bias pressure.
+        probe.spin_until(lambda: any(s.level == DiagnosticStatus.ERROR for s in statuses) and voltages,
+                         "for the watchdog to trip", proc)
+        assert all(abs(v - safe) < 1e-9 for v in voltages[-1])
+        assert "watchdog" in [s for s in statuses if s.level == DiagnosticStatus.ERROR][-1].message
+        # Valid commands again: the watchdog clears and the inverse valve drives the output.
+        n_before = len(statuses)
 
-            def send_and_cleared() -> bool:
-                msg = RecessPressure(pressure=[2.0e6, 1.5e6, 1.0e6, 1.5e6])
-                msg.header.stamp = probe.node.get_clock().now().to_msg()
-                pub.publish(msg)
-                return any(s.level == DiagnosticStatus.OK for s in statuses[n_before:])
-            probe.spin_until(send_and_cleared, "for the watchdog to clear", proc)
-            assert voltages[-1][0] > voltages[-1][1] > voltages[-1][2]
-    finally:
-        probe.close()
+        def send_and_cleared() -> bool:
+            msg = RecessPressure(pressure=[2.0e6, 1.5e6, 1.0e6, 1.5e6])
+            msg.header.stamp = probe.node.get_clock().now().to_msg()
+            pub.publish(msg)
+            return any(s.level == DiagnosticStatus.OK for s in statuses[n_before:])
+        probe.spin_until(send_and_cleared, "for the watchdog to clear", proc)
+        assert voltages[-1][0] > voltages[-1][1] > voltages[-1][2]
 
 
 def _start_with(tmp_path, package: str, name: str, values: dict) -> subprocess.CompletedProcess:
@@ -99,25 +69,21 @@ def test_out_of_range_parameter_is_refused_at_start_up_naming_it(tmp_path):
     assert "load_profile" in out.stderr and "step" in out.stderr
 
 
-def test_out_of_range_parameter_is_refused_at_set_time_naming_it(tmp_path):
-    probe = Probe()
+def test_out_of_range_parameter_is_refused_at_set_time_naming_it(tmp_path, probe):
     client = probe.node.create_client(SetParameters, "/valve_driver/set_parameters")
-    try:
-        with NodeProcess("hb_valve_driver", "valve_driver", ros_args(config_files()[:1]),
-                         log_path=tmp_path / "vd.log") as proc:
-            probe.spin_until(client.service_is_ready, "for the parameter service", proc)
+    with NodeProcess("hb_valve_driver", "valve_driver", ros_args(config_files()[:1]),
+                     log_path=tmp_path / "vd.log") as proc:
+        probe.spin_until(client.service_is_ready, "for the parameter service", proc)
 
-            def set_timeout(value: float):
-                request = SetParameters.Request(parameters=[ParameterMsg(
-                    name="watchdog_timeout",
-                    value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value))])
-                future = client.call_async(request)
-                probe.spin_until(future.done, "for set_parameters", proc)
-                return future.result().results[0]
-            refused = set_timeout(-1.0)
-            assert not refused.successful
-            assert "watchdog_timeout" in refused.reason and "0.001" in refused.reason
-            accepted = set_timeout(0.2)
-            assert accepted.successful, accepted.reason
-    finally:
-        probe.close()
+        def set_timeout(value: float):
+            request = SetParameters.Request(parameters=[ParameterMsg(
+                name="watchdog_timeout",
+                value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value))])
+            future = client.call_async(request)
+            probe.spin_until(future.done, "for set_parameters", proc)
+            return future.result().results[0]
+        refused = set_timeout(-1.0)
+        assert not refused.successful
+        assert "watchdog_timeout" in refused.reason and "0.001" in refused.reason
+        accepted = set_timeout(0.2)
+        assert accepted.successful, accepted.reason

@@ -85,7 +85,8 @@ class Series:
 def read_series(path: Path | str, typestore: Typestore | None = None) -> dict[str, Series]:
     """Read the rig topics of a bag into arrays keyed by topic (header stamps, in s).
 
-    /bearing/state values are [delta_x, v_x, delta_y, v_y]; pressure topics [P1..P4];
+    /bearing/state values are [delta_x, v_x, delta_y, v_y] (v NaN where the plant publishes
+    no velocity); pressure topics [P1..P4];
     /valve/voltage_command [V1..V4]; /bearing/load [W, theta]. Other topics are skipped.
 
     Raises:
@@ -93,7 +94,8 @@ def read_series(path: Path | str, typestore: Typestore | None = None) -> dict[st
     """
     store = typestore or rig_typestore()
     extract = {
-        "hb_msgs/msg/ShaftState": lambda m: [m.displacement[0], m.velocity[0], m.displacement[1], m.velocity[1]],
+        "hb_msgs/msg/ShaftState": lambda m: [m.displacement[0], *(m.velocity[:1] if len(m.velocity) else [np.nan]),
+                                             m.displacement[1], *(m.velocity[1:2] if len(m.velocity) else [np.nan])],
         "hb_msgs/msg/RecessPressure": lambda m: list(m.pressure),
         "hb_msgs/msg/ValveVoltage": lambda m: list(m.voltage),
         "hb_msgs/msg/BearingLoad": lambda m: [m.magnitude, m.angle],

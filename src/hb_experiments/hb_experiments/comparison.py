@@ -26,6 +26,7 @@ import argparse
 import csv
 import io
 import math
+import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping, Sequence
@@ -41,6 +42,8 @@ from hb_experiments.reference import LoopRecord, run_in_process
 
 UM_PER_M, BAR_PER_PA = 1.0e6, 1.0e-5
 SETTLING_BAND = 0.02
+RESOLUTION = 1.0e-3
+"""Table values below this (um, bar, ms) are shown as '<0.001'."""
 
 
 @dataclass(frozen=True)
@@ -169,6 +172,9 @@ def _cell(m: dict[str, Any], key: str) -> str:
         if not m["_on_edge" if key == "settle_on_ms" else "_off_edge"]:
             return "-"
         return "no" if value is None else f"{value * 1e3:.1f}"
+    if math.isfinite(value) and abs(value) < RESOLUTION:
+        # below what the loop resolves: rounding residue that differs between machines' BLAS
+        return f"<{RESOLUTION:g}"
     return f"{value:.3g}" if math.isfinite(value) and abs(value) < 1e4 else f"{value:.3e}"
 
 
@@ -214,8 +220,9 @@ def plot_cases(results: Sequence[Result], out_dir: Path) -> list[Path]:
         for r in (r for r in results if r.case.name == case):
             e = np.hypot(r.record.true_state[:, 0], r.record.true_state[:, 2]) * UM_PER_M
             ax.plot(r.record.time, e, label=r.design.name, lw=1)
-        ax.set(xlabel="t (s)", ylabel="eccentricity (um)", yscale="log", ylim=(1e-4, None),
-               title=f"case {case}: {next(r.case.description for r in results if r.case.name == case)}")
+        description = next(r.case.description for r in results if r.case.name == case)
+        ax.set(xlabel="t (s)", ylabel="eccentricity (um)", yscale="log", ylim=(1e-4, None))
+        ax.set_title(textwrap.fill(f"case {case}: {description}", 100), fontsize=9)
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7, ncol=3)
         fig.tight_layout()

@@ -1,0 +1,51 @@
+"""The design comparison: every integral design rejects the paper's step; the command writes its table."""
+
+from __future__ import annotations
+
+import csv
+
+import numpy as np
+import pytest
+from hb_experiments.comparison import CASES, DESIGNS, main, run_comparison
+
+STEP = [c for c in CASES if c.name == "step"]
+VALVE_LAG_IGNORED = "lqr_bearing_static"     # shown to fail on purpose: the valve lag left out of the design
+
+
+@pytest.fixture(scope="module")
+def step_results():
+    return {r.design.name: r for r in run_comparison([], DESIGNS, STEP)}
+
+
+@pytest.mark.parametrize("design", [d for d in DESIGNS if d.controller.get("integral_action", True)
+                                    and d.name != VALVE_LAG_IGNORED], ids=lambda d: d.name)
+def test_integral_designs_recentre_within_1um_within_100ms_of_each_edge(step_results, design):
+    r = step_results[design.name].record
+    t, x = r.time, r.true_state
+    e = np.hypot(x[:, 0], x[:, 2])
+    for edge in (0.1, 0.6):
+        after = e[(t >= edge + 0.1 - 1e-9) & (t < edge + 0.4)]
+        assert after.size and after.max() < 1e-6, edge
+    assert r.recess_pressure.min() > 0.0 and r.recess_pressure.max() < 3.0e6
+
+
+def test_the_papers_pure_state_feedback_keeps_an_offset(step_results):
+    m = step_results["paper_sfc"].metrics
+    assert m["offset_um"] > 10.0 and m["peak_um"] > 10.0
+
+
+def test_ignoring_the_valve_lag_at_lqr_gain_saturates(step_results):
+    assert step_results[VALVE_LAG_IGNORED].metrics["saturated_ms"] > 100.0
+    assert step_results["lqr_full_model"].metrics["saturated_ms"] == 0.0
+
+
+def test_command_on_a_reduced_case_set_writes_the_expected_rows(tmp_path, capsys):
+    assert main(["--out", str(tmp_path), "--case", "step", "--case", "ramp", "--no-plots"]) == 0
+    with open(tmp_path / "controller_comparison.csv") as f:
+        rows = list(csv.DictReader(f))
+    assert [(r["design"], r["case"]) for r in rows] == [(d.name, c) for c in ("step", "ramp") for d in DESIGNS]
+    md = (tmp_path / "controller_comparison.md").read_text()
+    assert md.count("\n| paper_sfc | ") == 2 and "| peak e (um) |" in md
+    assert str(tmp_path / "controller_comparison.md") in capsys.readouterr().out
+    with pytest.raises(SystemExit, match="unknown case"):
+        main(["--out", str(tmp_path), "--case", "earthquake"])

@@ -1,0 +1,80 @@
+"""Controller designs over real DDS: an output-feedback run matches the core loop, and run-time redesign.
+
+The cross-check runs the comparison's ``lqr_kalman`` design on its ``step_noisy`` case
+through the three node processes in lockstep, with the plant publishing no velocity
+(as the real rig), and compares the recorded bag with the in-process loop.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from hb_common import qos, topics
+from hb_experiments.bag import read_series
+from hb_experiments.comparison import CASES, DESIGNS
+from hb_experiments.graph_run import run_graph
+from hb_experiments.processes import NodeProcess, ros_args
+from hb_experiments.reference import run_in_process
+from hb_experiments.step_load import config_files
+from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+
+STEPS = 300
+
+
+def test_output_feedback_design_over_dds_matches_the_core_loop(tmp_path):
+    design = next(d for d in DESIGNS if d.name == "lqr_kalman")
+    case = next(c for c in CASES if c.name == "step_noisy")
+    plant = {**case.plant, "publish_velocity": False, "duration": STEPS * 1e-3}
+    overrides = tmp_path / "design.yaml"
+    overrides.write_text(yaml.safe_dump({"sim_plant": {"ros__parameters": plant},
+                                         "sfc_controller": {"ros__parameters": dict(design.controller)},
+                                         "valve_driver": {"ros__parameters": dict(design.valve_driver)}}))
+    files = [*config_files(), overrides]
+    result = run_graph(tmp_path / "run", files, STEPS, timeout=240.0)
+    series = read_series(result.bag)
+    state = series[topics.STATE].values
+    assert state.shape == (STEPS + 1, 4) and np.all(np.isnan(state[:, [1, 3]]))   # no velocity was sent
+    ref = run_in_process(files, STEPS, controller=design.controller, valve_driver=design.valve_driver, **plant)
+    for topic, want in ((topics.STATE, ref.state[:, [0, 2]]), (topics.PRESSURE_COMMAND, ref.pressure_command),
+                        (topics.VOLTAGE_COMMAND, ref.voltage)):
+        got = series[topic].values
+        got = got[:, [0, 2]] if topic == topics.STATE else got
+        assert np.abs(got - want).max() <= 1e-9 * np.abs(want).max(), topic
+    assert np.ptp(ref.pressure_command) > 1e4           # the controller acted on the load
+
+
+def _set(probe, client, proc, name: str, value: ParameterValue):
+    future = client.call_async(SetParameters.Request(parameters=[ParameterMsg(name=name, value=value)]))
+    probe.spin_until(future.done, f"for set_parameters {name}", proc)
+    return future.result().results[0]
+
+
+def test_design_requests_at_run_time_are_refused_with_a_reason_or_redesign(tmp_path, probe):
+    client = probe.node.create_client(SetParameters, "/sfc_controller/set_parameters")
+    reports: list[dict[str, str]] = []
+
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        reports.extend({kv.key: kv.value for kv in s.values} for s in msg.status if s.name == "/sfc_controller")
+    probe.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics, qos.DIAGNOSTICS)
+    with NodeProcess("hb_controller", "sfc_controller", ros_args(config_files()[:1]),
+                     log_path=tmp_path / "controller.log") as proc:
+        probe.spin_until(client.service_is_ready, "for the parameter service", proc)
+        triple = _set(probe, client, proc, "poles", ParameterValue(
+            type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=[-84.0, -84.0, -84.0, -50.0]))
+        assert not triple.successful and "poles" in triple.reason and "repeated more than 2" in triple.reason
+        unstable = _set(probe, client, proc, "integral_poles", ParameterValue(
+            type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=[-60.0, 5.0]))
+        assert not unstable.successful and "integral_poles" in unstable.reason
+        weight = _set(probe, client, proc, "lqr_pressure_weight", ParameterValue(
+            type=ParameterType.PARAMETER_DOUBLE, double_value=0.0))
+        assert not weight.successful and "lqr_pressure_weight" in weight.reason
+        assert "positive definite" in weight.reason
+        lqr = _set(probe, client, proc, "design_method", ParameterValue(
+            type=ParameterType.PARAMETER_STRING, string_value="lqr"))
+        assert lqr.successful, lqr.reason
+        n = len(reports)
+        probe.spin_until(lambda: any(r.get("design", "").startswith("lqr") for r in reports[n:]),
+                         "for the controller to report the LQR design", proc)
+        assert [r for r in reports[n:] if r.get("design", "").startswith("lqr")][-1]["redesigns"] == "1"
