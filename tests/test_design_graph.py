@@ -11,6 +11,7 @@ import numpy as np
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from hb_common import qos, topics
+from hb_experiments.analysis import COMMAND, STATE, VOLTAGE
 from hb_experiments.bag import read_series
 from hb_experiments.comparison import CASES, DESIGNS
 from hb_experiments.graph_run import run_graph
@@ -34,13 +35,12 @@ def test_output_feedback_design_over_dds_matches_the_core_loop(tmp_path):
     files = [*config_files(), overrides]
     result = run_graph(tmp_path / "run", files, STEPS, timeout=240.0)
     series = read_series(result.bag)
-    state = series[topics.STATE].values
+    state = series[STATE].values
     assert state.shape == (STEPS + 1, 4) and np.all(np.isnan(state[:, [1, 3]]))   # no velocity was sent
     ref = run_in_process(files, STEPS, controller=design.controller, valve_driver=design.valve_driver, **plant)
-    for topic, want in ((topics.STATE, ref.state[:, [0, 2]]), (topics.PRESSURE_COMMAND, ref.pressure_command),
-                        (topics.VOLTAGE_COMMAND, ref.voltage)):
+    for topic, want in ((STATE, ref.state[:, [0, 2]]), (COMMAND, ref.pressure_command), (VOLTAGE, ref.voltage)):
         got = series[topic].values
-        got = got[:, [0, 2]] if topic == topics.STATE else got
+        got = got[:, [0, 2]] if topic == STATE else got
         assert np.abs(got - want).max() <= 1e-9 * np.abs(want).max(), topic
     assert np.ptp(ref.pressure_command) > 1e4           # the controller acted on the load
 

@@ -9,6 +9,7 @@ prints.
 
 from __future__ import annotations
 
+import array
 import math
 from typing import Any, Callable, Sequence
 
@@ -66,11 +67,13 @@ def declare_parameters(node: Node, specs: Sequence[ParamSpec],
             spec = by_name.get(p.name)
             if spec is None:
                 continue
+            # rclpy hands array parameters over as array.array: the tables speak lists
+            value = list(p.value) if isinstance(p.value, array.array) else p.value
             try:
-                spec.check(p.value)
+                spec.check(value)
             except ParameterError as err:
                 return SetParametersResult(successful=False, reason=str(err))
-            changed[p.name] = p.value
+            changed[p.name] = value
         if changed and on_change is not None:
             reason = on_change(changed)
             if reason:
