@@ -125,16 +125,11 @@ class UnbalanceLoad:
 
 
 @dataclass(frozen=True)
-class RampLoad:
+class RampLoad(StepLoad):
     """W rising linearly from 0 at ``start`` to ``magnitude`` at ``start + duration``, then held."""
 
-    magnitude: float = 100.0
-    angle: float = math.radians(35.0)
-    start: float = 0.1
-    duration: float = 0.5
-
     def __post_init__(self) -> None:
-        require_range("load_magnitude", self.magnitude, 0.0, math.inf, high_open=True)
+        super().__post_init__()
         require_range("load_duration", self.duration, 0.0, math.inf, low_open=True, high_open=True)
 
     def at(self, t: float) -> tuple[float, float]:

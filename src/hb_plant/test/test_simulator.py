@@ -75,3 +75,21 @@ def test_bad_configuration_is_refused_naming_the_parameter():
         BearingSimulator(T, 5e6)
     with pytest.raises(ParameterError, match="load_profile"):
         make_load_profile("earthquake", LoadSettings())
+
+
+def test_disturbance_profiles_give_the_loads_they_describe():
+    from hb_model.load_profiles import MillingLoad, RampLoad, UnbalanceLoad
+    from hb_model.units import rpm_to_rad_per_s
+    milling = MillingLoad(magnitude=80.0, start=0.1, duration=0.5, frequency=50.0, duty_cycle=0.3)
+    assert milling.at(0.1)[0] == 80.0 and milling.at(0.1 + 0.0059)[0] == 80.0
+    assert milling.at(0.1 + 0.0061)[0] == 0.0 and milling.at(0.1 + 0.02)[0] == 80.0 and milling.at(0.61)[0] == 0.0
+    omega = rpm_to_rad_per_s(3000.0)
+    unbalance = UnbalanceLoad(mass_eccentricity=1e-3, speed=omega, start=0.0, duration=1.0)
+    assert unbalance.at(0.5)[0] == pytest.approx(1e-3 * omega**2) == pytest.approx(98.696, rel=1e-4)
+    assert unbalance.at(0.005)[1] == pytest.approx(omega * 0.005)      # turns with the shaft
+    ramp = RampLoad(magnitude=100.0, start=0.1, duration=0.5)
+    assert ramp.at(0.05)[0] == 0.0 and ramp.at(0.35)[0] == pytest.approx(50.0) and ramp.at(0.9)[0] == 100.0
+    with pytest.raises(ParameterError, match="load_duty_cycle"):
+        MillingLoad(duty_cycle=0.0)
+    with pytest.raises(ParameterError, match="load_duration"):
+        RampLoad(duration=0.0)
