@@ -8,15 +8,12 @@ through the three node processes in lockstep, with the plant publishing no veloc
 from __future__ import annotations
 
 import numpy as np
-import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from hb_common import qos, topics
 from hb_experiments.analysis import COMMAND, STATE, VOLTAGE
-from hb_experiments.bag import read_series
 from hb_experiments.comparison import CASES, DESIGNS
-from hb_experiments.graph_run import run_graph
+from hb_experiments.cross_check import cross_check
 from hb_experiments.processes import NodeProcess, ros_args
-from hb_experiments.reference import run_in_process
 from hb_experiments.step_load import config_files
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
@@ -27,22 +24,12 @@ STEPS = 300
 def test_output_feedback_design_over_dds_matches_the_core_loop(tmp_path):
     design = next(d for d in DESIGNS if d.name == "lqr_kalman")
     case = next(c for c in CASES if c.name == "step_noisy")
-    plant = {**case.plant, "publish_velocity": False, "duration": STEPS * 1e-3}
-    overrides = tmp_path / "design.yaml"
-    overrides.write_text(yaml.safe_dump({"sim_plant": {"ros__parameters": plant},
-                                         "sfc_controller": {"ros__parameters": dict(design.controller)},
-                                         "valve_driver": {"ros__parameters": dict(design.valve_driver)}}))
-    files = [*config_files(), overrides]
-    result = run_graph(tmp_path / "run", files, STEPS, timeout=240.0)
-    series = read_series(result.bag)
-    state = series[STATE].values
+    check = cross_check(tmp_path, config_files(), design, case, STEPS, publish_velocity=False)
+    state = check.series[STATE].values
     assert state.shape == (STEPS + 1, 4) and np.all(np.isnan(state[:, [1, 3]]))   # no velocity was sent
-    ref = run_in_process(files, STEPS, controller=design.controller, valve_driver=design.valve_driver, **plant)
-    for topic, want in ((STATE, ref.state[:, [0, 2]]), (COMMAND, ref.pressure_command), (VOLTAGE, ref.voltage)):
-        got = series[topic].values
-        got = got[:, [0, 2]] if topic == STATE else got
-        assert np.abs(got - want).max() <= 1e-9 * np.abs(want).max(), topic
-    assert np.ptp(ref.pressure_command) > 1e4           # the controller acted on the load
+    assert set(check.relative_difference) == {STATE, COMMAND, VOLTAGE}
+    assert check.worst <= 1e-9, check.relative_difference
+    assert np.ptp(check.reference.pressure_command) > 1e4           # the controller acted on the load
 
 
 def _set(probe, client, proc, name: str, value: ParameterValue):

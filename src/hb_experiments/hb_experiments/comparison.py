@@ -259,11 +259,23 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--design", action="append", help="run only these designs (repeatable)")
     parser.add_argument("--case", action="append", help="run only these cases (repeatable)")
     parser.add_argument("--no-plots", action="store_true", help="write the tables only")
+    parser.add_argument("--dds-check", metavar="DESIGN:CASE",
+                        help="also run this pair through the node graph over DDS in lockstep and compare it with "
+                             "the in-process loop (needs the ROS environment), e.g. lqr_kalman:step_noisy")
     args = parser.parse_args(argv)
     results = run_comparison(args.params_file, select(DESIGNS, args.design, "design"),
                              select(CASES, args.case, "case"))
     for path in write_outputs(results, args.out, plots=not args.no_plots):
         print(path)
+    if args.dds_check:
+        name, _, case_name = args.dds_check.partition(":")
+        design, case = select(DESIGNS, [name], "design")[0], select(CASES, [case_name], "case")[0]
+        from hb_experiments.cross_check import cross_check    # starts node processes: ROS only here
+        check = cross_check(args.out / "dds_check", args.params_file, design, case, case.steps,
+                            publish_velocity=design.controller.get("state_source") != "estimated")
+        print(f"DDS cross-check {design.name} on {case.name}: bag {check.bag}; largest relative difference "
+              + ", ".join(f"{t} {d:.3g}" for t, d in check.relative_difference.items()))
+        return 0 if check.worst <= 1e-9 else 1
     return 0
 
 

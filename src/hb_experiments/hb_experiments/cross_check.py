@@ -1,0 +1,62 @@
+"""A comparison case run through the DDS graph in lockstep, checked against the core loop.
+
+The comparison (``comparison``) runs in process; this runs one of its (design, case)
+pairs through the three node processes over DDS, recorded, and returns how far the
+bag is from the in-process loop on the same parameters. The plant publishes no
+velocity when asked, as the real rig.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import yaml
+
+from hb_experiments.analysis import COMMAND, STATE, VOLTAGE
+from hb_experiments.bag import Series, read_series
+from hb_experiments.comparison import Case, Design
+from hb_experiments.graph_run import run_graph
+from hb_experiments.reference import LoopRecord, run_in_process
+
+
+@dataclass
+class CrossCheck:
+    """The DDS run's bag, the in-process record, and their largest relative difference per topic."""
+
+    bag: Path
+    series: dict[str, Series]
+    reference: LoopRecord
+    relative_difference: dict[str, float]
+
+    @property
+    def worst(self) -> float:
+        return max(self.relative_difference.values())
+
+
+def cross_check(out_dir: Path, files: Sequence[Path], design: Design, case: Case, steps: int, *,
+                publish_velocity: bool = True, timeout: float = 240.0) -> CrossCheck:
+    """Run ``design`` on ``case`` for ``steps`` steps over DDS and in process, and compare.
+
+    Raises:
+        RunFailed: the graph run failed.
+    """
+    out_dir.mkdir(parents=True, exist_ok=True)
+    plant = {**case.plant, "publish_velocity": publish_velocity, "duration": steps * 1e-3}
+    overrides = out_dir / "cross_check.yaml"
+    overrides.write_text(yaml.safe_dump({"sim_plant": {"ros__parameters": plant},
+                                         "sfc_controller": {"ros__parameters": dict(design.controller)},
+                                         "valve_driver": {"ros__parameters": dict(design.valve_driver)}}))
+    all_files = [*files, overrides]
+    result = run_graph(out_dir / "run", all_files, steps, timeout=timeout)
+    series = read_series(result.bag)
+    ref = run_in_process(all_files, steps, controller=design.controller, valve_driver=design.valve_driver, **plant)
+    diff = {}
+    for topic, want in ((STATE, ref.state[:, [0, 2]]), (COMMAND, ref.pressure_command), (VOLTAGE, ref.voltage)):
+        got = series[topic].values
+        got = got[:, [0, 2]] if topic == STATE else got
+        diff[topic] = (float(np.abs(got - want).max() / np.abs(want).max()) if got.shape == want.shape
+                       else float("inf"))
+    return CrossCheck(result.bag, series, ref, diff)
