@@ -25,6 +25,7 @@ setup(
         'console_scripts': [
             'bag_recorder = hb_experiments.bag_recorder_node:main',
             'step_load_experiment = hb_experiments.step_load:main',
+            'paper_claims_report = hb_experiments.paper_claims:main',
         ],
     },
 )
