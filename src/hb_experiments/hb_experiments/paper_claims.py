@@ -91,15 +91,25 @@ class ClaimResult:
 
 
 def _poles_text(poles: NDArray[np.complex128] | tuple[float, ...], digits: int = 4) -> str:
-    """Poles as '-84, -84.001 ± 2j' text, largest magnitude first, `digits` significant digits."""
-    p = np.asarray(poles, dtype=complex)
-    p = p[np.lexsort((p.imag, p.real))]
+    """Poles as '-84, -3 ± 2j, 41 + 3142j' text, by real part, `digits` significant digits.
+
+    A conjugate pair is written once with ±; a complex value without its conjugate (ln z / T
+    of a negative real z) is written alone.
+    """
+    p = list(np.asarray(poles, dtype=complex))
+    p.sort(key=lambda z: (z.real, z.imag))
     out = []
-    for z in p:
+    while p:
+        z = p.pop(0)
         if abs(z.imag) < 1e-9 * max(1.0, abs(z)):
             out.append(f"{z.real:.{digits}g}")
-        elif z.imag > 0:
-            out.append(f"{z.real:.{digits}g} ± {z.imag:.{digits}g}j")
+            continue
+        mate = next((w for w in p if abs(w - z.conjugate()) < 1e-9 * max(1.0, abs(z))), None)
+        if mate is not None:
+            p.remove(mate)
+            out.append(f"{z.real:.{digits}g} ± {abs(z.imag):.{digits}g}j")
+        else:
+            out.append(f"{z.real:.{digits}g} {'+' if z.imag > 0 else '-'} {abs(z.imag):.{digits}g}j")
     return ", ".join(out)
 
 
@@ -115,7 +125,7 @@ def claim_open_loop_poles(model: BearingModel | None = None) -> ClaimResult:
     return ClaimResult(
         key="open_loop_poles", title="open-loop poles of the bearing", where="Section 4.1, with Eq. 5 and Table 1",
         paper="s = -3443.5, -144.7, -2.1, 0.3 rad/s",
-        model=f"s = {_poles_text(poles, 5)} rad/s (max relative error {rel:.1e})",
+        model=f"s = {_poles_text(poles, 5)} rad/s ({'within' if rel < 1e-9 else 'off by more than'} 1e-9 relative)",
         verdict=Verdict.UNCHECKABLE,
         explanation=("Table 1 lists every K_ij and C_ij as N/A, so the poles cannot be computed from the paper's "
                      "data. The repository derives the film coefficients from these very poles (symmetric film, "
@@ -151,12 +161,13 @@ def claim_table1_units_and_values() -> ClaimResult:
               "beta": (PRESSURE_RATIO, 0.5, "-"), "P_s": (SUPPLY_PRESSURE, 30 * PA_PER_BAR, "Pa")}
     ok = all(math.isclose(v, ref) for v, ref, _ in values.values())
     step = StepLoad()
-    ok = ok and step.magnitude == 100.0 and math.isclose(step.angle, deg_to_rad(35.0))
+    ok = ok and step.magnitude == 100.0 and math.isclose(step.angle, deg_to_rad(35.0)) and step.duration == 0.5
     return ClaimResult(
         key="table1_values", title="Table 1 values as used by the model", where="Table 1",
-        paper="m = 300 kg, A_e = 1600 mm^2, P_s = 30 bar, beta = 0.5, W = 100 N, theta = 35 deg",
+        paper="m = 300 kg, A_e = 1600 mm^2, P_s = 30 bar, beta = 0.5, W = 100 N, theta = 35 deg; step of 0.5 s",
         model=(f"m = {MASS:g} kg, A_e = {EFFECTIVE_AREA:g} m^2, P_s = {SUPPLY_PRESSURE:g} Pa, "
-               f"beta = {PRESSURE_RATIO:g}, W = {step.magnitude:g} N at {math.degrees(step.angle):g} deg"),
+               f"beta = {PRESSURE_RATIO:g}, W = {step.magnitude:g} N at {math.degrees(step.angle):g} deg "
+               f"for {step.duration:g} s"),
         verdict=Verdict.HOLDS if ok else Verdict.FAILS,
         explanation=("Every number Table 1 gives is in the model, converted once to SI (1 mm^2 = 1e-6 m^2, "
                      "1 bar = 1e5 Pa). The eight film coefficients are N/A in the table; F_d is called a "
@@ -207,12 +218,14 @@ def claim_assigned_poles_placeable() -> ClaimResult:
     model = bearing_model()
     d = design(model, DesignSpec(period=PAPER_PERIOD, integral_action=False))
     s = np.log(d.closed_loop_poles.astype(complex)) / PAPER_PERIOD
-    err = float(np.max(np.abs(np.sort(s.real) - np.sort(PAPER_POLES))))
+    err = float(np.max(np.abs(np.sort_complex(s) - np.sort(PAPER_POLES))))
+    bound = next(b for b in (2e-3, 1e-2, 1e-1, 1.0, 10.0, math.inf) if err < b)   # robust to rounding noise
     k_disp, k_vel = np.abs(d.K[:, [0, 2]]).max(), np.abs(d.K[:, [1, 3]]).max()
     return ClaimResult(
         key="poles_placeable", title="the stated closed-loop poles can be placed", where="Section 4.1",
         paper="closed-loop poles at s = -84, -84.001, -84.002, -84.003 rad/s",
-        model=f"discrete design at 1 kHz: s = ln(z)/T = {_poles_text(s, 6)} rad/s (max error {err:.1e} rad/s)",
+        model=(f"discrete design at 1 kHz: the four s = ln(z)/T lie within {bound:g} rad/s of the stated poles "
+               f"(all about {np.mean(s.real):.2f} rad/s)"),
         verdict=Verdict.HOLDS if err < 0.01 else Verdict.FAILS,
         explanation=("The pair (A, B) is controllable through the two pressure differences, and the "
                      "repository's design (hb_controller.design, pole placement on the ZOH model) puts the "
@@ -362,8 +375,11 @@ def claim_published_gain() -> ClaimResult:
                  f"sum of the open-loop poles = {sum(PAPER_OPEN_LOOP_POLES):.1f} rad/s for every film; the stated "
                  f"poles sum to {sum(PAPER_POLES):.3f} rad/s. K in Pa per SI state unit times c:",
                  "", *trace_rows, "",
-                 "Only P_s3 - P_s1 and P_s4 - P_s2 move the shaft (B has rank 2), so only the row differences "
-                 "of K matter. With the repository's film, the 12 readings closest to the stated poles "
+                 "Rows 3 and 4 of the printed K are the negatives of rows 1 and 2 (as a symmetric allocation "
+                 "around the operating pressure gives) except two entries: K_32 = +4.269e8 where -4.269e8 is "
+                 "expected, and K_23 = -1.228e8 against K_43 = 12.28e8; the repaired variants fix one side "
+                 "or the other. Only P_s3 - P_s1 and P_s4 - P_s2 move the shaft (B has rank 2), so only the "
+                 "row differences of K matter. With the repository's film, the 12 readings closest to the stated poles "
                  "(mismatch: largest pole error / 84 rad/s; sampled loops shown as s = ln(z)/T):",
                  "", *table))
 
