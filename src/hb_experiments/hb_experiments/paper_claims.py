@@ -180,21 +180,25 @@ def claim_load_within_capacity() -> ClaimResult:
     capacity = PRESSURE_RATIO * EFFECTIVE_AREA * SUPPLY_PRESSURE
     w = load_components(100.0, deg_to_rad(35.0))
     weight = MASS * GRAVITY
+    diagonal = math.sqrt(2.0) * capacity
     return ClaimResult(
         key="load_capacity", title="load and weight against the bearing's force range", where="Table 1, Eq. 1-2",
         paper="W = 100 N at theta = 35 deg; m = 300 kg; P_s = 30 bar",
-        model=(f"largest force per axis beta A_e P_s = {capacity:.0f} N; load {w[0]:.1f} N (x), {w[1]:.1f} N (y), "
-               f"{100 * w.max() / capacity:.1f} % of it; weight m g = {weight:.0f} N"),
+        model=(f"largest force along a recess axis beta A_e P_s = {capacity:.0f} N ({diagonal:.0f} N on a diagonal); "
+               f"load {w[0]:.1f} N (x), {w[1]:.1f} N (y), {100 * w.max() / capacity:.1f} % of it; "
+               f"weight m g = {weight:.0f} N"),
         verdict=Verdict.UNCHECKABLE,
         explanation=("The 100 N load uses a few per cent of the force the recesses can produce, so the "
                      "experiment is far from pressure saturation (consistent). But the shaft's own weight, "
-                     f"{weight:.0f} N, exceeds the {capacity:.0f} N one bearing can push along an axis even with "
-                     "one recess at P_s and its opposite at 0: the paper does not say whether the shaft is "
-                     "vertical or shared by several bearings, and Eq. 1 has no gravity term, so this cannot be "
-                     "settled from the paper."),
+                     f"{weight:.0f} N, is more than one bearing can push along a recess axis ({capacity:.0f} N, "
+                     "one recess at P_s and the opposite one at 0) and "
+                     f"{100 * weight / diagonal:.0f} % of the most it can push in any direction ({diagonal:.0f} N, "
+                     "on a diagonal). The paper does not say whether the shaft is vertical or shared by several "
+                     "bearings, and Eq. 1 has no gravity term, so this cannot be settled from the paper."),
         details=(f"- force per recess F_i = beta A_e P_si: {capacity / SUPPLY_PRESSURE:.4g} N/Pa "
                  f"({capacity / SUPPLY_PRESSURE * PA_PER_BAR:.0f} N/bar),",
-                 f"- weight / capacity = {weight / capacity:.2f}."))
+                 f"- weight / axis capacity = {weight / capacity:.2f}; the repository's symmetric allocation "
+                 f"around P_0 = P_s/2 reaches the full +-{capacity:.0f} N per axis."))
 
 
 # --- state feedback ----------------------------------------------------------------------------
@@ -551,7 +555,8 @@ def claim_identification_experiment() -> ClaimResult:
     v = ValveModel()
     w = 2 * np.pi * 0.25
     g = np.polyval(v.numerator_bar_per_v, 1j * w) / np.polyval(v.denominator, 1j * w)
-    fast_hz = -valve_figures(v).poles[0] / (2 * np.pi)
+    fast = -valve_figures(v).poles[0]
+    fast_hz, fast_phase = fast / (2 * np.pi), math.degrees(math.atan(w / fast))
     return ClaimResult(
         key="identification", title="identification with a 0.25 Hz, 1 V sine at 1 kHz", where="Section 4.2, Figure 11",
         paper="0.25 Hz, 1 V sine in, pressure out, sampled every 0.001 s; fit 'almost matched'",
@@ -560,9 +565,9 @@ def claim_identification_experiment() -> ClaimResult:
         verdict=Verdict.UNCHECKABLE,
         explanation=("The measured data of Figure 11 are not published, so the fit cannot be checked. The "
                      "sampling rate is adequate for the model's bandwidth. A steady sine at one frequency "
-                     "fixes only a gain and a phase, two numbers, while Eq. 12 has four coefficients; the 150 "
-                     "Hz pole in particular is far above anything a 0.25 Hz input excites, so it is not "
-                     "identifiable from this experiment (the paper plans swept sines)."))
+                     "fixes only a gain and a phase, two numbers, while Eq. 12 has four coefficients. The "
+                     f"150 Hz pole in particular adds only {fast_phase:.3f} deg of phase at 0.25 Hz, so its "
+                     "place is hardly determined by this experiment (the paper plans swept sines)."))
 
 
 def claim_pump_and_sampling() -> ClaimResult:
