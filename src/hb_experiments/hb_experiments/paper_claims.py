@@ -152,7 +152,7 @@ def claim_unstable_open_loop() -> ClaimResult:
                      "control the shaft drifts off along the negative-stiffness diagonal, so a constant load "
                      "has no static equilibrium to settle to."),
         details=(f"- formal static deflection under 100 N at 35 deg: {np.hypot(x_w[0], x_w[2]) * 1e3:.3g} mm "
-                 "(an unstable equilibrium),",))
+                 "(an unstable equilibrium).",))
 
 
 def claim_table1_units_and_values() -> ClaimResult:
@@ -237,7 +237,7 @@ def claim_assigned_poles_placeable() -> ClaimResult:
         details=(f"- largest displacement gain {k_disp:.3g} Pa/m, largest velocity gain {k_vel:.3g} Pa s/m "
                  "(Eq. 11's entries are all about 1e8 to 1.2e9),",
                  "- the four poles are nearly coincident, so the placement is ill-conditioned (Tits-Yang warns); "
-                 "they land within the error above."))
+                 "they land within the bound above."))
 
 
 @dataclass(frozen=True)
