@@ -25,13 +25,13 @@ import io
 import itertools
 import math
 import os
-import tempfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 import numpy as np
-from hb_controller.design import PAPER_POLES, DesignSpec, design
+from hb_controller.design import PAPER_POLES, DesignSpec, StateFeedbackDesign, design
+from hb_controller.design_models import design_model
 from hb_model.bearing import (EFFECTIVE_AREA, MASS, PAPER_OPEN_LOOP_POLES, PRESSURE_RATIO, SUPPLY_PRESSURE,
                               BearingModel, bearing_model, load_components)
 from hb_model.load_profiles import StepLoad
@@ -217,10 +217,15 @@ def claim_poles_faster_than_open_loop() -> ClaimResult:
                      "from."))
 
 
+def paper_design(period: float = PAPER_PERIOD) -> StateFeedbackDesign:
+    """The repository's pole placement at the paper's poles on the bearing alone, no integral action."""
+    model = design_model("bearing", bearing_model(), ValveModel(), period)
+    return design(model, DesignSpec(period=period, method="pole_placement", integral_action=False))
+
+
 def claim_assigned_poles_placeable() -> ClaimResult:
     """Section 4.1: poles at -84 ... -84.003 rad/s can be assigned (the repository's discrete design)."""
-    model = bearing_model()
-    d = design(model, DesignSpec(period=PAPER_PERIOD, integral_action=False))
+    d = paper_design()
     s = np.log(d.closed_loop_poles.astype(complex)) / PAPER_PERIOD
     err = float(np.max(np.abs(np.sort_complex(s) - np.sort(PAPER_POLES))))
     bound = next(b for b in (2e-3, 1e-2, 1e-1, 1.0, 10.0, math.inf) if err < b)   # robust to rounding noise
@@ -388,13 +393,9 @@ def claim_published_gain() -> ClaimResult:
                  "", *table))
 
 
-def _step_run(files: list[Path], controller: dict[str, bool], steps: int, load: StepLoad) -> dict[str, float | None]:
+def _step_run(files: list[Path], controller: dict[str, Any], steps: int, load: StepLoad) -> dict[str, float | None]:
     """Run the in-process loop with these controller settings; figures of the step response."""
-    with tempfile.TemporaryDirectory() as tmp:
-        extra = Path(tmp) / "controller.yaml"
-        body = "".join(f"    {k}: {'true' if v else 'false'}\n" for k, v in controller.items())
-        extra.write_text(f"sfc_controller:\n  ros__parameters:\n{body}")
-        rec = run_in_process(files + [extra], steps)
+    rec = run_in_process(files, steps, controller=controller)
     t, x = rec.time, rec.state
     ecc = np.hypot(x[:, 0], x[:, 2])
     t_off = load.start + load.duration
@@ -414,11 +415,15 @@ def _seconds(v: float | None) -> str:
 
 
 PURE_SFC = "paper's pure SFC, u = -K x"
-STEP_CASES = {PURE_SFC: {"integral_action": False, "load_feedforward": False},
-              "+ integral action (repo)": {"integral_action": True, "load_feedforward": False},
-              "+ integral action + load feedforward (repo default)": {"integral_action": True,
+_PAPER_METHOD = {"design_method": "pole_placement", "design_model": "bearing", "state_source": "measured",
+                 "poles": list(PAPER_POLES)}
+STEP_CASES = {PURE_SFC: {**_PAPER_METHOD, "integral_action": False, "load_feedforward": False},
+              "+ integral action (repo)": {**_PAPER_METHOD, "integral_action": True, "load_feedforward": False},
+              "+ integral action + load feedforward (repo default)": {**_PAPER_METHOD, "integral_action": True,
                                                                       "load_feedforward": True}}
-"""Controller settings (sfc_controller parameters) the step-load claim is run with."""
+"""Controller settings (sfc_controller parameters) the step-load claim is run with: the paper's
+method (pole placement at its poles on the bearing model, full measured state), with and
+without the repository's offset remedies; everything else as rig.yaml and step_load.yaml set it."""
 
 
 def step_responses() -> dict[str, dict[str, float | None]]:

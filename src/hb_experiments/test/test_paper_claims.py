@@ -101,8 +101,7 @@ def test_no_reading_of_eq11_places_the_stated_poles():
 
 def test_gain_readings_recognise_a_gain_that_does_place_the_poles():
     """Positive control: the repository's own design, given as K in Pa/m, is found by the same machinery."""
-    from hb_controller.design import DesignSpec, design
-    d = design(bearing_model(), DesignSpec(integral_action=False))
+    d = pc.paper_design()
     best = pc.gain_readings(gains={"repo design": d.K})[0]
     assert (best.state_order, best.pressure_unit, best.length_unit, best.sign, best.domain) == (
         "Eq. 5 [dx, vx, dy, vy]", "Pa", "m", 1, "sampled 1 ms")
