@@ -26,6 +26,7 @@ setup(
             'bag_recorder = hb_experiments.bag_recorder_node:main',
             'step_load_experiment = hb_experiments.step_load:main',
             'compare_controllers = hb_experiments.comparison:main',
+            'paper_claims_report = hb_experiments.paper_claims:main',
         ],
     },
 )
