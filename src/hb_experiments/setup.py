@@ -25,6 +25,10 @@ setup(
         'console_scripts': [
             'bag_recorder = hb_experiments.bag_recorder_node:main',
             'step_load_experiment = hb_experiments.step_load:main',
+            'bag_recover = hb_experiments.bag_recovery:main',
+            'valve_excitation = hb_experiments.excitation_node:main',
+            'identify_valve = hb_experiments.identify:main',
+            'valve_identification_experiment = hb_experiments.valve_id_experiment:main',
         ],
     },
 )

@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
+from typing import Sequence
 
 import numpy as np
 from ament_index_python.packages import get_package_share_directory
@@ -52,19 +53,59 @@ class BagWriter:
         if self.path.exists():
             raise BagError(f"{self.path} exists already, not overwriting.")
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        store = typestore or rig_typestore()
+        self._store = typestore or rig_typestore()
         self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
         self._writer.open()
-        self._connections = {topic: self._writer.add_connection(topic, msgtype, typestore=store)
-                             for topic, msgtype in connections}
-        self.counts = {topic: 0 for topic, _ in connections}
+        self._connections: dict[str, object] = {}
+        self.counts: dict[str, int] = {}
+        self.closed = False
+        for topic, msgtype in connections:
+            self.add_connection(topic, msgtype)
+
+    def add_connection(self, topic: str, msgtype: str, offered_qos: Sequence[object] = ()) -> None:
+        """Add a topic (its definition from the type store) before writing to it.
+
+        Args:
+            topic: resolved topic name.
+            msgtype: e.g. "hb_msgs/msg/ShaftState".
+            offered_qos: rosbags ``Qos`` profiles of its publishers, stored in the metadata.
+
+        Raises:
+            BagError: the type store does not know ``msgtype``.
+        """
+        if msgtype not in self._store.fielddefs:
+            raise BagError(f"{self.path}: no message definition for {msgtype} (topic {topic})")
+        self._connections[topic] = self._writer.add_connection(
+            topic, msgtype, typestore=self._store, offered_qos_profiles=list(offered_qos))  # type: ignore[arg-type]
+        self.counts[topic] = 0
 
     def write(self, topic: str, timestamp_ns: int, cdr: bytes) -> None:
-        self._writer.write(self._connections[topic], timestamp_ns, cdr)
+        self._writer.write(self._connections[topic], timestamp_ns, cdr)  # type: ignore[arg-type]
         self.counts[topic] += 1
 
+    def set_custom_data(self, key: str, value: str) -> None:
+        """A string stored in metadata.yaml's ``custom_data`` (e.g. the experiment's parameters)."""
+        self._writer.set_custom_data(key, value)
+
+    def flush(self) -> None:
+        """Put every message written so far into the file as a complete MCAP chunk.
+
+        rosbags closes a chunk only at 1 MiB; the recorder calls this periodically so a
+        killed process leaves at most one period of messages unwritten (``bag_recovery``
+        rebuilds a bag from the chunks). Uses the MCAP storage's ``close_chunk``
+        (rosbags is pinned in requirements.txt).
+        """
+        storage = self._writer.storage
+        if storage is None or self.closed:
+            return
+        if storage.chunk.bio.tell():  # type: ignore[attr-defined]
+            storage.close_chunk()  # type: ignore[attr-defined]
+        storage.bio.flush()  # type: ignore[attr-defined]
+
     def close(self) -> None:
-        self._writer.close()
+        if not self.closed:
+            self.closed = True
+            self._writer.close()
 
     def __enter__(self) -> BagWriter:
         return self

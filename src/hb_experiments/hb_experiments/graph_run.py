@@ -96,13 +96,23 @@ class RigGraph:
             "realtime" (everyone on wall time).
         timeout: wall-time limit of the whole run (s).
         env: environment of the node processes.
+        nodes: (package, executable) of the node processes (default: the rig graph).
+        record_topics: topics the recorder records (default: every rig topic, /clock and
+            /diagnostics in lockstep); the run starts once each has a matched publisher.
+        experiment: the experiment's description and parameters, stored with the bag
+            (metadata.yaml ``custom_data["hbrig.experiment"]``, YAML) and as ``experiment.yaml``.
     """
 
     def __init__(self, out_dir: Path, params_files: Sequence[Path], *,
                  plant_parameters: dict[str, object] | None = None, record: bool = True,
                  timing_mode: str = "lockstep", timeout: float = 120.0,
-                 env: dict[str, str] | None = None) -> None:
+                 env: dict[str, str] | None = None, nodes: Sequence[tuple[str, str]] = RIG_NODES,
+                 record_topics: Sequence[str] | None = None,
+                 experiment: dict[str, object] | None = None) -> None:
         self.out_dir = out_dir
+        self.nodes = tuple(nodes)
+        self.record_topics = record_topics
+        self.experiment = experiment
         self.timing_mode = timing_mode
         sim_time = timing_mode == "lockstep"
         self.record = record
@@ -116,10 +126,12 @@ class RigGraph:
         overrides.write_text(yaml.safe_dump({
             "sim_plant": {"ros__parameters": {**(plant_parameters or {}), "wait_for_start": True,
                                               "timing_mode": timing_mode}},
-            **{exe: {"ros__parameters": {"use_sim_time": sim_time}} for _, exe in RIG_NODES if exe != "sim_plant"}}))
+            **{exe: {"ros__parameters": {"use_sim_time": sim_time}} for _, exe in self.nodes if exe != "sim_plant"}}))
         self.params_files = [*params_files, overrides]
+        if experiment is not None:
+            (out_dir / "experiment.yaml").write_text(yaml.safe_dump(experiment, sort_keys=False))
         self.processes = [NodeProcess(pkg, exe, ros_args(self.params_files), log_path=logs / f"{exe}.log",
-                                      env=env or dict(os.environ)) for pkg, exe in RIG_NODES]
+                                      env=env or dict(os.environ)) for pkg, exe in self.nodes]
         self.context: rclpy.context.Context | None = None
         self.recorder: BagRecorder | None = None
 
@@ -134,13 +146,16 @@ class RigGraph:
             recorded = DEFAULT_TOPICS if lockstep else topics.RIG_TOPICS + (topics.DIAGNOSTICS,)
             self.recorder = BagRecorder(context=self.context, parameter_overrides=[
                 Parameter("output", value=str(self.out_dir / "bag")), Parameter("use_sim_time", value=lockstep),
-                Parameter("topics", value=list(recorded))])
+                Parameter("topics", value=list(self.record_topics or recorded))])
+            if self.experiment is not None:
+                self.recorder.writer.set_custom_data("hbrig.experiment", yaml.safe_dump(self.experiment,
+                                                                                      sort_keys=False))
             self.executor.add_node(self.recorder)
         self._deadline = time.monotonic() + self.timeout
         try:
             for proc in self.processes:
                 proc.start()
-            names = [f"/{exe}" for _, exe in RIG_NODES]
+            names = [f"/{exe}" for _, exe in self.nodes]
             self.spin_until(lambda: all(self.monitor.value(n, "links_matched") == "True" for n in names)
                             and (self.recorder is None or self.recorder.links_matched()),
                             "waiting for every node to match its topics")
@@ -169,7 +184,8 @@ class RigGraph:
 
     def wait_complete(self, steps: int) -> RunResult:
         """Wait until the plant has done ``steps`` steps and (lockstep) every message of them is in."""
-        rig = [self.monitor.resolve_topic_name(t) for t in topics.RIG_TOPICS + (topics.CLOCK,)]
+        expected = [t for t in self.record_topics or topics.RIG_TOPICS + (topics.CLOCK,) if t != topics.DIAGNOSTICS]
+        rig = [self.monitor.resolve_topic_name(t) for t in expected]
         recorder, monitor = self.recorder, self.monitor
         lockstep = self.timing_mode == "lockstep"
 

@@ -1,0 +1,103 @@
+"""Excitation signals for open-loop identification of the valve channel (no ROS import).
+
+An excitation is any object with ``at(t) -> V`` (valve voltage at time t, s -> V);
+``EXCITATIONS`` maps the names the ``signal`` parameter accepts to their classes, and
+``make_excitation`` builds one from the node's parameters. All signals are
+``offset + amplitude * s(t)`` with |s| <= 1, and hold ``offset`` before ``start``.
+
+- ``sine``: the paper's identification input (0.25 Hz, 1 V; section 4.2, Figure 11).
+- ``chirp``: a logarithmic swept sine from ``f0`` to ``f1`` over ``duration`` (the
+  paper's planned swept-sine identification), via ``scipy.signal.chirp``.
+- ``prbs``: a maximum-length pseudo-random binary sequence (``scipy.signal.max_len_seq``),
+  one bit per ``bit_period``: flat spectrum up to about 1 / (2 bit_period).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy.signal import chirp, max_len_seq
+
+from hb_model.errors import ParameterError, require_range
+
+
+@dataclass(frozen=True)
+class SineExcitation:
+    offset: float = 3.0
+    amplitude: float = 1.0
+    frequency: float = 0.25
+    start: float = 0.0
+
+    def __post_init__(self) -> None:
+        require_range("frequency", self.frequency, 0.0, math.inf, low_open=True, high_open=True)
+
+    def at(self, t: float) -> float:
+        if t < self.start:
+            return self.offset
+        return self.offset + self.amplitude * math.sin(2.0 * math.pi * self.frequency * (t - self.start))
+
+
+@dataclass(frozen=True)
+class ChirpExcitation:
+    offset: float = 3.0
+    amplitude: float = 1.0
+    f0: float = 0.05
+    f1: float = 200.0
+    duration: float = 60.0
+    start: float = 0.0
+
+    def __post_init__(self) -> None:
+        require_range("f0", self.f0, 0.0, math.inf, low_open=True, high_open=True)
+        require_range("f1", self.f1, self.f0, math.inf, low_open=True, high_open=True)
+        require_range("duration", self.duration, 0.0, math.inf, low_open=True, high_open=True)
+
+    def at(self, t: float) -> float:
+        if t < self.start:
+            return self.offset
+        tau = min(t - self.start, self.duration)
+        s = chirp(tau, f0=self.f0, t1=self.duration, f1=self.f1, method="logarithmic", phi=-90.0)
+        return self.offset + self.amplitude * float(s)
+
+
+@dataclass(frozen=True)
+class PrbsExcitation:
+    offset: float = 3.0
+    amplitude: float = 1.0
+    bit_period: float = 0.002
+    order: int = 14
+    start: float = 0.0
+    _bits: NDArray[np.int8] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        require_range("bit_period", self.bit_period, 0.0, math.inf, low_open=True, high_open=True)
+        require_range("prbs_order", self.order, 2, 24)
+        object.__setattr__(self, "_bits", max_len_seq(int(self.order))[0])
+
+    def at(self, t: float) -> float:
+        if t < self.start:
+            return self.offset
+        # the small epsilon keeps a sample on a bit edge (t = k T exactly) in its own bit
+        k = int(math.floor((t - self.start) / self.bit_period + 1e-9)) % self._bits.size
+        return self.offset + self.amplitude * (2.0 * float(self._bits[k]) - 1.0)
+
+
+EXCITATIONS: dict[str, type] = {"sine": SineExcitation, "chirp": ChirpExcitation, "prbs": PrbsExcitation}
+
+
+def make_excitation(name: str, *, offset: float, amplitude: float, frequency: float, f0: float, f1: float,
+                    duration: float, bit_period: float, order: int, start: float = 0.0) -> object:
+    """The excitation named ``name`` from the excitation node's parameters.
+
+    Raises:
+        ParameterError: unknown name or a value out of range.
+    """
+    if name == "sine":
+        return SineExcitation(offset, amplitude, frequency, start)
+    if name == "chirp":
+        return ChirpExcitation(offset, amplitude, f0, f1, duration, start)
+    if name == "prbs":
+        return PrbsExcitation(offset, amplitude, bit_period, order, start)
+    raise ParameterError("signal", name, f"one of {sorted(EXCITATIONS)}")
