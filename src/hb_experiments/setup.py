@@ -29,6 +29,8 @@ setup(
             'valve_excitation = hb_experiments.excitation_node:main',
             'identify_valve = hb_experiments.identify:main',
             'valve_identification_experiment = hb_experiments.valve_id_experiment:main',
+            'bag_replay = hb_experiments.replay_node:main',
+            'controller_replay = hb_experiments.controller_replay:main',
         ],
     },
 )

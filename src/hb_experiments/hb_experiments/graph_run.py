@@ -40,11 +40,12 @@ class RunFailed(RuntimeError):
 class GraphMonitor(Node):
     """Keeps the latest /diagnostics status of every node, by node name."""
 
-    def __init__(self, context: rclpy.context.Context | None = None) -> None:
+    def __init__(self, context: rclpy.context.Context | None = None,
+                 start_service: str = "/sim_plant/start") -> None:
         super().__init__("hb_runner", context=context)
         self.status: dict[str, dict[str, str]] = {}
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diagnostics, qos.DIAGNOSTICS)
-        self.start_client = self.create_client(Trigger, "/sim_plant/start")
+        self.start_client = self.create_client(Trigger, start_service)
         # Times the loop where it closes: the voltage commands (raw: nothing deserialised).
         self.voltage_count = 0
         self.first_voltage_ns = self.last_voltage_ns = 0
@@ -101,6 +102,8 @@ class RigGraph:
             /diagnostics in lockstep); the run starts once each has a matched publisher.
         experiment: the experiment's description and parameters, stored with the bag
             (metadata.yaml ``custom_data["hbrig.experiment"]``, YAML) and as ``experiment.yaml``.
+        driver: the node that drives the run: has ``~/start`` and reports ``complete``
+            (the plant, or ``bag_replay`` when replaying).
     """
 
     def __init__(self, out_dir: Path, params_files: Sequence[Path], *,
@@ -108,8 +111,9 @@ class RigGraph:
                  timing_mode: str = "lockstep", timeout: float = 120.0,
                  env: dict[str, str] | None = None, nodes: Sequence[tuple[str, str]] = RIG_NODES,
                  record_topics: Sequence[str] | None = None,
-                 experiment: dict[str, object] | None = None) -> None:
+                 experiment: dict[str, object] | None = None, driver: str = "sim_plant") -> None:
         self.out_dir = out_dir
+        self.driver = driver
         self.nodes = tuple(nodes)
         self.record_topics = record_topics
         self.experiment = experiment
@@ -123,10 +127,13 @@ class RigGraph:
         # Node-specific YAML sections outrank command-line -p values, so the run's own
         # settings go in a last YAML file of their own.
         overrides = out_dir / "run_parameters.yaml"
-        overrides.write_text(yaml.safe_dump({
+        sections = {
             "sim_plant": {"ros__parameters": {**(plant_parameters or {}), "wait_for_start": True,
                                               "timing_mode": timing_mode}},
-            **{exe: {"ros__parameters": {"use_sim_time": sim_time}} for _, exe in self.nodes if exe != "sim_plant"}}))
+            **{exe: {"ros__parameters": {"use_sim_time": sim_time}} for _, exe in self.nodes if exe != "sim_plant"}}
+        if driver != "sim_plant":
+            sections[driver] = {"ros__parameters": {"wait_for_start": True}}
+        overrides.write_text(yaml.safe_dump(sections))
         self.params_files = [*params_files, overrides]
         if experiment is not None:
             (out_dir / "experiment.yaml").write_text(yaml.safe_dump(experiment, sort_keys=False))
@@ -139,7 +146,7 @@ class RigGraph:
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.executor = make_executor(self.context)
-        self.monitor = GraphMonitor(context=self.context)
+        self.monitor = GraphMonitor(context=self.context, start_service=f"/{self.driver}/start")
         self.executor.add_node(self.monitor)
         if self.record:
             lockstep = self.timing_mode == "lockstep"
@@ -177,10 +184,11 @@ class RigGraph:
                 raise RunFailed(f"{what}: not done within {self.timeout:g} s; node status: {self.monitor.status}")
 
     def start(self) -> None:
-        """Call /sim_plant/start: step 0 goes out."""
-        self.spin_until(self.monitor.start_client.service_is_ready, "waiting for the /sim_plant/start service")
+        """Call the driver's ~/start (/sim_plant/start): step 0 goes out."""
+        service = f"/{self.driver}/start"
+        self.spin_until(self.monitor.start_client.service_is_ready, f"waiting for the {service} service")
         future = self.monitor.start_client.call_async(Trigger.Request())
-        self.spin_until(future.done, "calling /sim_plant/start")
+        self.spin_until(future.done, f"calling {service}")
 
     def wait_complete(self, steps: int) -> RunResult:
         """Wait until the plant has done ``steps`` steps and (lockstep) every message of them is in."""
@@ -190,7 +198,7 @@ class RigGraph:
         lockstep = self.timing_mode == "lockstep"
 
         def complete() -> bool:
-            if monitor.value("/sim_plant", "complete") != "True":
+            if monitor.value(f"/{self.driver}", "complete") != "True":
                 return False
             if not lockstep:
                 return True
@@ -200,7 +208,7 @@ class RigGraph:
         self.spin_until(complete, f"running {steps} lockstep steps")
         return RunResult(bag=recorder.path if recorder else None, counts=recorder.counts if recorder else {},
                          steps=steps, wall_time=(monitor.last_voltage_ns - monitor.first_voltage_ns) / 1e9,
-                         plant_status=dict(monitor.status.get("/sim_plant", {})),
+                         plant_status=dict(monitor.status.get(f"/{self.driver}", {})),
                          node_logs={p.name: p.log_path for p in self.processes if p.log_path})
 
     def __exit__(self, *exc: object) -> None:
