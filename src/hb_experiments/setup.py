@@ -31,6 +31,8 @@ setup(
             'valve_identification_experiment = hb_experiments.valve_id_experiment:main',
             'bag_replay = hb_experiments.replay_node:main',
             'controller_replay = hb_experiments.controller_replay:main',
+            'export_load = hb_experiments.load_table:main',
+            'report = hb_experiments.report:main',
         ],
     },
 )

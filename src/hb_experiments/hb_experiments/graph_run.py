@@ -234,13 +234,14 @@ class RigGraph:
 
 def run_graph(out_dir: Path, params_files: Sequence[Path], steps: int, *,
               plant_parameters: dict[str, object] | None = None, record: bool = True,
-              timeout: float = 120.0, env: dict[str, str] | None = None) -> RunResult:
+              timeout: float = 120.0, env: dict[str, str] | None = None,
+              experiment: dict[str, object] | None = None) -> RunResult:
     """Run the lockstep rig graph for ``steps`` steps (the plant's ``duration`` must match).
 
     Raises:
         RunFailed: a node died, would not start, or the run did not finish in time.
     """
     with RigGraph(out_dir, params_files, plant_parameters=plant_parameters, record=record,
-                  timeout=timeout, env=env) as graph:
+                  timeout=timeout, env=env, experiment=experiment) as graph:
         graph.start()
         return graph.wait_complete(steps)

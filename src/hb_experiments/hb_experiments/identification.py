@@ -23,7 +23,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import logm
 from scipy.optimize import least_squares
-from scipy.signal import BadCoefficients, coherence, cont2discrete, csd, freqs, lfilter, ss2tf, tf2ss, welch
+from scipy.signal import BadCoefficients, coherence, cont2discrete, csd, freqs, freqz, lfilter, ss2tf, tf2ss, welch
 
 from hb_model.valve import ValveModel
 
@@ -204,8 +204,17 @@ def h1_estimate(u: NDArray[np.float64], y: NDArray[np.float64], period: float,
     return FrequencyResponse(f[keep], s_uy[keep] / s_uu[keep], c[keep])
 
 
-def model_response(fit: ValveFit | ValveModel, frequency_hz: NDArray[np.float64]) -> NDArray[np.complex128]:
-    """G(j 2 pi f) of a fit or a valve model (bar/V)."""
-    num = fit.numerator_bar_per_v
-    _, h = freqs(num, fit.denominator, worN=2.0 * np.pi * np.asarray(frequency_hz))
+def model_response(fit: ValveFit | ValveModel, frequency_hz: NDArray[np.float64],
+                   period: float | None = None) -> NDArray[np.complex128]:
+    """G(j 2 pi f) of a fit or a valve model (bar/V); with ``period``, the ZOH-sampled model's response.
+
+    Sampled data (u_k held, y_k measured at t_k) carry the hold's delay, about pi f T of
+    phase; the sampled model is what an H1 estimate from such data is compared with.
+    """
+    num, den = fit.numerator_bar_per_v, fit.denominator
+    if period is None:
+        _, h = freqs(num, den, worN=2.0 * np.pi * np.asarray(frequency_hz))
+        return h
+    bd, ad, _ = cont2discrete((num, den), period, method="zoh")
+    _, h = freqz(np.ravel(bd), ad, worN=np.asarray(frequency_hz), fs=1.0 / period)
     return h

@@ -42,7 +42,10 @@ def main(argv: list[str] | None = None) -> int:
     out = args.runs_dir / datetime.now().strftime("%Y%m%d-%H%M%S")
     print(f"step_load: {steps} lockstep steps, output in {out}", flush=True)
     try:
-        result = run_graph(out, files, steps, timeout=args.timeout)
+        experiment = {"kind": "step_load", "parameter_files": [str(f) for f in files],
+                      "plant": {k: settings[k] for k in ("duration", "load_profile", "load_magnitude",
+                                                         "load_angle_deg", "load_start", "load_duration")}}
+        result = run_graph(out, files, steps, timeout=args.timeout, experiment=experiment)
     except RunFailed as err:
         print(f"step_load: FAILED: {err}", file=sys.stderr)
         print(f"step_load: node logs are in {out / 'logs'}", file=sys.stderr)

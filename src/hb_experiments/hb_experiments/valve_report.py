@@ -120,8 +120,9 @@ def plot_bode(data: ValveData, fit: ValveFit, path: Path, min_coherence: float =
     good = h1.coherence >= min_coherence
     f = np.logspace(np.log10(max(h1.frequency_hz[0], 1e-3)), np.log10(0.5 / data.period), 400)
     fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
-    for h, style, label in ((model_response(fit, f), "r-", "fitted model"),
-                            (model_response(ValveModel(), f), "k:", "Eq. 12")):
+    for h, style, label in ((model_response(fit, f, data.period), "r-", "fitted model, ZOH-sampled"),
+                            (model_response(ValveModel(), f, data.period), "k:", "Eq. 12, ZOH-sampled"),
+                            (model_response(fit, f), "m--", "fitted model, continuous")):
         ax[0].semilogx(f, 20 * np.log10(np.abs(h)), style, label=label)
         ax[1].semilogx(f, np.degrees(np.angle(h)), style, label=label)
     ax[0].semilogx(h1.frequency_hz[good], 20 * np.log10(np.abs(h1.response[good])), "b.", ms=3,

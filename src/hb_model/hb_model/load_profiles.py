@@ -84,3 +84,49 @@ def make_load_profile(name: str, *, magnitude: float, angle: float, start: float
     if name == "rotating":
         return RotatingLoad(magnitude=magnitude, angle=angle, start=start, duration=duration, frequency=frequency)
     raise ParameterError("load_profile", name, f"one of {sorted(LOAD_PROFILES)}")
+
+
+@dataclass(frozen=True)
+class RecordedLoad:
+    """A recorded load played back: W and theta held from each recorded time to the next.
+
+    ``load_file`` is a CSV table with the columns ``t_s, W_N, theta_rad`` (a header line
+    starting with '#' or a letter is skipped), times strictly increasing; before the
+    first time the load is zero, after the last the last value holds. ``ros2 run
+    hb_experiments export_load <bag>`` writes such a table from a recorded run's
+    /bearing/load, so a run can be repeated under the load another run saw.
+    """
+
+    load_file: str = ""
+
+    def __post_init__(self) -> None:
+        import numpy as np
+        try:
+            table = np.loadtxt(self.load_file, delimiter=",", comments="#", ndmin=2,
+                               skiprows=_header_lines(self.load_file))
+        except (OSError, ValueError) as err:
+            raise ParameterError("load_file", self.load_file, f"a readable CSV table t_s,W_N,theta_rad ({err})") \
+                from err
+        if table.shape[1] != 3 or table.shape[0] < 1 or not np.all(np.isfinite(table)) \
+                or np.any(np.diff(table[:, 0]) <= 0.0) or np.any(table[:, 1] < 0.0):
+            raise ParameterError("load_file", self.load_file,
+                                 "rows t_s,W_N,theta_rad with finite values, increasing times and W >= 0")
+        object.__setattr__(self, "_table", table)
+
+    def at(self, t: float) -> tuple[float, float]:
+        import numpy as np
+        table = self._table  # type: ignore[attr-defined]
+        # the small tolerance keeps t = k T (a float product) on its own recorded row
+        i = int(np.searchsorted(table[:, 0], t + 1e-12, side="right")) - 1
+        if i < 0:
+            return 0.0, float(table[0, 2])
+        return float(table[i, 1]), float(table[i, 2])
+
+
+def _header_lines(path: str) -> int:
+    with open(path) as f:
+        first = f.readline().strip()
+    return 1 if first and (first[0].isalpha()) else 0
+
+
+LOAD_PROFILES["recorded"] = RecordedLoad

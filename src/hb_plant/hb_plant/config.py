@@ -12,7 +12,7 @@ from typing import Any, Mapping
 
 from hb_common.param_spec import SHARED_PARAMETERS, ParamSpec
 from hb_model.bearing import BearingParameters
-from hb_model.load_profiles import LOAD_PROFILES, StepLoad, make_load_profile
+from hb_model.load_profiles import LOAD_PROFILES, RecordedLoad, StepLoad, make_load_profile
 from hb_model.units import deg_to_rad
 from hb_model.valve import ValveModel
 
@@ -47,6 +47,8 @@ PLANT_PARAMETERS = SHARED_PARAMETERS + (
     ParamSpec("noise_velocity_std", 0.0, "velocity sensor noise, standard deviation", "m/s", low=0.0, high=1.0),
     ParamSpec("noise_pressure_std", 0.0, "pressure sensor noise, standard deviation", "Pa", low=0.0, high=1.0e6),
     ParamSpec("noise_seed", 0, "seed of the sensor-noise generator", low=0, high=2_000_000_000),
+    ParamSpec("load_file", "", "load table of the 'recorded' profile: CSV t_s,W_N,theta_rad "
+                               "(hb_experiments export_load writes one from a bag)"),
 )
 
 
@@ -59,9 +61,12 @@ def simulator_from_parameters(p: Mapping[str, Any]) -> BearingSimulator:
     bearing = BearingParameters(supply_pressure=p["supply_pressure"])
     valve = ValveModel(numerator_bar_per_v=tuple(p["valve_numerator"]),
                        denominator=tuple(p["valve_denominator"]))
-    load = make_load_profile(p["load_profile"], magnitude=p["load_magnitude"],
-                             angle=deg_to_rad(p["load_angle_deg"]), start=p["load_start"],
-                             duration=p["load_duration"], frequency=p["load_frequency"])
+    if p["load_profile"] == "recorded":
+        load = RecordedLoad(p["load_file"])
+    else:
+        load = make_load_profile(p["load_profile"], magnitude=p["load_magnitude"],
+                                 angle=deg_to_rad(p["load_angle_deg"]), start=p["load_start"],
+                                 duration=p["load_duration"], frequency=p["load_frequency"])
     noise = SensorNoise(displacement=p["noise_displacement_std"], velocity=p["noise_velocity_std"],
                         pressure=p["noise_pressure_std"], seed=p["noise_seed"])
     return BearingSimulator(p["control_period"], p["bias_pressure"], bearing=bearing, valve=valve,
