@@ -1,0 +1,106 @@
+"""The bag_recorder as its own process in a lockstep run: counts, two readers, SIGTERM, SIGKILL + recover.
+
+Two recorders (separate processes, the installed ``bag_recorder`` executable) record the
+same run: one is stopped with SIGTERM at the end and must hold every message the plant
+published; the other is SIGKILLed half-way and ``bag_recover`` must rebuild a bag that
+rosbags' AnyReader reads, holding everything received up to one second before the kill.
+"""
+
+from __future__ import annotations
+
+import signal
+import subprocess
+import time
+from pathlib import Path
+
+import numpy as np
+from hb_common import topics
+from hb_experiments.bag_recovery import recover_bag
+from hb_experiments.graph_run import RigGraph
+from hb_experiments.processes import NodeProcess, executable, ros_args
+from hb_experiments.step_load import config_files
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from rosbags.highlevel import AnyReader
+
+STEPS = 2500
+RIG = ["/bearing/state", "/bearing/recess_pressure", "/bearing/load", "/controller/pressure_command",
+       "/valve/voltage_command", "/clock"]
+
+
+def _recorder(name: str, out: Path, logs: Path) -> NodeProcess:
+    return NodeProcess("hb_experiments", "bag_recorder",
+                       ros_args(parameters={"output": str(out), "use_sim_time": True}) + ["-r", f"__node:={name}"],
+                       log_path=logs / f"{name}.log")
+
+
+def _anyreader_counts(bag: Path) -> dict[str, int]:
+    with AnyReader([bag]) as reader:
+        counts: dict[str, int] = {}
+        for conn, _, raw in reader.messages():
+            reader.deserialize(raw, conn.msgtype)
+            counts[conn.topic] = counts.get(conn.topic, 0) + 1
+    return counts
+
+
+def test_recorder_processes_sigterm_complete_and_sigkill_recoverable(tmp_path):
+    plant = {"duration": STEPS * 1e-3}
+    with RigGraph(tmp_path, config_files(), plant_parameters=plant, record=False) as graph:
+        keeper = _recorder("recorder_term", tmp_path / "term_bag", tmp_path / "logs").start()
+        victim = _recorder("recorder_kill", tmp_path / "kill_bag", tmp_path / "logs").start()
+        graph.processes += [keeper, victim]      # watched for failure while spinning
+        graph.spin_until(lambda: all(graph.monitor.value(f"/{n}", "links_matched") == "True"
+                                     for n in ("recorder_term", "recorder_kill")), "the recorders matching")
+        graph.start()
+        timeline: list[tuple[float, int]] = []
+        monitor = graph.monitor
+        graph.spin_until(lambda: timeline.append((time.monotonic(), monitor.voltage_count)) or
+                         monitor.voltage_count >= STEPS // 2, "running half the steps")
+        killed_at = time.monotonic()
+        victim.process.send_signal(signal.SIGKILL)
+        victim.process.wait(10)
+        graph.processes.remove(victim)
+        result = graph.wait_complete(STEPS)
+        graph.spin_until(lambda: monitor.value("/recorder_term", "count /clock") == str(STEPS + 1),
+                         "the SIGTERM recorder receiving every step")
+        graph.processes.remove(keeper)
+        keeper.process.send_signal(signal.SIGTERM)
+        assert keeper.process.wait(20) == 0
+    assert result.plant_status.get("retransmissions") == "0"
+    log = keeper.log_path.read_text()
+    assert "closed" in log and f"/bearing/state {STEPS + 1}" in log
+
+    # SIGTERM: complete bag, every message, read by mcap-ros2-support and by rosbags
+    term = tmp_path / "term_bag"
+    assert (term / "metadata.yaml").is_file()
+    by_topic: dict[str, list] = {}
+    with open(next(term.glob("*.mcap")), "rb") as f:
+        for _, channel, _, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            by_topic.setdefault(channel.topic, []).append(msg)
+    for topic in RIG:
+        assert len(by_topic[topic]) == STEPS + 1, topic
+    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in by_topic["/bearing/state"]]
+    assert stamps == [k * 1_000_000 for k in range(STEPS + 1)]
+    counts = _anyreader_counts(term)
+    assert all(counts[t] == STEPS + 1 for t in RIG)
+
+    # SIGKILL: no metadata; recover gives a readable bag with all but (at most) the last second
+    kill = tmp_path / "kill_bag"
+    assert not (kill / "metadata.yaml").exists()
+    recovered = recover_bag(kill)
+    before = [n for t, n in timeline if t <= killed_at - 1.0]
+    must_have = before[-1] if before else 0
+    got = _anyreader_counts(recovered.path)
+    assert got.get("/valve/voltage_command", 0) >= must_have, (got, must_have)
+    assert got.get("/valve/voltage_command", 0) <= STEPS // 2 + 1 + 50
+    cli = subprocess.run([str(executable("hb_experiments", "bag_recover")), str(kill), "-o", str(tmp_path / "cli")],
+                         capture_output=True, text=True, timeout=60)
+    assert cli.returncode == 0 and "wrote" in cli.stdout, cli.stderr
+    assert _anyreader_counts(tmp_path / "cli") == got
+    with AnyReader([recovered.path]) as reader:
+        conn = next(c for c in reader.connections if c.topic == "/bearing/state")
+        stamps = [reader.deserialize(raw, conn.msgtype).header.stamp.nanosec for _, _, raw in
+                  reader.messages(connections=[conn])]
+    head = min(900, must_have)                             # the first (up to) 0.9 s of sim time: in order, no gap
+    assert len(stamps) >= head and np.all(np.diff(stamps[:head]) == 1_000_000)
+    assert topics.DIAGNOSTICS in got

@@ -1,0 +1,87 @@
+"""Replay into the graph and valve identification, with real node processes and real bags.
+
+- controller-in-the-loop: the recorded step-load run's plant outputs, replayed by the
+  ``bag_replay`` process into a fresh controller and valve driver, give back the
+  recorded pressure commands and voltages to 1e-9;
+- the recorded load, exported by ``export_load``, drives the simulated plant through
+  the same run;
+- the open-loop identification experiment (``valve_excitation`` + plant, PRBS, noisy
+  pressure sensor) recovers Eq. 12 within 2 %, its bag carries the experiment, and the
+  ``report`` and ``identify_valve`` commands work on it or refuse clearly.
+"""
+
+from __future__ import annotations
+
+import json
+import subprocess
+
+import numpy as np
+import yaml
+from hb_experiments.bag import read_series
+from hb_experiments.controller_replay import replay_controller
+from hb_experiments.processes import executable
+from hb_experiments.reference import run_in_process
+from hb_experiments.report import experiment_of, report
+from hb_experiments.step_load import config_files
+from hb_experiments.valve_id_experiment import run_identification
+from hb_experiments.valve_report import identify, valve_data
+from hb_model.valve import PAPER_DENOMINATOR, PAPER_NUMERATOR_BAR_PER_V
+
+STEPS = 1000   # tests/conftest.py's step-load run
+
+
+def test_controller_in_the_loop_replay_reproduces_the_recorded_commands(step_run, tmp_path):
+    comparison = replay_controller(step_run.bag, tmp_path, config_files())
+    for topic in ("/controller/pressure_command", "/valve/voltage_command"):
+        c = comparison[topic]
+        assert c["common_samples"] == c["recorded_samples"] == c["replayed_samples"] == STEPS + 1, c
+        assert c["max_relative_difference"] <= 1e-9, c
+    assert json.loads((tmp_path / "replay_comparison.json").read_text())["steps"] == STEPS + 1
+    assert experiment_of(tmp_path / "bag")["kind"] == "controller_replay"
+
+
+def test_a_recorded_load_drives_the_simulated_plant_through_the_same_run(step_run, tmp_path):
+    table = tmp_path / "load.csv"
+    out = subprocess.run([str(executable("hb_experiments", "export_load")), str(step_run.bag), str(table)],
+                         capture_output=True, text=True, timeout=60)
+    assert out.returncode == 0, out.stderr
+    replayed = run_in_process(config_files(), STEPS, load_profile="recorded", load_file=str(table))
+    recorded = read_series(step_run.bag)
+    state = recorded["/bearing/state"].values
+    assert np.abs(replayed.state - state).max() <= 1e-9 * np.abs(state).max()
+    assert np.array_equal(replayed.load, recorded["/bearing/load"].values)
+    assert replayed.load[:, 0].max() == 100.0
+
+
+def test_prbs_identification_experiment_recovers_eq12_within_2_percent(tmp_path):
+    excitation = {"signal": "prbs", "offset": 3.0, "amplitude": 1.0, "prbs_order": 12}
+    result = run_identification(tmp_path, excitation, 8.0, pressure_noise=500.0, timeout=400.0)
+    assert result.counts["/valve/voltage_command"] == result.counts["/bearing/recess_pressure"] == 8001
+    fit = identify(valve_data(read_series(result.bag)))
+    got = np.array([*fit.numerator_bar_per_v, *fit.denominator[1:]])
+    want = np.array([*PAPER_NUMERATOR_BAR_PER_V, *PAPER_DENOMINATOR[1:]])
+    assert np.all(np.abs(got - want) / want < 0.02), (got, want)
+    assert experiment_of(result.bag)["excitation"]["signal"] == "prbs"
+
+    metrics = report(result.bag, tmp_path / "report")
+    assert metrics["kind"] == "valve_identification"
+    assert (tmp_path / "report" / "figure11.png").stat().st_size > 10_000
+    assert (tmp_path / "report" / "bode.png").stat().st_size > 10_000
+    params = yaml.safe_load((tmp_path / "report" / "identified_valve.yaml").read_text())["/**"]["ros__parameters"]
+    assert np.allclose(params["valve_numerator"], fit.numerator_bar_per_v)
+
+    cli = subprocess.run([str(executable("hb_experiments", "identify_valve")), str(result.bag),
+                          "--output-topic", "/bearing/nothing", "--out", str(tmp_path / "refused")],
+                         capture_output=True, text=True, timeout=120)
+    assert cli.returncode == 1 and "no topic /bearing/nothing" in cli.stderr, cli.stderr
+
+
+def test_report_of_a_closed_loop_bag_is_figure7_and_step_metrics(step_run, tmp_path):
+    out = subprocess.run([str(executable("hb_experiments", "report")), str(step_run.bag), "--out", str(tmp_path)],
+                         capture_output=True, text=True, timeout=120)
+    assert out.returncode == 0, out.stderr
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["kind"] == "closed_loop" and metrics["plots"] == ["figure7.png"]
+    assert (tmp_path / "figure7.png").stat().st_size > 10_000
+    assert 0.0 < metrics["peak_eccentricity_m"] < 1e-6
+    assert metrics["message_counts"]["/bearing/state"] == STEPS + 1
