@@ -15,11 +15,14 @@ from pathlib import Path
 from hb_common.param_spec import markdown_table
 from hb_controller.config import CONTROLLER_PARAMETERS
 from hb_experiments.bag_recorder_node import RECORDER_PARAMETERS
+from hb_experiments.excitation_node import EXCITATION_PARAMETERS
+from hb_experiments.replay_node import REPLAY_PARAMETERS
 from hb_plant.config import PLANT_PARAMETERS
 from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS
 
 TABLES = {"sim_plant": PLANT_PARAMETERS, "sfc_controller": CONTROLLER_PARAMETERS,
-          "valve_driver": VALVE_DRIVER_PARAMETERS, "bag_recorder": RECORDER_PARAMETERS}
+          "valve_driver": VALVE_DRIVER_PARAMETERS, "bag_recorder": RECORDER_PARAMETERS,
+          "valve_excitation": EXCITATION_PARAMETERS, "bag_replay": REPLAY_PARAMETERS}
 README = Path(__file__).resolve().parent.parent / "README.md"
 BLOCK = re.compile(r"(<!-- params:(\w+) -->\n).*?(<!-- /params -->)", re.S)
 

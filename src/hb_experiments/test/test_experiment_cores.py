@@ -76,8 +76,8 @@ def _relative_errors(fit):
     return np.abs(got - want) / want
 
 
-@pytest.mark.parametrize("excitation", [ChirpExcitation(3.0, 1.0, 0.05, 200.0, 20.0), PrbsExcitation(3.0, 1.0, 0.002, 13)],
-                         ids=["chirp", "prbs"])
+@pytest.mark.parametrize("excitation", [ChirpExcitation(3.0, 1.0, 0.05, 200.0, 20.0),
+                                        PrbsExcitation(3.0, 1.0, 0.002, 13)], ids=["chirp", "prbs"])
 def test_broadband_excitation_recovers_eq12_within_2_percent_under_noise(excitation):
     u, y = _valve_run(excitation, 20.0, noise_pa=2000.0)
     fit = fit_output_error(u, y, T)
