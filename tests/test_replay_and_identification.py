@@ -19,6 +19,7 @@ import numpy as np
 import yaml
 from hb_experiments.bag import read_series
 from hb_experiments.controller_replay import replay_controller
+from hb_experiments.graph_run import run_graph
 from hb_experiments.processes import executable
 from hb_experiments.reference import run_in_process
 from hb_experiments.report import experiment_of, report
@@ -51,6 +52,12 @@ def test_a_recorded_load_drives_the_simulated_plant_through_the_same_run(step_ru
     assert np.abs(replayed.state - state).max() <= 1e-9 * np.abs(state).max()
     assert np.array_equal(replayed.load, recorded["/bearing/load"].values)
     assert replayed.load[:, 0].max() == 100.0
+    # the same through the graph: the sim_plant process on the recorded load, no step parameters
+    run = run_graph(tmp_path / "graph", config_files(), STEPS, timeout=240.0, plant_parameters={
+        "load_profile": "recorded", "load_file": str(table), "load_magnitude": 0.0})
+    again = read_series(run.bag)
+    assert np.array_equal(again["/bearing/load"].values, recorded["/bearing/load"].values)
+    assert np.abs(again["/bearing/state"].values - state).max() <= 1e-9 * np.abs(state).max()
 
 
 def test_prbs_identification_experiment_recovers_eq12_within_2_percent(tmp_path):
