@@ -14,7 +14,7 @@ sim_plant:
     # timing_mode (lockstep | realtime) is not set here: the launch argument or
     # `-p timing_mode:=realtime` sets it, and a node section here would outrank both.
     duration: 0.0                    # s, 0 = run until stopped
-    load_profile: step               # none | step | rotating
+    load_profile: step               # none | step | rotating | milling | unbalance | ramp | recorded
     load_magnitude: 100.0            # N, W (Table 1)
     load_angle_deg: 35.0             # deg, theta (Table 1)
     load_start: 0.1                  # s

@@ -40,11 +40,12 @@ class RunFailed(RuntimeError):
 class GraphMonitor(Node):
     """Keeps the latest /diagnostics status of every node, by node name."""
 
-    def __init__(self, context: rclpy.context.Context | None = None) -> None:
+    def __init__(self, context: rclpy.context.Context | None = None,
+                 start_service: str = "/sim_plant/start") -> None:
         super().__init__("hb_runner", context=context)
         self.status: dict[str, dict[str, str]] = {}
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diagnostics, qos.DIAGNOSTICS)
-        self.start_client = self.create_client(Trigger, "/sim_plant/start")
+        self.start_client = self.create_client(Trigger, start_service)
         # Times the loop where it closes: the voltage commands (raw: nothing deserialised).
         self.voltage_count = 0
         self.first_voltage_ns = self.last_voltage_ns = 0
@@ -96,13 +97,26 @@ class RigGraph:
             "realtime" (everyone on wall time).
         timeout: wall-time limit of the whole run (s).
         env: environment of the node processes.
+        nodes: (package, executable) of the node processes (default: the rig graph).
+        record_topics: topics the recorder records (default: every rig topic, /clock and
+            /diagnostics in lockstep); the run starts once each has a matched publisher.
+        experiment: the experiment's description and parameters, stored with the bag
+            (metadata.yaml ``custom_data["hbrig.experiment"]``, YAML) and as ``experiment.yaml``.
+        driver: the node that drives the run: has ``~/start`` and reports ``complete``
+            (the plant, or ``bag_replay`` when replaying).
     """
 
     def __init__(self, out_dir: Path, params_files: Sequence[Path], *,
                  plant_parameters: dict[str, object] | None = None, record: bool = True,
                  timing_mode: str = "lockstep", timeout: float = 120.0,
-                 env: dict[str, str] | None = None) -> None:
+                 env: dict[str, str] | None = None, nodes: Sequence[tuple[str, str]] = RIG_NODES,
+                 record_topics: Sequence[str] | None = None,
+                 experiment: dict[str, object] | None = None, driver: str = "sim_plant") -> None:
         self.out_dir = out_dir
+        self.driver = driver
+        self.nodes = tuple(nodes)
+        self.record_topics = record_topics
+        self.experiment = experiment
         self.timing_mode = timing_mode
         sim_time = timing_mode == "lockstep"
         self.record = record
@@ -113,13 +127,18 @@ class RigGraph:
         # Node-specific YAML sections outrank command-line -p values, so the run's own
         # settings go in a last YAML file of their own.
         overrides = out_dir / "run_parameters.yaml"
-        overrides.write_text(yaml.safe_dump({
+        sections = {
             "sim_plant": {"ros__parameters": {**(plant_parameters or {}), "wait_for_start": True,
                                               "timing_mode": timing_mode}},
-            **{exe: {"ros__parameters": {"use_sim_time": sim_time}} for _, exe in RIG_NODES if exe != "sim_plant"}}))
+            **{exe: {"ros__parameters": {"use_sim_time": sim_time}} for _, exe in self.nodes if exe != "sim_plant"}}
+        if driver != "sim_plant":
+            sections[driver] = {"ros__parameters": {"wait_for_start": True}}
+        overrides.write_text(yaml.safe_dump(sections))
         self.params_files = [*params_files, overrides]
+        if experiment is not None:
+            (out_dir / "experiment.yaml").write_text(yaml.safe_dump(experiment, sort_keys=False))
         self.processes = [NodeProcess(pkg, exe, ros_args(self.params_files), log_path=logs / f"{exe}.log",
-                                      env=env or dict(os.environ)) for pkg, exe in RIG_NODES]
+                                      env=env or dict(os.environ)) for pkg, exe in self.nodes]
         self.context: rclpy.context.Context | None = None
         self.recorder: BagRecorder | None = None
 
@@ -127,20 +146,23 @@ class RigGraph:
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.executor = make_executor(self.context)
-        self.monitor = GraphMonitor(context=self.context)
+        self.monitor = GraphMonitor(context=self.context, start_service=f"/{self.driver}/start")
         self.executor.add_node(self.monitor)
         if self.record:
             lockstep = self.timing_mode == "lockstep"
             recorded = DEFAULT_TOPICS if lockstep else topics.RIG_TOPICS + (topics.DIAGNOSTICS,)
             self.recorder = BagRecorder(context=self.context, parameter_overrides=[
                 Parameter("output", value=str(self.out_dir / "bag")), Parameter("use_sim_time", value=lockstep),
-                Parameter("topics", value=list(recorded))])
+                Parameter("topics", value=list(self.record_topics or recorded))])
+            if self.experiment is not None:
+                self.recorder.writer.set_custom_data("hbrig.experiment", yaml.safe_dump(self.experiment,
+                                                                                      sort_keys=False))
             self.executor.add_node(self.recorder)
         self._deadline = time.monotonic() + self.timeout
         try:
             for proc in self.processes:
                 proc.start()
-            names = [f"/{exe}" for _, exe in RIG_NODES]
+            names = [f"/{exe}" for _, exe in self.nodes]
             self.spin_until(lambda: all(self.monitor.value(n, "links_matched") == "True" for n in names)
                             and (self.recorder is None or self.recorder.links_matched()),
                             "waiting for every node to match its topics")
@@ -162,19 +184,21 @@ class RigGraph:
                 raise RunFailed(f"{what}: not done within {self.timeout:g} s; node status: {self.monitor.status}")
 
     def start(self) -> None:
-        """Call /sim_plant/start: step 0 goes out."""
-        self.spin_until(self.monitor.start_client.service_is_ready, "waiting for the /sim_plant/start service")
+        """Call the driver's ~/start (/sim_plant/start): step 0 goes out."""
+        service = f"/{self.driver}/start"
+        self.spin_until(self.monitor.start_client.service_is_ready, f"waiting for the {service} service")
         future = self.monitor.start_client.call_async(Trigger.Request())
-        self.spin_until(future.done, "calling /sim_plant/start")
+        self.spin_until(future.done, f"calling {service}")
 
     def wait_complete(self, steps: int) -> RunResult:
         """Wait until the plant has done ``steps`` steps and (lockstep) every message of them is in."""
-        rig = [self.monitor.resolve_topic_name(t) for t in topics.RIG_TOPICS + (topics.CLOCK,)]
+        expected = [t for t in self.record_topics or topics.RIG_TOPICS + (topics.CLOCK,) if t != topics.DIAGNOSTICS]
+        rig = [self.monitor.resolve_topic_name(t) for t in expected]
         recorder, monitor = self.recorder, self.monitor
         lockstep = self.timing_mode == "lockstep"
 
         def complete() -> bool:
-            if monitor.value("/sim_plant", "complete") != "True":
+            if monitor.value(f"/{self.driver}", "complete") != "True":
                 return False
             if not lockstep:
                 return True
@@ -184,7 +208,7 @@ class RigGraph:
         self.spin_until(complete, f"running {steps} lockstep steps")
         return RunResult(bag=recorder.path if recorder else None, counts=recorder.counts if recorder else {},
                          steps=steps, wall_time=(monitor.last_voltage_ns - monitor.first_voltage_ns) / 1e9,
-                         plant_status=dict(monitor.status.get("/sim_plant", {})),
+                         plant_status=dict(monitor.status.get(f"/{self.driver}", {})),
                          node_logs={p.name: p.log_path for p in self.processes if p.log_path})
 
     def __exit__(self, *exc: object) -> None:
@@ -210,13 +234,14 @@ class RigGraph:
 
 def run_graph(out_dir: Path, params_files: Sequence[Path], steps: int, *,
               plant_parameters: dict[str, object] | None = None, record: bool = True,
-              timeout: float = 120.0, env: dict[str, str] | None = None) -> RunResult:
+              timeout: float = 120.0, env: dict[str, str] | None = None,
+              experiment: dict[str, object] | None = None) -> RunResult:
     """Run the lockstep rig graph for ``steps`` steps (the plant's ``duration`` must match).
 
     Raises:
         RunFailed: a node died, would not start, or the run did not finish in time.
     """
     with RigGraph(out_dir, params_files, plant_parameters=plant_parameters, record=record,
-                  timeout=timeout, env=env) as graph:
+                  timeout=timeout, env=env, experiment=experiment) as graph:
         graph.start()
         return graph.wait_complete(steps)

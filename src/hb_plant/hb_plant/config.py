@@ -57,6 +57,8 @@ PLANT_PARAMETERS = SHARED_PARAMETERS + (
     ParamSpec("publish_velocity", True,
               "publish the shaft velocity in /bearing/state; false leaves it empty, as on the real rig, "
               "whose sensors measure displacement only (the controller then needs state_source: estimated)"),
+    ParamSpec("load_file", "", "load table of the 'recorded' profile: CSV t_s,W_N,theta_rad "
+                               "(hb_experiments export_load writes one from a bag)"),
 )
 
 
@@ -72,7 +74,8 @@ def simulator_from_parameters(p: Mapping[str, Any]) -> BearingSimulator:
     load = make_load_profile(p["load_profile"], LoadSettings(
         magnitude=p["load_magnitude"], angle=deg_to_rad(p["load_angle_deg"]), start=p["load_start"],
         duration=p["load_duration"], frequency=p["load_frequency"], duty_cycle=p["load_duty_cycle"],
-        mass_eccentricity=p["unbalance_mass_eccentricity"], shaft_speed=rpm_to_rad_per_s(p["shaft_speed_rpm"])))
+        mass_eccentricity=p["unbalance_mass_eccentricity"], shaft_speed=rpm_to_rad_per_s(p["shaft_speed_rpm"]),
+        load_file=p["load_file"]))
     noise = SensorNoise(displacement=p["noise_displacement_std"], velocity=p["noise_velocity_std"],
                         pressure=p["noise_pressure_std"], seed=p["noise_seed"])
     return BearingSimulator(p["control_period"], p["bias_pressure"], bearing=bearing, valve=valve,
