@@ -26,5 +26,8 @@ source "$_hb_root/install/setup.bash"
 [[ "$_hb_opts" == *u* ]] && set -u
 [[ "$_hb_opts" == *e* ]] && set -e
 export HB_ROOT="$_hb_root"
+# The cores multiply small matrices: OpenBLAS worker threads only fight the node processes
+# for the cores (the 60 s valve fit takes 1.6-2.7 s with them on 2 cores, 0.2-0.3 s without).
+export OPENBLAS_NUM_THREADS="${OPENBLAS_NUM_THREADS:-1}"
 unset _hb_root _hb_venv _hb_opts
 true
