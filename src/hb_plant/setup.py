@@ -20,6 +20,8 @@ setup(
     entry_points={
         'console_scripts': [
             'sim_plant = hb_plant.sim_plant_node:main',
+            'hardware_plant = hb_plant.hardware_plant_node:main',
+            'rig_emulator = hb_plant.rig_emulator_node:main',
         ],
     },
 )

@@ -8,11 +8,11 @@ in-process one.
 
 from __future__ import annotations
 
-from typing import Any, Mapping
+from typing import Any, Callable, Mapping
 
 from hb_common.param_spec import SHARED_PARAMETERS, ParamSpec
 from hb_model.bearing import BearingParameters
-from hb_model.load_profiles import LOAD_PROFILES, StepLoad, make_load_profile
+from hb_model.load_profiles import LOAD_PROFILES, LoadProfile, StepLoad, make_load_profile
 from hb_model.units import deg_to_rad
 from hb_model.valve import ValveModel
 
@@ -50,8 +50,9 @@ PLANT_PARAMETERS = SHARED_PARAMETERS + (
 )
 
 
-def simulator_from_parameters(p: Mapping[str, Any]) -> BearingSimulator:
-    """Build the simulator the plant parameters ``p`` describe.
+def simulator_from_parameters(p: Mapping[str, Any],
+                              wrap_load: Callable[[LoadProfile], LoadProfile] | None = None) -> BearingSimulator:
+    """Build the simulator the plant parameters ``p`` describe (``wrap_load`` wraps the load profile).
 
     Raises:
         ParameterError: a value the model refuses (e.g. a bias outside [0, P_s]).
@@ -62,6 +63,8 @@ def simulator_from_parameters(p: Mapping[str, Any]) -> BearingSimulator:
     load = make_load_profile(p["load_profile"], magnitude=p["load_magnitude"],
                              angle=deg_to_rad(p["load_angle_deg"]), start=p["load_start"],
                              duration=p["load_duration"], frequency=p["load_frequency"])
+    if wrap_load is not None:
+        load = wrap_load(load)
     noise = SensorNoise(displacement=p["noise_displacement_std"], velocity=p["noise_velocity_std"],
                         pressure=p["noise_pressure_std"], seed=p["noise_seed"])
     return BearingSimulator(p["control_period"], p["bias_pressure"], bearing=bearing, valve=valve,

@@ -1,0 +1,100 @@
+"""Parameters of the hardware plant and of the rig emulator, and what they build (no ROS import).
+
+The link and calibration rows are shared: the hardware plant and the emulator (which
+plays the I/O target) read the same values from the same YAML, so the two ends agree.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Mapping
+
+from hb_common.param_spec import SHARED_PARAMETERS, ParamSpec
+from hb_model.errors import ParameterError
+from hb_model.valve import ValveModel
+
+from hb_plant.config import PLANT_PARAMETERS
+
+HOST_PORT, TARGET_PORT = 50102, 50101
+
+CALIBRATION_PARAMETERS = (
+    ParamSpec("displacement_gain", (1.0e-4, 1.0e-4),
+              "calibration of the displacement sensors x, y: SI = gain * raw + offset (default: 10 V per mm)",
+              "m/raw", low=-1.0e3, high=1.0e3, length=2),
+    ParamSpec("displacement_offset", (0.0, 0.0), "offset of the displacement sensors x, y", "m",
+              low=-1.0, high=1.0, length=2),
+    ParamSpec("pressure_gain", (5.0e5,) * 4,
+              "calibration of the recess pressure sensors 1..4 (default: 0..10 V for 0..50 bar)", "Pa/raw",
+              low=-1.0e9, high=1.0e9, length=4),
+    ParamSpec("pressure_offset", (0.0,) * 4, "offset of the recess pressure sensors 1..4", "Pa",
+              low=-1.0e8, high=1.0e8, length=4),
+    ParamSpec("load_gain", (100.0, 100.0), "calibration of the load cell channels F_x, F_y", "N/raw",
+              low=-1.0e7, high=1.0e7, length=2),
+    ParamSpec("load_offset", (0.0, 0.0), "offset of the load cell channels F_x, F_y", "N",
+              low=-1.0e6, high=1.0e6, length=2),
+)
+
+HARDWARE_PLANT_PARAMETERS = SHARED_PARAMETERS + (
+    ParamSpec("target_address", "127.0.0.1",
+              "IPv4 address of the I/O target: commands go there, and only datagrams from it are accepted"),
+    ParamSpec("target_port", TARGET_PORT, "UDP port on the target that receives the command datagrams",
+              low=1, high=65535),
+    ParamSpec("target_source_port", 0,
+              "UDP source port the target's measurement datagrams must come from (0: any)", low=0, high=65535),
+    ParamSpec("local_address", "0.0.0.0", "local IPv4 address to receive the measurement datagrams on"),
+    ParamSpec("local_port", HOST_PORT, "local UDP port that receives the measurement datagrams", low=1,
+              high=65535),
+    ParamSpec("link_timeout", 0.02,
+              "no accepted datagram for this long (steady clock) = link lost: safe voltages at once, "
+              "diagnostics ERROR, node deactivates itself", "s", low=1.0e-3, high=10.0),
+    ParamSpec("command_timeout", 0.05,
+              "while active, a valve command older than this (steady clock) is stale: safe voltages until a "
+              "fresh one arrives", "s", low=1.0e-3, high=10.0),
+    ParamSpec("voltage_min", 0.0, "lowest voltage ever sent to a valve", "V", low=-100.0, high=100.0),
+    ParamSpec("voltage_max", 10.0, "highest voltage ever sent to a valve", "V", low=-100.0, high=100.0),
+    ParamSpec("load_cell", True, "the rig has a load cell: publish /bearing/load from its channels"),
+    ParamSpec("velocity_filter_corner", 2000.0,
+              "corner of the low-pass on the displacement difference that gives /bearing/state velocity",
+              "rad/s", low=1.0, high=1.0e6),
+) + CALIBRATION_PARAMETERS
+
+FAULTS = ("none", "drop", "delay", "duplicate", "corrupt", "stop", "stuck")
+"""Faults the emulator injects on its measurement datagrams (see ``rig_emulator.FaultInjector``)."""
+
+_EMULATOR_PLANT_ROWS = tuple(s for s in PLANT_PARAMETERS if s.name not in
+                             {"timing_mode", "lockstep_retry_period", *(r.name for r in SHARED_PARAMETERS)})
+
+RIG_EMULATOR_PARAMETERS = SHARED_PARAMETERS + _EMULATOR_PLANT_ROWS + (
+    ParamSpec("host_address", "127.0.0.1", "IPv4 address of the host (the hardware plant)"),
+    ParamSpec("host_port", HOST_PORT, "UDP port of the host that receives the measurement datagrams",
+              low=1, high=65535),
+    ParamSpec("local_address", "127.0.0.1", "local IPv4 address of the emulated target"),
+    ParamSpec("local_port", TARGET_PORT, "UDP port of the emulated target that receives the commands",
+              low=1, high=65535),
+    ParamSpec("command_timeout", 0.02,
+              "target watchdog: with no accepted command for this long the target applies its safe voltages",
+              "s", low=1.0e-3, high=10.0),
+    ParamSpec("load_cell", True, "emulate a load cell (flag and channels in the measurement datagram)"),
+    ParamSpec("fault", "none", "fault injected on the measurement datagrams, selectable at run time",
+              choices=FAULTS, read_only=False),
+    ParamSpec("fault_probability", 1.0, "share of datagrams a drop/duplicate/corrupt fault hits", "",
+              low=0.0, high=1.0, read_only=False),
+    ParamSpec("fault_delay", 0.005, "extra delay of every datagram under the 'delay' fault", "s",
+              low=0.0, high=1.0, read_only=False),
+    ParamSpec("fault_channel", 0,
+              "raw channel frozen by the 'stuck' fault: 0, 1 displacement x, y; 2..5 pressure 1..4; 6, 7 load",
+              low=0, high=7, read_only=False),
+    ParamSpec("fault_seed", 0, "seed of the fault generator", low=0, high=2_000_000_000),
+) + CALIBRATION_PARAMETERS
+
+
+def safe_voltage(p: Mapping[str, Any]) -> float:
+    """The voltage that holds ``bias_pressure`` on a valve of the configured model (V)."""
+    valve = ValveModel(numerator_bar_per_v=tuple(p["valve_numerator"]), denominator=tuple(p["valve_denominator"]))
+    return valve.voltage_for_pressure(p["bias_pressure"])
+
+
+def voltage_limits(p: Mapping[str, Any]) -> tuple[float, float]:
+    """(voltage_min, voltage_max) (V). Raises ParameterError unless min < max."""
+    if not p["voltage_min"] < p["voltage_max"]:
+        raise ParameterError("voltage_max", p["voltage_max"], f"> voltage_min = {p['voltage_min']:g} V")
+    return p["voltage_min"], p["voltage_max"]

@@ -1,0 +1,157 @@
+"""The UDP datagrams exchanged with the rig's real-time I/O target (no ROS import).
+
+Layout version 1, fixed length, little-endian (the byte order of x86 and ARM targets;
+choose "little endian" in the target's byte pack/unpack blocks). Every field is at a
+fixed offset; the README's "The I/O target link" section documents the same tables.
+
+Measurement datagram, target -> host, 88 bytes, once per sample:
+
+    offset type          field
+    0      4 char        magic "HBM1"
+    4      uint16        layout version (1)
+    6      uint16        flags: bit 0 = load cell fitted, bit 1 = target applies the host's voltages
+    8      uint32        sequence number, +1 per sample (wraps at 2**32)
+    12     uint64        target time of the sample (ns, target's own clock, any epoch)
+    20     float64 x 2   displacement sensors x, y (raw units, e.g. ADC volts)
+    36     float64 x 4   recess pressure sensors 1..4 (raw units)
+    68     float64 x 2   load cell channels x, y (raw units; 0 without a load cell)
+    84     uint32        CRC-32 (IEEE 802.3, as zlib.crc32) of bytes 0..83
+
+Command datagram, host -> target, 56 bytes, one per measurement received:
+
+    0      4 char  magic "HBC1"
+    4      uint16  layout version (1)
+    6      uint16  flags: bit 0 = armed (voltages come from the controller; 0 = safe voltages)
+    8      uint32  sequence number of the command, +1 per datagram
+    12     uint32  sequence number of the measurement this command answers
+    16     float64 x 4   valve voltages 1..4 (V)
+    48     uint32  reserved (0)
+    52     uint32  CRC-32 of bytes 0..51
+"""
+
+from __future__ import annotations
+
+import struct
+import zlib
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+LAYOUT_VERSION = 1
+BYTE_ORDER = "<"
+SEQUENCE_MODULUS = 2**32
+
+MEASUREMENT_MAGIC = b"HBM1"
+COMMAND_MAGIC = b"HBC1"
+
+FLAG_LOAD_CELL = 0x1
+"""Measurement flag: the load cell channels carry a measurement."""
+FLAG_TARGET_ARMED = 0x2
+"""Measurement flag: the target is applying the host's voltages (not its own safe ones)."""
+FLAG_ARMED = 0x1
+"""Command flag: apply these voltages; without it the target applies its safe voltages."""
+
+N_DISPLACEMENT, N_PRESSURE, N_LOAD, N_VALVES = 2, 4, 2, 4
+
+_MEASUREMENT_BODY = struct.Struct(BYTE_ORDER + "4sHHIQ" + "d" * (N_DISPLACEMENT + N_PRESSURE + N_LOAD))
+_COMMAND_BODY = struct.Struct(BYTE_ORDER + "4sHHII" + "d" * N_VALVES + "I")
+_CRC = struct.Struct(BYTE_ORDER + "I")
+
+MEASUREMENT_SIZE = _MEASUREMENT_BODY.size + _CRC.size
+"""88 bytes."""
+COMMAND_SIZE = _COMMAND_BODY.size + _CRC.size
+"""56 bytes."""
+
+
+class LayoutError(ValueError):
+    """A datagram that is not a valid datagram of this layout; the message says why."""
+
+
+@dataclass(frozen=True)
+class RawMeasurement:
+    """One sample of the target's ADCs, in raw units (calibration turns them into SI)."""
+
+    sequence: int
+    target_time_ns: int
+    displacement: NDArray[np.float64]
+    """x, y sensors (raw)"""
+    pressure: NDArray[np.float64]
+    """recess 1..4 sensors (raw)"""
+    load: NDArray[np.float64]
+    """load cell x, y channels (raw; zeros without a load cell)"""
+    load_cell: bool = False
+    target_armed: bool = False
+
+
+@dataclass(frozen=True)
+class Command:
+    """One command to the target."""
+
+    sequence: int
+    answers: int
+    """sequence number of the measurement this command answers"""
+    voltage: NDArray[np.float64]
+    """valve voltages 1..4 (V)"""
+    armed: bool
+
+
+def _with_crc(body: bytes) -> bytes:
+    return body + _CRC.pack(zlib.crc32(body))
+
+
+def _check_frame(data: bytes, size: int, magic: bytes, what: str) -> None:
+    if len(data) != size:
+        raise LayoutError(f"{what} datagram has {len(data)} bytes, expected {size}")
+    if data[:4] != magic:
+        raise LayoutError(f"{what} datagram has magic {data[:4]!r}, expected {magic!r}")
+    (version,) = struct.unpack_from(BYTE_ORDER + "H", data, 4)
+    if version != LAYOUT_VERSION:
+        raise LayoutError(f"{what} datagram has layout version {version}, expected {LAYOUT_VERSION}")
+    (crc,) = _CRC.unpack_from(data, size - _CRC.size)
+    if crc != zlib.crc32(data[:size - _CRC.size]):
+        raise LayoutError(f"{what} datagram fails its CRC-32 check")
+
+
+def encode_measurement(m: RawMeasurement) -> bytes:
+    flags = (FLAG_LOAD_CELL if m.load_cell else 0) | (FLAG_TARGET_ARMED if m.target_armed else 0)
+    channels = [*np.asarray(m.displacement, float), *np.asarray(m.pressure, float), *np.asarray(m.load, float)]
+    return _with_crc(_MEASUREMENT_BODY.pack(MEASUREMENT_MAGIC, LAYOUT_VERSION, flags,
+                                            m.sequence % SEQUENCE_MODULUS, m.target_time_ns, *channels))
+
+
+def decode_measurement(data: bytes) -> RawMeasurement:
+    """Raises LayoutError: wrong length, magic, version or CRC."""
+    _check_frame(data, MEASUREMENT_SIZE, MEASUREMENT_MAGIC, "measurement")
+    _, _, flags, seq, t_ns, *ch = _MEASUREMENT_BODY.unpack_from(data)
+    c = np.asarray(ch, dtype=float)
+    return RawMeasurement(sequence=seq, target_time_ns=t_ns, displacement=c[:N_DISPLACEMENT],
+                          pressure=c[N_DISPLACEMENT:N_DISPLACEMENT + N_PRESSURE],
+                          load=c[N_DISPLACEMENT + N_PRESSURE:], load_cell=bool(flags & FLAG_LOAD_CELL),
+                          target_armed=bool(flags & FLAG_TARGET_ARMED))
+
+
+def encode_command(c: Command) -> bytes:
+    v = np.asarray(c.voltage, dtype=float)
+    if v.shape != (N_VALVES,):
+        raise LayoutError(f"command voltage has shape {v.shape}, expected ({N_VALVES},)")
+    return _with_crc(_COMMAND_BODY.pack(COMMAND_MAGIC, LAYOUT_VERSION, FLAG_ARMED if c.armed else 0,
+                                        c.sequence % SEQUENCE_MODULUS, c.answers % SEQUENCE_MODULUS, *v, 0))
+
+
+def decode_command(data: bytes) -> Command:
+    """Raises LayoutError: wrong length, magic, version or CRC."""
+    _check_frame(data, COMMAND_SIZE, COMMAND_MAGIC, "command")
+    _, _, flags, seq, answers, *v, _ = _COMMAND_BODY.unpack_from(data)
+    return Command(sequence=seq, answers=answers, voltage=np.asarray(v, dtype=float), armed=bool(flags & FLAG_ARMED))
+
+
+def sequence_newer(seq: int, last: int) -> bool:
+    """Serial-number order (RFC 1982) on 32 bits: ``seq`` comes after ``last``."""
+    d = (seq - last) % SEQUENCE_MODULUS
+    return 0 < d < SEQUENCE_MODULUS // 2
+
+
+def sequence_gap(seq: int, last: int) -> int:
+    """Samples from ``last`` to ``seq`` (1 = consecutive)."""
+    return (seq - last) % SEQUENCE_MODULUS

@@ -1,0 +1,324 @@
+"""The rig emulator: the simulated rig behind the I/O target's UDP interface (no ROS import).
+
+``RigEmulator`` plays the real-time I/O target on loopback: a steady-clock 1/T loop
+steps the same ``BearingSimulator`` as ``sim_plant``, sends each sample as a
+measurement datagram (raw units: the calibration inverted) and applies the latest
+valve voltages the host sent. A receive thread timestamps every command datagram as
+it arrives, which gives the loop's figures as the target sees them: latency from a
+measurement leaving to the command that answers it arriving, and the cycles whose
+command was not back in time. ``FaultInjector`` spoils the measurement stream on
+demand (drop, delay, duplicate, corrupt, stop, sensor stuck).
+
+Like a real target it has its own watchdog: without an accepted, armed command for
+``command_timeout`` it applies its safe voltages.
+"""
+
+from __future__ import annotations
+
+import heapq
+import threading
+import time
+from dataclasses import dataclass
+from typing import Any, Mapping
+
+import numpy as np
+from hb_model.load_profiles import LoadProfile
+from numpy.typing import NDArray
+
+from hb_plant.calibration import SensorCalibration, calibration_from_parameters
+from hb_plant.config import simulator_from_parameters, step_count
+from hb_plant.io_layout import (N_DISPLACEMENT, N_PRESSURE, RawMeasurement, decode_command, encode_measurement)
+from hb_plant.io_link import Address, DatagramFilter, UdpEndpoint
+from hb_plant.simulator import BearingSimulator
+from hb_plant.timing import CycleTimer
+
+
+class StartedLoad:
+    """``profile`` on a clock that starts at ``start()`` (no load before): the rig runs before the experiment."""
+
+    def __init__(self, profile: LoadProfile) -> None:
+        self.profile = profile
+        self.start_time: float | None = None
+
+    def at(self, t: float) -> tuple[float, float]:
+        if self.start_time is None:
+            return 0.0, 0.0
+        return self.profile.at(t - self.start_time)
+
+
+@dataclass
+class FaultSettings:
+    kind: str = "none"
+    probability: float = 1.0
+    delay: float = 0.005
+    """s"""
+    channel: int = 0
+
+
+class FaultInjector:
+    """Turns one encoded measurement datagram into the datagrams actually sent, with their send times.
+
+    drop: lose it; delay: send it ``delay`` later; duplicate: send it twice; corrupt:
+    flip one byte (the CRC then fails); stop: send nothing at all; stuck: the channel
+    ``channel`` keeps the value it had when the fault began (applied to the raw sample,
+    see ``freeze``). drop, duplicate and corrupt hit a share ``probability`` of datagrams.
+    """
+
+    def __init__(self, seed: int = 0) -> None:
+        self.settings = FaultSettings()
+        self._rng = np.random.default_rng(seed)
+        self._stuck_value: float | None = None
+        self.injected = 0
+
+    def set(self, settings: FaultSettings) -> None:
+        self.settings = settings
+        self._stuck_value = None
+
+    def _hit(self) -> bool:
+        return self._rng.random() < self.settings.probability
+
+    def freeze(self, channels: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Raw channels [displacement (2), pressure (4), load (2)] with the stuck channel held."""
+        if self.settings.kind != "stuck":
+            return channels
+        out = channels.copy()
+        if self._stuck_value is None:
+            self._stuck_value = float(channels[self.settings.channel])
+        out[self.settings.channel] = self._stuck_value
+        self.injected += 1
+        return out
+
+    def transform(self, data: bytes, now_ns: int) -> list[tuple[int, bytes]]:
+        kind = self.settings.kind
+        if kind == "stop" or (kind == "drop" and self._hit()):
+            self.injected += 1
+            return []
+        if kind == "delay":
+            self.injected += 1
+            return [(now_ns + round(self.settings.delay * 1e9), data)]
+        if kind == "duplicate" and self._hit():
+            self.injected += 1
+            return [(now_ns, data), (now_ns, data)]
+        if kind == "corrupt" and self._hit():
+            self.injected += 1
+            i = int(self._rng.integers(len(data)))
+            return [(now_ns, data[:i] + bytes([data[i] ^ 0xFF]) + data[i + 1:])]
+        return [(now_ns, data)]
+
+
+@dataclass
+class TargetFigures:
+    """What the emulated target measured (steady clock, ns)."""
+
+    cycles: int = 0
+    missed_deadlines: int = 0
+    """loop cycles that started a whole period late (the emulator's own real-time misses)"""
+    late_cycles: int = 0
+    """cycles whose applied command did not answer the previous sample (host not back in time)"""
+    commands: int = 0
+    armed_commands: int = 0
+    watchdog_trips: int = 0
+    max_voltage: float = -np.inf
+    min_voltage: float = np.inf
+    fault_began_ns: int | None = None
+    """when the last intact sample before the current fault's first spoiled one went out"""
+    first_safe_after_fault_ns: int | None = None
+    """arrival of the first unarmed command after the fault began"""
+
+
+class RigEmulator:
+    """The emulated I/O target. ``run`` in a thread; ``stop`` ends it.
+
+    Args:
+        sim: the simulated rig (its load profile must be ``load``).
+        load: the started-load wrapper of ``sim``'s profile.
+        calibration: the sensors' calibration (inverted to produce raw values).
+        local: (host, port) the target receives commands on.
+        host: (host, port) measurements go to; commands are accepted only from its address.
+        command_timeout_ns: target watchdog.
+        load_cell: emulate a load cell.
+        steps: stop stepping after this many steps since ``start_experiment`` (0: never).
+        seed: seed of the fault generator.
+    """
+
+    def __init__(self, sim: BearingSimulator, load: StartedLoad, calibration: SensorCalibration, *,
+                 local: Address, host: Address, command_timeout_ns: int, load_cell: bool = True,
+                 steps: int = 0, seed: int = 0) -> None:
+        self.sim, self.load, self.calibration = sim, load, calibration
+        self.period_ns = round(sim.period * 1e9)
+        self.endpoint = UdpEndpoint(local, host)
+        self.commands = DatagramFilter((host[0], 0), decode_command, lambda c: c.sequence)
+        self.command_timeout_ns = command_timeout_ns
+        self.load_cell = load_cell
+        self.steps = steps
+        self.faults = FaultInjector(seed)
+        self.timer = CycleTimer(self.period_ns)
+        self.figures = TargetFigures()
+        self.safe_voltage = np.full(4, sim.bias_voltage)
+        self.start_step: int | None = None
+        self.complete = False
+        self._held = self.safe_voltage.copy()
+        self._held_armed = False
+        self._held_answers = -1
+        self._last_command_ns: int | None = None
+        self._sent_ns: dict[int, int] = {}
+        self._lock = threading.Lock()
+        self._stop = threading.Event()
+        self._sequence = 0
+        self._pending: list[tuple[int, int, bytes]] = []
+        self._last_intact_ns = 0
+
+    # -- control from outside -------------------------------------------------------
+    def start_experiment(self) -> None:
+        """Start the load profile's clock now (the ~/start service)."""
+        with self._lock:
+            if self.start_step is None:
+                self.start_step = self.sim.step_index
+                self.load.start_time = self.sim.time
+
+    def set_fault(self, settings: FaultSettings) -> None:
+        with self._lock:
+            self.faults.set(settings)
+            self.figures.fault_began_ns = None
+            self.figures.first_safe_after_fault_ns = None
+
+    def stop(self) -> None:
+        self._stop.set()
+
+    # -- receive thread -------------------------------------------------------------
+    def receive_loop(self) -> None:
+        while not self._stop.is_set():
+            got = self.endpoint.receive(0.05)
+            if got is None:
+                continue
+            now = time.monotonic_ns()
+            command = self.commands.accept(*got)
+            if command is None:
+                continue
+            with self._lock:
+                f = self.figures
+                f.commands += 1
+                v = command.voltage
+                f.max_voltage, f.min_voltage = max(f.max_voltage, float(v.max())), min(f.min_voltage, float(v.min()))
+                sent = self._sent_ns.pop(command.answers, None)
+                if sent is not None and command.armed:
+                    self.timer.latencies_ns.append(now - sent)
+                if command.armed:
+                    f.armed_commands += 1
+                elif f.fault_began_ns is not None and f.first_safe_after_fault_ns is None:
+                    f.first_safe_after_fault_ns = now
+                if command.armed and np.all(np.isfinite(v)):
+                    self._held, self._held_armed = v, True
+                else:
+                    self._held, self._held_armed = self.safe_voltage.copy(), False
+                self._held_answers = command.answers
+                self._last_command_ns = now
+
+    # -- the 1/T loop ---------------------------------------------------------------
+    def _voltage_for_step(self, now_ns: int) -> NDArray[np.float64]:
+        with self._lock:
+            if self._held_armed and (self._last_command_ns is None
+                                     or now_ns - self._last_command_ns > self.command_timeout_ns):
+                self._held, self._held_armed = self.safe_voltage.copy(), False
+                self.figures.watchdog_trips += 1
+            if self._held_armed and self._held_answers != (self._sequence - 1) % 2**32:
+                self.figures.late_cycles += 1
+            return self._held
+
+    def _raw_sample(self, now_ns: int) -> RawMeasurement:
+        m = self.sim.measure()
+        c = self.calibration
+        w, theta = m.load
+        force = np.array([w * np.cos(theta), w * np.sin(theta)]) if self.load_cell else np.zeros(2)
+        raw = np.concatenate([c.displacement.to_raw(m.state[[0, 2]]), c.pressure.to_raw(m.pressure),
+                              c.load.to_raw(force) if self.load_cell else np.zeros(2)])
+        with self._lock:
+            raw = self.faults.freeze(raw)
+        return RawMeasurement(sequence=self._sequence, target_time_ns=now_ns,
+                              displacement=raw[:N_DISPLACEMENT],
+                              pressure=raw[N_DISPLACEMENT:N_DISPLACEMENT + N_PRESSURE],
+                              load=raw[N_DISPLACEMENT + N_PRESSURE:], load_cell=self.load_cell,
+                              target_armed=self._held_armed)
+
+    def _send_due(self, now_ns: int) -> None:
+        while self._pending and self._pending[0][0] <= now_ns:
+            _, _, data = heapq.heappop(self._pending)
+            self.endpoint.send(data)
+
+    def run(self) -> None:
+        receiver = threading.Thread(target=self.receive_loop, name="target_rx", daemon=True)
+        receiver.start()
+        self.timer.start()
+        first = True
+        try:
+            while not self._stop.is_set():
+                self.timer.wait_for_deadline()
+                now = time.monotonic_ns()
+                if not first and not self.complete:
+                    self.sim.step(self._voltage_for_step(now))
+                first = False
+                data = encode_measurement(self._raw_sample(now))
+                with self._lock:
+                    out = self.faults.transform(data, now)
+                    spoiled = not (len(out) == 1 and out[0] == (now, data))
+                    if not spoiled:
+                        self._last_intact_ns = now
+                    elif self.figures.fault_began_ns is None:
+                        self.figures.fault_began_ns = self._last_intact_ns
+                    self._sent_ns[self._sequence] = now
+                    if len(self._sent_ns) > 1000:
+                        self._sent_ns.pop(next(iter(self._sent_ns)))
+                for when, d in out:
+                    heapq.heappush(self._pending, (when, self._sequence, d))
+                self._send_due(now)
+                self._sequence = (self._sequence + 1) % 2**32
+                self.figures.cycles = self.timer.cycles
+                self.figures.missed_deadlines = self.timer.missed_deadlines
+                if (self.steps and self.start_step is not None
+                        and self.sim.step_index - self.start_step >= self.steps):
+                    self.complete = True
+        finally:
+            self._stop.set()
+            receiver.join(timeout=1.0)
+            self.endpoint.close()
+
+    def summary(self) -> dict[str, object]:
+        """The target's figures for /diagnostics (latencies in us)."""
+        with self._lock:
+            f = self.figures
+            lat = np.asarray(self.timer.latencies_ns, dtype=float) / 1e3
+            values: dict[str, object] = {
+                "cycles": f.cycles, "missed_deadlines": f.missed_deadlines, "late_cycles": f.late_cycles,
+                "commands": f.commands, "armed_commands": f.armed_commands, "watchdog_trips": f.watchdog_trips,
+                "commands_rejected": self.commands.rejected_total,
+                "command_voltage_min": f.min_voltage, "command_voltage_max": f.max_voltage,
+                "fault": self.faults.settings.kind, "faults_injected": self.faults.injected,
+                "host_heard": f.commands > 0, "started": self.start_step is not None, "complete": self.complete,
+                "step": self.sim.step_index}
+            if lat.size:
+                values.update({"answered": int(lat.size), "latency_p50_us": float(np.percentile(lat, 50)),
+                               "latency_p99_us": float(np.percentile(lat, 99)),
+                               "latency_max_us": float(lat.max())})
+            if f.fault_began_ns is not None and f.first_safe_after_fault_ns is not None:
+                values["fault_to_safe_ms"] = (f.first_safe_after_fault_ns - f.fault_began_ns) / 1e6
+        return values
+
+
+def emulator_from_parameters(p: Mapping[str, Any], *, local: Address | None = None,
+                             host: Address | None = None) -> RigEmulator:
+    """The emulator the rig emulator's parameters ``p`` describe (``local``, ``host`` override the addresses).
+
+    Raises:
+        ParameterError: a value the model or the calibration refuses.
+    """
+    started: list[StartedLoad] = []
+
+    def start_later(profile: LoadProfile) -> StartedLoad:
+        started.append(StartedLoad(profile))
+        return started[0]
+    sim = simulator_from_parameters(p, wrap_load=start_later)
+    return RigEmulator(sim, started[0], calibration_from_parameters(p),
+                       local=local or (p["local_address"], p["local_port"]),
+                       host=host or (p["host_address"], p["host_port"]),
+                       command_timeout_ns=round(p["command_timeout"] * 1e9), load_cell=p["load_cell"],
+                       steps=step_count(p), seed=p["fault_seed"])

@@ -1,0 +1,159 @@
+"""The I/O target link's cores: datagram layout, filtering, calibration, velocity estimate, output gate."""
+
+import math
+import struct
+import zlib
+
+import numpy as np
+import pytest
+from hb_common.param_spec import defaults
+from hb_model.errors import ParameterError
+from hb_model.valve import ValveModel
+from hb_plant.calibration import calibration_from_parameters
+from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS
+from hb_plant.io_layout import (COMMAND_SIZE, MEASUREMENT_SIZE, Command, LayoutError, RawMeasurement,
+                                decode_command, decode_measurement, encode_command, encode_measurement,
+                                sequence_newer)
+from hb_plant.io_link import DatagramFilter, LinkMonitor
+from hb_plant.output_gate import OutputGate
+from hb_plant.target_session import TargetSession
+from hb_plant.velocity_estimate import VelocityEstimator
+
+PEER = ("127.0.0.1", 50101)
+
+
+def sample(seq=7, t_ns=123_456_789_000):
+    return RawMeasurement(sequence=seq, target_time_ns=t_ns, displacement=np.array([0.25, -1.5]),
+                          pressure=np.array([3.0, 2.9, 3.1, 3.05]), load=np.array([0.8, 0.6]), load_cell=True,
+                          target_armed=True)
+
+
+def test_measurement_round_trip_and_documented_offsets():
+    m = sample()
+    data = encode_measurement(m)
+    assert len(data) == MEASUREMENT_SIZE == 88
+    # offsets as documented (little-endian): an independent reading with struct
+    assert data[:4] == b"HBM1"
+    assert struct.unpack_from("<HHIQ", data, 4) == (1, 0x3, 7, 123_456_789_000)
+    assert struct.unpack_from("<8d", data, 20) == (0.25, -1.5, 3.0, 2.9, 3.1, 3.05, 0.8, 0.6)
+    assert struct.unpack_from("<I", data, 84)[0] == zlib.crc32(data[:84])
+    back = decode_measurement(data)
+    assert back.sequence == 7 and back.target_time_ns == m.target_time_ns and back.load_cell and back.target_armed
+    assert np.array_equal(back.displacement, m.displacement) and np.array_equal(back.pressure, m.pressure)
+    assert np.array_equal(back.load, m.load)
+
+
+def test_command_round_trip_and_documented_offsets():
+    c = Command(sequence=2**32 + 5, answers=9, voltage=np.array([3.0, 2.5, 0.0, 10.0]), armed=True)
+    data = encode_command(c)
+    assert len(data) == COMMAND_SIZE == 56
+    assert data[:4] == b"HBC1" and struct.unpack_from("<HHII4dI", data, 4) == (1, 1, 5, 9, 3.0, 2.5, 0.0, 10.0, 0)
+    assert struct.unpack_from("<I", data, 52)[0] == zlib.crc32(data[:52])
+    back = decode_command(data)
+    assert back.sequence == 5 and back.answers == 9 and back.armed and np.array_equal(back.voltage, c.voltage)
+
+
+@pytest.mark.parametrize("spoil, why", [
+    (lambda d: d[:-1], "bytes"),
+    (lambda d: d + b"\0", "bytes"),
+    (lambda d: b"XXXX" + d[4:], "magic"),
+    (lambda d: d[:4] + struct.pack("<H", 2) + d[6:], "version"),
+    (lambda d: d[:30] + bytes([d[30] ^ 1]) + d[31:], "CRC"),
+])
+def test_malformed_measurements_are_refused_naming_the_reason(spoil, why):
+    with pytest.raises(LayoutError, match=why):
+        decode_measurement(spoil(encode_measurement(sample())))
+
+
+def test_version_change_with_a_valid_crc_is_still_refused():
+    body = bytearray(encode_measurement(sample())[:84])
+    body[4:6] = struct.pack("<H", 2)
+    with pytest.raises(LayoutError, match="version 2"):
+        decode_measurement(bytes(body) + struct.pack("<I", zlib.crc32(bytes(body))))
+
+
+def test_filter_rejects_foreign_peer_stale_and_duplicate_sequences_and_counts_gaps():
+    f = DatagramFilter(PEER, decode_measurement, lambda m: m.sequence)
+    assert f.accept(encode_measurement(sample(10)), PEER) is not None
+    assert f.accept(encode_measurement(sample(11)), ("127.0.0.2", 50101)) is None       # foreign address
+    assert f.accept(encode_measurement(sample(11)), ("127.0.0.1", 4242)) is None        # foreign port
+    assert f.accept(encode_measurement(sample(10)), PEER) is None                       # duplicate
+    assert f.accept(encode_measurement(sample(9)), PEER) is None                        # stale
+    assert f.accept(b"garbage", PEER) is None
+    assert f.accept(encode_measurement(sample(13)), PEER) is not None                   # 11, 12 lost
+    assert dict(f.rejected) == {"foreign peer": 2, "stale sequence": 2, "bad layout": 1}
+    assert f.accepted == 2 and f.lost == 2
+    any_port = DatagramFilter((PEER[0], 0), decode_measurement, lambda m: m.sequence)
+    assert any_port.accept(encode_measurement(sample(1)), ("127.0.0.1", 4242)) is not None
+
+
+def test_sequence_order_wraps_at_32_bits():
+    assert sequence_newer(0, 2**32 - 1) and sequence_newer(5, 2**32 - 3)
+    assert not sequence_newer(2**32 - 1, 0) and not sequence_newer(4, 4)
+
+
+def test_link_monitor_times_out():
+    link = LinkMonitor(timeout_ns=20_000_000)
+    assert not link.up(0)
+    link.heard(1_000)
+    assert link.up(1_000 + 19_999_999) and not link.up(1_000 + 20_000_000)
+
+
+def test_calibration_round_trip_and_zero_gain_refused():
+    p = defaults(HARDWARE_PLANT_PARAMETERS, displacement_offset=[1e-5, -2e-5])
+    c = calibration_from_parameters(p)
+    raw = np.array([1.0, -0.5])
+    assert np.allclose(c.displacement.to_si(raw), [1e-4 + 1e-5, -0.5e-4 - 2e-5])
+    assert np.allclose(c.displacement.to_raw(c.displacement.to_si(raw)), raw)
+    with pytest.raises(ParameterError, match="pressure_gain"):
+        calibration_from_parameters(defaults(HARDWARE_PLANT_PARAMETERS, pressure_gain=[1.0, 0.0, 1.0, 1.0]))
+
+
+def test_velocity_estimate_follows_a_ramp_and_uses_target_time():
+    est = VelocityEstimator(corner=2000.0)
+    v = None
+    for k in range(50):
+        v = est.update(np.array([2e-6 * k * 1e-3, -1e-6 * k * 1e-3]), k * 1_000_000)
+    assert np.allclose(v, [2e-6, -1e-6], rtol=1e-6)
+    # a lost sample: the step spans 2 ms, the slope stays the same
+    v2 = est.update(np.array([2e-6 * 51e-3, -1e-6 * 51e-3]), 51 * 1_000_000)
+    assert np.allclose(v2, [2e-6, -1e-6], rtol=1e-6)
+    # first-order lag: after a velocity step the estimate rises by 1 - exp(-corner dt) per sample
+    est = VelocityEstimator(corner=1000.0)
+    est.update(np.zeros(2), 0)
+    v = est.update(np.array([1e-6, 0.0]), 1_000_000)
+    assert math.isclose(v[0], 1e-3 * (1 - math.exp(-1.0)), rel_tol=1e-12)
+
+
+def test_gate_is_safe_until_armed_with_a_fresh_valid_command():
+    gate = OutputGate((0.0, 10.0), 3.0, command_timeout_ns=50_000_000)
+    gate.command(np.array([4.0, 4.0, 4.0, 4.0]), 0)
+    v, armed, why = gate.output(1)
+    assert not armed and why == "not armed" and np.all(v == 3.0)
+    gate.arm()
+    assert gate.output(2)[2] == "no command yet"            # a command from before arming is not used
+    gate.command(np.array([4.0, 12.0, -1.0, 5.0]), 10)
+    v, armed, why = gate.output(20)
+    assert armed and why == "" and np.array_equal(v, [4.0, 10.0, 0.0, 5.0]) and gate.clamped == 1
+    assert gate.output(10 + 50_000_001)[2] == "stale command"
+    gate.command(np.array([4.0, np.nan, 4.0, 4.0]), 60_000_000)
+    assert gate.output(60_000_001)[2] == "invalid command"
+    gate.command(np.array([4.0, 4.0, 4.0, 4.0]), 70_000_000)
+    assert gate.output(70_000_001)[1]
+    assert gate.output(70_000_001, link_up=False)[2] == "link lost"
+    gate.disarm()
+    assert gate.output(70_000_002)[2] == "not armed"
+
+
+def test_session_calibrates_and_answers_the_last_sample():
+    p = defaults(HARDWARE_PLANT_PARAMETERS)
+    session = TargetSession(p)
+    s = session.on_datagram(encode_measurement(sample(3)), ("127.0.0.1", 40000), 0)
+    assert s is not None
+    assert np.allclose(s.state[[0, 2]], [0.25e-4, -1.5e-4]) and np.allclose(s.pressure[0], 1.5e6)
+    assert math.isclose(s.load[0], 100.0) and math.isclose(s.load[1], math.atan2(0.6, 0.8))
+    c = decode_command(session.command_datagram(1))
+    safe = ValveModel().voltage_for_pressure(p["bias_pressure"])
+    assert c.answers == 3 and not c.armed and np.allclose(c.voltage, safe)
+    assert session.on_datagram(encode_measurement(sample(4)), ("10.0.0.9", 40000), 2) is None
+    assert not session.check_link(3) and session.check_link(3 + 20_000_000)

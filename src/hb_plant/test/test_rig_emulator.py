@@ -1,0 +1,114 @@
+"""The rig emulator over real loopback UDP against the host's session core (no ROS)."""
+
+import threading
+import time
+
+import numpy as np
+from hb_common.param_spec import defaults
+from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS, RIG_EMULATOR_PARAMETERS
+from hb_plant.io_link import UdpEndpoint
+from hb_plant.rig_emulator import FaultSettings, emulator_from_parameters
+from hb_plant.target_session import TargetSession
+
+TIMEOUT = 20.0
+
+
+class Rig:
+    """Emulator thread + host session on ephemeral loopback ports; the test plays the host loop."""
+
+    def __init__(self, **emulator_overrides):
+        p = defaults(RIG_EMULATOR_PARAMETERS, **emulator_overrides)
+        self.host = UdpEndpoint(("127.0.0.1", 0), ("127.0.0.1", 0))
+        self.emulator = emulator_from_parameters(p, local=("127.0.0.1", 0), host=self.host.address)
+        self.host.peer = self.emulator.endpoint.address
+        self.session = TargetSession(defaults(HARDWARE_PLANT_PARAMETERS, target_address="127.0.0.1"))
+        self.thread = threading.Thread(target=self.emulator.run, daemon=True)
+        self.thread.start()
+        self.samples = []
+
+    def serve(self, n, answer=True, command=None):
+        """Receive until ``n`` samples are accepted (or the timeout), answering each."""
+        deadline = time.monotonic() + TIMEOUT
+        got = 0
+        while got < n and time.monotonic() < deadline:
+            r = self.host.receive(0.05)
+            now = time.monotonic_ns()
+            if r is None:
+                continue
+            s = self.session.on_datagram(*r, now)
+            if s is None:
+                continue
+            got += 1
+            self.samples.append(s)
+            if command is not None:
+                self.session.gate.command(command(s), now)
+            if answer:
+                self.host.send(self.session.command_datagram(time.monotonic_ns()))
+        assert got == n, f"only {got} of {n} samples accepted"
+
+    def close(self):
+        self.emulator.stop()
+        self.thread.join(timeout=2.0)
+        self.host.close()
+
+
+def test_emulator_serves_calibrated_samples_and_applies_armed_commands():
+    rig = Rig()
+    try:
+        rig.serve(20)
+        assert np.allclose(rig.samples[-1].pressure, 1.5e6, rtol=1e-9)     # at rest: bias pressure
+        assert np.allclose(rig.samples[-1].state, 0.0, atol=1e-12)
+        rig.session.gate.arm()
+        # push recess 3 (towards +x) up: the shaft must move towards +x
+        rig.serve(100, command=lambda s: np.array([2.0, 3.03, 4.0, 3.03]))
+        assert rig.samples[-1].state[0] > 1e-7
+        assert rig.samples[-1].state[1] > 0.0                               # estimated velocity follows
+        s = rig.emulator.summary()
+        assert s["armed_commands"] > 50 and s["command_voltage_max"] == 4.0 and s["latency_p50_us"] > 0
+    finally:
+        rig.close()
+
+
+def test_injected_faults_are_seen_by_the_host_filter():
+    rig = Rig()
+    try:
+        rig.serve(10)
+        f = rig.session.filter
+        rig.emulator.set_fault(FaultSettings("corrupt", probability=0.5))
+        rig.serve(20)
+        assert f.rejected["bad layout"] > 0
+        rig.emulator.set_fault(FaultSettings("duplicate"))
+        rig.serve(20)
+        assert f.rejected["stale sequence"] >= 19
+        lost = f.lost
+        rig.emulator.set_fault(FaultSettings("drop", probability=0.5))
+        rig.serve(20)
+        assert f.lost > lost
+        rig.emulator.set_fault(FaultSettings("stuck", channel=2))
+        rig.session.gate.arm()
+        rig.serve(50, command=lambda s: np.array([3.5, 3.03, 3.03, 3.03]))
+        p1 = [s.pressure[0] for s in rig.samples[-50:]]
+        p2 = [s.pressure[1] for s in rig.samples[-50:]]
+        assert len(set(p1)) == 1 and len(set(p2)) > 1                       # pressure 1 stuck, 2 moves
+        rig.emulator.set_fault(FaultSettings("delay", delay=0.003))
+        rig.serve(20)
+        assert rig.emulator.summary()["latency_p99_us"] > 3000
+        rig.emulator.set_fault(FaultSettings("stop"))
+        t0 = time.monotonic()
+        while rig.host.receive(0.05) is not None:       # drain what was sent before the stop
+            assert time.monotonic() - t0 < TIMEOUT
+        assert rig.host.receive(0.1) is None
+    finally:
+        rig.close()
+
+
+def test_target_watchdog_falls_back_to_safe_voltages():
+    rig = Rig()
+    try:
+        rig.session.gate.arm()
+        rig.serve(30, command=lambda s: np.array([4.0, 4.0, 4.0, 4.0]))
+        rig.serve(40, answer=False)                     # the host stops answering
+        assert rig.emulator.summary()["watchdog_trips"] == 1
+        assert np.allclose(rig.emulator._held, rig.emulator.safe_voltage)
+    finally:
+        rig.close()
