@@ -22,6 +22,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from hb_common import qos, topics
 from hb_common.messages import TOPIC_TYPES
 from hb_common.node_main import make_executor
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
@@ -32,6 +34,9 @@ from hb_experiments.processes import NodeFailed, NodeProcess, ros_args
 RIG_NODES = (("hb_controller", "sfc_controller"), ("hb_valve_driver", "valve_driver"), ("hb_plant", "sim_plant"))
 """(package, executable) of the rig graph; the executable is also the node name."""
 
+HARDWARE_PLANT_NODES = (("hb_plant", "rig_emulator"), ("hb_plant", "hardware_plant"))
+"""plant="hardware": the hardware plant (a lifecycle node) and the emulated I/O target in place of sim_plant."""
+
 
 class RunFailed(RuntimeError):
     """The experiment could not be completed; the message says which part failed and why."""
@@ -40,11 +45,12 @@ class RunFailed(RuntimeError):
 class GraphMonitor(Node):
     """Keeps the latest /diagnostics status of every node, by node name."""
 
-    def __init__(self, context: rclpy.context.Context | None = None) -> None:
+    def __init__(self, context: rclpy.context.Context | None = None, start_service: str = "/sim_plant/start") -> None:
         super().__init__("hb_runner", context=context)
         self.status: dict[str, dict[str, str]] = {}
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diagnostics, qos.DIAGNOSTICS)
-        self.start_client = self.create_client(Trigger, "/sim_plant/start")
+        self.start_client = self.create_client(Trigger, start_service)
+        self.lifecycle_client = self.create_client(ChangeState, "/hardware_plant/change_state")
         # Times the loop where it closes: the voltage commands (raw: nothing deserialised).
         self.voltage_count = 0
         self.first_voltage_ns = self.last_voltage_ns = 0
@@ -96,12 +102,21 @@ class RigGraph:
             "realtime" (everyone on wall time).
         timeout: wall-time limit of the whole run (s).
         env: environment of the node processes.
+        plant: "sim" (sim_plant) or "hardware" (hardware_plant + rig_emulator, real time only;
+            ``plant_parameters`` then go to the emulator, which owns ``~/start`` and ``complete``,
+            and the runner configures and activates the hardware plant).
     """
 
     def __init__(self, out_dir: Path, params_files: Sequence[Path], *,
                  plant_parameters: dict[str, object] | None = None, record: bool = True,
                  timing_mode: str = "lockstep", timeout: float = 120.0,
-                 env: dict[str, str] | None = None) -> None:
+                 env: dict[str, str] | None = None, plant: str = "sim") -> None:
+        if plant not in ("sim", "hardware") or (plant == "hardware" and timing_mode != "realtime"):
+            raise ValueError(f"plant {plant!r} with timing_mode {timing_mode!r}: allowed 'sim', or 'hardware' "
+                             f"in 'realtime'")
+        self.plant = plant
+        self.nodes = RIG_NODES if plant == "sim" else RIG_NODES[:2] + HARDWARE_PLANT_NODES
+        self.plant_node = "sim_plant" if plant == "sim" else "rig_emulator"
         self.out_dir = out_dir
         self.timing_mode = timing_mode
         sim_time = timing_mode == "lockstep"
@@ -113,13 +128,16 @@ class RigGraph:
         # Node-specific YAML sections outrank command-line -p values, so the run's own
         # settings go in a last YAML file of their own.
         overrides = out_dir / "run_parameters.yaml"
+        plant_section = {**(plant_parameters or {}), "wait_for_start": True}
+        if plant == "sim":
+            plant_section["timing_mode"] = timing_mode
         overrides.write_text(yaml.safe_dump({
-            "sim_plant": {"ros__parameters": {**(plant_parameters or {}), "wait_for_start": True,
-                                              "timing_mode": timing_mode}},
-            **{exe: {"ros__parameters": {"use_sim_time": sim_time}} for _, exe in RIG_NODES if exe != "sim_plant"}}))
+            self.plant_node: {"ros__parameters": plant_section},
+            **{exe: {"ros__parameters": {"use_sim_time": sim_time}} for _, exe in self.nodes
+               if exe != self.plant_node}}))
         self.params_files = [*params_files, overrides]
         self.processes = [NodeProcess(pkg, exe, ros_args(self.params_files), log_path=logs / f"{exe}.log",
-                                      env=env or dict(os.environ)) for pkg, exe in RIG_NODES]
+                                      env=env or dict(os.environ)) for pkg, exe in self.nodes]
         self.context: rclpy.context.Context | None = None
         self.recorder: BagRecorder | None = None
 
@@ -127,7 +145,7 @@ class RigGraph:
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.executor = make_executor(self.context)
-        self.monitor = GraphMonitor(context=self.context)
+        self.monitor = GraphMonitor(context=self.context, start_service=f"/{self.plant_node}/start")
         self.executor.add_node(self.monitor)
         if self.record:
             lockstep = self.timing_mode == "lockstep"
@@ -140,7 +158,9 @@ class RigGraph:
         try:
             for proc in self.processes:
                 proc.start()
-            names = [f"/{exe}" for _, exe in RIG_NODES]
+            if self.plant == "hardware":    # link open, sensors published, outputs safe
+                self._lifecycle(Transition.TRANSITION_CONFIGURE, "configuring /hardware_plant")
+            names = [f"/{exe}" for _, exe in self.nodes]
             self.spin_until(lambda: all(self.monitor.value(n, "links_matched") == "True" for n in names)
                             and (self.recorder is None or self.recorder.links_matched()),
                             "waiting for every node to match its topics")
@@ -161,11 +181,24 @@ class RigGraph:
             if time.monotonic() > self._deadline:
                 raise RunFailed(f"{what}: not done within {self.timeout:g} s; node status: {self.monitor.status}")
 
+    def _lifecycle(self, transition: int, what: str) -> None:
+        client = self.monitor.lifecycle_client
+        self.spin_until(client.service_is_ready, f"{what}: waiting for the lifecycle service")
+        future = client.call_async(ChangeState.Request(transition=Transition(id=transition)))
+        self.spin_until(future.done, what)
+        if not future.result().success:
+            raise RunFailed(f"{what}: transition refused; node status: {self.monitor.status.get('/hardware_plant')}")
+
     def start(self) -> None:
-        """Call /sim_plant/start: step 0 goes out."""
-        self.spin_until(self.monitor.start_client.service_is_ready, "waiting for the /sim_plant/start service")
+        """Call the plant's ~/start: step 0 goes out (hardware: activate the hardware plant first)."""
+        if self.plant == "hardware":
+            self.spin_until(lambda: self.monitor.value("/hardware_plant", "link_up") == "True",
+                            "waiting for the hardware plant's link")
+            self._lifecycle(Transition.TRANSITION_ACTIVATE, "activating /hardware_plant")
+        name = f"/{self.plant_node}/start"
+        self.spin_until(self.monitor.start_client.service_is_ready, f"waiting for the {name} service")
         future = self.monitor.start_client.call_async(Trigger.Request())
-        self.spin_until(future.done, "calling /sim_plant/start")
+        self.spin_until(future.done, f"calling {name}")
 
     def wait_complete(self, steps: int) -> RunResult:
         """Wait until the plant has done ``steps`` steps and (lockstep) every message of them is in."""
@@ -174,7 +207,7 @@ class RigGraph:
         lockstep = self.timing_mode == "lockstep"
 
         def complete() -> bool:
-            if monitor.value("/sim_plant", "complete") != "True":
+            if monitor.value(f"/{self.plant_node}", "complete") != "True":
                 return False
             if not lockstep:
                 return True
@@ -184,7 +217,7 @@ class RigGraph:
         self.spin_until(complete, f"running {steps} lockstep steps")
         return RunResult(bag=recorder.path if recorder else None, counts=recorder.counts if recorder else {},
                          steps=steps, wall_time=(monitor.last_voltage_ns - monitor.first_voltage_ns) / 1e9,
-                         plant_status=dict(monitor.status.get("/sim_plant", {})),
+                         plant_status=dict(monitor.status.get(f"/{self.plant_node}", {})),
                          node_logs={p.name: p.log_path for p in self.processes if p.log_path})
 
     def __exit__(self, *exc: object) -> None:

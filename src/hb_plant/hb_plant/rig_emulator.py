@@ -293,7 +293,8 @@ class RigEmulator:
                 "commands_rejected": self.commands.rejected_total,
                 "command_voltage_min": f.min_voltage, "command_voltage_max": f.max_voltage,
                 "fault": self.faults.settings.kind, "faults_injected": self.faults.injected,
-                "host_heard": f.commands > 0, "started": self.start_step is not None, "complete": self.complete,
+                "host_heard": f.commands > 0, "applying_host_voltages": self._held_armed,
+                "started": self.start_step is not None, "complete": self.complete,
                 "step": self.sim.step_index}
             if lat.size:
                 values.update({"answered": int(lat.size), "latency_p50_us": float(np.percentile(lat, 50)),

@@ -1,0 +1,310 @@
+"""hardware_plant against the rig emulator, as real node processes over loopback UDP and DDS.
+
+Safe arming (never driven before activate), link loss and corrupt datagrams giving safe
+voltages within a bounded time, recovery only after a new activation, non-finite and
+stale commands, foreign datagrams. The emulator (the I/O target) reports what it
+received, so every assertion is on what actually reached the target.
+
+The swap: controller + valve driver + hardware_plant + rig emulator, real time on wall
+clock, the same controller and valve driver and YAML as with sim_plant (no use_sim_time);
+only the plant set differs (``RigGraph(plant="hardware")``, as ``plant:=hardware`` in the
+launch file). The emulated rig applies the paper's step load; the recorded bag, read
+back with mcap-ros2-support, shows the shaft re-centred as with the simulated plant.
+"""
+
+from __future__ import annotations
+
+import socket
+import time
+from pathlib import Path
+
+import numpy as np
+import rclpy
+import yaml
+from ament_index_python.packages import get_package_share_directory
+from diagnostic_msgs.msg import DiagnosticArray
+from hb_common import messages, qos, topics
+from hb_experiments.graph_run import RigGraph
+from hb_experiments.processes import NodeProcess, ros_args
+from hb_msgs.msg import ShaftState, ValveVoltage
+from hb_plant.io_layout import RawMeasurement, encode_measurement
+from lifecycle_msgs.msg import Transition
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+from lifecycle_msgs.srv import ChangeState
+from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
+from rcl_interfaces.srv import SetParameters
+from rclpy.node import Node
+
+TIMEOUT = 30.0
+LINK_TIMEOUT = 0.02
+SAFE_BOUND_MS = LINK_TIMEOUT * 1e3 + 30.0
+"""Stated bound on link loss -> first safe datagram at the target: link_timeout + 2 periods
+of detection and sending + 28 ms of scheduling allowance on this shared 2-core machine."""
+
+
+def free_udp_ports(n: int) -> list[int]:
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
+    for s in socks:
+        s.bind(("127.0.0.1", 0))
+    ports = [s.getsockname()[1] for s in socks]
+    for s in socks:
+        s.close()
+    return ports
+
+
+def hardware_files(tmp_path: Path, **plant: object) -> tuple[list[Path], int, int]:
+    """rig.yaml, hardware.yaml and a last file with free ports (and ``plant`` overrides)."""
+    share = Path(get_package_share_directory("hb_bringup")) / "config"
+    host_port, target_port = free_udp_ports(2)
+    run = tmp_path / "ports.yaml"
+    run.write_text(yaml.safe_dump({
+        "hardware_plant": {"ros__parameters": {"local_port": host_port, "target_port": target_port,
+                                               "link_timeout": LINK_TIMEOUT, **plant}},
+        "rig_emulator": {"ros__parameters": {"host_port": host_port, "local_port": target_port}}}))
+    return [share / "rig.yaml", share / "hardware.yaml", run], host_port, target_port
+
+
+class Operator:
+    """What an operator does from outside: lifecycle transitions, emulator faults, commands; sees diagnostics."""
+
+    def __init__(self, procs: list[NodeProcess]) -> None:
+        self.procs = procs
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = Node("test_operator", context=self.context)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.status: dict[str, dict[str, str]] = {}
+        self.states = 0
+        self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diagnostics, qos.DIAGNOSTICS)
+        self.node.create_subscription(ShaftState, topics.STATE, self.on_state, qos.RIG_DATA)
+        self.pub = self.node.create_publisher(ValveVoltage, topics.VOLTAGE_COMMAND, qos.RIG_DATA)
+        self.lifecycle = self.node.create_client(ChangeState, "/hardware_plant/change_state")
+        self.emulator_params = self.node.create_client(SetParameters, "/rig_emulator/set_parameters")
+        self.command: list[float] | None = [4.0, 4.0, 4.0, 4.0]
+        self.node.create_timer(0.005, self.send_command)
+
+    def on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for s in msg.status:
+            self.status[s.name] = {"message": s.message, "level": int.from_bytes(s.level, "little"),
+                                   **{kv.key: kv.value for kv in s.values}}
+
+    def on_state(self, _: ShaftState) -> None:
+        self.states += 1
+
+    def send_command(self) -> None:
+        if self.command is not None:
+            self.pub.publish(messages.voltage_msg(self.node.get_clock().now().nanoseconds, np.array(self.command)))
+
+    def value(self, node: str, key: str):
+        return self.status.get(node, {}).get(key)
+
+    def plant(self, key: str):
+        return self.value("/hardware_plant", key)
+
+    def target(self, key: str):
+        return self.value("/rig_emulator", key)
+
+    def spin_until(self, done, what: str) -> None:
+        deadline = time.monotonic() + TIMEOUT
+        while not done():
+            self.executor.spin_once(timeout_sec=0.02)
+            for p in self.procs:
+                p.check_alive()
+            assert time.monotonic() < deadline, f"timed out {what}; status {self.status}"
+
+    def fresh_status(self, node: str) -> None:
+        """Wait for a /diagnostics report of ``node`` newer than now."""
+        self.status.pop(node, None)
+        self.spin_until(lambda: node in self.status, f"for a fresh report of {node}")
+
+    def transition(self, transition_id: int) -> bool:
+        self.spin_until(self.lifecycle.service_is_ready, "for the lifecycle service")
+        future = self.lifecycle.call_async(ChangeState.Request(transition=Transition(id=transition_id)))
+        self.spin_until(future.done, "for change_state")
+        return future.result().success
+
+    def set_fault(self, fault: str) -> None:
+        self.spin_until(self.emulator_params.service_is_ready, "for the emulator's parameters")
+        future = self.emulator_params.call_async(SetParameters.Request(parameters=[ParameterMsg(
+            name="fault", value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=fault))]))
+        self.spin_until(future.done, "for set_parameters")
+        assert future.result().results[0].successful
+
+    def close(self) -> None:
+        self.node.destroy_node()
+        self.executor.shutdown()
+        rclpy.shutdown(context=self.context)
+
+
+def start(tmp_path: Path, **plant: object) -> tuple[list[NodeProcess], int]:
+    files, host_port, _ = hardware_files(tmp_path, **plant)
+    procs = [NodeProcess("hb_plant", "rig_emulator", ros_args(files), log_path=tmp_path / "emulator.log"),
+             NodeProcess("hb_plant", "hardware_plant", ros_args(files), log_path=tmp_path / "hardware_plant.log")]
+    for p in procs:
+        p.start()
+    return procs, host_port
+
+
+def stop(procs: list[NodeProcess]) -> list[int]:
+    return [p.stop() for p in reversed(procs)]
+
+
+def armed_commands(op: Operator) -> int:
+    op.fresh_status("/rig_emulator")
+    return int(op.target("armed_commands"))
+
+
+def test_outputs_are_safe_until_activated_and_link_loss_needs_a_new_activation(tmp_path):
+    procs, _ = start(tmp_path)
+    op = Operator(procs)
+    try:
+        # unconfigured: no socket, the target hears nothing although commands are published
+        op.spin_until(lambda: op.plant("lifecycle_state") == "unconfigured" and op.target("cycles") is not None,
+                      "for both nodes to report")
+        assert op.target("commands") == "0"
+        assert op.transition(Transition.TRANSITION_ACTIVATE) is False        # not from unconfigured
+        assert op.transition(Transition.TRANSITION_CONFIGURE)
+        # configured: sensors published, only safe (unarmed) datagrams reach the target
+        op.spin_until(lambda: op.states > 50 and op.plant("link_up") == "True", "for published samples")
+        op.spin_until(lambda: int(op.target("commands")) > 100, "for commands at the target")
+        assert op.target("armed_commands") == "0" and op.target("applying_host_voltages") == "False"
+        assert op.plant("lifecycle_state") == "inactive"
+        # active: the commanded 4 V reach the target
+        assert op.transition(Transition.TRANSITION_ACTIVATE)
+        op.spin_until(lambda: int(op.target("armed_commands")) > 100, "for armed commands at the target")
+        assert float(op.target("command_voltage_max")) == 4.0
+        # link loss: the target stops sending; safe voltages within the bound, ERROR, inactive
+        op.set_fault("stop")
+        op.spin_until(lambda: op.plant("lifecycle_state") == "inactive" and op.target("fault_to_safe_ms"),
+                      "for the plant to give up the link")
+        assert op.plant("fault").startswith("link lost") and op.status["/hardware_plant"]["level"] == 2
+        first_safe_ms = float(op.target("fault_to_safe_ms"))
+        print(f"link loss (stop) -> first safe datagram at the target: {first_safe_ms:.2f} ms")
+        assert LINK_TIMEOUT * 1e3 <= first_safe_ms <= SAFE_BOUND_MS
+        # link back: still safe until activated again
+        op.set_fault("none")
+        op.spin_until(lambda: op.plant("link_up") == "True", "for the link to come back")
+        before = armed_commands(op)
+        op.spin_until(lambda: int(op.target("commands")) > int(op.target("armed_commands")) + 200,
+                      "for more commands after the link came back")
+        assert armed_commands(op) == before and op.target("applying_host_voltages") == "False"
+        assert op.transition(Transition.TRANSITION_ACTIVATE)
+        op.spin_until(lambda: int(op.target("armed_commands")) > before + 100, "for armed commands again")
+        assert op.plant("fault") == "-"
+        # corrupt datagrams: rejected, link lost, safe within the same bound
+        op.set_fault("corrupt")
+        op.spin_until(lambda: op.plant("lifecycle_state") == "inactive" and op.target("fault_to_safe_ms"),
+                      "for corrupt datagrams to take the link down")
+        corrupt_ms = float(op.target("fault_to_safe_ms"))
+        print(f"corrupt datagrams -> first safe datagram at the target: {corrupt_ms:.2f} ms")
+        assert LINK_TIMEOUT * 1e3 <= corrupt_ms <= SAFE_BOUND_MS
+        assert int(op.plant("rejected_bad_layout")) > 0
+        op.set_fault("none")
+        op.spin_until(lambda: op.plant("link_up") == "True", "for the link to come back")
+        assert op.transition(Transition.TRANSITION_ACTIVATE)
+        op.spin_until(lambda: op.target("applying_host_voltages") == "True", "for the target to apply commands")
+        # deactivate: safe at once
+        assert op.transition(Transition.TRANSITION_DEACTIVATE)
+        op.fresh_status("/rig_emulator")
+        op.fresh_status("/rig_emulator")
+        assert op.target("applying_host_voltages") == "False"
+        assert op.transition(Transition.TRANSITION_ACTIVATE)
+        op.spin_until(lambda: op.target("applying_host_voltages") == "True", "for the target to apply commands")
+        # shutdown (Ctrl-C) of the plant: its last datagram is a safe one
+        assert procs[1].stop() in (0, -2)
+        op.procs = procs[:1]
+        op.fresh_status("/rig_emulator")
+        assert op.target("applying_host_voltages") == "False"
+    finally:
+        op.close()
+        stop(procs)
+
+
+def test_non_finite_stale_and_foreign_input_never_reach_the_target(tmp_path):
+    procs, host_port = start(tmp_path)
+    op = Operator(procs)
+    try:
+        op.spin_until(lambda: op.plant("lifecycle_state") == "unconfigured", "for the plant")
+        assert op.transition(Transition.TRANSITION_CONFIGURE)
+        op.spin_until(lambda: op.plant("link_up") == "True", "for the link")
+        assert op.transition(Transition.TRANSITION_ACTIVATE)
+        op.spin_until(lambda: op.target("applying_host_voltages") == "True", "for armed commands")
+        # non-finite command: safe at once, ERROR; valid commands resume without re-activation
+        op.command = [4.0, float("nan"), 4.0, 4.0]
+        op.spin_until(lambda: op.plant("safe_reason") == "invalid command" and op.target(
+            "applying_host_voltages") == "False", "for the non-finite command to give safe voltages")
+        assert op.status["/hardware_plant"]["level"] == 2 and int(op.plant("voltage_dropped")) > 0
+        assert np.isfinite(float(op.target("command_voltage_max")))
+        op.command = [12.0, -3.0, 4.0, 4.0]                    # out of range: clamped to [0, 10] V
+        op.spin_until(lambda: op.target("applying_host_voltages") == "True", "for commands to resume")
+        op.spin_until(lambda: float(op.target("command_voltage_max")) == 10.0, "for a clamped command")
+        assert float(op.target("command_voltage_min")) == 0.0 and int(op.plant("clamped_commands")) > 0
+        # stale: no more commands, safe after command_timeout, ERROR
+        op.command = None
+        op.spin_until(lambda: op.plant("safe_reason") == "stale command" and op.target(
+            "applying_host_voltages") == "False", "for the stale command to give safe voltages")
+        assert op.status["/hardware_plant"]["level"] == 2 and op.plant("lifecycle_state") == "active"
+        # a well-formed datagram from a foreign port is counted and not acted on
+        samples = int(op.plant("samples"))
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as intruder:
+            intruder.bind(("127.0.0.2", 0))
+            fake = RawMeasurement(sequence=2**31, target_time_ns=0, displacement=np.array([9.0, 9.0]),
+                                  pressure=np.zeros(4), load=np.zeros(2))
+            for _ in range(5):
+                intruder.sendto(encode_measurement(fake), ("127.0.0.1", host_port))
+        op.spin_until(lambda: int(op.plant("rejected_foreign_peer") or 0) >= 5, "for the intruder to be counted")
+        assert int(op.plant("samples")) > samples and op.plant("link_up") == "True"
+    finally:
+        op.close()
+        assert all(code in (0, -2) for code in stop(procs))
+
+
+DURATION = 1.0
+
+
+def read_bag(bag: Path) -> dict[str, list]:
+    by_topic: dict[str, list] = {}
+    (mcap_file,) = sorted(bag.glob("*.mcap"))
+    with open(mcap_file, "rb") as f:
+        for _, channel, _, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            by_topic.setdefault(channel.topic, []).append(msg)
+    return by_topic
+
+
+def stamps(msgs) -> np.ndarray:
+    return np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in msgs])
+
+
+def test_step_load_is_recentred_through_the_hardware_plant_and_emulator(tmp_path):
+    files, _, _ = hardware_files(tmp_path)
+    with RigGraph(tmp_path / "run", files, plant_parameters={"duration": DURATION}, timing_mode="realtime",
+                  plant="hardware", timeout=120.0) as graph:
+        graph.start()
+        result = graph.wait_complete(round(DURATION * 1e3))
+        target = dict(graph.monitor.status["/rig_emulator"])
+    msgs = read_bag(result.bag)
+    state, load = msgs["/bearing/state"], msgs["/bearing/load"]
+    t = stamps(state)
+    d = np.array([list(m.displacement) for m in state])
+    ecc = np.hypot(d[:, 0], d[:, 1])
+    w = np.array([m.magnitude for m in load])
+    t_load = stamps(load)
+    on = t_load[w > 50.0]
+    assert on.size > 400, "the 0.5 s, 100 N step load must be in the bag (load cell channels)"
+    t_on, t_off = on[0], on[-1]
+    assert abs((t_off - t_on) - 0.5) < 0.05
+    # the target applied the host's voltages throughout the run, and the load moved the shaft
+    assert int(target["armed_commands"]) > 900 and float(target["command_voltage_max"]) <= 10.0
+    during = (t >= t_on) & (t <= t_off)
+    peak = ecc[during].max()
+    assert peak > 1e-8
+    # re-centred: within 1 um from 0.1 s after the step until the load ends, and after it is removed
+    assert ecc[(t >= t_on + 0.1) & (t <= t_off)].max() < 1e-6
+    assert ecc[t >= t_off + 0.1].max() < 1e-6
+    # velocity on /bearing/state is the filtered derivative of the displacement: same sign as the slope
+    v = np.array([list(m.velocity) for m in state])
+    moving = during & (np.abs(np.gradient(d[:, 0], t)) > 1e-5)
+    assert np.mean(np.sign(v[moving, 0]) == np.sign(np.gradient(d[:, 0], t)[moving])) > 0.9
+    print(f"swap: peak eccentricity {peak * 1e6:.3f} um; target figures {target}")
