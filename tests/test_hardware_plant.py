@@ -274,37 +274,76 @@ def read_bag(bag: Path) -> dict[str, list]:
 
 
 def stamps(msgs) -> np.ndarray:
+    """header stamps (s)"""
     return np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in msgs])
 
 
+def paced_loop_peak(files: list[Path]) -> float:
+    """Peak eccentricity of the in-process loop: sim (emulator values), velocity from the
+    displacements, controller, valve driver, each step with the voltage of the sample before (m)."""
+    from hb_controller.config import CONTROLLER_PARAMETERS, controller_from_parameters
+    from hb_experiments.reference import node_parameters
+    from hb_plant.config import simulator_from_parameters
+    from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS, RIG_EMULATOR_PARAMETERS
+    from hb_plant.velocity_estimate import VelocityEstimator
+    from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS, valve_bank_from_parameters
+    sim = simulator_from_parameters(node_parameters(files, "rig_emulator", RIG_EMULATOR_PARAMETERS))
+    law = controller_from_parameters(node_parameters(files, "sfc_controller", CONTROLLER_PARAMETERS))
+    bank = valve_bank_from_parameters(node_parameters(files, "valve_driver", VALVE_DRIVER_PARAMETERS))
+    estimate = VelocityEstimator(node_parameters(files, "hardware_plant", HARDWARE_PLANT_PARAMETERS)[
+        "velocity_filter_corner"])
+    peak = 0.0
+    for k in range(round(DURATION * 1e3)):
+        m = sim.measure()
+        x = m.state.copy()
+        x[[1, 3]] = estimate.update(x[[0, 2]], k * 1_000_000)
+        sim.step(bank.update(law.update(x, m.load).pressure)[0])
+        peak = max(peak, float(np.hypot(m.state[0], m.state[2])))
+    return peak
+
+
 def test_step_load_is_recentred_through_the_hardware_plant_and_emulator(tmp_path):
-    files, _, _ = hardware_files(tmp_path)
-    with RigGraph(tmp_path / "run", files, plant_parameters={"duration": DURATION}, timing_mode="realtime",
-                  plant="hardware", timeout=120.0) as graph:
+    """The swap. The emulator runs paced by the host's answers (``pacing: answer``): on this
+    shared 2-core machine the DDS chain cannot answer within the 1 ms period (README,
+    Benchmarks), and the design tolerates about 3 periods of delay, so a free-running 1 kHz
+    target would see the loop run away. Paced, every sample is answered before the next
+    step, and the run shows what the graph computes through the hardware path. The
+    timeouts are widened past this machine's stalls (up to about 0.1 s seen), so that a
+    stall slows the run down instead of tripping a watchdog."""
+    files, _, _ = hardware_files(tmp_path, link_timeout=2.0, command_timeout=2.0)
+    pace = tmp_path / "pace.yaml"
+    pace.write_text(yaml.safe_dump({"rig_emulator": {"ros__parameters": {"pacing": "answer", "command_timeout": 1.0}},
+                                    "valve_driver": {"ros__parameters": {"watchdog_timeout": 2.0}}}))
+    with RigGraph(tmp_path / "run", [*files, pace], plant_parameters={"duration": DURATION},
+                  timing_mode="realtime", plant="hardware", timeout=120.0) as graph:
         graph.start()
         result = graph.wait_complete(round(DURATION * 1e3))
         target = dict(graph.monitor.status["/rig_emulator"])
+        host = dict(graph.monitor.status["/hardware_plant"])
+    print(f"swap: target figures {target}; host figures {host}")
     msgs = read_bag(result.bag)
     state, load = msgs["/bearing/state"], msgs["/bearing/load"]
-    t = stamps(state)
+    assert len(state) > 1000 and len(load) == len(state)
+    # stamps: host receive time on the wall clock, increasing
+    assert np.all(np.diff(stamps(state)) > 0)
     d = np.array([list(m.displacement) for m in state])
     ecc = np.hypot(d[:, 0], d[:, 1])
     w = np.array([m.magnitude for m in load])
-    t_load = stamps(load)
-    on = t_load[w > 50.0]
-    assert on.size > 400, "the 0.5 s, 100 N step load must be in the bag (load cell channels)"
-    t_on, t_off = on[0], on[-1]
-    assert abs((t_off - t_on) - 0.5) < 0.05
-    # the target applied the host's voltages throughout the run, and the load moved the shaft
-    assert int(target["armed_commands"]) > 900 and float(target["command_voltage_max"]) <= 10.0
-    during = (t >= t_on) & (t <= t_off)
-    peak = ecc[during].max()
-    assert peak > 1e-8
-    # re-centred: within 1 um from 0.1 s after the step until the load ends, and after it is removed
-    assert ecc[(t >= t_on + 0.1) & (t <= t_off)].max() < 1e-6
-    assert ecc[t >= t_off + 0.1].max() < 1e-6
-    # velocity on /bearing/state is the filtered derivative of the displacement: same sign as the slope
+    on = np.flatnonzero(w > 50.0)
+    assert 450 < on.size < 550, "the 0.5 s, 100 N step load must be in the bag (load cell channels)"
+    assert np.allclose(w[on], 100.0, rtol=1e-9)
+    # the target applied the host's voltages throughout the run
+    assert int(target["armed_commands"]) > 1000 and float(target["command_voltage_max"]) <= 10.0
+    # the load moved the shaft; the loop held it within 1 um, as with sim_plant, and re-centred it
+    peak = ecc[on[0]:on[-1]].max()
+    assert 1e-8 < peak < 1e-6
+    # paced, the loop is the sim plant's lockstep loop with the velocity estimate in it
+    expected = paced_loop_peak(files)
+    assert abs(peak - expected) < 0.05 * expected, (peak, expected)
+    assert ecc[on[0]:].max() < 1e-6 and ecc[-100:].max() < 0.05e-6
+    # velocity on /bearing/state: the filtered derivative of the displacement, same sign as the slope
     v = np.array([list(m.velocity) for m in state])
-    moving = during & (np.abs(np.gradient(d[:, 0], t)) > 1e-5)
-    assert np.mean(np.sign(v[moving, 0]) == np.sign(np.gradient(d[:, 0], t)[moving])) > 0.9
-    print(f"swap: peak eccentricity {peak * 1e6:.3f} um; target figures {target}")
+    slope = np.diff(d[:, 0])
+    moving = np.abs(slope) > 1e-10
+    assert np.mean(np.sign(v[1:][moving, 0]) == np.sign(slope[moving])) > 0.9
+    print(f"swap: peak eccentricity {peak * 1e6:.3f} um")

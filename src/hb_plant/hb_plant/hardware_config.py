@@ -74,6 +74,10 @@ RIG_EMULATOR_PARAMETERS = SHARED_PARAMETERS + _EMULATOR_PLANT_ROWS + (
               "target watchdog: with no accepted command for this long the target applies its safe voltages",
               "s", low=1.0e-3, high=10.0),
     ParamSpec("load_cell", True, "emulate a load cell (flag and channels in the measurement datagram)"),
+    ParamSpec("pacing", "realtime",
+              "realtime: steady 1/T loop (a real target); answer: each step waits for the host's command for the "
+              "last sample (at most command_timeout), so a host slower than 1/T slows the emulated rig down "
+              "instead of seeing it run away", choices=("realtime", "answer")),
     ParamSpec("fault", "none", "fault injected on the measurement datagrams, selectable at run time",
               choices=FAULTS, read_only=False),
     ParamSpec("fault_probability", 1.0, "share of datagrams a drop/duplicate/corrupt fault hits", "",

@@ -53,9 +53,11 @@ class HardwarePlant(LifecycleNode):
         self.dropped = DropCounter()
         self.timing = CycleTimer(self.period_ns)
         self.fault = ""
+        self.superseded = 0
         self.endpoint: UdpEndpoint | None = None
         self._io: threading.Thread | None = None
         self._stop = threading.Event()
+        self._send_lock = threading.Lock()
         self._deactivate_requested = False
         self.pub_state = self.create_publisher(ShaftState, topics.STATE, qos.RIG_DATA)
         self.pub_pressure = self.create_publisher(RecessPressure, topics.RECESS_PRESSURE, qos.RIG_DATA)
@@ -97,10 +99,20 @@ class HardwarePlant(LifecycleNode):
         self.get_logger().info("active: forwarding valve commands")
         return SUCCESS
 
+    def send_command(self, now_ns: int, stamp_ns: int | None = None, only_if_safe: bool = False) -> None:
+        """Build and send the next command datagram (one at a time: sequence numbers leave in order)."""
+        endpoint = self.endpoint
+        if endpoint is None:
+            return
+        with self._send_lock:
+            data = (self.session.safe_datagram(now_ns) if only_if_safe
+                    else self.session.command_datagram(now_ns, stamp_ns))
+            if data is not None:
+                endpoint.send(data)
+
     def _go_safe(self) -> None:
         self.session.gate.disarm()
-        if self.endpoint is not None:
-            self.endpoint.send(self.session.command_datagram(time.monotonic_ns()))
+        self.send_command(time.monotonic_ns())
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._go_safe()
@@ -135,25 +147,35 @@ class HardwarePlant(LifecycleNode):
 
     # -- valve commands -------------------------------------------------------------
     def on_voltage(self, msg: ValveVoltage) -> None:
+        """Validate, hand to the gate, and send at once (safe voltages at once for a non-finite one)."""
         v, why = messages.voltage_from_msg(msg)
         now = time.monotonic_ns()
+        stamp_ns = messages.stamp_to_ns(msg.header.stamp)
         if v is None:
             self.dropped.drop(why)
         else:
-            self.timing.answered(messages.stamp_to_ns(msg.header.stamp))
+            self.timing.answered(stamp_ns)
         self.session.gate.command(v, now)
+        if v is None or self.session.gate.armed:
+            self.send_command(now, stamp_ns)
 
     # -- the I/O thread -----------------------------------------------------------------
     def publish_sample(self, s: Sample) -> None:
         stamp_ns = self.get_clock().now().nanoseconds
         self.timing.published(stamp_ns)
+        self.session.note_published(stamp_ns, s.sequence)
         if self.p["load_cell"]:
             self.pub_load.publish(messages.load_msg(stamp_ns, s.load))
         self.pub_pressure.publish(messages.pressure_msg(stamp_ns, s.pressure))
         self.pub_state.publish(messages.state_msg(stamp_ns, s.state))
 
     def io_loop(self) -> None:
-        """Receive, publish, answer; on silence send safe datagrams once per period."""
+        """Receive, publish the newest sample, keep safe outputs fed; on silence send safe datagrams once per period.
+
+        Datagrams that queued up while this thread was held up are all checked and
+        counted, but only the newest is published: the loop acts on the present, never
+        on a backlog.
+        """
         endpoint, session = self.endpoint, self.session
         assert endpoint is not None
         last_send = 0
@@ -161,14 +183,21 @@ class HardwarePlant(LifecycleNode):
         while not self._stop.is_set():
             got = endpoint.receive(timeout)
             now = time.monotonic_ns()
-            if got is not None and session.on_datagram(*got, now) is not None:
+            newest = None
+            while got is not None:
+                sample = session.on_datagram(*got, now)
+                if sample is not None:
+                    self.superseded += newest is not None
+                    newest = sample
+                got = endpoint.receive(0.0)
+            if newest is not None:
                 try:
-                    self.publish_sample(session.last_sample)
+                    self.publish_sample(newest)
                 except RCLError:
                     if self.context.ok():
                         raise
                     return          # Ctrl-C invalidated the context
-                endpoint.send(session.command_datagram(time.monotonic_ns()))
+                self.send_command(time.monotonic_ns(), only_if_safe=True)
                 last_send = now
             lost = session.check_link(now)
             if lost and session.gate.armed:
@@ -176,7 +205,7 @@ class HardwarePlant(LifecycleNode):
                 self.fault = f"link lost: no datagram for {self.p['link_timeout']:g} s"
                 self._deactivate_requested = True
             if not session.link.up(now) and (lost or now - last_send >= self.period_ns):
-                endpoint.send(session.command_datagram(now))
+                self.send_command(now)
                 last_send = now
             if lost:
                 self.diagnostics.publish()
@@ -199,7 +228,8 @@ class HardwarePlant(LifecycleNode):
         state = self.lifecycle_state
         values: dict[str, object] = {
             "lifecycle_state": state, "link_up": s.link.up(now), "links_matched": self.links_matched(),
-            "samples": f.accepted, "samples_lost": f.lost, "datagrams_rejected": f.rejected_total,
+            "samples": f.accepted, "samples_lost": f.lost,
+            "samples_superseded": self.superseded, "datagrams_rejected": f.rejected_total,
             **{f"rejected_{k.replace(' ', '_')}": n for k, n in f.rejected.items()},
             "last_reject_reason": f.last_reason or "-", "link_losses": s.link_losses,
             "armed": s.gate.armed, "safe_reason": s.safe_reason or "-", "clamped_commands": s.gate.clamped,

@@ -139,11 +139,15 @@ class RigEmulator:
         load_cell: emulate a load cell.
         steps: stop stepping after this many steps since ``start_experiment`` (0: never).
         seed: seed of the fault generator.
+        pacing: "realtime": steady 1/T loop with absolute deadlines (a real target);
+            "answer": each step waits (at most ``command_timeout``, at least T since the last
+            one) for the command answering the last sample, so the emulated rig runs slower
+            than the wall clock when the host cannot keep up (see the README).
     """
 
     def __init__(self, sim: BearingSimulator, load: StartedLoad, calibration: SensorCalibration, *,
                  local: Address, host: Address, command_timeout_ns: int, load_cell: bool = True,
-                 steps: int = 0, seed: int = 0) -> None:
+                 steps: int = 0, seed: int = 0, pacing: str = "realtime") -> None:
         self.sim, self.load, self.calibration = sim, load, calibration
         self.period_ns = round(sim.period * 1e9)
         self.endpoint = UdpEndpoint(local, host)
@@ -167,6 +171,12 @@ class RigEmulator:
         self._sequence = 0
         self._pending: list[tuple[int, int, bytes]] = []
         self._last_intact_ns = 0
+        self.pacing_answer = pacing == "answer"
+        self._answered = threading.Event()
+        self._answered.set()
+        self._awaited = -1
+        self._last_cycle_ns = 0
+        self.unanswered_cycles = 0
 
     # -- control from outside -------------------------------------------------------
     def start_experiment(self) -> None:
@@ -213,6 +223,8 @@ class RigEmulator:
                     self._held, self._held_armed = self.safe_voltage.copy(), False
                 self._held_answers = command.answers
                 self._last_command_ns = now
+                if command.answers == self._awaited:
+                    self._answered.set()
 
     # -- the 1/T loop ---------------------------------------------------------------
     def _voltage_for_step(self, now_ns: int) -> NDArray[np.float64]:
@@ -225,7 +237,7 @@ class RigEmulator:
                 self.figures.late_cycles += 1
             return self._held
 
-    def _raw_sample(self, now_ns: int) -> RawMeasurement:
+    def _raw_sample(self) -> RawMeasurement:
         m = self.sim.measure()
         c = self.calibration
         w, theta = m.load
@@ -234,7 +246,8 @@ class RigEmulator:
                               c.load.to_raw(force) if self.load_cell else np.zeros(2)])
         with self._lock:
             raw = self.faults.freeze(raw)
-        return RawMeasurement(sequence=self._sequence, target_time_ns=now_ns,
+        # target time = the sample instant on the target's sample clock, k T (the emulated rig's time)
+        return RawMeasurement(sequence=self._sequence, target_time_ns=self.sim.step_index * self.period_ns,
                               displacement=raw[:N_DISPLACEMENT],
                               pressure=raw[N_DISPLACEMENT:N_DISPLACEMENT + N_PRESSURE],
                               load=raw[N_DISPLACEMENT + N_PRESSURE:], load_cell=self.load_cell,
@@ -245,6 +258,18 @@ class RigEmulator:
             _, _, data = heapq.heappop(self._pending)
             self.endpoint.send(data)
 
+    def _wait_for_cycle(self) -> None:
+        if not self.pacing_answer:
+            self.timer.wait_for_deadline()
+            return
+        if not self._answered.wait(self.command_timeout_ns / 1e9):
+            self.unanswered_cycles += 1
+        rest = self._last_cycle_ns + self.period_ns - time.monotonic_ns()
+        if rest > 0:
+            time.sleep(rest / 1e9)
+        self._last_cycle_ns = time.monotonic_ns()
+        self.timer.cycles += 1
+
     def run(self) -> None:
         receiver = threading.Thread(target=self.receive_loop, name="target_rx", daemon=True)
         receiver.start()
@@ -252,12 +277,12 @@ class RigEmulator:
         first = True
         try:
             while not self._stop.is_set():
-                self.timer.wait_for_deadline()
+                self._wait_for_cycle()
                 now = time.monotonic_ns()
                 if not first and not self.complete:
                     self.sim.step(self._voltage_for_step(now))
                 first = False
-                data = encode_measurement(self._raw_sample(now))
+                data = encode_measurement(self._raw_sample())
                 with self._lock:
                     out = self.faults.transform(data, now)
                     spoiled = not (len(out) == 1 and out[0] == (now, data))
@@ -268,6 +293,8 @@ class RigEmulator:
                     self._sent_ns[self._sequence] = now
                     if len(self._sent_ns) > 1000:
                         self._sent_ns.pop(next(iter(self._sent_ns)))
+                    self._awaited = self._sequence
+                    self._answered.clear()
                 for when, d in out:
                     heapq.heappush(self._pending, (when, self._sequence, d))
                 self._send_due(now)
@@ -289,6 +316,8 @@ class RigEmulator:
             lat = np.asarray(self.timer.latencies_ns, dtype=float) / 1e3
             values: dict[str, object] = {
                 "cycles": f.cycles, "missed_deadlines": f.missed_deadlines, "late_cycles": f.late_cycles,
+                "pacing": "answer" if self.pacing_answer else "realtime",
+                "unanswered_cycles": self.unanswered_cycles, "emulated_time": f"{self.sim.time:.6f}",
                 "commands": f.commands, "armed_commands": f.armed_commands, "watchdog_trips": f.watchdog_trips,
                 "commands_rejected": self.commands.rejected_total,
                 "command_voltage_min": f.min_voltage, "command_voltage_max": f.max_voltage,
@@ -322,4 +351,4 @@ def emulator_from_parameters(p: Mapping[str, Any], *, local: Address | None = No
                        local=local or (p["local_address"], p["local_port"]),
                        host=host or (p["host_address"], p["host_port"]),
                        command_timeout_ns=round(p["command_timeout"] * 1e9), load_cell=p["load_cell"],
-                       steps=step_count(p), seed=p["fault_seed"])
+                       steps=step_count(p), seed=p["fault_seed"], pacing=p["pacing"])

@@ -4,6 +4,12 @@
 velocity estimate) and builds every command datagram through the ``OutputGate``, so
 whatever the node is given, what leaves is checked here. It also watches the link:
 ``check_link`` reports the moment the link is lost.
+
+When commands go out: while armed and forwarding, one datagram per valve command, sent
+as soon as it arrives and answering the sample whose stamp it carries (so the target
+sees the true loop latency); while the outputs are held safe, one safe datagram per
+sample received (and once per period while the link is silent), which keeps the
+target's own watchdog fed.
 """
 
 from __future__ import annotations
@@ -57,6 +63,7 @@ class TargetSession:
         self.link_losses = 0
         self._was_up = False
         self._command_sequence = 0
+        self._sequence_of_stamp: dict[int, int] = {}
         self._lock = threading.Lock()
 
     def on_datagram(self, data: bytes, source: Address, now_ns: int) -> Sample | None:
@@ -84,12 +91,28 @@ class TargetSession:
             self.link_losses += 1
         return lost
 
-    def command_datagram(self, now_ns: int) -> bytes:
-        """The next command datagram: gated voltages, answering the last accepted sample."""
+    def note_published(self, stamp_ns: int, sequence: int) -> None:
+        """The sample ``sequence`` went out stamped ``stamp_ns``: a command with that stamp answers it."""
+        with self._lock:
+            self._sequence_of_stamp[stamp_ns] = sequence
+            if len(self._sequence_of_stamp) > 1000:
+                self._sequence_of_stamp.pop(next(iter(self._sequence_of_stamp)))
+
+    def command_datagram(self, now_ns: int, stamp_ns: int | None = None) -> bytes:
+        """The next command datagram: gated voltages, answering the sample stamped ``stamp_ns``
+        (a valve command's stamp) or, without one, the last accepted sample."""
         voltage, armed, reason = self.gate.output(now_ns, link_up=self.link.up(now_ns))
         with self._lock:
             self._command_sequence += 1
-            answers = self.filter.last_sequence or 0
+            answers = self._sequence_of_stamp.pop(stamp_ns, None) if stamp_ns is not None else None
+            if answers is None:
+                answers = self.filter.last_sequence or 0
             self.safe_reason = reason
             return encode_command(Command(sequence=self._command_sequence, answers=answers, voltage=voltage,
                                           armed=armed))
+
+    def safe_datagram(self, now_ns: int) -> bytes | None:
+        """A command datagram if the gate holds the outputs safe now (else None: commands go out as they come)."""
+        if self.gate.output(now_ns, link_up=self.link.up(now_ns))[1]:
+            return None
+        return self.command_datagram(now_ns)

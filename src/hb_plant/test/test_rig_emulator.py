@@ -87,8 +87,8 @@ def test_injected_faults_are_seen_by_the_host_filter():
         rig.emulator.set_fault(FaultSettings("stuck", channel=2))
         rig.session.gate.arm()
         rig.serve(50, command=lambda s: np.array([3.5, 3.03, 3.03, 3.03]))
-        p1 = [s.pressure[0] for s in rig.samples[-50:]]
-        p2 = [s.pressure[1] for s in rig.samples[-50:]]
+        p1 = [s.pressure[0] for s in rig.samples[-40:]]     # (the first few were in flight before the fault)
+        p2 = [s.pressure[1] for s in rig.samples[-40:]]
         assert len(set(p1)) == 1 and len(set(p2)) > 1                       # pressure 1 stuck, 2 moves
         rig.emulator.set_fault(FaultSettings("delay", delay=0.003))
         rig.serve(20)
