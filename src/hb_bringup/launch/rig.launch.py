@@ -3,21 +3,51 @@
     ros2 launch hb_bringup rig.launch.py                       # simulated rig, lockstep
     ros2 launch hb_bringup rig.launch.py timing_mode:=realtime
     ros2 launch hb_bringup rig.launch.py params_file:=/path/to/my_rig.yaml
+    ros2 launch hb_bringup rig.launch.py plant:=hardware                  # I/O target driver + rig emulator
+    ros2 launch hb_bringup rig.launch.py plant:=hardware emulator:=false   # the real rig
 
 In lockstep the plant owns /clock and the other nodes run on simulated time.
+With plant:=hardware everything runs on wall time (real time); the hardware plant is
+configured at start (link open, sensors published, outputs safe) and drives the valves
+only after an explicit `ros2 lifecycle set /hardware_plant activate`.
 """
 
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, OpaqueFunction
+from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
+from launch.event_handlers import OnProcessStart
+from launch.events import matches_action
 from launch.substitutions import LaunchConfiguration
-from launch_ros.actions import Node
+from launch_ros.actions import LifecycleNode, Node
+from launch_ros.events.lifecycle import ChangeState
+from lifecycle_msgs.msg import Transition
+
+
+def _hardware_nodes(context, params_file):
+    hardware_file = LaunchConfiguration("hardware_params_file").perform(context)
+    files = [params_file, hardware_file]
+    plant = LifecycleNode(package="hb_plant", executable="hardware_plant", name="hardware_plant", namespace="",
+                          output="screen", parameters=files)
+    configure = RegisterEventHandler(OnProcessStart(target_action=plant, on_start=[EmitEvent(event=ChangeState(
+        lifecycle_node_matcher=matches_action(plant), transition_id=Transition.TRANSITION_CONFIGURE))]))
+    nodes = [plant, configure]
+    if LaunchConfiguration("emulator").perform(context) == "true":
+        nodes.append(Node(package="hb_plant", executable="rig_emulator", name="rig_emulator", output="screen",
+                          parameters=files))
+    return nodes + [
+        Node(package="hb_controller", executable="sfc_controller", name="sfc_controller", output="screen",
+             parameters=[params_file, {"use_sim_time": False}]),
+        Node(package="hb_valve_driver", executable="valve_driver", name="valve_driver", output="screen",
+             parameters=[params_file, {"use_sim_time": False}]),
+    ]
 
 
 def _nodes(context):
     params_file = LaunchConfiguration("params_file").perform(context)
+    if LaunchConfiguration("plant").perform(context) == "hardware":
+        return _hardware_nodes(context, params_file)
     mode = LaunchConfiguration("timing_mode").perform(context)
     sim_time = {"use_sim_time": mode == "lockstep"}
     return [
@@ -32,8 +62,15 @@ def _nodes(context):
 
 def generate_launch_description():
     default_params = os.path.join(get_package_share_directory("hb_bringup"), "config", "rig.yaml")
+    hardware_params = os.path.join(get_package_share_directory("hb_bringup"), "config", "hardware.yaml")
     return LaunchDescription([
         DeclareLaunchArgument("params_file", default_value=default_params, description="rig parameter YAML"),
         DeclareLaunchArgument("timing_mode", default_value="lockstep", description="lockstep | realtime"),
+        DeclareLaunchArgument("plant", default_value="sim", choices=["sim", "hardware"],
+                              description="sim: sim_plant; hardware: hardware_plant (I/O target over UDP), real time"),
+        DeclareLaunchArgument("emulator", default_value="true", choices=["true", "false"],
+                              description="plant:=hardware: also start rig_emulator as the I/O target on loopback"),
+        DeclareLaunchArgument("hardware_params_file", default_value=hardware_params,
+                              description="plant:=hardware: link and calibration YAML (after params_file)"),
         OpaqueFunction(function=_nodes),
     ])

@@ -288,8 +288,8 @@ class RigEmulator:
                     spoiled = not (len(out) == 1 and out[0] == (now, data))
                     if not spoiled:
                         self._last_intact_ns = now
-                    elif self.figures.fault_began_ns is None:
-                        self.figures.fault_began_ns = self._last_intact_ns
+                    elif self.figures.fault_began_ns is None and self._held_armed:
+                        self.figures.fault_began_ns = self._last_intact_ns   # timed only from armed outputs
                     self._sent_ns[self._sequence] = now
                     if len(self._sent_ns) > 1000:
                         self._sent_ns.pop(next(iter(self._sent_ns)))
