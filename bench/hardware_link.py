@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 from ament_index_python.packages import get_package_share_directory
-from hb_experiments.graph_run import RigGraph
+from hb_experiments.graph_run import RigGraph, RunFailed
 from lifecycle_msgs.msg import Transition
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
@@ -38,6 +38,18 @@ def fresh(graph: RigGraph, node: str) -> dict[str, str]:
     graph.monitor.status.pop(node, None)
     graph.spin_until(lambda: node in graph.monitor.status, f"a fresh report of {node}")
     return graph.monitor.status[node]
+
+
+def rearm(graph: RigGraph) -> None:
+    """Activate the plant until the target applies its voltages (a spontaneous link loss on a
+    loaded machine deactivates it again; each is counted in the plant's ``link_losses``)."""
+    while fresh(graph, "/rig_emulator")["applying_host_voltages"] != "True":
+        plant = fresh(graph, "/hardware_plant")
+        if plant["lifecycle_state"] == "inactive" and plant["link_up"] == "True":
+            try:
+                graph.transition_hardware_plant(Transition.TRANSITION_ACTIVATE, "re-activating /hardware_plant")
+            except RunFailed:
+                pass        # the link dropped again between the report and the request: retry
 
 
 def main() -> None:
@@ -67,11 +79,8 @@ def main() -> None:
                                      f"the plant to give up the link ({fault})")
                     to_safe[fault].append(float(graph.monitor.value("/rig_emulator", "fault_to_safe_ms")))
                     set_fault(graph, client, "none")
-                    graph.spin_until(lambda: fresh(graph, "/hardware_plant")["link_up"] == "True",
-                                     "the link to come back")
-                    graph._lifecycle(Transition.TRANSITION_ACTIVATE, "re-activating /hardware_plant")
-                    graph.spin_until(lambda: fresh(graph, "/rig_emulator")["applying_host_voltages"] == "True",
-                                     "the target to apply the host's voltages again")
+                    rearm(graph)
+            losses = int(fresh(graph, "/hardware_plant")["link_losses"])
     cycles = int(target["cycles"])
     print(f"free-running 1 kHz target, {args.duration:g} s after start: {cycles} cycles, "
           f"{target['missed_deadlines']} missed deadlines of the target loop, "
@@ -82,6 +91,8 @@ def main() -> None:
     print(f"host-side latency sample published -> valve command for it: p50 {float(host['latency_p50_us']):.0f} us, "
           f"p99 {float(host['latency_p99_us']):.0f} us; samples superseded (burst, newest published) "
           f"{host['samples_superseded']}, lost {host['samples_lost']}")
+    print(f"link losses seen by the plant: {losses}, of which {losses - 2 * args.trials} spontaneous "
+          f"(no fault injected: the machine stalled a process for more than link_timeout)")
     for fault, ms in to_safe.items():
         a = np.asarray(ms)
         print(f"link loss by '{fault}' -> first safe datagram at the target ({a.size} trials, link_timeout 20 ms): "

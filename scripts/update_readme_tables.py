@@ -16,10 +16,12 @@ from hb_common.param_spec import markdown_table
 from hb_controller.config import CONTROLLER_PARAMETERS
 from hb_experiments.bag_recorder_node import RECORDER_PARAMETERS
 from hb_plant.config import PLANT_PARAMETERS
+from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS, RIG_EMULATOR_PARAMETERS
 from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS
 
 TABLES = {"sim_plant": PLANT_PARAMETERS, "sfc_controller": CONTROLLER_PARAMETERS,
           "valve_driver": VALVE_DRIVER_PARAMETERS, "bag_recorder": RECORDER_PARAMETERS}
+TABLES.update({"hardware_plant": HARDWARE_PLANT_PARAMETERS, "rig_emulator": RIG_EMULATOR_PARAMETERS})
 README = Path(__file__).resolve().parent.parent / "README.md"
 BLOCK = re.compile(r"(<!-- params:(\w+) -->\n).*?(<!-- /params -->)", re.S)
 

@@ -26,7 +26,10 @@ def test_readme_parameter_tables_are_generated_from_the_code():
     assert tables.render(text) == text, "run: python scripts/update_readme_tables.py"
 
 
-@pytest.mark.parametrize("path", config_files(), ids=lambda p: p.name)
+HARDWARE_YAML = ROOT / "src/hb_bringup/config/hardware.yaml"
+
+
+@pytest.mark.parametrize("path", config_files() + [HARDWARE_YAML], ids=lambda p: p.name)
 def test_yaml_names_only_declared_parameters_with_allowed_values(path):
     tables = _tables_module().TABLES
     doc = yaml.safe_load(path.read_text())

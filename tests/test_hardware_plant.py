@@ -37,11 +37,13 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.node import Node
 
 TIMEOUT = 30.0
-LINK_TIMEOUT = 0.02
+LINK_TIMEOUT = 0.05
+"""50 ms, not the shipped 20 ms: on this loaded shared machine a process is now and then
+stalled for more than 20 ms, which is a (correctly handled) link loss the test would trip on."""
 SAFE_BOUND_MS = LINK_TIMEOUT * 1e3 + 80.0
 """Bound asserted on link loss -> first safe datagram at the target: link_timeout + 1 period
-of detection + 1 of sending, plus scheduling; bench/hardware_link.py measured 21.5-24 ms
-(README), the test allows 80 ms of scheduling on this shared, loaded 2-core machine."""
+of detection + 1 of sending, plus scheduling; bench/hardware_link.py measured link_timeout
++ 1.5..4 ms (README); the test allows 80 ms of scheduling on this shared, loaded machine."""
 
 
 def free_udp_ports(n: int) -> list[int]:

@@ -159,7 +159,7 @@ class RigGraph:
             for proc in self.processes:
                 proc.start()
             if self.plant == "hardware":    # link open, sensors published, outputs safe
-                self._lifecycle(Transition.TRANSITION_CONFIGURE, "configuring /hardware_plant")
+                self.transition_hardware_plant(Transition.TRANSITION_CONFIGURE, "configuring /hardware_plant")
             names = [f"/{exe}" for _, exe in self.nodes]
             self.spin_until(lambda: all(self.monitor.value(n, "links_matched") == "True" for n in names)
                             and (self.recorder is None or self.recorder.links_matched()),
@@ -181,7 +181,8 @@ class RigGraph:
             if time.monotonic() > self._deadline:
                 raise RunFailed(f"{what}: not done within {self.timeout:g} s; node status: {self.monitor.status}")
 
-    def _lifecycle(self, transition: int, what: str) -> None:
+    def transition_hardware_plant(self, transition: int, what: str) -> None:
+        """Ask /hardware_plant for a lifecycle transition (lifecycle_msgs/Transition id); RunFailed if refused."""
         client = self.monitor.lifecycle_client
         self.spin_until(client.service_is_ready, f"{what}: waiting for the lifecycle service")
         future = client.call_async(ChangeState.Request(transition=Transition(id=transition)))
@@ -194,7 +195,7 @@ class RigGraph:
         if self.plant == "hardware":
             self.spin_until(lambda: self.monitor.value("/hardware_plant", "link_up") == "True",
                             "waiting for the hardware plant's link")
-            self._lifecycle(Transition.TRANSITION_ACTIVATE, "activating /hardware_plant")
+            self.transition_hardware_plant(Transition.TRANSITION_ACTIVATE, "activating /hardware_plant")
         name = f"/{self.plant_node}/start"
         self.spin_until(self.monitor.start_client.service_is_ready, f"waiting for the {name} service")
         future = self.monitor.start_client.call_async(Trigger.Request())
