@@ -17,6 +17,7 @@ hardware_plant:
     voltage_max: 10.0                # V
     load_cell: true
     velocity_filter_corner: 2000.0   # rad/s
+    publish_velocity: true           # false: empty velocity, for sfc_controller state_source: estimated
     displacement_gain: [1.0e-4, 1.0e-4]   # m per raw unit (10 V/mm sensors)
     displacement_offset: [0.0, 0.0]       # m
     pressure_gain: [5.0e+5, 5.0e+5, 5.0e+5, 5.0e+5]   # Pa per raw unit (0..10 V = 0..50 bar)

@@ -52,6 +52,9 @@ HARDWARE_PLANT_PARAMETERS = SHARED_PARAMETERS + (
     ParamSpec("voltage_min", 0.0, "lowest voltage ever sent to a valve", "V", low=-100.0, high=100.0),
     ParamSpec("voltage_max", 10.0, "highest voltage ever sent to a valve", "V", low=-100.0, high=100.0),
     ParamSpec("load_cell", True, "the rig has a load cell: publish /bearing/load from its channels"),
+    ParamSpec("publish_velocity", True,
+              "publish the estimated velocity in /bearing/state; false leaves it empty (the rig measures "
+              "displacement only; the controller then needs state_source: estimated)"),
     ParamSpec("velocity_filter_corner", 2000.0,
               "corner of the low-pass on the displacement difference that gives /bearing/state velocity",
               "rad/s", low=1.0, high=1.0e6),
@@ -61,7 +64,8 @@ FAULTS = ("none", "drop", "delay", "duplicate", "corrupt", "stop", "stuck")
 """Faults the emulator injects on its measurement datagrams (see ``rig_emulator.FaultInjector``)."""
 
 _EMULATOR_PLANT_ROWS = tuple(s for s in PLANT_PARAMETERS if s.name not in
-                             {"timing_mode", "lockstep_retry_period", *(r.name for r in SHARED_PARAMETERS)})
+                             {"timing_mode", "lockstep_retry_period", "publish_velocity",
+                              *(r.name for r in SHARED_PARAMETERS)})
 
 RIG_EMULATOR_PARAMETERS = SHARED_PARAMETERS + _EMULATOR_PLANT_ROWS + (
     ParamSpec("host_address", "127.0.0.1", "IPv4 address of the host (the hardware plant)"),

@@ -167,7 +167,7 @@ class HardwarePlant(LifecycleNode):
         if self.p["load_cell"]:
             self.pub_load.publish(messages.load_msg(stamp_ns, s.load))
         self.pub_pressure.publish(messages.pressure_msg(stamp_ns, s.pressure))
-        self.pub_state.publish(messages.state_msg(stamp_ns, s.state))
+        self.pub_state.publish(messages.state_msg(stamp_ns, s.state, with_velocity=self.p["publish_velocity"]))
 
     def io_loop(self) -> None:
         """Receive, publish the newest sample, keep safe outputs fed; on silence send safe datagrams once per period.
