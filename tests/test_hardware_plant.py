@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 import rclpy
 import yaml
 from ament_index_python.packages import get_package_share_directory
@@ -283,7 +284,8 @@ def stamps(msgs) -> np.ndarray:
 
 def paced_loop_peak(files: list[Path]) -> float:
     """Peak eccentricity of the in-process loop: sim (emulator values), velocity from the
-    displacements, controller, valve driver, each step with the voltage of the sample before (m)."""
+    displacements (or none, NaN, when the plant publishes none), controller, valve driver,
+    each step with the voltage of the sample before (m)."""
     from hb_controller.config import CONTROLLER_PARAMETERS, controller_from_parameters
     from hb_experiments.reference import node_parameters
     from hb_plant.config import simulator_from_parameters
@@ -293,19 +295,27 @@ def paced_loop_peak(files: list[Path]) -> float:
     sim = simulator_from_parameters(node_parameters(files, "rig_emulator", RIG_EMULATOR_PARAMETERS))
     law = controller_from_parameters(node_parameters(files, "sfc_controller", CONTROLLER_PARAMETERS))
     bank = valve_bank_from_parameters(node_parameters(files, "valve_driver", VALVE_DRIVER_PARAMETERS))
-    estimate = VelocityEstimator(node_parameters(files, "hardware_plant", HARDWARE_PLANT_PARAMETERS)[
-        "velocity_filter_corner"])
+    plant = node_parameters(files, "hardware_plant", HARDWARE_PLANT_PARAMETERS)
+    estimate = VelocityEstimator(plant["velocity_filter_corner"])
     peak = 0.0
     for k in range(round(DURATION * 1e3)):
         m = sim.measure()
         x = m.state.copy()
-        x[[1, 3]] = estimate.update(x[[0, 2]], k * 1_000_000)
+        x[[1, 3]] = estimate.update(x[[0, 2]], k * 1_000_000) if plant["publish_velocity"] else np.nan
         sim.step(bank.update(law.update(x, m.load).pressure)[0])
         peak = max(peak, float(np.hypot(m.state[0], m.state[2])))
     return peak
 
 
-def test_step_load_is_recentred_through_the_hardware_plant_and_emulator(tmp_path):
+VELOCITY_SOURCES = {
+    "derivative": {},
+    # the real rig's sensors: displacement only, the controller's Kalman filter estimates the velocity
+    "estimated": {"hardware_plant": {"publish_velocity": False}, "sfc_controller": {"state_source": "estimated"}},
+}
+
+
+@pytest.mark.parametrize("velocity", VELOCITY_SOURCES)
+def test_step_load_is_recentred_through_the_hardware_plant_and_emulator(tmp_path, velocity):
     """The swap. The emulator runs paced by the host's answers (``pacing: answer``): on this
     shared 2-core machine the DDS chain cannot answer within the 1 ms period (README,
     Benchmarks), and the design tolerates about 3 periods of delay, so a free-running 1 kHz
@@ -315,8 +325,9 @@ def test_step_load_is_recentred_through_the_hardware_plant_and_emulator(tmp_path
     stall slows the run down instead of tripping a watchdog."""
     files, _, _ = hardware_files(tmp_path, link_timeout=2.0, command_timeout=2.0)
     pace = tmp_path / "pace.yaml"
-    pace.write_text(yaml.safe_dump({"rig_emulator": {"ros__parameters": {"pacing": "answer", "command_timeout": 1.0}},
-                                    "valve_driver": {"ros__parameters": {"watchdog_timeout": 2.0}}}))
+    sections = {"rig_emulator": {"pacing": "answer", "command_timeout": 1.0}, "valve_driver": {"watchdog_timeout": 2.0},
+                **VELOCITY_SOURCES[velocity]}
+    pace.write_text(yaml.safe_dump({node: {"ros__parameters": values} for node, values in sections.items()}))
     with RigGraph(tmp_path / "run", [*files, pace], plant_parameters={"duration": DURATION},
                   timing_mode="realtime", plant="hardware", timeout=120.0) as graph:
         graph.start()
@@ -341,12 +352,15 @@ def test_step_load_is_recentred_through_the_hardware_plant_and_emulator(tmp_path
     peak = ecc[on[0]:on[-1]].max()
     assert 1e-8 < peak < 1e-6
     # paced, the loop is the sim plant's lockstep loop with the velocity estimate in it
-    expected = paced_loop_peak(files)
+    expected = paced_loop_peak([*files, pace])
     assert abs(peak - expected) < 0.05 * expected, (peak, expected)
     assert ecc[on[0]:].max() < 1e-6 and ecc[-100:].max() < 0.05e-6
+    print(f"swap ({velocity}): peak eccentricity {peak * 1e6:.3f} um, in process {expected * 1e6:.3f} um")
+    if velocity == "estimated":
+        assert all(len(m.velocity) == 0 for m in state)
+        return
     # velocity on /bearing/state: the filtered derivative of the displacement, same sign as the slope
     v = np.array([list(m.velocity) for m in state])
     slope = np.diff(d[:, 0])
     moving = np.abs(slope) > 1e-10
     assert np.mean(np.sign(v[1:][moving, 0]) == np.sign(slope[moving])) > 0.9
-    print(f"swap: peak eccentricity {peak * 1e6:.3f} um")

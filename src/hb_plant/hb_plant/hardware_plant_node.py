@@ -233,7 +233,9 @@ class HardwarePlant(LifecycleNode):
             **{f"rejected_{k.replace(' ', '_')}": n for k, n in f.rejected.items()},
             "last_reject_reason": f.last_reason or "-", "link_losses": s.link_losses,
             "armed": s.gate.armed, "safe_reason": s.safe_reason or "-", "clamped_commands": s.gate.clamped,
-            "fault": self.fault or "-", **self.dropped.values("voltage"), **self.timing.summary()}
+            "fault": self.fault or "-", **self.dropped.values("voltage"),
+            # only the latency part: the host runs no cycle of its own, the target sets the pace
+            **{k: v for k, v in self.timing.summary().items() if k.startswith("latency") or k == "answered"}}
         if self.fault:
             return ERROR, self.fault + "; safe voltages; activate again once the link is back", values
         if state == "unconfigured":
