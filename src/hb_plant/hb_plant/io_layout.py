@@ -2,7 +2,8 @@
 
 Layout version 1, fixed length, little-endian (the byte order of x86 and ARM targets;
 choose "little endian" in the target's byte pack/unpack blocks). Every field is at a
-fixed offset; the README's "The I/O target link" section documents the same tables.
+fixed offset; the README's "The I/O target link" section documents the same tables
+(and what the target model must do with them).
 
 Measurement datagram, target -> host, 88 bytes, once per sample:
 
@@ -17,13 +18,13 @@ Measurement datagram, target -> host, 88 bytes, once per sample:
     68     float64 x 2   load cell channels x, y (raw units; 0 without a load cell)
     84     uint32        CRC-32 (IEEE 802.3, as zlib.crc32) of bytes 0..83
 
-Command datagram, host -> target, 56 bytes, one per measurement received:
+Command datagram, host -> target, 56 bytes (when: see ``target_session``):
 
     0      4 char  magic "HBC1"
     4      uint16  layout version (1)
     6      uint16  flags: bit 0 = armed (voltages come from the controller; 0 = safe voltages)
     8      uint32  sequence number of the command, +1 per datagram
-    12     uint32  sequence number of the measurement this command answers
+    12     uint32  sequence number of the measurement this command was computed from
     16     float64 x 4   valve voltages 1..4 (V)
     48     uint32  reserved (0)
     52     uint32  CRC-32 of bytes 0..51
