@@ -49,7 +49,9 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
                 executor.spin_once(timeout_sec=0.1)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
-        except RCLError:
+        except (RCLError, RuntimeError):
+            # RuntimeError: the EventsExecutor was seen (once in about ten hardware_plant runs, at the
+            # end of a run) to fail converting a callback argument; after shutdown that is no error
             if rclpy.ok():
                 raise
         finally:
