@@ -22,6 +22,8 @@ from diagnostic_msgs.msg import DiagnosticArray
 from hb_common import qos, topics
 from hb_common.messages import TOPIC_TYPES
 from hb_common.node_main import make_executor
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
@@ -31,6 +33,9 @@ from hb_experiments.processes import NodeFailed, NodeProcess, ros_args
 
 RIG_NODES = (("hb_controller", "sfc_controller"), ("hb_valve_driver", "valve_driver"), ("hb_plant", "sim_plant"))
 """(package, executable) of the rig graph; the executable is also the node name."""
+
+HARDWARE_PLANT_NODES = (("hb_plant", "rig_emulator"), ("hb_plant", "hardware_plant"))
+"""plant="hardware": the hardware plant (a lifecycle node) and the emulated I/O target in place of sim_plant."""
 
 
 class RunFailed(RuntimeError):
@@ -46,6 +51,7 @@ class GraphMonitor(Node):
         self.status: dict[str, dict[str, str]] = {}
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diagnostics, qos.DIAGNOSTICS)
         self.start_client = self.create_client(Trigger, start_service)
+        self.lifecycle_client = self.create_client(ChangeState, "/hardware_plant/change_state")
         # Times the loop where it closes: the voltage commands (raw: nothing deserialised).
         self.voltage_count = 0
         self.first_voltage_ns = self.last_voltage_ns = 0
@@ -104,16 +110,27 @@ class RigGraph:
             (metadata.yaml ``custom_data["hbrig.experiment"]``, YAML) and as ``experiment.yaml``.
         driver: the node that drives the run: has ``~/start`` and reports ``complete``
             (the plant, or ``bag_replay`` when replaying).
+        plant: "sim" (sim_plant) or "hardware" (hardware_plant + rig_emulator, real time only;
+            ``plant_parameters`` then go to the emulator, which owns ``~/start`` and ``complete``,
+            and the runner configures and activates the hardware plant).
     """
 
     def __init__(self, out_dir: Path, params_files: Sequence[Path], *,
                  plant_parameters: dict[str, object] | None = None, record: bool = True,
                  timing_mode: str = "lockstep", timeout: float = 120.0,
-                 env: dict[str, str] | None = None, nodes: Sequence[tuple[str, str]] = RIG_NODES,
+                 env: dict[str, str] | None = None, nodes: Sequence[tuple[str, str]] | None = None,
                  record_topics: Sequence[str] | None = None,
-                 experiment: dict[str, object] | None = None, driver: str = "sim_plant") -> None:
+                 experiment: dict[str, object] | None = None, driver: str | None = None,
+                 plant: str = "sim") -> None:
+        if plant not in ("sim", "hardware") or (plant == "hardware" and timing_mode != "realtime"):
+            raise ValueError(f"plant {plant!r} with timing_mode {timing_mode!r}: allowed 'sim', or 'hardware' "
+                             f"in 'realtime'")
+        self.plant = plant
+        self.plant_node = "sim_plant" if plant == "sim" else "rig_emulator"
+        if nodes is None:
+            nodes = RIG_NODES if plant == "sim" else RIG_NODES[:2] + HARDWARE_PLANT_NODES
         self.out_dir = out_dir
-        self.driver = driver
+        self.driver = driver or self.plant_node
         self.nodes = tuple(nodes)
         self.record_topics = record_topics
         self.experiment = experiment
@@ -127,12 +144,15 @@ class RigGraph:
         # Node-specific YAML sections outrank command-line -p values, so the run's own
         # settings go in a last YAML file of their own.
         overrides = out_dir / "run_parameters.yaml"
+        plant_section = {**(plant_parameters or {}), "wait_for_start": True}
+        if plant == "sim":
+            plant_section["timing_mode"] = timing_mode
         sections = {
-            "sim_plant": {"ros__parameters": {**(plant_parameters or {}), "wait_for_start": True,
-                                              "timing_mode": timing_mode}},
-            **{exe: {"ros__parameters": {"use_sim_time": sim_time}} for _, exe in self.nodes if exe != "sim_plant"}}
-        if driver != "sim_plant":
-            sections[driver] = {"ros__parameters": {"wait_for_start": True}}
+            self.plant_node: {"ros__parameters": plant_section},
+            **{exe: {"ros__parameters": {"use_sim_time": sim_time}} for _, exe in self.nodes
+               if exe != self.plant_node}}
+        if self.driver != self.plant_node:
+            sections[self.driver] = {"ros__parameters": {"wait_for_start": True}}
         overrides.write_text(yaml.safe_dump(sections))
         self.params_files = [*params_files, overrides]
         if experiment is not None:
@@ -162,6 +182,8 @@ class RigGraph:
         try:
             for proc in self.processes:
                 proc.start()
+            if self.plant == "hardware":    # link open, sensors published, outputs safe
+                self.transition_hardware_plant(Transition.TRANSITION_CONFIGURE, "configuring /hardware_plant")
             names = [f"/{exe}" for _, exe in self.nodes]
             self.spin_until(lambda: all(self.monitor.value(n, "links_matched") == "True" for n in names)
                             and (self.recorder is None or self.recorder.links_matched()),
@@ -183,8 +205,21 @@ class RigGraph:
             if time.monotonic() > self._deadline:
                 raise RunFailed(f"{what}: not done within {self.timeout:g} s; node status: {self.monitor.status}")
 
+    def transition_hardware_plant(self, transition: int, what: str) -> None:
+        """Ask /hardware_plant for a lifecycle transition (lifecycle_msgs/Transition id); RunFailed if refused."""
+        client = self.monitor.lifecycle_client
+        self.spin_until(client.service_is_ready, f"{what}: waiting for the lifecycle service")
+        future = client.call_async(ChangeState.Request(transition=Transition(id=transition)))
+        self.spin_until(future.done, what)
+        if not future.result().success:
+            raise RunFailed(f"{what}: transition refused; node status: {self.monitor.status.get('/hardware_plant')}")
+
     def start(self) -> None:
-        """Call the driver's ~/start (/sim_plant/start): step 0 goes out."""
+        """Call the driver's ~/start (/sim_plant/start): step 0 goes out (hardware: activate the hardware plant first)."""
+        if self.plant == "hardware":
+            self.spin_until(lambda: self.monitor.value("/hardware_plant", "link_up") == "True",
+                            "waiting for the hardware plant's link")
+            self.transition_hardware_plant(Transition.TRANSITION_ACTIVATE, "activating /hardware_plant")
         service = f"/{self.driver}/start"
         self.spin_until(self.monitor.start_client.service_is_ready, f"waiting for the {service} service")
         future = self.monitor.start_client.call_async(Trigger.Request())

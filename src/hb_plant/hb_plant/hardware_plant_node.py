@@ -1,0 +1,259 @@
+"""``ros2 run hb_plant hardware_plant``: the rig's real-time I/O target on the rig's topics.
+
+Publishes /bearing/state, /bearing/recess_pressure and /bearing/load for every sample
+the target sends, at the target's rate, and forwards the latest /valve/voltage_command
+in the command datagram that answers each sample (``target_session``, ``io_layout``).
+
+A lifecycle node (the ros2_control pattern):
+
+- unconfigured: no socket.
+- inactive (after ``configure``): link open, sensors published, safe voltages sent.
+- active (after ``activate``, refused while the link is down): valve commands forwarded.
+
+Outputs are never driven before an explicit ``activate``. Deactivate, shutdown, link
+loss (no accepted datagram for ``link_timeout``), a stale (``command_timeout``) or
+non-finite command each give safe voltages (the ones holding ``bias_pressure``) in the
+next datagram and ERROR on /diagnostics. After a link loss the node deactivates itself:
+it forwards commands again only after the link is back and it is activated again.
+
+Stamps are the host's ROS time when the datagram was received: the graph's own time
+base, which the controller, the recorder and every watchdog compare against; the
+target's clock is not synchronised with the host. The target's timestamps are used for
+what needs its exact sample spacing (the velocity estimate).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+
+from hb_common import messages, qos, topics
+from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
+from hb_common.node_main import run_node
+from hb_common.params import declare_parameters
+from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
+from rclpy._rclpy_pybind11 import RCLError
+from rclpy.clock import Clock, ClockType
+from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+
+from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS
+from hb_plant.io_link import UdpEndpoint
+from hb_plant.target_session import Sample, TargetSession
+from hb_plant.timing import CycleTimer
+
+SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
+
+
+class HardwarePlant(LifecycleNode):
+    def __init__(self) -> None:
+        super().__init__("hardware_plant")
+        self.p = declare_parameters(self, HARDWARE_PLANT_PARAMETERS)
+        self.session = TargetSession(self.p)        # refuses inconsistent parameters at start-up
+        self.period_ns = round(self.p["control_period"] * 1e9)
+        self.dropped = DropCounter()
+        self.timing = CycleTimer(self.period_ns)
+        self.fault = ""
+        self.superseded = 0
+        self.endpoint: UdpEndpoint | None = None
+        self._io: threading.Thread | None = None
+        self._stop = threading.Event()
+        self._send_lock = threading.Lock()
+        self._deactivate_requested = False
+        self.pub_state = self.create_publisher(ShaftState, topics.STATE, qos.RIG_DATA)
+        self.pub_pressure = self.create_publisher(RecessPressure, topics.RECESS_PRESSURE, qos.RIG_DATA)
+        self.pub_load = self.create_publisher(BearingLoad, topics.LOAD, qos.RIG_DATA)
+        self.sub_voltage = self.create_subscription(ValveVoltage, topics.VOLTAGE_COMMAND, self.on_voltage,
+                                                    qos.RIG_DATA)
+        self.create_timer(0.005, self.act_on_link_loss, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        self.diagnostics = DiagnosticsPublisher(self, self.report)
+        self.get_logger().info(f"hardware_plant: target {self.p['target_address']}:{self.p['target_port']}, "
+                               f"listening on {self.p['local_address']}:{self.p['local_port']}; "
+                               f"unconfigured, outputs not driven")
+
+    @property
+    def lifecycle_state(self) -> str:
+        return self._state_machine.current_state[1]
+
+    # -- lifecycle ----------------------------------------------------------------
+    def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
+        try:
+            self.endpoint = UdpEndpoint((self.p["local_address"], self.p["local_port"]),
+                                        (self.p["target_address"], self.p["target_port"]))
+        except OSError as err:
+            self.get_logger().error(f"cannot open UDP {self.p['local_address']}:{self.p['local_port']}: {err}")
+            return FAILURE
+        self.session = TargetSession(self.p)
+        self._stop.clear()
+        self._io = threading.Thread(target=self.io_loop, name="target_io", daemon=True)
+        self._io.start()
+        self.get_logger().info("configured: link open, sensors published, outputs safe")
+        return SUCCESS
+
+    def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        if not self.session.link.up(time.monotonic_ns()):
+            self.get_logger().error("activate refused: no datagram from the target within link_timeout")
+            return FAILURE
+        self.session.gate.arm()
+        self.fault = ""
+        self._deactivate_requested = False
+        self.get_logger().info("active: forwarding valve commands")
+        return SUCCESS
+
+    def send_command(self, now_ns: int, stamp_ns: int | None = None, only_if_safe: bool = False) -> None:
+        """Build and send the next command datagram (one at a time: sequence numbers leave in order)."""
+        endpoint = self.endpoint
+        if endpoint is None:
+            return
+        with self._send_lock:
+            data = (self.session.safe_datagram(now_ns) if only_if_safe
+                    else self.session.command_datagram(now_ns, stamp_ns))
+            if data is not None:
+                endpoint.send(data)
+
+    def _go_safe(self) -> None:
+        self.session.gate.disarm()
+        self.send_command(time.monotonic_ns())
+
+    def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._go_safe()
+        self.get_logger().info("inactive: outputs safe")
+        return SUCCESS
+
+    def _close(self) -> None:
+        self._go_safe()
+        self._stop.set()
+        if self._io is not None:
+            self._io.join(timeout=1.0)
+            self._io = None
+        if self.endpoint is not None:
+            self.endpoint.close()
+            self.endpoint = None
+
+    def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._close()
+        return SUCCESS
+
+    def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._close()
+        return SUCCESS
+
+    def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
+        self._close()
+        return SUCCESS
+
+    def destroy_node(self) -> None:
+        self._close()
+        super().destroy_node()
+
+    # -- valve commands -------------------------------------------------------------
+    def on_voltage(self, msg: ValveVoltage) -> None:
+        """Validate, hand to the gate, and send at once (safe voltages at once for a non-finite one)."""
+        v, why = messages.voltage_from_msg(msg)
+        now = time.monotonic_ns()
+        stamp_ns = messages.stamp_to_ns(msg.header.stamp)
+        if v is None:
+            self.dropped.drop(why)
+        else:
+            self.timing.answered(stamp_ns)
+        self.session.gate.command(v, now)
+        if v is None or self.session.gate.armed:
+            self.send_command(now, stamp_ns)
+
+    # -- the I/O thread -----------------------------------------------------------------
+    def publish_sample(self, s: Sample) -> None:
+        stamp_ns = self.get_clock().now().nanoseconds
+        self.timing.published(stamp_ns)
+        self.session.note_published(stamp_ns, s.sequence)
+        if self.p["load_cell"]:
+            self.pub_load.publish(messages.load_msg(stamp_ns, s.load))
+        self.pub_pressure.publish(messages.pressure_msg(stamp_ns, s.pressure))
+        self.pub_state.publish(messages.state_msg(stamp_ns, s.state, with_velocity=self.p["publish_velocity"]))
+
+    def io_loop(self) -> None:
+        """Receive, publish the newest sample, keep safe outputs fed; on silence send safe datagrams once per period.
+
+        Datagrams that queued up while this thread was held up are all checked and
+        counted, but only the newest is published: the loop acts on the present, never
+        on a backlog.
+        """
+        endpoint, session = self.endpoint, self.session
+        assert endpoint is not None
+        last_send = 0
+        timeout = self.period_ns / 1e9
+        while not self._stop.is_set():
+            got = endpoint.receive(timeout)
+            now = time.monotonic_ns()
+            newest = None
+            while got is not None:
+                sample = session.on_datagram(*got, now)
+                if sample is not None:
+                    self.superseded += newest is not None
+                    newest = sample
+                got = endpoint.receive(0.0)
+            if newest is not None:
+                try:
+                    self.publish_sample(newest)
+                except RCLError:
+                    if self.context.ok():
+                        raise
+                    return          # Ctrl-C invalidated the context
+                self.send_command(time.monotonic_ns(), only_if_safe=True)
+                last_send = now
+            lost = session.check_link(now)
+            if lost and session.gate.armed:
+                session.gate.disarm()
+                self.fault = f"link lost: no datagram for {self.p['link_timeout']:g} s"
+                self._deactivate_requested = True
+            if not session.link.up(now) and (lost or now - last_send >= self.period_ns):
+                self.send_command(now)
+                last_send = now
+            if lost:
+                self.diagnostics.publish()
+
+    def act_on_link_loss(self) -> None:
+        """Executor side of a link loss: log, report, and drop to inactive."""
+        if self._deactivate_requested and self.lifecycle_state == "active":
+            self._deactivate_requested = False
+            self.get_logger().error(f"{self.fault}: safe voltages sent, deactivating")
+            self.trigger_deactivate()
+
+    # -- health -------------------------------------------------------------------
+    def links_matched(self) -> bool:
+        return self.sub_voltage.get_publisher_count() > 0 and self.pub_state.get_subscription_count() > 0
+
+    def report(self) -> StatusReport:
+        s = self.session
+        now = time.monotonic_ns()
+        f = s.filter
+        state = self.lifecycle_state
+        values: dict[str, object] = {
+            "lifecycle_state": state, "link_up": s.link.up(now), "links_matched": self.links_matched(),
+            "samples": f.accepted, "samples_lost": f.lost,
+            "samples_superseded": self.superseded, "datagrams_rejected": f.rejected_total,
+            **{f"rejected_{k.replace(' ', '_')}": n for k, n in f.rejected.items()},
+            "last_reject_reason": f.last_reason or "-", "link_losses": s.link_losses,
+            "armed": s.gate.armed, "safe_reason": s.safe_reason or "-", "clamped_commands": s.gate.clamped,
+            "fault": self.fault or "-", **self.dropped.values("voltage"),
+            # only the latency part: the host runs no cycle of its own, the target sets the pace
+            **{k: v for k, v in self.timing.summary().items() if k.startswith("latency") or k == "answered"}}
+        if self.fault:
+            return ERROR, self.fault + "; safe voltages; activate again once the link is back", values
+        if state == "unconfigured":
+            return WARN, "unconfigured: link closed, outputs not driven", values
+        if not s.link.up(now):
+            level = ERROR if f.accepted else WARN
+            return level, "link down: no datagram from the target, safe voltages", values
+        if state == "active" and s.safe_reason in ("stale command", "invalid command"):
+            return ERROR, f"{s.safe_reason}: safe voltages", values
+        level = WARN if (f.rejected_total or self.dropped.total) else OK
+        if state == "active":
+            return level, "active: forwarding valve commands", values
+        return level, f"{state}: sensors published, outputs safe", values
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(HardwarePlant, args)
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
