@@ -215,7 +215,7 @@ class RigGraph:
             raise RunFailed(f"{what}: transition refused; node status: {self.monitor.status.get('/hardware_plant')}")
 
     def start(self) -> None:
-        """Call the driver's ~/start (/sim_plant/start): step 0 goes out (hardware: activate the hardware plant first)."""
+        """Call the driver's ~/start: step 0 goes out (hardware: activate the hardware plant first)."""
         if self.plant == "hardware":
             self.spin_until(lambda: self.monitor.value("/hardware_plant", "link_up") == "True",
                             "waiting for the hardware plant's link")
