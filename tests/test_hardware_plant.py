@@ -229,10 +229,17 @@ def test_outputs_are_safe_until_activated_and_link_loss_needs_a_new_activation(t
 def test_non_finite_stale_and_foreign_input_never_reach_the_target(tmp_path):
     procs, host_port = start(tmp_path)
     op = Operator(procs)
+    op.command = None
     try:
         op.spin_until(lambda: op.plant("lifecycle_state") == "unconfigured", "for the plant")
         assert op.transition(Transition.TRANSITION_CONFIGURE)
-        op.spin_until(lambda: op.plant("link_up") == "True", "for the link")
+        op.spin_until(lambda: op.plant("link_up") == "True" and op.states > 50, "for the link")
+        # a command publisher in the graph is not a matched link: only a command received is
+        op.fresh_status("/hardware_plant")
+        assert op.plant("commands_heard") == "0" and op.plant("links_matched") == "False"
+        op.command = [4.0, 4.0, 4.0, 4.0]
+        op.spin_until(lambda: op.plant("links_matched") == "True", "for the plant to hear a command")
+        assert int(op.plant("commands_heard")) > 0
         assert op.transition(Transition.TRANSITION_ACTIVATE)
         op.spin_until(lambda: op.target("applying_host_voltages") == "True", "for armed commands")
         # non-finite command: safe at once, ERROR; valid commands resume without re-activation
@@ -309,10 +316,8 @@ def paced_loop_peak(files: list[Path]) -> float:
 
 VELOCITY_SOURCES = {
     "derivative": {},
-    # The real rig's sensors, displacement only, with the controller's Kalman filter: passed
-    # 2 of 3 runs here, ran away once after a 0.7 s stall of the machine (not understood yet,
-    # see the README); kept out of the suite until it is.
-    # "estimated": {"hardware_plant": {"publish_velocity": False}, "sfc_controller": {"state_source": "estimated"}},
+    # the real rig's sensors, displacement only, with the controller's Kalman filter
+    "estimated": {"hardware_plant": {"publish_velocity": False}, "sfc_controller": {"state_source": "estimated"}},
 }
 
 

@@ -220,6 +220,10 @@ class RigGraph:
             self.spin_until(lambda: self.monitor.value("/hardware_plant", "link_up") == "True",
                             "waiting for the hardware plant's link")
             self.transition_hardware_plant(Transition.TRANSITION_ACTIVATE, "activating /hardware_plant")
+            # until its first command after arming, the plant answers the target with safe
+            # voltages itself: a load started then would meet an open loop
+            self.spin_until(lambda: self.monitor.value("/hardware_plant", "safe_reason") == "-",
+                            "waiting for the hardware plant to forward commands")
         service = f"/{self.driver}/start"
         self.spin_until(self.monitor.start_client.service_is_ready, f"waiting for the {service} service")
         future = self.monitor.start_client.call_async(Trigger.Request())

@@ -54,6 +54,8 @@ class HardwarePlant(LifecycleNode):
         self.timing = CycleTimer(self.period_ns)
         self.fault = ""
         self.superseded = 0
+        self.commands_heard = 0
+        """valve command messages received (valid or not): proof that the command topic delivers"""
         self.endpoint: UdpEndpoint | None = None
         self._io: threading.Thread | None = None
         self._stop = threading.Event()
@@ -150,6 +152,7 @@ class HardwarePlant(LifecycleNode):
         """Validate, hand to the gate, and send at once (safe voltages at once for a non-finite one)."""
         v, why = messages.voltage_from_msg(msg)
         now = time.monotonic_ns()
+        self.commands_heard += 1
         stamp_ns = messages.stamp_to_ns(msg.header.stamp)
         if v is None:
             self.dropped.drop(why)
@@ -219,7 +222,12 @@ class HardwarePlant(LifecycleNode):
 
     # -- health -------------------------------------------------------------------
     def links_matched(self) -> bool:
-        return self.sub_voltage.get_publisher_count() > 0 and self.pub_state.get_subscription_count() > 0
+        """State has a subscriber and a valve command has arrived. A publisher in the graph
+        is not enough: the run would start with the outputs safe ('no command yet') while the
+        subscription is not yet matched on the wire, and the paced target would step on with
+        the safe datagrams, open loop under the load (seen after a stall at start-up)."""
+        return (self.sub_voltage.get_publisher_count() > 0 and self.pub_state.get_subscription_count() > 0
+                and self.commands_heard > 0)
 
     def report(self) -> StatusReport:
         s = self.session
@@ -233,7 +241,7 @@ class HardwarePlant(LifecycleNode):
             **{f"rejected_{k.replace(' ', '_')}": n for k, n in f.rejected.items()},
             "last_reject_reason": f.last_reason or "-", "link_losses": s.link_losses,
             "armed": s.gate.armed, "safe_reason": s.safe_reason or "-", "clamped_commands": s.gate.clamped,
-            "fault": self.fault or "-", **self.dropped.values("voltage"),
+            "fault": self.fault or "-", "commands_heard": self.commands_heard, **self.dropped.values("voltage"),
             # only the latency part: the host runs no cycle of its own, the target sets the pace
             **{k: v for k, v in self.timing.summary().items() if k.startswith("latency") or k == "answered"}}
         if self.fault:
