@@ -86,7 +86,7 @@ def design_from_parameters(p: Mapping[str, Any]) -> ControllerDesign:
     bearing = bearing_model(BearingParameters(supply_pressure=p["supply_pressure"]))
     valve = ValveModel(numerator_bar_per_v=tuple(p["valve_numerator"]), denominator=tuple(p["valve_denominator"]))
     model = design_model(p["design_model"], bearing, valve, p["control_period"])
-    spec = DesignSpec(period=p["control_period"], method=p["design_method"], poles=tuple(p["poles"]),
+    spec = DesignSpec(method=p["design_method"], poles=tuple(p["poles"]),
                       valve_poles=tuple(p["valve_poles"]), integral_poles=tuple(p["integral_poles"]),
                       integral_action=p["integral_action"],
                       lqr=LqrWeights(displacement=p["lqr_displacement_weight"], velocity=p["lqr_velocity_weight"],

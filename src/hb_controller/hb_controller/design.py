@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 from hb_controller.allocation import ALLOCATION_MATRIX
 from hb_controller.design_models import DESIGN_MODELS, N_BEARING_STATES, DesignModel, uncontrollable_modes
-from hb_model.errors import ParameterError, require_range
+from hb_model.errors import ParameterError
 
 DESIGN_METHODS = ("pole_placement", "lqr")
 PAPER_POLES: tuple[float, ...] = (-84.0, -84.001, -84.002, -84.003)
@@ -70,8 +70,9 @@ class LqrWeights:
 class DesignSpec:
     """What to design.
 
+    The period T is the design model's (``design_models.design_model``).
+
     Attributes:
-        period: T (s).
         method: one of DESIGN_METHODS.
         poles: the four bearing poles for pole placement, continuous (rad/s, real, < 0).
         valve_poles: the four valve-mode poles (``bearing_valves`` only; rad/s, < 0).
@@ -80,7 +81,6 @@ class DesignSpec:
         lqr: the LQR weights.
     """
 
-    period: float = 1.0e-3
     method: str = "pole_placement"
     poles: tuple[float, ...] = PAPER_POLES
     valve_poles: tuple[float, ...] = DEFAULT_VALVE_POLES
@@ -89,7 +89,6 @@ class DesignSpec:
     lqr: LqrWeights = LqrWeights()
 
     def __post_init__(self) -> None:
-        require_range("control_period", self.period, 0.0, 1.0, low_open=True)
         if self.method not in DESIGN_METHODS:
             raise ParameterError("design_method", self.method, f"one of {list(DESIGN_METHODS)}")
         for name, poles, count in (("poles", self.poles, 4), ("integral_poles", self.integral_poles, 2),
@@ -164,7 +163,7 @@ def _target_poles(model: DesignModel, spec: DesignSpec) -> tuple[NDArray[np.floa
 def _place(Phi_a: NDArray[np.float64], Gamma_a: NDArray[np.float64], model: DesignModel,
            spec: DesignSpec) -> NDArray[np.float64]:
     poles_c, names = _target_poles(model, spec)
-    want = np.exp(poles_c * spec.period)
+    want = np.exp(poles_c * model.period)
     with warnings.catch_warnings():
         # Tits-Yang warns that it cannot make near-coincident poles (the paper's
         # -84, -84.001, ...) well conditioned; the poles are still placed, and the
@@ -176,7 +175,7 @@ def _place(Phi_a: NDArray[np.float64], Gamma_a: NDArray[np.float64], model: Desi
             raise ParameterError(names, [float(v) for v in poles_c], f"poles the method can place ({err})") from err
     # Near-coincident poles are sensitive: on the 10-state bearing + valve model Tits-Yang
     # can miss them by percent (even across the unit circle), so check where they landed.
-    got = np.sort_complex(np.log(np.linalg.eigvals(Phi_a - Gamma_a @ K_a).astype(complex)) / spec.period)
+    got = np.sort_complex(np.log(np.linalg.eigvals(Phi_a - Gamma_a @ K_a).astype(complex)) / model.period)
     miss = np.max(np.abs(got - np.sort_complex(poles_c.astype(complex))) / np.abs(np.sort_complex(
         poles_c.astype(complex))))
     if miss > PLACEMENT_TOLERANCE:
@@ -210,8 +209,6 @@ def design(model: DesignModel, spec: DesignSpec) -> StateFeedbackDesign:
     """
     if model.name not in DESIGN_MODELS:
         raise ParameterError("design_model", model.name, f"one of {list(DESIGN_MODELS)}")
-    if abs(model.period - spec.period) > 1e-15:
-        raise ParameterError("control_period", spec.period, f"the design model's period {model.period:g} s")
     Phi_a, Gamma_a = augmented(model, spec.integral_action)
     stuck = [z for z in uncontrollable_modes(Phi_a, Gamma_a) if abs(z) >= 1.0]
     if stuck:

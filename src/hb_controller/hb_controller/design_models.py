@@ -27,7 +27,7 @@ from scipy.linalg import block_diag, matrix_balance
 
 from hb_controller.allocation import ALLOCATION_MATRIX
 from hb_model.bearing import BearingModel
-from hb_model.errors import ParameterError
+from hb_model.errors import ParameterError, require_range
 from hb_model.sampling import zoh
 from hb_model.valve import ValveModel
 
@@ -63,8 +63,9 @@ def design_model(name: str, bearing: BearingModel, valve: ValveModel, period: fl
     """Build the model ``name`` (one of DESIGN_MODELS) and discretise it by ZOH at ``period`` (s).
 
     Raises:
-        ParameterError: unknown model name.
+        ParameterError: unknown model name, or a period outside (0, 1] s.
     """
+    require_range("control_period", period, 0.0, 1.0, low_open=True)
     B_dp = bearing.B @ ALLOCATION_MATRIX
     if name == "bearing":
         A, B_u, B_w, C = bearing.A, B_dp, bearing.E, bearing.C

@@ -87,11 +87,15 @@ def test_saturation_holds_the_integrators():
 
 
 @pytest.mark.parametrize("kwargs, name", [({"poles": (-84.0, -84.0, -84.0, 1.0)}, "poles"),
-                                          ({"integral_poles": (-1.0,)}, "integral_poles"),
-                                          ({"period": 0.0}, "control_period")])
+                                          ({"integral_poles": (-1.0,)}, "integral_poles")])
 def test_bad_design_parameters_are_refused(kwargs, name):
     with pytest.raises(ParameterError, match=name):
         DesignSpec(**kwargs)
+
+
+def test_a_bad_period_is_refused_by_the_design_model():
+    with pytest.raises(ParameterError, match="control_period"):
+        design_model("bearing", bearing_model(), ValveModel(), 0.0)
 
 
 def test_pairer_matches_state_and_load_by_stamp_in_either_order():

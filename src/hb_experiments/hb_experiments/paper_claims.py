@@ -220,7 +220,7 @@ def claim_poles_faster_than_open_loop() -> ClaimResult:
 def paper_design(period: float = PAPER_PERIOD) -> StateFeedbackDesign:
     """The repository's pole placement at the paper's poles on the bearing alone, no integral action."""
     model = design_model("bearing", bearing_model(), ValveModel(), period)
-    return design(model, DesignSpec(period=period, method="pole_placement", integral_action=False))
+    return design(model, DesignSpec(method="pole_placement", integral_action=False))
 
 
 def claim_assigned_poles_placeable() -> ClaimResult:
