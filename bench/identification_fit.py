@@ -2,7 +2,8 @@
 
     python bench/identification_fit.py [--seconds 60] [--noise 2000]   (after `source scripts/env.sh`)
 
-Simulates the valve channel of the plant (its own simulator, all four valves excited,
+Simulates the valve channel of the plant (``reference.valve_run_in_process``: its own
+simulator, all four valves excited,
 pressure sensor noise ``--noise`` Pa) under the paper's sine, a chirp and a PRBS, fits
 the default 2-pole/1-zero output-error model, and prints per signal: the fit time
 (target <= 2 s for 60 s at 1 kHz), the fit (MATLAB compare, %), the coefficients with
@@ -17,23 +18,10 @@ import time
 import numpy as np
 from hb_experiments.excitation import ChirpExcitation, PrbsExcitation, SineExcitation
 from hb_experiments.identification import fit_output_error
-from hb_model.units import PA_PER_BAR
+from hb_experiments.reference import valve_run_in_process
 from hb_model.valve import PAPER_DENOMINATOR, PAPER_NUMERATOR_BAR_PER_V
-from hb_plant.simulator import BearingSimulator, SensorNoise
 
 T = 1e-3
-
-
-def valve_run(excitation, seconds: float, noise: float) -> tuple[np.ndarray, np.ndarray]:
-    sim = BearingSimulator(T, 1.5e6, noise=SensorNoise(pressure=noise, seed=7))
-    n = round(seconds / T)
-    u, y = np.empty(n + 1), np.empty(n + 1)
-    for k in range(n + 1):
-        m = sim.measure()
-        y[k], u[k] = m.pressure[2] / PA_PER_BAR, excitation.at(m.time)
-        if k < n:
-            sim.step(np.full(4, u[k]))
-    return u, y
 
 
 def main() -> None:
@@ -45,7 +33,7 @@ def main() -> None:
     print(f"{args.seconds:g} s at 1 kHz ({round(args.seconds / T) + 1} samples), pressure noise {args.noise:g} Pa")
     for name, ex in (("sine 0.25 Hz", SineExcitation()), ("chirp 0.05-200 Hz", ChirpExcitation(duration=args.seconds)),
                      ("prbs 2 ms bits", PrbsExcitation())):
-        u, y = valve_run(ex, args.seconds, args.noise)
+        u, y = valve_run_in_process(ex, args.seconds, pressure_noise=args.noise, seed=7)
         began = time.perf_counter()
         fit = fit_output_error(u, y, T)
         elapsed = time.perf_counter() - began

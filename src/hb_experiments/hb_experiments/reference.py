@@ -15,11 +15,13 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 from hb_common.param_files import node_parameters
 from hb_controller.config import CONTROLLER_PARAMETERS, controller_from_parameters
+from hb_model.units import PA_PER_BAR
 from hb_plant.config import PLANT_PARAMETERS, simulator_from_parameters
+from hb_plant.simulator import BearingSimulator, SensorNoise
 from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS, valve_bank_from_parameters
 from numpy.typing import NDArray
 
-__all__ = ["LoopRecord", "node_parameters", "run_in_process"]
+__all__ = ["LoopRecord", "node_parameters", "run_in_process", "valve_run_in_process"]
 
 
 @dataclass
@@ -60,3 +62,23 @@ def run_in_process(files: Sequence[Path], steps: int, *, controller: Mapping[str
         if k < steps:
             sim.step(voltage)
     return LoopRecord(**{k: np.asarray(v, dtype=float) for k, v in rows.items()})
+
+
+def valve_run_in_process(excitation: Any, seconds: float, *, pressure_noise: float = 0.0, seed: int = 0,
+                         period: float = 1.0e-3, bias_pressure: float = 1.5e6,
+                         channel: int = 2) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The open-loop valve experiment in process: u (V) on all four valves, y (bar) of one recess.
+
+    The plant's own simulator (no load), ``excitation.at(t)`` held over each period as the
+    ``valve_excitation`` node does, recess ``channel`` (0-based) measured with white
+    pressure noise ``pressure_noise`` (Pa). Returns N + 1 samples for N = seconds / period.
+    """
+    sim = BearingSimulator(period, bias_pressure, noise=SensorNoise(pressure=pressure_noise, seed=seed))
+    n = round(seconds / period)
+    u, y = np.empty(n + 1), np.empty(n + 1)
+    for k in range(n + 1):
+        m = sim.measure()
+        y[k], u[k] = m.pressure[channel] / PA_PER_BAR, excitation.at(m.time)
+        if k < n:
+            sim.step(np.full(4, u[k]))
+    return u, y

@@ -17,13 +17,14 @@ from hb_experiments.bag_recovery import recover_bag
 from hb_experiments.excitation import ChirpExcitation, PrbsExcitation, SineExcitation, make_excitation
 from hb_experiments.identification import IdentificationError, fit_output_error, fit_percent, simulate
 from hb_experiments.recording import OfferedQos, matching_qos
+from hb_experiments.reference import valve_run_in_process
 from hb_experiments.replay import load_recording
 from hb_experiments.valve_report import identify, valve_data
 from hb_model.errors import ParameterError
 from hb_model.load_profiles import RecordedLoad
 from hb_model.units import PA_PER_BAR
 from hb_model.valve import PAPER_DENOMINATOR, PAPER_NUMERATOR_BAR_PER_V
-from hb_plant.simulator import BearingSimulator, SensorNoise
+from hb_plant.simulator import BearingSimulator
 from rosbags.rosbag2 import Reader
 
 T = 1e-3
@@ -57,19 +58,6 @@ def test_excitations_start_at_the_offset_and_stay_within_the_amplitude():
         ChirpExcitation(f0=10.0, f1=5.0)
 
 
-def _valve_run(excitation, seconds: float, noise_pa: float, seed: int = 1):
-    """u (V), y (bar) of valve 3 of the simulated plant under ``excitation`` on all four valves."""
-    sim = BearingSimulator(T, 1.5e6, noise=SensorNoise(pressure=noise_pa, seed=seed))
-    n = round(seconds / T)
-    u, y = np.empty(n + 1), np.empty(n + 1)
-    for k in range(n + 1):
-        m = sim.measure()
-        y[k], u[k] = m.pressure[2] / PA_PER_BAR, excitation.at(m.time)
-        if k < n:
-            sim.step(np.full(4, u[k]))
-    return u, y
-
-
 def _relative_errors(fit):
     got = np.array([*fit.numerator_bar_per_v, *fit.denominator[1:]])
     want = np.array([*PAPER_NUMERATOR_BAR_PER_V, *PAPER_DENOMINATOR[1:]])
@@ -79,7 +67,7 @@ def _relative_errors(fit):
 @pytest.mark.parametrize("excitation", [ChirpExcitation(3.0, 1.0, 0.05, 200.0, 20.0),
                                         PrbsExcitation(3.0, 1.0, 0.002, 13)], ids=["chirp", "prbs"])
 def test_broadband_excitation_recovers_eq12_within_2_percent_under_noise(excitation):
-    u, y = _valve_run(excitation, 20.0, noise_pa=2000.0)
+    u, y = valve_run_in_process(excitation, 20.0, pressure_noise=2000.0, seed=1)
     fit = fit_output_error(u, y, T)
     assert np.all(_relative_errors(fit) < 0.02), (fit.numerator_bar_per_v, fit.denominator)
     assert fit.fit_percent > 98.0
@@ -92,7 +80,7 @@ def test_broadband_excitation_recovers_eq12_within_2_percent_under_noise(excitat
 
 
 def test_the_papers_sine_fits_over_99_percent_but_leaves_the_fast_pole_undetermined():
-    u, y = _valve_run(SineExcitation(3.0, 1.0, 0.25), 20.0, noise_pa=2000.0)
+    u, y = valve_run_in_process(SineExcitation(3.0, 1.0, 0.25), 20.0, pressure_noise=2000.0, seed=1)
     fit = fit_output_error(u, y, T)
     assert fit.fit_percent >= 99.0
     dc = fit.numerator_bar_per_v[-1] / fit.denominator[-1]
@@ -104,7 +92,7 @@ def test_the_papers_sine_fits_over_99_percent_but_leaves_the_fast_pole_undetermi
 
 
 def test_noise_free_data_are_fitted_exactly_and_fit_percent_is_matlabs():
-    u, y = _valve_run(ChirpExcitation(3.0, 1.0, 0.05, 200.0, 5.0), 5.0, noise_pa=0.0)
+    u, y = valve_run_in_process(ChirpExcitation(3.0, 1.0, 0.05, 200.0, 5.0), 5.0, pressure_noise=0.0, seed=1)
     fit = fit_output_error(u, y, T)
     assert np.all(_relative_errors(fit) < 1e-6)
     assert fit.fit_percent == pytest.approx(100.0, abs=1e-6)
