@@ -3,10 +3,11 @@
     python bench/identification_fit.py [--seconds 60] [--noise 2000]   (after `source scripts/env.sh`)
 
 Simulates the valve channel of the plant (``reference.valve_run_in_process``: its own
-simulator, all four valves excited, pressure sensor noise ``--noise`` Pa) under the paper's sine, a chirp and a PRBS, fits
-the default 2-pole/1-zero output-error model, and prints per signal: the fit time
-(target <= 2 s for 60 s at 1 kHz), the fit (MATLAB compare, %), the coefficients with
-their relative errors against Eq. 12 and the identified poles.
+simulator, all four valves excited, pressure sensor noise ``--noise`` Pa) under the
+paper's sine, a chirp and a PRBS, fits the default 2-pole/1-zero output-error model,
+and prints per signal: the fit time (target <= 2 s for 60 s at 1 kHz), the fit (MATLAB
+compare, %), the coefficients with their relative errors against Eq. 12 and the
+identified poles.
 """
 
 from __future__ import annotations

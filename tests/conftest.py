@@ -6,7 +6,10 @@ import time
 
 import pytest
 import rclpy
+from rcl_interfaces.msg import SetParametersResult
+from rcl_interfaces.srv import SetParameters
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from hb_experiments.graph_run import run_graph
 from hb_experiments.step_load import config_files
 
@@ -34,6 +37,7 @@ class Probe:
         self.node = Node("test_probe", context=self.context)
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
+        self._parameter_clients: dict[str, object] = {}
 
     def spin_until(self, done, what: str, proc) -> None:
         deadline = time.monotonic() + PROBE_TIMEOUT
@@ -41,6 +45,17 @@ class Probe:
             self.executor.spin_once(timeout_sec=0.05)
             proc.check_alive()
             assert time.monotonic() < deadline, f"timed out {what}"
+
+    def set_parameter(self, node: str, name: str, value, proc) -> SetParametersResult:
+        """Set ``name`` on ``node`` (e.g. "/valve_driver") through its SetParameters service, as
+        `ros2 param set` does; the type follows the Python value (float, str, list of float...)."""
+        if node not in self._parameter_clients:
+            self._parameter_clients[node] = self.node.create_client(SetParameters, f"{node}/set_parameters")
+        client = self._parameter_clients[node]
+        self.spin_until(client.service_is_ready, f"for {node}'s parameter service", proc)
+        future = client.call_async(SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()]))
+        self.spin_until(future.done, f"for set_parameters {name}", proc)
+        return future.result().results[0]
 
     def close(self) -> None:
         self.node.destroy_node()

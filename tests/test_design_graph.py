@@ -15,8 +15,6 @@ from hb_experiments.comparison import CASES, DESIGNS
 from hb_experiments.cross_check import cross_check
 from hb_experiments.processes import NodeProcess, ros_args
 from hb_experiments.step_load import config_files
-from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
 
 STEPS = 300
 
@@ -32,14 +30,7 @@ def test_output_feedback_design_over_dds_matches_the_core_loop(tmp_path):
     assert np.ptp(check.reference.pressure_command) > 1e4           # the controller acted on the load
 
 
-def _set(probe, client, proc, name: str, value: ParameterValue):
-    future = client.call_async(SetParameters.Request(parameters=[ParameterMsg(name=name, value=value)]))
-    probe.spin_until(future.done, f"for set_parameters {name}", proc)
-    return future.result().results[0]
-
-
 def test_design_requests_at_run_time_are_refused_with_a_reason_or_redesign(tmp_path, probe):
-    client = probe.node.create_client(SetParameters, "/sfc_controller/set_parameters")
     reports: list[dict[str, str]] = []
 
     def on_diagnostics(msg: DiagnosticArray) -> None:
@@ -47,19 +38,16 @@ def test_design_requests_at_run_time_are_refused_with_a_reason_or_redesign(tmp_p
     probe.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics, qos.DIAGNOSTICS)
     with NodeProcess("hb_controller", "sfc_controller", ros_args(config_files()[:1]),
                      log_path=tmp_path / "controller.log") as proc:
-        probe.spin_until(client.service_is_ready, "for the parameter service", proc)
-        triple = _set(probe, client, proc, "poles", ParameterValue(
-            type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=[-84.0, -84.0, -84.0, -50.0]))
+        def set_parameter(name: str, value):
+            return probe.set_parameter("/sfc_controller", name, value, proc)
+        triple = set_parameter("poles", [-84.0, -84.0, -84.0, -50.0])
         assert not triple.successful and "poles" in triple.reason and "repeated more than 2" in triple.reason
-        unstable = _set(probe, client, proc, "integral_poles", ParameterValue(
-            type=ParameterType.PARAMETER_DOUBLE_ARRAY, double_array_value=[-60.0, 5.0]))
+        unstable = set_parameter("integral_poles", [-60.0, 5.0])
         assert not unstable.successful and "integral_poles" in unstable.reason
-        weight = _set(probe, client, proc, "lqr_pressure_weight", ParameterValue(
-            type=ParameterType.PARAMETER_DOUBLE, double_value=0.0))
+        weight = set_parameter("lqr_pressure_weight", 0.0)
         assert not weight.successful and "lqr_pressure_weight" in weight.reason
         assert "positive definite" in weight.reason
-        lqr = _set(probe, client, proc, "design_method", ParameterValue(
-            type=ParameterType.PARAMETER_STRING, string_value="lqr"))
+        lqr = set_parameter("design_method", "lqr")
         assert lqr.successful, lqr.reason
         n = len(reports)
         probe.spin_until(lambda: any(r.get("design", "").startswith("lqr") for r in reports[n:]),

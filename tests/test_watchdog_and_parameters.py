@@ -11,8 +11,6 @@ from hb_experiments.processes import NodeProcess, executable, ros_args
 from hb_experiments.step_load import config_files
 from hb_msgs.msg import RecessPressure, ValveVoltage
 from hb_model.valve import ValveModel
-from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
-from rcl_interfaces.srv import SetParameters
 
 TIMEOUT = 30.0
 
@@ -70,20 +68,10 @@ def test_out_of_range_parameter_is_refused_at_start_up_naming_it(tmp_path):
 
 
 def test_out_of_range_parameter_is_refused_at_set_time_naming_it(tmp_path, probe):
-    client = probe.node.create_client(SetParameters, "/valve_driver/set_parameters")
     with NodeProcess("hb_valve_driver", "valve_driver", ros_args(config_files()[:1]),
                      log_path=tmp_path / "vd.log") as proc:
-        probe.spin_until(client.service_is_ready, "for the parameter service", proc)
-
-        def set_timeout(value: float):
-            request = SetParameters.Request(parameters=[ParameterMsg(
-                name="watchdog_timeout",
-                value=ParameterValue(type=ParameterType.PARAMETER_DOUBLE, double_value=value))])
-            future = client.call_async(request)
-            probe.spin_until(future.done, "for set_parameters", proc)
-            return future.result().results[0]
-        refused = set_timeout(-1.0)
+        refused = probe.set_parameter("/valve_driver", "watchdog_timeout", -1.0, proc)
         assert not refused.successful
         assert "watchdog_timeout" in refused.reason and "0.001" in refused.reason
-        accepted = set_timeout(0.2)
+        accepted = probe.set_parameter("/valve_driver", "watchdog_timeout", 0.2, proc)
         assert accepted.successful, accepted.reason
