@@ -106,8 +106,11 @@ class StateEstimator:
         self.gain = gain
         self.x_prior = np.zeros(model.n)
         """x_hat_{k|k-1}: deviation from the centred, biased operating point."""
+
+    @property
+    def _predicts(self) -> bool:
         # The bearing model fed its measured state needs no prediction at all.
-        self._predicts = gain is not None or model.n > N_BEARING_STATES
+        return self.gain is not None or self.model.n > N_BEARING_STATES
 
     def reset(self) -> None:
         self.x_prior = np.zeros(self.model.n)
@@ -115,7 +118,6 @@ class StateEstimator:
     def set_gain(self, gain: NDArray[np.float64] | None) -> None:
         """Switch gain (same model) and keep the estimate."""
         self.gain = gain
-        self._predicts = gain is not None or self.model.n > N_BEARING_STATES
 
     def correct(self, x_measured: NDArray[np.float64]) -> NDArray[np.float64]:
         """x_hat_{k|k} from the measured [delta_x, v_x, delta_y, v_y] (velocities unread when estimated)."""
