@@ -24,6 +24,13 @@ def step_run(tmp_path_factory):
     return run_graph(out, config_files(), STEPS, timeout=240.0)
 
 
+@pytest.fixture(scope="session")
+def composed_step_run(tmp_path_factory):
+    """The same run with the three rig nodes composed in one process (rig_container), recorded from this one."""
+    out = tmp_path_factory.mktemp("composed_step_run")
+    return run_graph(out, config_files(), STEPS, timeout=240.0, composed=True)
+
+
 PROBE_TIMEOUT = 30.0
 """s a probe waits for a condition before the test fails."""
 

@@ -1,7 +1,9 @@
-"""The rig graph over real DDS: three node processes in lockstep, the paper's step load, a real bag.
+"""The rig graph over real DDS in lockstep, the paper's step load, a real bag: three node
+processes, and the same three nodes composed in one process (``rig_container``).
 
-The bag is read back with mcap-ros2-support, a reader independent of rosbags (which
-wrote it), and compared with an in-process run of the same core objects.
+The bag is recorded by another process (the runner) and read back with mcap-ros2-support,
+a reader independent of rosbags (which wrote it), and compared with an in-process run of
+the same core objects: composed or not, every topic is there and the loop is the same.
 """
 
 from __future__ import annotations
@@ -21,9 +23,20 @@ RIG = ["/bearing/state", "/bearing/recess_pressure", "/bearing/load", "/controll
        "/valve/voltage_command", "/clock"]
 
 
+@pytest.fixture(scope="module", params=["processes", "composed"])
+def run(request):
+    """The lockstep step run, one process per node or composed."""
+    return request.getfixturevalue("step_run" if request.param == "processes" else "composed_step_run")
+
+
+def test_composed_run_is_one_rig_process(composed_step_run, step_run):
+    assert set(composed_step_run.node_logs) == {"rig_container"}
+    assert set(step_run.node_logs) == {"sfc_controller", "valve_driver", "sim_plant"}
+
+
 @pytest.fixture(scope="module")
-def bag_messages(step_run):
-    mcap_files = sorted(Path(step_run.bag).glob("*.mcap"))
+def bag_messages(run):
+    mcap_files = sorted(Path(run.bag).glob("*.mcap"))
     assert len(mcap_files) == 1
     by_topic: dict[str, list] = {}
     with open(mcap_files[0], "rb") as f:
@@ -33,16 +46,16 @@ def bag_messages(step_run):
     return by_topic
 
 
-def test_metadata_is_rosbag2_version_9_mcap(step_run):
+def test_metadata_is_rosbag2_version_9_mcap(run):
     import yaml
-    meta = yaml.safe_load((Path(step_run.bag) / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    meta = yaml.safe_load((Path(run.bag) / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     assert meta["version"] == 9
     assert meta["storage_identifier"] == "mcap"
 
 
-def test_every_topic_has_the_expected_message_count(bag_messages, step_run):
-    assert step_run.steps == STEPS
-    assert step_run.plant_status.get("retransmissions") == "0"
+def test_every_topic_has_the_expected_message_count(bag_messages, run):
+    assert run.steps == STEPS
+    assert run.plant_status.get("retransmissions") == "0"
     for topic in RIG:
         assert len(bag_messages.get(topic, [])) == STEPS + 1, topic
     stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in bag_messages["/bearing/state"]]

@@ -371,3 +371,51 @@ def test_step_load_is_recentred_through_the_hardware_plant_and_emulator(tmp_path
     slope = np.diff(d[:, 0])
     moving = np.abs(slope) > 1e-10
     assert np.mean(np.sign(v[1:][moving, 0]) == np.sign(slope[moving])) > 0.9
+
+
+FREE_RUNNING = {"/**": {"thread_priority": 50}}
+"""SCHED_FIFO 50 for the host's threads (executor, I/O) and the emulated target's: where permitted (these
+machines run as root), the shared machine's other jobs cannot hold the 1 kHz loop up; where not, the nodes
+fall back to the default scheduling and say so on /diagnostics (asserted in test_realtime.py)."""
+
+
+def test_step_load_is_held_against_the_free_running_target(tmp_path):
+    """The swap against a real target's timing: the emulator samples every millisecond whether
+    the host has answered or not (``pacing: realtime``, its default), and the host side runs
+    composed (hardware_plant, controller and valve driver in one rig_container process). A
+    command acts from the sample after it arrives: one sample of delay, which the default design
+    (pole placement on the bearing, closed-loop spectral radius 0.974 with that delay) tolerates;
+    the LQR designs do not. Asserted: the shaft is held and re-centred, the target applied the
+    host's voltages throughout, and the recorder (another process) sees the composed nodes' topics.
+    No timing figure is asserted (bench/realtime_loop.py measures them)."""
+    files, _, _ = hardware_files(tmp_path)
+    rt = tmp_path / "rt.yaml"
+    rt.write_text(yaml.safe_dump({n: {"ros__parameters": v} for n, v in FREE_RUNNING.items()}))
+    with RigGraph(tmp_path / "run", [*files, rt], plant_parameters={"duration": DURATION}, timing_mode="realtime",
+                  plant="hardware", composed=True, timeout=120.0) as graph:
+        assert [p.name for p in graph.processes] == ["rig_emulator", "rig_container"]
+        graph.start()
+        result = graph.wait_complete(round(DURATION * 1e3))
+        monitor = graph.monitor
+        target = dict(monitor.status["/rig_emulator"])
+        host = dict(monitor.status["/hardware_plant"])
+    print(f"free-running swap: target {target}; host {host}")
+    assert target["pacing"] == "realtime"
+    msgs = read_bag(result.bag)
+    state, load = msgs["/bearing/state"], msgs["/bearing/load"]
+    assert len(load) == len(state) == len(msgs["/bearing/recess_pressure"]) > 1000
+    d = np.array([list(m.displacement) for m in state])
+    ecc = np.hypot(d[:, 0], d[:, 1])
+    w = np.array([m.magnitude for m in load])
+    on = np.flatnonzero(w > 50.0)
+    assert 450 < on.size < 550 and np.allclose(w[on], 100.0, rtol=1e-9)
+    assert int(target["armed_commands"]) > 1000 and int(target["watchdog_trips"]) == 0
+    assert int(host["link_losses"]) == 0
+    peak = ecc[on[0]:on[-1]].max()
+    assert 1e-8 < peak < 1e-6, peak       # the load moved the shaft; the loop held it within 1 um
+    assert ecc[-100:].max() < 0.05e-6     # and re-centred it
+    # every command answers a sample the plant published (the stamp it carries is the sample's)
+    published = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in state}
+    answered = {m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in msgs["/controller/pressure_command"]}
+    assert answered and answered <= published
+    print(f"free-running swap: peak eccentricity {peak * 1e6:.3f} um, {len(state)} samples")

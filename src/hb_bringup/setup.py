@@ -19,10 +19,11 @@ setup(
     zip_safe=True,
     maintainer='hbrig maintainers',
     maintainer_email='maintainers@hbrig.invalid',
-    description='Launch files and parameter files of the hydrostatic bearing rig.',
+    description='Launch files, parameter files and the composed rig container of the hydrostatic bearing rig.',
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
+            'rig_container = hb_bringup.rig_container:main',
         ],
     },
 )

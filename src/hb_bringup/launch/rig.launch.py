@@ -5,11 +5,15 @@
     ros2 launch hb_bringup rig.launch.py params_file:=/path/to/my_rig.yaml
     ros2 launch hb_bringup rig.launch.py plant:=hardware                  # I/O target driver + rig emulator
     ros2 launch hb_bringup rig.launch.py plant:=hardware emulator:=false   # the real rig
+    ros2 launch hb_bringup rig.launch.py composed:=true timing_mode:=realtime   # one process, one executor
 
 In lockstep the plant owns /clock and the other nodes run on simulated time.
 With plant:=hardware everything runs on wall time (real time); the hardware plant is
 configured at start (link open, sensors published, outputs safe) and drives the valves
 only after an explicit `ros2 lifecycle set /hardware_plant activate`.
+With composed:=true the rig nodes (not the emulator, which plays the other machine) run
+in one process with one executor (`ros2 run hb_bringup rig_container --nodes ...`):
+same node names, parameters, services and topics, without the hops between processes.
 """
 
 import os
@@ -25,18 +29,28 @@ from launch_ros.events.lifecycle import ChangeState
 from lifecycle_msgs.msg import Transition
 
 
+def _container(rig, parameters):
+    """composed:=true: the rig nodes ``rig`` (executable names) as one rig_container process."""
+    # no name=: launch_ros would remap every node of the process to it
+    return Node(package="hb_bringup", executable="rig_container", output="screen",
+                arguments=["--nodes", ",".join(rig)], parameters=parameters)
+
+
 def _hardware_nodes(context, params_file):
     hardware_file = LaunchConfiguration("hardware_params_file").perform(context)
     files = [params_file, hardware_file]
+    emulator = ([Node(package="hb_plant", executable="rig_emulator", name="rig_emulator", output="screen",
+                      parameters=files)] if LaunchConfiguration("emulator").perform(context) == "true" else [])
+    if LaunchConfiguration("composed").perform(context) == "true":
+        # configure and activate by hand: ros2 lifecycle set /hardware_plant configure (then activate)
+        return emulator + [_container(("hardware_plant", "sfc_controller", "valve_driver"),
+                                      [*files, {"use_sim_time": False}])]
     plant = LifecycleNode(package="hb_plant", executable="hardware_plant", name="hardware_plant", namespace="",
                           output="screen", parameters=files)
     configure = RegisterEventHandler(OnProcessStart(target_action=plant, on_start=[EmitEvent(event=ChangeState(
         lifecycle_node_matcher=matches_action(plant), transition_id=Transition.TRANSITION_CONFIGURE))]))
-    nodes = [plant, configure]
-    if LaunchConfiguration("emulator").perform(context) == "true":
-        nodes.append(Node(package="hb_plant", executable="rig_emulator", name="rig_emulator", output="screen",
-                          parameters=files))
-    return nodes + [
+    return [
+        plant, configure, *emulator,
         Node(package="hb_controller", executable="sfc_controller", name="sfc_controller", output="screen",
              parameters=[params_file, {"use_sim_time": False}]),
         Node(package="hb_valve_driver", executable="valve_driver", name="valve_driver", output="screen",
@@ -50,6 +64,11 @@ def _nodes(context):
         return _hardware_nodes(context, params_file)
     mode = LaunchConfiguration("timing_mode").perform(context)
     sim_time = {"use_sim_time": mode == "lockstep"}
+    if LaunchConfiguration("composed").perform(context) == "true":
+        # one parameter set for the three: use_sim_time is for controller and driver; the plant
+        # owns /clock and reads no time from it (its node section in a YAML file may still set it)
+        return [_container(("sim_plant", "sfc_controller", "valve_driver"),
+                           [params_file, {"timing_mode": mode}, sim_time])]
     return [
         Node(package="hb_plant", executable="sim_plant", name="sim_plant", output="screen",
              parameters=[params_file, {"timing_mode": mode}]),
@@ -70,6 +89,8 @@ def generate_launch_description():
                               description="sim: sim_plant; hardware: hardware_plant (I/O target over UDP), real time"),
         DeclareLaunchArgument("emulator", default_value="true", choices=["true", "false"],
                               description="plant:=hardware: also start rig_emulator as the I/O target on loopback"),
+        DeclareLaunchArgument("composed", default_value="false", choices=["true", "false"],
+                              description="true: the rig nodes in one process, one executor (rig_container)"),
         DeclareLaunchArgument("hardware_params_file", default_value=hardware_params,
                               description="plant:=hardware: link and calibration YAML (after params_file)"),
         OpaqueFunction(function=_nodes),

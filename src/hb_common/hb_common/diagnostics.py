@@ -9,6 +9,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from hb_common import qos, topics
+from hb_common.realtime import ThreadSettings
 
 OK, WARN, ERROR, STALE = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR, DiagnosticStatus.STALE
 
@@ -34,11 +35,19 @@ class DiagnosticsPublisher:
         self._node = node
         self._report = report
         self._hardware_id = hardware_id
+        self.thread_settings: list[ThreadSettings] = []
+        """What ``thread_priority`` / ``cpu_affinity`` gave each real-time thread of the node (see
+        ``hb_common.realtime``): reported with every status; a refused setting raises the level to WARN."""
         self._pub = node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
         self._timer = node.create_timer(period, self.publish, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def publish(self) -> None:
         level, message, values = self._report()
+        settings = list(self.thread_settings)
+        if settings:
+            values = {**values, **{k: v for t in settings for k, v in t.values().items()}}
+            if any(t.fallback for t in settings) and level < WARN:
+                level, message = WARN, f"{message}; real-time settings not applied (see *_rt_fallback)"
         status = DiagnosticStatus(level=level, name=self._node.get_fully_qualified_name(), message=message,
                                   hardware_id=self._hardware_id,
                                   values=[KeyValue(key=k, value=str(v)) for k, v in values.items()])

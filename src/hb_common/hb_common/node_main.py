@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import os
 import sys
-from typing import Callable
+from typing import Callable, Sequence
 
 import rclpy
 from hb_model.errors import ParameterError
@@ -13,6 +13,8 @@ from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
+
+from hb_common.realtime import apply_thread_settings, freeze_garbage_collector, requested
 
 
 def make_executor(context: rclpy.context.Context | None = None) -> Executor:
@@ -27,23 +29,58 @@ def make_executor(context: rclpy.context.Context | None = None) -> Executor:
     return EventsExecutor(context=context)
 
 
-def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
-    """Create the node, spin it until Ctrl-C or shutdown, return the exit status.
+def _executor_thread_settings(nodes: Sequence[Node]) -> None:
+    """Apply the nodes' ``thread_priority`` / ``cpu_affinity`` to the calling (executor) thread.
+
+    In one process the executor thread runs every node's callbacks, so it gets the highest
+    priority any of them asks for and the cores they name together; each node reports the result.
+    """
+    asked = [requested({n: node.get_parameter(n).value for n in ("thread_priority", "cpu_affinity")
+                        if node.has_parameter(n)}) for node in nodes]
+    priority = max((a[0] for a in asked), default=0)
+    cpus = sorted({c for a in asked for c in a[1] if c >= 0}) or [-1]
+    if priority == 0 and cpus == [-1]:
+        return
+    result = apply_thread_settings("executor", priority, cpus)
+    for node in nodes:
+        diagnostics = getattr(node, "diagnostics", None)
+        if diagnostics is not None:
+            diagnostics.thread_settings.append(result)
+        if result.fallback:
+            node.get_logger().warning("; ".join(result.problems))
+
+
+def run_nodes(make_nodes: Sequence[Callable[[], Node]], args: list[str] | None = None) -> int:
+    """Create the nodes in one process, spin them in one executor until Ctrl-C or shutdown.
+
+    The shape of rclcpp_components' component container: one executor, one thread for
+    every node's callbacks; the topics between the nodes are still DDS topics (Fast DDS
+    delivers them inside the process), so every other process sees them as before.
 
     A parameter refused at start-up ends the process with status 2 and a message
     naming the parameter and its allowed range. The loop is ``spin_once`` while the
     context is valid (an EventsExecutor in ``spin()`` was seen to ignore SIGINT), and a
     callback that fails only because Ctrl-C has just invalidated the context (a publish
-    racing the shutdown) is a normal shutdown, not an error.
+    racing the shutdown) is a normal shutdown, not an error. After start-up the executor
+    thread takes the nodes' real-time settings and the garbage collector is frozen
+    (``gc_freeze``).
     """
     with rclpy.init(args=args):
+        nodes: list[Node] = []
         try:
-            node = make_node()
+            for make in make_nodes:
+                nodes.append(make())
         except (ParameterError, ParameterException) as err:
             print(f"[FATAL] {err}", file=sys.stderr, flush=True)
+            for node in nodes:
+                node.destroy_node()
             return 2
         executor = make_executor()
-        executor.add_node(node)
+        for node in nodes:
+            executor.add_node(node)
+        _executor_thread_settings(nodes)
+        if any(node.has_parameter("gc_freeze") and node.get_parameter("gc_freeze").value for node in nodes):
+            freeze_garbage_collector()
         try:
             while rclpy.ok():
                 executor.spin_once(timeout_sec=0.1)
@@ -56,5 +93,11 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
                 raise
         finally:
             executor.shutdown()
-            node.destroy_node()
+            for node in reversed(nodes):
+                node.destroy_node()
     return 0
+
+
+def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> int:
+    """One node in its own process (``ros2 run``): ``run_nodes`` with one node."""
+    return run_nodes([make_node], args)

@@ -111,6 +111,28 @@ SHARED_PARAMETERS = (
 )
 """Parameters every rig node reads; bringup's YAML sets them once under ``/**``."""
 
+REALTIME_PARAMETERS = (
+    ParamSpec("thread_priority", 0,
+              "SCHED_FIFO priority of the node's real-time threads (deadline loop or I/O thread, and the executor "
+              "thread of its process); 0: default scheduling. Not permitted: default scheduling, reported on "
+              "/diagnostics (ros2_control's thread_priority)", low=0, high=99),
+    ParamSpec("cpu_affinity", (-1,),
+              "CPU cores the node's real-time threads may run on; [-1]: any. Not permitted: any core, reported "
+              "on /diagnostics (ros2_control's cpu_affinity)", low=-1, high=1023),
+    ParamSpec("gc_freeze", True,
+              "after start-up, collect once and freeze the garbage collector's generations (gc.freeze), so "
+              "the collections the loop triggers never walk the start-up objects"),
+)
+"""Timing hygiene of every rig node (``hb_common.realtime``)."""
+
+STALE_PARAMETER = ParamSpec(
+    "max_sample_age_periods", 5.0,
+    "real time (not use_sim_time): an input whose stamp (the sample it answers) is more than this many control "
+    "periods older than the node's clock when it is taken is stale: dropped and counted, never answered late "
+    "(superseded samples never reach the node: the control path reads the newest only)", "periods",
+    low=0.1, high=1000.0)
+"""Controller and valve driver: the age at which an input is stale in real time."""
+
 
 def markdown_table(specs: Sequence[ParamSpec]) -> str:
     """The parameter table as Markdown (the README embeds it; a test keeps the two equal)."""

@@ -6,7 +6,7 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
-from hb_common.param_spec import SHARED_PARAMETERS, ParamSpec
+from hb_common.param_spec import REALTIME_PARAMETERS, SHARED_PARAMETERS, STALE_PARAMETER, ParamSpec
 from hb_model.bearing import BearingParameters, bearing_model
 from hb_model.valve import ValveModel
 from numpy.typing import NDArray
@@ -62,7 +62,8 @@ CONTROLLER_PARAMETERS = SHARED_PARAMETERS + (
     ParamSpec("load_feedforward", True,
               "feed the measured load (/bearing/load, the paper's F_d) forward; the state of sample k is then "
               "computed only with the load of the same stamp"),
-)
+    STALE_PARAMETER,
+) + REALTIME_PARAMETERS
 """``integral_action``, ``design_model``, ``state_source`` and ``load_feedforward`` change the
 controller's structure and are fixed at start-up; the design parameters can be set at run
 time (the gain is recomputed, and a request the design refuses is refused)."""

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 from hb_common import messages, qos, topics
 from hb_common.diagnostics import OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
+from hb_common.freshness import InputFreshness
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
 from hb_common.replies import ReplyCache, Verdict
@@ -34,10 +35,15 @@ class SfcController(Node):
         self.commands = 0
         self.saturations = 0
         self.replies: ReplyCache[RecessPressure] = ReplyCache()
+        lockstep = bool(self.get_parameter("use_sim_time").value)
+        period_ns = round(self.p["control_period"] * 1e9)
+        self.freshness = InputFreshness(period_ns, round(self.p["max_sample_age_periods"] * period_ns),
+                                        enabled=not lockstep)
+        control_input = qos.control_input(lockstep)
 
         self.pub_command = self.create_publisher(RecessPressure, topics.PRESSURE_COMMAND, qos.RIG_DATA)
-        self.sub_state = self.create_subscription(ShaftState, topics.STATE, self.on_state, qos.RIG_DATA)
-        self.sub_load = (self.create_subscription(BearingLoad, topics.LOAD, self.on_load, qos.RIG_DATA)
+        self.sub_state = self.create_subscription(ShaftState, topics.STATE, self.on_state, control_input)
+        self.sub_load = (self.create_subscription(BearingLoad, topics.LOAD, self.on_load, control_input)
                          if self.p["load_feedforward"] else None)
         self.diagnostics = DiagnosticsPublisher(self, self.report)
         self.log_design()
@@ -72,8 +78,11 @@ class SfcController(Node):
             self.pub_command.publish(self.replies.reply)
             return
         if verdict is Verdict.STALE:
-            self.dropped.drop(f"state stamp {stamp_ns} ns is older than the last one answered")
+            if not self.freshness.out_of_order():
+                self.dropped.drop(f"state stamp {stamp_ns} ns is older than the last one answered")
             return
+        if not self.freshness.fresh(stamp_ns, self.get_clock().now().nanoseconds):
+            return      # real time: a newer state is out already; answering this one would be late
         if self.sub_load is None:
             self.compute(stamp_ns, x, None)
         elif (pair := self.pairer.add_state(stamp_ns, x)) is not None:
@@ -103,7 +112,8 @@ class SfcController(Node):
         values = {"commands": self.commands, "saturated_commands": self.saturations, "repeats": self.replies.repeats,
                   "design": f"{self.p['design_method']} on {self.p['design_model']}, state {self.p['state_source']}",
                   "redesigns": self.redesigns,
-                  "links_matched": self.links_matched(), **self.dropped.values("input")}
+                  "links_matched": self.links_matched(), **self.dropped.values("input"),
+                  **self.freshness.values("state", self.get_clock().now().nanoseconds)}
         if self.dropped.total:
             return WARN, f"{self.dropped.total} invalid input messages dropped", values
         return OK, "running", values

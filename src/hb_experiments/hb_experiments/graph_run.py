@@ -37,6 +37,12 @@ RIG_NODES = (("hb_controller", "sfc_controller"), ("hb_valve_driver", "valve_dri
 HARDWARE_PLANT_NODES = (("hb_plant", "rig_emulator"), ("hb_plant", "hardware_plant"))
 """plant="hardware": the hardware plant (a lifecycle node) and the emulated I/O target in place of sim_plant."""
 
+CONTAINER = ("hb_bringup", "rig_container")
+"""composed=True: the rig nodes in one process (``ros2 run hb_bringup rig_container --nodes ...``)."""
+
+OWN_PROCESS = ("rig_emulator",)
+"""Nodes that keep their own process when composed: the emulated I/O target is the other machine."""
+
 
 class RunFailed(RuntimeError):
     """The experiment could not be completed; the message says which part failed and why."""
@@ -113,6 +119,9 @@ class RigGraph:
         plant: "sim" (sim_plant) or "hardware" (hardware_plant + rig_emulator, real time only;
             ``plant_parameters`` then go to the emulator, which owns ``~/start`` and ``complete``,
             and the runner configures and activates the hardware plant).
+        composed: run the rig nodes in one process with one executor (``rig_container``) instead of
+            one process each; the emulated I/O target keeps its own process. Topics, node names,
+            parameters and services are the same either way.
     """
 
     def __init__(self, out_dir: Path, params_files: Sequence[Path], *,
@@ -121,7 +130,7 @@ class RigGraph:
                  env: dict[str, str] | None = None, nodes: Sequence[tuple[str, str]] | None = None,
                  record_topics: Sequence[str] | None = None,
                  experiment: dict[str, object] | None = None, driver: str | None = None,
-                 plant: str = "sim") -> None:
+                 plant: str = "sim", composed: bool = False) -> None:
         if plant not in ("sim", "hardware") or (plant == "hardware" and timing_mode != "realtime"):
             raise ValueError(f"plant {plant!r} with timing_mode {timing_mode!r}: allowed 'sim', or 'hardware' "
                              f"in 'realtime'")
@@ -157,8 +166,15 @@ class RigGraph:
         self.params_files = [*params_files, overrides]
         if experiment is not None:
             (out_dir / "experiment.yaml").write_text(yaml.safe_dump(experiment, sort_keys=False))
-        self.processes = [NodeProcess(pkg, exe, ros_args(self.params_files), log_path=logs / f"{exe}.log",
-                                      env=env or dict(os.environ)) for pkg, exe in self.nodes]
+        env = env or dict(os.environ)
+        separate = [(pkg, exe) for pkg, exe in self.nodes if not composed or exe in OWN_PROCESS]
+        self.processes = [NodeProcess(pkg, exe, ros_args(self.params_files), log_path=logs / f"{exe}.log", env=env)
+                          for pkg, exe in separate]
+        together = [exe for pkg, exe in self.nodes if (pkg, exe) not in separate]
+        if together:
+            self.processes.append(NodeProcess(*CONTAINER, ["--nodes", ",".join(together), *ros_args(self.params_files)],
+                                              log_path=logs / f"{CONTAINER[1]}.log", env=env))
+        self.composed = composed
         self.context: rclpy.context.Context | None = None
         self.recorder: BagRecorder | None = None
 
@@ -274,13 +290,13 @@ class RigGraph:
 def run_graph(out_dir: Path, params_files: Sequence[Path], steps: int, *,
               plant_parameters: dict[str, object] | None = None, record: bool = True,
               timeout: float = 120.0, env: dict[str, str] | None = None,
-              experiment: dict[str, object] | None = None) -> RunResult:
+              experiment: dict[str, object] | None = None, composed: bool = False) -> RunResult:
     """Run the lockstep rig graph for ``steps`` steps (the plant's ``duration`` must match).
 
     Raises:
         RunFailed: a node died, would not start, or the run did not finish in time.
     """
     with RigGraph(out_dir, params_files, plant_parameters=plant_parameters, record=record,
-                  timeout=timeout, env=env, experiment=experiment) as graph:
+                  timeout=timeout, env=env, experiment=experiment, composed=composed) as graph:
         graph.start()
         return graph.wait_complete(steps)

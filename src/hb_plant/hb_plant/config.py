@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Any, Callable, Mapping
 
-from hb_common.param_spec import SHARED_PARAMETERS, ParamSpec
+from hb_common.param_spec import REALTIME_PARAMETERS, SHARED_PARAMETERS, ParamSpec
 from hb_model.bearing import BearingParameters
 from hb_model.load_profiles import LOAD_PROFILES, LoadProfile, LoadSettings, StepLoad, make_load_profile
 from hb_model.units import deg_to_rad, rpm_to_rad_per_s
@@ -25,6 +25,11 @@ PLANT_PARAMETERS = SHARED_PARAMETERS + (
     ParamSpec("timing_mode", "lockstep",
               "lockstep: own /clock and advance step k only when the voltage for step k has arrived; "
               "realtime: integrate on a steady 1/T loop holding the latest voltages", choices=TIMING_MODES),
+    ParamSpec("realtime_loop", "thread",
+              "realtime: where the 1/T cycle runs. thread: a loop thread of its own with absolute deadlines "
+              "(time.sleep); executor: a steady-clock timer of the executor, so the cycle and every callback "
+              "of the process's hot path run in one Python thread (no GIL hand-over)",
+              choices=("thread", "executor")),
     ParamSpec("duration", 0.0, "simulated time after which the plant stops stepping (0: run until stopped)",
               "s", low=0.0, high=1.0e6),
     ParamSpec("wait_for_start", False,
@@ -59,7 +64,7 @@ PLANT_PARAMETERS = SHARED_PARAMETERS + (
               "whose sensors measure displacement only (the controller then needs state_source: estimated)"),
     ParamSpec("load_file", "", "load table of the 'recorded' profile: CSV t_s,W_N,theta_rad "
                                "(hb_experiments export_load writes one from a bag)"),
-)
+) + REALTIME_PARAMETERS
 
 
 def simulator_from_parameters(p: Mapping[str, Any],

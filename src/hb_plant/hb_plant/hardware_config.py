@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from hb_common.param_spec import SHARED_PARAMETERS, ParamSpec
+from hb_common.param_spec import REALTIME_PARAMETERS, SHARED_PARAMETERS, ParamSpec
 from hb_model.errors import ParameterError
 from hb_model.valve import ValveModel
 
@@ -58,14 +58,14 @@ HARDWARE_PLANT_PARAMETERS = SHARED_PARAMETERS + (
     ParamSpec("velocity_filter_corner", 2000.0,
               "corner of the low-pass on the displacement difference that gives /bearing/state velocity",
               "rad/s", low=1.0, high=1.0e6),
-) + CALIBRATION_PARAMETERS
+) + CALIBRATION_PARAMETERS + REALTIME_PARAMETERS
 
 FAULTS = ("none", "drop", "delay", "duplicate", "corrupt", "stop", "stuck")
 """Faults the emulator injects on its measurement datagrams (see ``rig_emulator.FaultInjector``)."""
 
 _EMULATOR_PLANT_ROWS = tuple(s for s in PLANT_PARAMETERS if s.name not in
                              {"timing_mode", "lockstep_retry_period", "publish_velocity",
-                              *(r.name for r in SHARED_PARAMETERS)})
+                              *(r.name for r in SHARED_PARAMETERS), *(r.name for r in REALTIME_PARAMETERS)})
 
 RIG_EMULATOR_PARAMETERS = SHARED_PARAMETERS + _EMULATOR_PLANT_ROWS + (
     ParamSpec("host_address", "127.0.0.1", "IPv4 address of the host (the hardware plant)"),
@@ -92,7 +92,7 @@ RIG_EMULATOR_PARAMETERS = SHARED_PARAMETERS + _EMULATOR_PLANT_ROWS + (
               "raw channel frozen by the 'stuck' fault: 0, 1 displacement x, y; 2..5 pressure 1..4; 6, 7 load",
               low=0, high=7, read_only=False),
     ParamSpec("fault_seed", 0, "seed of the fault generator", low=0, high=2_000_000_000),
-) + CALIBRATION_PARAMETERS
+) + CALIBRATION_PARAMETERS + REALTIME_PARAMETERS
 
 
 def safe_voltage(p: Mapping[str, Any]) -> float:

@@ -31,6 +31,7 @@ from hb_common import messages, qos, topics
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
+from hb_common.realtime import NO_AFFINITY, apply_thread_settings, requested
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
@@ -64,8 +65,10 @@ class HardwarePlant(LifecycleNode):
         self.pub_state = self.create_publisher(ShaftState, topics.STATE, qos.RIG_DATA)
         self.pub_pressure = self.create_publisher(RecessPressure, topics.RECESS_PRESSURE, qos.RIG_DATA)
         self.pub_load = self.create_publisher(BearingLoad, topics.LOAD, qos.RIG_DATA)
+        self.stale_voltages = 0
+        self._latest_answers_ns = -1
         self.sub_voltage = self.create_subscription(ValveVoltage, topics.VOLTAGE_COMMAND, self.on_voltage,
-                                                    qos.RIG_DATA)
+                                                    qos.CONTROL_INPUT)     # always real time: the newest
         self.create_timer(0.005, self.act_on_link_loss, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.diagnostics = DiagnosticsPublisher(self, self.report)
         self.get_logger().info(f"hardware_plant: target {self.p['target_address']}:{self.p['target_port']}, "
@@ -154,9 +157,13 @@ class HardwarePlant(LifecycleNode):
         now = time.monotonic_ns()
         self.commands_heard += 1
         stamp_ns = messages.stamp_to_ns(msg.header.stamp)
+        if v is not None and stamp_ns < self._latest_answers_ns:
+            self.stale_voltages += 1        # overtaken by the answer to a newer sample: never sent late
+            return
         if v is None:
             self.dropped.drop(why)
         else:
+            self._latest_answers_ns = stamp_ns
             self.timing.answered(stamp_ns)
         self.session.gate.command(v, now)
         if v is None or self.session.gate.armed:
@@ -181,6 +188,9 @@ class HardwarePlant(LifecycleNode):
         """
         endpoint, session = self.endpoint, self.session
         assert endpoint is not None
+        priority, cpus = requested(self.p)
+        if priority or cpus != NO_AFFINITY:
+            self.diagnostics.thread_settings.append(apply_thread_settings("io", priority, cpus))
         last_send = 0
         timeout = self.period_ns / 1e9
         while not self._stop.is_set():
@@ -243,7 +253,9 @@ class HardwarePlant(LifecycleNode):
             "armed": s.gate.armed, "safe_reason": s.safe_reason or "-", "clamped_commands": s.gate.clamped,
             "fault": self.fault or "-", "commands_heard": self.commands_heard, **self.dropped.values("voltage"),
             # only the latency part: the host runs no cycle of its own, the target sets the pace
-            **{k: v for k, v in self.timing.summary().items() if k.startswith("latency") or k == "answered"}}
+            "stale_voltages": self.stale_voltages,
+            **{k: v for k, v in self.timing.summary().items()
+               if k.startswith("latency") or k in ("answered", "late_answers")}}
         if self.fault:
             return ERROR, self.fault + "; safe voltages; activate again once the link is back", values
         if state == "unconfigured":

@@ -212,7 +212,7 @@ class RigEmulator:
                 f.max_voltage, f.min_voltage = max(f.max_voltage, float(v.max())), min(f.min_voltage, float(v.min()))
                 sent = self._sent_ns.pop(command.answers, None)
                 if sent is not None and command.armed:
-                    self.timer.latencies_ns.append(now - sent)
+                    self.timer.latency.add(now - sent, now)
                 if command.armed:
                     f.armed_commands += 1
                 elif f.fault_began_ns is not None and f.first_safe_after_fault_ns is None:
@@ -313,7 +313,6 @@ class RigEmulator:
         """The target's figures for /diagnostics (latencies in us)."""
         with self._lock:
             f = self.figures
-            lat = np.asarray(self.timer.latencies_ns, dtype=float) / 1e3
             values: dict[str, object] = {
                 "cycles": f.cycles, "missed_deadlines": f.missed_deadlines, "late_cycles": f.late_cycles,
                 "pacing": "answer" if self.pacing_answer else "realtime",
@@ -325,10 +324,8 @@ class RigEmulator:
                 "host_heard": f.commands > 0, "applying_host_voltages": self._held_armed,
                 "started": self.start_step is not None, "complete": self.complete,
                 "step": self.sim.step_index}
-            if lat.size:
-                values.update({"answered": int(lat.size), "latency_p50_us": float(np.percentile(lat, 50)),
-                               "latency_p99_us": float(np.percentile(lat, 99)),
-                               "latency_max_us": float(lat.max())})
+            # measurement out -> the command computed from it back (bounded: LatencyStats)
+            values.update(self.timer.latency.summary(f.cycles, time.monotonic_ns()))
             if f.fault_began_ns is not None and f.first_safe_after_fault_ns is not None:
                 values["fault_to_safe_ms"] = (f.first_safe_after_fault_ns - f.fault_began_ns) / 1e6
         return values

@@ -17,6 +17,7 @@ from typing import Any
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, StatusReport
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
+from hb_common.realtime import NO_AFFINITY, apply_thread_settings, requested
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
@@ -33,12 +34,19 @@ class RigEmulatorNode(Node):
         self.create_service(Trigger, "~/start", self.on_start)
         if not self.p["wait_for_start"]:
             self.emulator.start_experiment()
-        self._loop = threading.Thread(target=self.emulator.run, name="target_loop", daemon=True)
-        self._loop.start()
+        self._loop = threading.Thread(target=self.run_target, name="target_loop", daemon=True)
         self.diagnostics = DiagnosticsPublisher(self, self.report)
+        self._loop.start()
         self.get_logger().info(f"rig_emulator: target on {self.p['local_address']}:{self.p['local_port']}, "
                                f"host {self.p['host_address']}:{self.p['host_port']}, "
                                f"{1.0 / self.p['control_period']:g} Hz, fault '{self.p['fault']}'")
+
+    def run_target(self) -> None:
+        """The target's loop thread (its receive thread inherits the real-time settings)."""
+        priority, cpus = requested(self.p)
+        if priority or cpus != NO_AFFINITY:
+            self.diagnostics.thread_settings.append(apply_thread_settings("target", priority, cpus))
+        self.emulator.run()
 
     def _fault_settings(self, p: dict[str, Any]) -> FaultSettings:
         return FaultSettings(kind=p["fault"], probability=p["fault_probability"], delay=p["fault_delay"],

@@ -15,6 +15,7 @@ from hb_common import messages, qos, topics
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
+from hb_common.realtime import NO_AFFINITY, apply_thread_settings, requested
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
@@ -43,7 +44,7 @@ class SimPlant(Node):
         self.pub_pressure = self.create_publisher(RecessPressure, topics.RECESS_PRESSURE, qos.RIG_DATA)
         self.pub_load = self.create_publisher(BearingLoad, topics.LOAD, qos.RIG_DATA)
         self.sub_voltage = self.create_subscription(ValveVoltage, topics.VOLTAGE_COMMAND, self.on_voltage,
-                                                    qos.RIG_DATA)
+                                                    qos.control_input(self.lockstep))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.start_requested = not self.p["wait_for_start"]
         self._start_event = threading.Event()
@@ -59,11 +60,18 @@ class SimPlant(Node):
         else:
             self.cycle_timer = CycleTimer(self.period_ns)
             self._latest_voltage = np.full(4, self.sim.bias_voltage)
+            self._latest_answers_ns = -1
+            self.stale_voltages = 0
             self._lock = threading.Lock()
             self._stop = threading.Event()
-            self._loop = threading.Thread(target=self.realtime_loop, name="plant_loop", daemon=True)
-            self._loop.start()
+            self.own_thread = self.p["realtime_loop"] == "thread"
+            if self.own_thread:
+                self._loop = threading.Thread(target=self.realtime_loop, name="plant_loop", daemon=True)
+            else:
+                self._tick_timer = self.create_timer(self.p["control_period"], self.realtime_tick, clock=steady)
         self.diagnostics = DiagnosticsPublisher(self, self.report)
+        if not self.lockstep and self.own_thread:
+            self._loop.start()
         self.get_logger().info(f"sim_plant: {self.p['timing_mode']} at {1.0 / self.p['control_period']:g} Hz, "
                                f"load '{self.p['load_profile']}', "
                                f"{self.n_steps or 'unbounded'} steps")
@@ -125,40 +133,58 @@ class SimPlant(Node):
             self.lockstep_send()
         else:
             with self._lock:
-                self._latest_voltage = v
+                if stamp_ns < self._latest_answers_ns:      # overtaken by the answer to a newer state
+                    self.stale_voltages += 1
+                    return
+                self._latest_voltage, self._latest_answers_ns = v, stamp_ns
             self.cycle_timer.answered(stamp_ns)
 
     # -- real time ----------------------------------------------------------------
+    def realtime_cycle(self) -> bool:
+        """One cycle: step with the latest voltages (not before the first sample), publish; False when done."""
+        if self.cycle_timer.cycles > 1:
+            with self._lock:
+                v = self._latest_voltage
+            self.sim.step(v)
+        stamp_ns = self.get_clock().now().nanoseconds
+        self.cycle_timer.published(stamp_ns)
+        try:
+            self.publish_measurement(self.sim.measure(), stamp_ns)
+        except RCLError:
+            if self.context.ok():
+                raise
+            return False        # Ctrl-C invalidated the context between two cycles
+        if self.n_steps and self.sim.step_index >= self.n_steps:
+            self.complete = True
+            self.get_logger().info(f"experiment complete after {self.sim.step_index} steps")
+            return False
+        return True
+
     def realtime_loop(self) -> None:
-        """Steady 1/T loop with absolute deadlines, holding the latest voltages."""
+        """realtime_loop 'thread': a steady 1/T loop with absolute deadlines in a thread of its own."""
         ct = self.cycle_timer
+        priority, cpus = requested(self.p)
+        if priority or cpus != NO_AFFINITY:
+            self.diagnostics.thread_settings.append(apply_thread_settings("loop", priority, cpus))
         while not (self.start_requested or self._start_event.wait(0.1)):
             if self._stop.is_set():
                 return
         ct.start()
-        first = True
         while not self._stop.is_set():
             ct.wait_for_deadline()
-            if not first:
-                with self._lock:
-                    v = self._latest_voltage
-                self.sim.step(v)
-            first = False
-            stamp_ns = self.get_clock().now().nanoseconds
-            ct.published(stamp_ns)
-            try:
-                self.publish_measurement(self.sim.measure(), stamp_ns)
-            except RCLError:
-                if self.context.ok():
-                    raise
-                return          # Ctrl-C invalidated the context between two cycles
-            if self.n_steps and self.sim.step_index >= self.n_steps:
-                self.complete = True
-                self.get_logger().info(f"experiment complete after {self.sim.step_index} steps")
+            if not self.realtime_cycle():
                 return
 
+    def realtime_tick(self) -> None:
+        """realtime_loop 'executor': the cycle as a steady-clock timer of the executor thread."""
+        if not self.start_requested or self.complete:
+            return
+        self.cycle_timer.tick()
+        if not self.realtime_cycle():
+            self._tick_timer.cancel()
+
     def destroy_node(self) -> None:
-        if not self.lockstep:
+        if not self.lockstep and self.own_thread:
             self._stop.set()
             self._loop.join(timeout=1.0)
         super().destroy_node()
@@ -177,7 +203,7 @@ class SimPlant(Node):
             elif not self.complete and time.monotonic_ns() - self._last_send_ns > 1e9:
                 level, message = ERROR, f"stalled: no voltage command for step {self.gate.step}"
         else:
-            values.update(self.cycle_timer.summary())
+            values.update(self.cycle_timer.summary(), stale_voltages=self.stale_voltages)
             if self.cycle_timer.missed_deadlines:
                 level, message = WARN, f"{self.cycle_timer.missed_deadlines} missed deadlines"
         if self.complete:

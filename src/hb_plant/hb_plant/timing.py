@@ -2,7 +2,8 @@
 
 ``LockstepGate`` decides whether a voltage message is the one step k waits for.
 ``CycleTimer`` keeps absolute deadlines for the real-time loop and the per-cycle
-latency from a state publish to the voltage for that state reaching the plant.
+latency from a state publish to the voltage for that state reaching the plant, in a
+``LatencyStats`` of bounded size (histogram of the run, ring buffer of the last second).
 """
 
 from __future__ import annotations
@@ -12,6 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from hb_common.latency import LatencyStats
 from hb_model.errors import require_range
 
 
@@ -48,10 +50,11 @@ class CycleTimer:
     cycles: int = 0
     missed_deadlines: int = 0
     _published_ns: dict[int, int] = field(default_factory=dict)
-    latencies_ns: list[int] = field(default_factory=list)
+    latency: LatencyStats = field(init=False)
 
     def __post_init__(self) -> None:
         require_range("control_period", self.period_ns, 1.0, np.inf, high_open=True)
+        self.latency = LatencyStats(self.period_ns)
 
     def start(self) -> None:
         self.next_deadline_ns = time.monotonic_ns() + self.period_ns
@@ -72,8 +75,20 @@ class CycleTimer:
         self.next_deadline_ns += self.period_ns
         self.cycles += 1
 
+    def tick(self) -> None:
+        """A cycle paced from outside (an executor timer): count it, and the deadlines it missed."""
+        now = time.monotonic_ns()
+        if not self.cycles:
+            self.next_deadline_ns = now
+        elif now - self.next_deadline_ns >= self.period_ns:
+            skipped = (now - self.next_deadline_ns) // self.period_ns
+            self.missed_deadlines += int(skipped)
+            self.next_deadline_ns += int(skipped) * self.period_ns
+        self.next_deadline_ns += self.period_ns
+        self.cycles += 1
+
     def published(self, stamp_ns: int) -> None:
-        """Note the steady time at which the state stamped ``stamp_ns`` went out."""
+        """Note the steady time at which the state stamped ``stamp_ns`` went out (the last 1000 are kept)."""
         self._published_ns[stamp_ns] = time.monotonic_ns()
         if len(self._published_ns) > 1000:
             self._published_ns.pop(next(iter(self._published_ns)))
@@ -83,17 +98,12 @@ class CycleTimer:
         sent = self._published_ns.pop(stamp_ns, None)
         if sent is None:
             return None
-        latency = time.monotonic_ns() - sent
-        self.latencies_ns.append(latency)
+        now = time.monotonic_ns()
+        latency = now - sent
+        self.latency.add(latency, now)
         return latency
 
     def summary(self) -> dict[str, float]:
-        """Latency p50/p99/max (us) and the share of cycles answered within one period."""
-        if not self.latencies_ns:
-            return {"cycles": self.cycles, "missed_deadlines": self.missed_deadlines}
-        lat = np.asarray(self.latencies_ns, dtype=float) / 1e3
+        """Cycles, missed deadlines and the latency figures (``LatencyStats.summary``)."""
         return {"cycles": self.cycles, "missed_deadlines": self.missed_deadlines,
-                "answered": int(lat.size),
-                "latency_p50_us": float(np.percentile(lat, 50)), "latency_p99_us": float(np.percentile(lat, 99)),
-                "latency_max_us": float(lat.max()),
-                "on_time_share": float(np.count_nonzero(lat <= self.period_ns / 1e3) / max(self.cycles, 1))}
+                **self.latency.summary(self.cycles, time.monotonic_ns())}

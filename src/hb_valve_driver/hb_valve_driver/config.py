@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from hb_common.param_spec import SHARED_PARAMETERS, ParamSpec
+from hb_common.param_spec import REALTIME_PARAMETERS, SHARED_PARAMETERS, STALE_PARAMETER, ParamSpec
 from hb_model.errors import ParameterError
 from hb_model.valve import ValveModel
 
@@ -23,7 +23,8 @@ VALVE_DRIVER_PARAMETERS = SHARED_PARAMETERS + (
               "time without a valid pressure command after which the safe voltage (the one holding "
               "bias_pressure) is sent and /diagnostics reports an error (ROS time: simulated in lockstep)",
               "s", low=1.0e-3, high=10.0, read_only=False),
-)
+    STALE_PARAMETER,
+) + REALTIME_PARAMETERS
 
 
 def valve_bank_from_parameters(p: Mapping[str, Any]) -> InverseValveBank:

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 from hb_common import messages, qos, topics
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
+from hb_common.freshness import InputFreshness
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
 from hb_common.replies import ReplyCache, Verdict
@@ -39,10 +40,14 @@ class ValveDriver(Node):
         self.tripped = False
         self._last_valid_ns: int | None = None
         self.replies: ReplyCache[ValveVoltage] = ReplyCache()
+        lockstep = bool(self.get_parameter("use_sim_time").value)
+        period_ns = round(self.p["control_period"] * 1e9)
+        self.freshness = InputFreshness(period_ns, round(self.p["max_sample_age_periods"] * period_ns),
+                                        enabled=not lockstep)
 
         self.pub_voltage = self.create_publisher(ValveVoltage, topics.VOLTAGE_COMMAND, qos.RIG_DATA)
         self.sub_command = self.create_subscription(RecessPressure, topics.PRESSURE_COMMAND, self.on_command,
-                                                    qos.RIG_DATA)
+                                                    qos.control_input(lockstep))
         self._watchdog = self.create_timer(self.p["watchdog_timeout"] / 2.0, self.check_watchdog)
         self.diagnostics = DiagnosticsPublisher(self, self.report)
         self.get_logger().info(f"valve_driver: roll-off {self.p['rolloff_corner']:g} rad/s, "
@@ -64,8 +69,11 @@ class ValveDriver(Node):
             self.pub_voltage.publish(self.replies.reply)
             return
         if verdict is Verdict.STALE:
-            self.dropped.drop(f"command stamp {stamp_ns} ns is older than the last one answered")
+            if not self.freshness.out_of_order():
+                self.dropped.drop(f"command stamp {stamp_ns} ns is older than the last one answered")
             return
+        if not self.freshness.fresh(stamp_ns, self.get_clock().now().nanoseconds):
+            return      # real time: answers a state the plant has sent a newer one after
         if self.tripped:
             self.bank.reset(pressure)   # resume from the new command, not from stale filter state
             self.tripped = False
@@ -98,7 +106,8 @@ class ValveDriver(Node):
     def report(self) -> StatusReport:
         values = {"commands": self.commands, "clamped_commands": self.clamped, "repeats": self.replies.repeats,
                   "watchdog_trips": self.watchdog_trips, "links_matched": self.links_matched(),
-                  **self.dropped.values("command")}
+                  **self.dropped.values("command"),
+                  **self.freshness.values("command", self.get_clock().now().nanoseconds)}
         if self.tripped:
             return ERROR, "watchdog: no valid pressure command, sending the safe voltage", values
         if self.dropped.total:

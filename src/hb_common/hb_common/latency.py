@@ -1,0 +1,75 @@
+"""Latency statistics in bounded memory (no ROS import)."""
+
+from __future__ import annotations
+
+import numpy as np
+from hb_model.errors import require_range
+
+
+class LatencyStats:
+    """Latency figures of a loop in bounded memory: the whole run and the last second.
+
+    The whole run goes into a histogram of fixed bins (``bin_ns`` wide up to
+    ``range_ns``, one overflow bin), so its percentiles cost the same after a minute as
+    after a day; the last ``window`` answers (one second at 1 kHz by default) are kept in
+    a ring buffer for the worst latency over the last second. Nothing grows per cycle.
+
+    Args:
+        period_ns: T (ns): an answer later than T is late.
+        window: ring buffer length (answers).
+        bin_ns: histogram resolution (ns).
+        range_ns: histogram range (ns); later answers count in the overflow bin (and in ``max_ns``).
+    """
+
+    def __init__(self, period_ns: int, window: int = 1000, bin_ns: int = 5_000, range_ns: int = 200_000_000) -> None:
+        require_range("control_period", period_ns, 1.0, np.inf, high_open=True)
+        self.period_ns = period_ns
+        self.bin_ns = bin_ns
+        self._hist = np.zeros(range_ns // bin_ns + 1, dtype=np.int64)
+        self._ring_at = np.zeros(window, dtype=np.int64)
+        self._ring_latency = np.zeros(window, dtype=np.int64)
+        self._ring_next = 0
+        self._ring_filled = 0
+        self.count = 0
+        self.late = 0
+        self.max_ns = 0
+
+    def add(self, latency_ns: int, at_ns: int) -> None:
+        """One answer of ``latency_ns`` that arrived at steady time ``at_ns``."""
+        self.count += 1
+        if latency_ns > self.period_ns:
+            self.late += 1
+        if latency_ns > self.max_ns:
+            self.max_ns = latency_ns
+        self._hist[min(max(latency_ns, 0) // self.bin_ns, self._hist.size - 1)] += 1
+        i = self._ring_next
+        self._ring_at[i] = at_ns
+        self._ring_latency[i] = latency_ns
+        self._ring_next = (i + 1) % self._ring_at.size
+        self._ring_filled = min(self._ring_filled + 1, self._ring_at.size)
+
+    def percentile_ns(self, q: float) -> float:
+        """Upper edge of the histogram bin holding the ``q``-th percentile of the whole run (ns)."""
+        if not self.count:
+            return float("nan")
+        k = int(np.searchsorted(np.cumsum(self._hist), np.ceil(q / 100.0 * self.count)))
+        if k >= self._hist.size - 1:        # the overflow bin: all that is known is the max
+            return float(self.max_ns)
+        return float(min((k + 1) * self.bin_ns, self.max_ns))
+
+    def worst_recent_ns(self, now_ns: int, span_ns: int = 1_000_000_000) -> int:
+        """Worst latency of the answers that arrived within ``span_ns`` before ``now_ns`` (0: none)."""
+        n = self._ring_filled
+        at, lat = self._ring_at[:n], self._ring_latency[:n]
+        recent = lat[at >= now_ns - span_ns]
+        return int(recent.max()) if recent.size else 0
+
+    def summary(self, cycles: int, now_ns: int) -> dict[str, float]:
+        """p50/p99/max (us), late answers, worst of the last second (us), share of ``cycles`` answered in time."""
+        if not self.count:
+            return {}
+        return {"answered": self.count, "late_answers": self.late,
+                "latency_p50_us": self.percentile_ns(50) / 1e3, "latency_p99_us": self.percentile_ns(99) / 1e3,
+                "latency_max_us": self.max_ns / 1e3,
+                "latency_worst_last_second_us": self.worst_recent_ns(now_ns) / 1e3,
+                "on_time_share": (self.count - self.late) / max(cycles, 1)}

@@ -1,0 +1,98 @@
+"""Scheduling hygiene of the real-time threads (no ROS import).
+
+The ros2_control controller manager's convention: ``thread_priority`` is the SCHED_FIFO
+priority of the real-time thread (here: a node's deadline loop or I/O thread, and the
+executor thread that runs the topic callbacks of the hot path), ``cpu_affinity`` the CPU
+cores it may run on. Both are applied where the operating system permits; where it does
+not (no CAP_SYS_NICE / rtprio limit, a core that does not exist), the thread runs with
+the default scheduling and the result says why, for /diagnostics.
+
+After start-up a process calls ``freeze_garbage_collector``: every object built while
+starting (nodes, message types, numpy arrays of the models) moves to the permanent
+generation, so the collections the loop's short-lived objects trigger never walk them.
+"""
+
+from __future__ import annotations
+
+import gc
+import os
+from dataclasses import dataclass, field
+from typing import Any, Callable, Iterable, Mapping, Sequence
+
+NO_AFFINITY = (-1,)
+"""``cpu_affinity`` default: leave the thread on every core."""
+
+
+@dataclass
+class ThreadSettings:
+    """What was asked for one thread, and what the operating system allowed."""
+
+    thread: str
+    priority: int = 0
+    cpus: tuple[int, ...] = NO_AFFINITY
+    priority_applied: bool = False
+    affinity_applied: bool = False
+    problems: list[str] = field(default_factory=list)
+
+    @property
+    def fallback(self) -> bool:
+        """Something asked for was not applied."""
+        return bool(self.problems)
+
+    def values(self) -> dict[str, object]:
+        """Key-values for /diagnostics: ``<thread>_priority``, ``<thread>_cpus``, ``<thread>_rt_fallback``."""
+        prio = f"SCHED_FIFO {self.priority}" if self.priority_applied else "default"
+        cpus = ",".join(map(str, self.cpus)) if self.affinity_applied else "any"
+        return {f"{self.thread}_scheduling": prio, f"{self.thread}_cpus": cpus,
+                f"{self.thread}_rt_fallback": "; ".join(self.problems) or "-"}
+
+
+def requested(p: Mapping[str, Any]) -> tuple[int, tuple[int, ...]]:
+    """(thread_priority, cpu_affinity) of a node's parameter values (defaults if absent)."""
+    return int(p.get("thread_priority", 0)), tuple(int(c) for c in p.get("cpu_affinity", NO_AFFINITY))
+
+
+def apply_thread_settings(thread: str, priority: int, cpus: Sequence[int], *,
+                          set_scheduler: Callable[[int, int, Any], None] | None = None,
+                          set_affinity: Callable[[int, Iterable[int]], None] | None = None) -> ThreadSettings:
+    """Give the *calling* thread SCHED_FIFO ``priority`` (0: leave it) and the cores ``cpus`` ((-1,): leave it).
+
+    Linux applies ``sched_setscheduler(0, ...)`` and ``sched_setaffinity(0, ...)`` to the
+    calling thread, and threads it starts afterwards inherit both.
+
+    Args:
+        thread: name for the report (``loop``, ``executor``, ``target``).
+        priority: 1..99, or 0 for the default scheduling.
+        cpus: core numbers, or (-1,) for no pinning.
+        set_scheduler, set_affinity: the system calls (replaceable in tests).
+
+    Returns:
+        What was applied; ``problems`` names what was refused and why.
+    """
+    set_scheduler = set_scheduler or getattr(os, "sched_setscheduler", None)
+    set_affinity = set_affinity or getattr(os, "sched_setaffinity", None)
+    result = ThreadSettings(thread, int(priority), tuple(int(c) for c in cpus))
+    if priority > 0:
+        try:
+            if set_scheduler is None:
+                raise OSError("sched_setscheduler is not available on this system")
+            set_scheduler(0, os.SCHED_FIFO if hasattr(os, "SCHED_FIFO") else 1, os.sched_param(priority))
+            result.priority_applied = True
+        except (OSError, ValueError) as err:
+            result.problems.append(f"thread_priority {priority} not applied ({err}; needs CAP_SYS_NICE or an "
+                                   f"rtprio limit, e.g. /etc/security/limits.conf '@realtime - rtprio 99')")
+    if tuple(cpus) != NO_AFFINITY:
+        try:
+            if set_affinity is None:
+                raise OSError("sched_setaffinity is not available on this system")
+            set_affinity(0, set(result.cpus))
+            result.affinity_applied = True
+        except (OSError, ValueError) as err:
+            result.problems.append(f"cpu_affinity {list(result.cpus)} not applied ({err})")
+    return result
+
+
+def freeze_garbage_collector() -> None:
+    """Collect once, then move every surviving object to the permanent generation (``gc.freeze``)."""
+    gc.collect()
+    gc.freeze()

@@ -1,0 +1,89 @@
+"""Cores of the real-time hot path: bounded latency statistics, input freshness, thread settings."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+from hb_common.freshness import InputFreshness
+from hb_common.latency import LatencyStats
+from hb_common.realtime import NO_AFFINITY, apply_thread_settings, requested
+
+T = 1_000_000   # 1 ms in ns
+
+
+def test_latency_stats_stay_bounded_and_match_the_exact_percentiles():
+    stats = LatencyStats(T, window=1000, bin_ns=1_000)
+    rng = np.random.default_rng(1)
+    lat = rng.gamma(4.0, 100_000.0, size=50_000).astype(np.int64)      # ~0.4 ms typical, tail past 1 ms
+    sizes = set()
+    for i, x in enumerate(lat):
+        stats.add(int(x), i * T)
+        if i % 10_000 == 0:
+            sizes.add((stats._hist.nbytes, stats._ring_at.nbytes, stats._ring_latency.nbytes))
+    assert len(sizes) == 1                       # nothing grew with the number of cycles
+    for q in (50, 99):
+        assert abs(stats.percentile_ns(q) - np.percentile(lat, q)) <= 1_000 + 1
+    assert stats.max_ns == lat.max() and stats.count == lat.size
+    assert stats.late == int(np.count_nonzero(lat > T))
+    now = (lat.size - 1) * T
+    assert stats.worst_recent_ns(now) == lat[-1001:].max()     # the answers of the last second
+    s = stats.summary(cycles=lat.size, now_ns=now)
+    assert s["on_time_share"] == pytest.approx(1.0 - stats.late / lat.size)
+
+
+def test_latency_stats_overflow_bin_keeps_the_max():
+    stats = LatencyStats(T, bin_ns=1_000, range_ns=10_000)
+    stats.add(5 * 10**9, 0)
+    assert stats.max_ns == 5 * 10**9 and stats.percentile_ns(99) == 5 * 10**9
+
+
+def test_stale_inputs_are_dropped_and_counted_gaps_counted_as_skipped():
+    f = InputFreshness(T, max_age_ns=5 * T)
+    assert f.fresh(10 * T, 10 * T + 200_000)
+    assert f.fresh(13 * T, 13 * T + 100_000)        # samples 11 and 12 never reached the node
+    assert f.skipped == 2
+    assert not f.fresh(14 * T, 14 * T + 6 * T)       # six periods old: stale
+    assert f.stale == 1 and f.skipped == 2
+    assert not f.fresh(2 * T, 20 * T)                # an old sample from elsewhere: stale, not a gap
+    assert f.stale == 2 and f.skipped == 2
+    assert f.values("state", 20 * T)["state_stale_dropped"] == 2
+    assert f.out_of_order() and f.stale == 3
+
+
+def test_freshness_off_in_lockstep():
+    f = InputFreshness(T, max_age_ns=T, enabled=False)
+    assert f.fresh(0, 10**12) and f.stale == 0 and f.values("state", 0) == {}
+    assert not f.out_of_order() and f.stale == 0      # the node counts it as it always did
+
+
+def test_priority_refused_is_reported_not_raised():
+    def refuse(pid, policy, param):
+        raise PermissionError(1, "Operation not permitted")
+    r = apply_thread_settings("loop", 50, NO_AFFINITY, set_scheduler=refuse)
+    assert r.fallback and not r.priority_applied
+    assert "thread_priority 50 not applied" in r.problems[0] and "CAP_SYS_NICE" in r.problems[0]
+    assert r.values()["loop_scheduling"] == "default"
+
+
+def test_priority_granted_is_reported():
+    calls = []
+    r = apply_thread_settings("loop", 50, NO_AFFINITY, set_scheduler=lambda *a: calls.append(a))
+    assert r.priority_applied and not r.fallback and calls[0][0] == 0      # 0: the calling thread
+    assert calls[0][2].sched_priority == 50
+    assert r.values() == {"loop_scheduling": "SCHED_FIFO 50", "loop_cpus": "any", "loop_rt_fallback": "-"}
+
+
+def test_affinity_to_a_core_that_does_not_exist_falls_back():
+    before = os.sched_getaffinity(0)
+    r = apply_thread_settings("executor", 0, (1023,))
+    assert r.fallback and not r.affinity_applied and "cpu_affinity [1023] not applied" in r.problems[0]
+    assert os.sched_getaffinity(0) == before
+
+
+def test_nothing_asked_nothing_done():
+    r = apply_thread_settings("loop", 0, NO_AFFINITY, set_scheduler=None, set_affinity=None)
+    assert not r.fallback and not r.priority_applied and not r.affinity_applied
+    assert requested({}) == (0, NO_AFFINITY)
+    assert requested({"thread_priority": 80, "cpu_affinity": [1]}) == (80, (1,))
