@@ -16,9 +16,9 @@ import argparse
 import time
 
 import numpy as np
-from hb_experiments.excitation import ChirpExcitation, PrbsExcitation, SineExcitation
-from hb_experiments.identification import fit_output_error
-from hb_experiments.reference import valve_run_in_process
+from hb_sysid.excitation import ChirpExcitation, PrbsExcitation, SineExcitation
+from hb_sysid.valve_fit import fit_output_error
+from hb_analysis.reference import valve_run_in_process
 from hb_model.valve import PAPER_DENOMINATOR, PAPER_NUMERATOR_BAR_PER_V
 
 T = 1e-3

@@ -16,8 +16,8 @@ import time
 from pathlib import Path
 
 from hb_experiments.graph_run import run_graph
-from hb_experiments.reference import run_in_process
-from hb_experiments.step_load import config_files
+from hb_analysis.reference import run_in_process
+from hb_bringup.config_files import step_load_files
 
 
 def main() -> None:
@@ -25,7 +25,7 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=5000)
     parser.add_argument("--repeats", type=int, default=2)
     args = parser.parse_args()
-    files, n = config_files(), args.steps
+    files, n = step_load_files(), args.steps
     plant = {"duration": n * 1e-3}
 
     t0 = time.perf_counter()

@@ -17,7 +17,7 @@ import tempfile
 from pathlib import Path
 
 from hb_experiments.graph_run import RigGraph
-from hb_experiments.step_load import config_files
+from hb_bringup.config_files import step_load_files
 
 
 def main() -> None:
@@ -25,7 +25,7 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=30.0, help="seconds of real-time loop")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
-        with RigGraph(Path(tmp), config_files(), plant_parameters={"duration": args.duration},
+        with RigGraph(Path(tmp), step_load_files(), plant_parameters={"duration": args.duration},
                       record=False, timing_mode="realtime", timeout=args.duration + 120.0) as graph:
             graph.start()
             graph.wait_complete(round(args.duration * 1e3))

@@ -47,7 +47,7 @@ def sample(topic: str, k: int):
 
 
 def run_phase(name: str, count: int, period: float | None, out: Path) -> None:
-    rec = NodeProcess("hb_experiments", "bag_recorder",
+    rec = NodeProcess("hb_bag", "bag_recorder",
                       ros_args(parameters={"output": str(out), "topics": "[" + ",".join(TOPICS) + "]"}),
                       log_path=out.with_suffix(".log")).start()
     context = rclpy.Context()

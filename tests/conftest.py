@@ -11,7 +11,7 @@ from rcl_interfaces.srv import SetParameters
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from hb_experiments.graph_run import run_graph
-from hb_experiments.step_load import config_files
+from hb_bringup.config_files import step_load_files
 
 STEPS = 1000
 """The paper's 1 s step-load experiment at 1 kHz."""
@@ -21,7 +21,7 @@ STEPS = 1000
 def step_run(tmp_path_factory):
     """The three rig nodes as processes in lockstep over DDS, recorded to an MCAP bag."""
     out = tmp_path_factory.mktemp("step_run")
-    return run_graph(out, config_files(), STEPS, timeout=240.0)
+    return run_graph(out, step_load_files(), STEPS, timeout=240.0)
 
 
 PROBE_TIMEOUT = 30.0

@@ -6,13 +6,17 @@ into /bearing/state and /controller/pressure_command while a lockstep run goes o
 
 from __future__ import annotations
 
+import pytest
+
 import math
 
 import numpy as np
 from hb_common import qos, topics
 from hb_experiments.graph_run import RigGraph
-from hb_experiments.step_load import config_files
+from hb_bringup.config_files import step_load_files
 from hb_msgs.msg import RecessPressure, ShaftState, ValveVoltage
+
+pytestmark = pytest.mark.graph     # starts node processes over DDS
 
 STEPS = 2000
 V_MIN, V_MAX = 0.0, 10.0   # rig.yaml's voltage range
@@ -31,7 +35,7 @@ def _bad_commands():
 
 
 def test_nan_and_wrong_length_messages_are_dropped_and_counted(tmp_path):
-    with RigGraph(tmp_path, config_files(), plant_parameters={"duration": STEPS * 1e-3}, record=False) as graph:
+    with RigGraph(tmp_path, step_load_files(), plant_parameters={"duration": STEPS * 1e-3}, record=False) as graph:
         node = graph.monitor
         voltages: list[list[float]] = []
         node.create_subscription(ValveVoltage, topics.VOLTAGE_COMMAND, lambda m: voltages.append(list(m.voltage)),

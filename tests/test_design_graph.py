@@ -7,14 +7,18 @@ through the three node processes in lockstep, with the plant publishing no veloc
 
 from __future__ import annotations
 
+import pytest
+
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
+from hb_bag.bag import COMMAND, STATE, VOLTAGE
 from hb_common import qos, topics
-from hb_experiments.analysis import COMMAND, STATE, VOLTAGE
-from hb_experiments.comparison import CASES, DESIGNS
+from hb_analysis.cases import CASES, DESIGNS
 from hb_experiments.cross_check import cross_check
 from hb_experiments.processes import NodeProcess, ros_args
-from hb_experiments.step_load import config_files
+from hb_bringup.config_files import step_load_files
+
+pytestmark = pytest.mark.graph     # starts node processes over DDS
 
 STEPS = 300
 
@@ -22,7 +26,7 @@ STEPS = 300
 def test_output_feedback_design_over_dds_matches_the_core_loop(tmp_path):
     design = next(d for d in DESIGNS if d.name == "lqr_kalman")
     case = next(c for c in CASES if c.name == "step_noisy")
-    check = cross_check(tmp_path, config_files(), design, case, STEPS, publish_velocity=False)
+    check = cross_check(tmp_path, step_load_files(), design, case, STEPS, publish_velocity=False)
     state = check.series[STATE].values
     assert state.shape == (STEPS + 1, 4) and np.all(np.isnan(state[:, [1, 3]]))   # no velocity was sent
     assert set(check.relative_difference) == {STATE, COMMAND, VOLTAGE}
@@ -36,7 +40,7 @@ def test_design_requests_at_run_time_are_refused_with_a_reason_or_redesign(tmp_p
     def on_diagnostics(msg: DiagnosticArray) -> None:
         reports.extend({kv.key: kv.value for kv in s.values} for s in msg.status if s.name == "/sfc_controller")
     probe.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics, qos.DIAGNOSTICS)
-    with NodeProcess("hb_controller", "sfc_controller", ros_args(config_files()[:1]),
+    with NodeProcess("hb_controller", "sfc_controller", ros_args(step_load_files()[:1]),
                      log_path=tmp_path / "controller.log") as proc:
         def set_parameter(name: str, value):
             return probe.set_parameter("/sfc_controller", name, value, proc)

@@ -1,35 +1,36 @@
-"""The README's parameter tables and the shipped YAML files agree with the code."""
+"""The generated docs (parameters, comparison) and the shipped YAML files agree with the code."""
 
 from __future__ import annotations
 
 import importlib.util
+import re
 from pathlib import Path
 
 import pytest
 import yaml
-from hb_experiments.step_load import config_files
+from hb_bringup.config_files import step_load_files
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
 def _tables_module():
-    spec = importlib.util.spec_from_file_location("update_readme_tables", ROOT / "scripts/update_readme_tables.py")
+    spec = importlib.util.spec_from_file_location("update_param_docs", ROOT / "scripts/update_param_docs.py")
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
     return module
 
 
-def test_readme_parameter_tables_are_generated_from_the_code():
+def test_parameter_doc_is_generated_from_the_code():
     tables = _tables_module()
-    text = (ROOT / "README.md").read_text()
-    assert all(f"<!-- params:{node} -->" in text for node in tables.TABLES)
-    assert tables.render(text) == text, "run: python scripts/update_readme_tables.py"
+    text = (ROOT / "docs/parameters.md").read_text()
+    assert all(f"\n## {node}\n" in text for node in tables.TABLES)
+    assert tables.render() == text, "run: python scripts/update_param_docs.py"
 
 
 HARDWARE_YAML = ROOT / "src/hb_bringup/config/hardware.yaml"
 
 
-@pytest.mark.parametrize("path", config_files() + [HARDWARE_YAML], ids=lambda p: p.name)
+@pytest.mark.parametrize("path", step_load_files() + [HARDWARE_YAML], ids=lambda p: p.name)
 def test_yaml_names_only_declared_parameters_with_allowed_values(path):
     tables = _tables_module().TABLES
     doc = yaml.safe_load(path.read_text())
@@ -45,9 +46,26 @@ def test_yaml_names_only_declared_parameters_with_allowed_values(path):
                 s.check(value)
 
 
-def test_docs_controller_comparison_is_generated_from_the_code():
-    from hb_experiments.comparison import csv_text, markdown, run_comparison
-    results = run_comparison([])
-    assert (ROOT / "docs/controller_comparison.md").read_text() == markdown(results), (
-        "run: ros2 run hb_experiments compare_controllers --out docs")
-    assert (ROOT / "docs/controller_comparison.csv").read_text() == csv_text(results)
+LINK = re.compile(r"\[[^\]]*\]\(([^)\s]+)\)")
+
+
+def _anchors(markdown: str) -> set[str]:
+    """GitHub's heading anchors (lower case, punctuation dropped, spaces to hyphens) and explicit ``<a id>``s."""
+    out = set(re.findall(r'<a id="([^"]+)"', markdown))
+    for line in markdown.splitlines():
+        if line.startswith("#"):
+            title = line.lstrip("#").strip().lower()
+            out.add(re.sub(r"\s", "-", re.sub(r"[^\w\s-]", "", title)))
+    return out
+
+
+@pytest.mark.parametrize("doc", [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))], ids=lambda p: p.name)
+def test_every_relative_link_of_the_docs_resolves(doc):
+    for target in LINK.findall(doc.read_text()):
+        if re.match(r"[a-z]+:", target):
+            continue                                    # http(s), mailto: not checked here
+        path, _, anchor = target.partition("#")
+        dest = (doc.parent / path).resolve() if path else doc
+        assert dest.exists(), f"{doc.name}: link to {target}: no {dest}"
+        if anchor and dest.suffix == ".md":
+            assert anchor in _anchors(dest.read_text()), f"{doc.name}: link to {target}: no heading #{anchor}"

@@ -10,10 +10,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hb_experiments.reference import run_in_process
-from hb_experiments.step_load import config_files
+from hb_analysis.reference import run_in_process
+from hb_bringup.config_files import step_load_files
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+
+pytestmark = pytest.mark.graph     # starts node processes over DDS
 
 STEPS = 1000   # tests/conftest.py runs the 1 s experiment at 1 kHz
 
@@ -70,7 +72,7 @@ def test_shaft_recentred_within_1um_within_100ms_of_the_step(bag_messages):
 
 
 def test_lockstep_over_dds_reproduces_the_in_process_loop(bag_messages):
-    ref = run_in_process(config_files(), STEPS)
+    ref = run_in_process(step_load_files(), STEPS)
     d = _array(bag_messages["/bearing/state"], "displacement")
     v = _array(bag_messages["/bearing/state"], "velocity")
     state = np.column_stack([d[:, 0], v[:, 0], d[:, 1], v[:, 1]])

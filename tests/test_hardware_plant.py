@@ -37,6 +37,8 @@ from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, Paramet
 from rcl_interfaces.srv import SetParameters
 from rclpy.node import Node
 
+pytestmark = pytest.mark.graph     # starts node processes over DDS
+
 TIMEOUT = 30.0
 LINK_TIMEOUT = 0.05
 """50 ms, not the shipped 20 ms: on this loaded shared machine a process is now and then
@@ -294,7 +296,7 @@ def paced_loop_peak(files: list[Path]) -> float:
     displacements (or none, NaN, when the plant publishes none), controller, valve driver,
     each step with the voltage of the sample before (m)."""
     from hb_controller.config import CONTROLLER_PARAMETERS, controller_from_parameters
-    from hb_experiments.reference import node_parameters
+    from hb_analysis.reference import node_parameters
     from hb_plant.config import simulator_from_parameters
     from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS, RIG_EMULATOR_PARAMETERS
     from hb_plant.velocity_estimate import VelocityEstimator

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import pytest
+
 import time
 
 import rclpy
@@ -9,8 +11,10 @@ import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from hb_common import qos, topics
 from hb_experiments.processes import NodeProcess, ros_args
-from hb_experiments.step_load import config_files
+from hb_bringup.config_files import step_load_files
 from rclpy.node import Node
+
+pytestmark = pytest.mark.graph     # starts node processes over DDS
 
 
 def test_plant_first_then_controller_then_driver(tmp_path):
@@ -18,7 +22,7 @@ def test_plant_first_then_controller_then_driver(tmp_path):
     run.write_text(yaml.safe_dump({"sim_plant": {"ros__parameters": {"duration": 0.3, "timing_mode": "lockstep"}},
                                    "sfc_controller": {"ros__parameters": {"use_sim_time": True}},
                                    "valve_driver": {"ros__parameters": {"use_sim_time": True}}}))
-    files = [*config_files(), run]
+    files = [*step_load_files(), run]
     context = rclpy.Context()
     rclpy.init(context=context)
     node = Node("test_manual_start", context=context)

@@ -8,6 +8,8 @@ rosbags' AnyReader reads, holding everything received up to one second before th
 
 from __future__ import annotations
 
+import pytest
+
 import signal
 import subprocess
 import time
@@ -15,13 +17,15 @@ from pathlib import Path
 
 import numpy as np
 from hb_common import topics
-from hb_experiments.bag_recovery import recover_bag
+from hb_bag.recovery import recover_bag
 from hb_experiments.graph_run import RigGraph
 from hb_experiments.processes import NodeProcess, executable, ros_args
-from hb_experiments.step_load import config_files
+from hb_bringup.config_files import step_load_files
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 from rosbags.highlevel import AnyReader
+
+pytestmark = pytest.mark.graph     # starts node processes over DDS
 
 STEPS = 2500
 RIG = ["/bearing/state", "/bearing/recess_pressure", "/bearing/load", "/controller/pressure_command",
@@ -29,7 +33,7 @@ RIG = ["/bearing/state", "/bearing/recess_pressure", "/bearing/load", "/controll
 
 
 def _recorder(name: str, out: Path, logs: Path) -> NodeProcess:
-    return NodeProcess("hb_experiments", "bag_recorder",
+    return NodeProcess("hb_bag", "bag_recorder",
                        ros_args(parameters={"output": str(out), "use_sim_time": True}) + ["-r", f"__node:={name}"],
                        log_path=logs / f"{name}.log")
 
@@ -45,7 +49,7 @@ def _anyreader_counts(bag: Path) -> dict[str, int]:
 
 def test_recorder_processes_sigterm_complete_and_sigkill_recoverable(tmp_path):
     plant = {"duration": STEPS * 1e-3}
-    with RigGraph(tmp_path, config_files(), plant_parameters=plant, record=False) as graph:
+    with RigGraph(tmp_path, step_load_files(), plant_parameters=plant, record=False) as graph:
         keeper = _recorder("recorder_term", tmp_path / "term_bag", tmp_path / "logs").start()
         victim = _recorder("recorder_kill", tmp_path / "kill_bag", tmp_path / "logs").start()
         graph.processes += [keeper, victim]      # watched for failure while spinning
@@ -93,7 +97,7 @@ def test_recorder_processes_sigterm_complete_and_sigkill_recoverable(tmp_path):
     got = _anyreader_counts(recovered.path)
     assert got.get("/valve/voltage_command", 0) >= must_have, (got, must_have)
     assert got.get("/valve/voltage_command", 0) <= STEPS // 2 + 1 + 50
-    cli = subprocess.run([str(executable("hb_experiments", "bag_recover")), str(kill), "-o", str(tmp_path / "cli")],
+    cli = subprocess.run([str(executable("hb_bag", "bag_recover")), str(kill), "-o", str(tmp_path / "cli")],
                          capture_output=True, text=True, timeout=60)
     assert cli.returncode == 0 and "wrote" in cli.stdout, cli.stderr
     assert _anyreader_counts(tmp_path / "cli") == got
@@ -128,7 +132,7 @@ def test_recorder_matches_best_effort_and_transient_local_publishers(tmp_path):
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
     bag = tmp_path / "bag"
-    rec = NodeProcess("hb_experiments", "bag_recorder", ros_args(parameters={
+    rec = NodeProcess("hb_bag", "bag_recorder", ros_args(parameters={
         "output": str(bag), "topics": "[qos_test/best_effort, qos_test/latched]"}), log_path=tmp_path / "rec.log")
 
     def spin_until(done, what: str) -> None:

@@ -12,27 +12,31 @@
 
 from __future__ import annotations
 
+import pytest
+
 import json
 import subprocess
 
 import numpy as np
 import yaml
-from hb_experiments.bag import read_series
+from hb_bag.bag import read_series
 from hb_experiments.controller_replay import replay_controller
 from hb_experiments.graph_run import run_graph
 from hb_experiments.processes import executable
-from hb_experiments.reference import run_in_process
-from hb_experiments.report import experiment_of, report
-from hb_experiments.step_load import config_files
-from hb_experiments.valve_id_experiment import run_identification
-from hb_experiments.valve_report import identify, valve_data
+from hb_analysis.reference import run_in_process
+from hb_experiments.bag_report import experiment_of, report
+from hb_bringup.config_files import step_load_files
+from hb_experiments.valve_experiment import run_identification
+from hb_sysid.valve_report import identify, valve_data
 from hb_model.valve import PAPER_DENOMINATOR, PAPER_NUMERATOR_BAR_PER_V
+
+pytestmark = pytest.mark.graph     # starts node processes over DDS
 
 STEPS = 1000   # tests/conftest.py's step-load run
 
 
 def test_controller_in_the_loop_replay_reproduces_the_recorded_commands(step_run, tmp_path):
-    comparison = replay_controller(step_run.bag, tmp_path, config_files())
+    comparison = replay_controller(step_run.bag, tmp_path, step_load_files())
     for topic in ("/controller/pressure_command", "/valve/voltage_command"):
         c = comparison[topic]
         assert c["common_samples"] == c["recorded_samples"] == c["replayed_samples"] == STEPS + 1, c
@@ -43,17 +47,17 @@ def test_controller_in_the_loop_replay_reproduces_the_recorded_commands(step_run
 
 def test_a_recorded_load_drives_the_simulated_plant_through_the_same_run(step_run, tmp_path):
     table = tmp_path / "load.csv"
-    out = subprocess.run([str(executable("hb_experiments", "export_load")), str(step_run.bag), str(table)],
+    out = subprocess.run([str(executable("hb_bag", "export_load")), str(step_run.bag), str(table)],
                          capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
-    replayed = run_in_process(config_files(), STEPS, load_profile="recorded", load_file=str(table))
+    replayed = run_in_process(step_load_files(), STEPS, load_profile="recorded", load_file=str(table))
     recorded = read_series(step_run.bag)
     state = recorded["/bearing/state"].values
     assert np.abs(replayed.state - state).max() <= 1e-9 * np.abs(state).max()
     assert np.array_equal(replayed.load, recorded["/bearing/load"].values)
     assert replayed.load[:, 0].max() == 100.0
     # the same through the graph: the sim_plant process on the recorded load, no step parameters
-    run = run_graph(tmp_path / "graph", config_files(), STEPS, timeout=240.0, plant_parameters={
+    run = run_graph(tmp_path / "graph", step_load_files(), STEPS, timeout=240.0, plant_parameters={
         "load_profile": "recorded", "load_file": str(table), "load_magnitude": 0.0})
     again = read_series(run.bag)
     assert np.array_equal(again["/bearing/load"].values, recorded["/bearing/load"].values)
@@ -77,14 +81,14 @@ def test_prbs_identification_experiment_recovers_eq12_within_2_percent(tmp_path)
     params = yaml.safe_load((tmp_path / "report" / "identified_valve.yaml").read_text())["/**"]["ros__parameters"]
     assert np.allclose(params["valve_numerator"], fit.numerator_bar_per_v)
 
-    cli = subprocess.run([str(executable("hb_experiments", "identify_valve")), str(result.bag),
+    cli = subprocess.run([str(executable("hb_sysid", "identify_valve")), str(result.bag),
                           "--output-topic", "/bearing/nothing", "--out", str(tmp_path / "refused")],
                          capture_output=True, text=True, timeout=120)
     assert cli.returncode == 1 and "no topic /bearing/nothing" in cli.stderr, cli.stderr
 
 
 def test_report_of_a_closed_loop_bag_is_figure7_and_step_metrics(step_run, tmp_path):
-    out = subprocess.run([str(executable("hb_experiments", "report")), str(step_run.bag), "--out", str(tmp_path)],
+    out = subprocess.run([str(executable("hb_experiments", "bag_report")), str(step_run.bag), "--out", str(tmp_path)],
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     metrics = json.loads((tmp_path / "metrics.json").read_text())
@@ -111,7 +115,7 @@ def test_timed_replay_publishes_every_message_in_order_at_the_recorded_pace(step
         (time.monotonic(), m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)), qos.RIG_DATA)
     executor = rclpy.executors.SingleThreadedExecutor(context=context)
     executor.add_node(node)
-    replay = NodeProcess("hb_experiments", "bag_replay", ros_args(parameters={
+    replay = NodeProcess("hb_bag", "bag_replay", ros_args(parameters={
         "bag": str(step_run.bag), "mode": "timed", "rate": rate, "topics": "[bearing/state]"}),
         log_path=tmp_path / "bag_replay.log")
     try:

@@ -2,21 +2,25 @@
 
 from __future__ import annotations
 
+import pytest
+
 import subprocess
 
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from hb_common import qos, topics
 from hb_experiments.processes import NodeProcess, executable, ros_args
-from hb_experiments.step_load import config_files
+from hb_bringup.config_files import step_load_files
 from hb_msgs.msg import RecessPressure, ValveVoltage
 from hb_model.valve import ValveModel
+
+pytestmark = pytest.mark.graph     # starts node processes over DDS
 
 TIMEOUT = 30.0
 
 
 def test_watchdog_sends_safe_voltage_and_reports_error_then_recovers(tmp_path, probe):
-    files = config_files()[:1]
+    files = step_load_files()[:1]
     safe = ValveModel().voltage_for_pressure(1.5e6)
     voltages: list[list[float]] = []
     statuses: list[DiagnosticStatus] = []
@@ -48,7 +52,7 @@ def _start_with(tmp_path, package: str, name: str, values: dict) -> subprocess.C
     # A node's own YAML section outranks -p, so the bad values come in a last YAML file.
     overrides = tmp_path / f"{name}.yaml"
     overrides.write_text(yaml.safe_dump({name: {"ros__parameters": values}}))
-    return subprocess.run([str(executable(package, name)), *ros_args([*config_files()[:1], overrides])],
+    return subprocess.run([str(executable(package, name)), *ros_args([*step_load_files()[:1], overrides])],
                           capture_output=True, text=True, timeout=TIMEOUT)
 
 
@@ -68,7 +72,7 @@ def test_out_of_range_parameter_is_refused_at_start_up_naming_it(tmp_path):
 
 
 def test_out_of_range_parameter_is_refused_at_set_time_naming_it(tmp_path, probe):
-    with NodeProcess("hb_valve_driver", "valve_driver", ros_args(config_files()[:1]),
+    with NodeProcess("hb_valve_driver", "valve_driver", ros_args(step_load_files()[:1]),
                      log_path=tmp_path / "vd.log") as proc:
         refused = probe.set_parameter("/valve_driver", "watchdog_timeout", -1.0, proc)
         assert not refused.successful

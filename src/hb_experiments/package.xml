@@ -3,7 +3,7 @@
 <package format="3">
   <name>hb_experiments</name>
   <version>0.1.0</version>
-  <description>Experiments on the rig: bag recorder, step-load experiment runner, bag analysis and plots.</description>
+  <description>Experiment runners: rig nodes as processes, recorded; the step-load and valve experiments, controller replay, the DDS cross-check, bag reports.</description>
   <maintainer email="maintainers@hbrig.invalid">hbrig maintainers</maintainer>
   <license>Apache-2.0</license>
 
@@ -15,6 +15,9 @@
   <exec_depend>hb_controller</exec_depend>
   <exec_depend>hb_valve_driver</exec_depend>
   <exec_depend>hb_bringup</exec_depend>
+  <exec_depend>hb_bag</exec_depend>
+  <exec_depend>hb_sysid</exec_depend>
+  <exec_depend>hb_analysis</exec_depend>
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>

@@ -22,14 +22,13 @@ import numpy as np
 import yaml
 from hb_common import topics
 
-from hb_experiments.analysis import COMMAND, VOLTAGE, unique_by_stamp
-from hb_experiments.bag import BagError, Series, read_series
+from hb_bag.bag import COMMAND, VOLTAGE, BagError, Series, read_series, unique_by_stamp
 from hb_experiments.graph_run import RigGraph, RunFailed
-from hb_experiments.replay import load_recording
-from hb_experiments.step_load import config_files
+from hb_bag.replay import load_recording
+from hb_bringup.config_files import step_load_files
 
 REPLAY_NODES = (("hb_controller", "sfc_controller"), ("hb_valve_driver", "valve_driver"),
-                ("hb_experiments", "bag_replay"))
+                ("hb_bag", "bag_replay"))
 REPLAY_RECORD = (topics.PRESSURE_COMMAND, topics.VOLTAGE_COMMAND, topics.CLOCK, topics.DIAGNOSTICS)
 
 
@@ -79,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     out = args.out or Path("runs") / (datetime.now().strftime("%Y%m%d-%H%M%S") + "-replay")
     try:
-        comparison = replay_controller(args.bag, out, config_files() + args.params_file)
+        comparison = replay_controller(args.bag, out, step_load_files() + args.params_file)
     except (BagError, RunFailed) as err:
         print(f"controller_replay: FAILED: {err}", file=sys.stderr)
         return 1

@@ -15,11 +15,10 @@ from typing import Sequence
 import numpy as np
 import yaml
 
-from hb_experiments.analysis import COMMAND, STATE, VOLTAGE
-from hb_experiments.bag import Series, read_series
-from hb_experiments.comparison import Case, Design
+from hb_bag.bag import COMMAND, STATE, VOLTAGE, Series, read_series
+from hb_analysis.cases import CASES, DESIGNS, Case, Design
 from hb_experiments.graph_run import run_graph
-from hb_experiments.reference import LoopRecord, run_in_process
+from hb_analysis.reference import LoopRecord, run_in_process
 
 
 @dataclass
@@ -60,3 +59,29 @@ def cross_check(out_dir: Path, files: Sequence[Path], design: Design, case: Case
         diff[topic] = (float(np.abs(got - want).max() / np.abs(want).max()) if got.shape == want.shape
                        else float("inf"))
     return CrossCheck(result.bag, series, ref, diff)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``ros2 run hb_experiments dds_cross_check DESIGN:CASE``: one comparison pair over DDS vs in process."""
+    import argparse
+
+    from hb_analysis.comparison import select
+
+    parser = argparse.ArgumentParser(prog="dds_cross_check", description=__doc__.split("\n\n")[0])
+    parser.add_argument("pair", metavar="DESIGN:CASE", help="a design and a case of the comparison, "
+                        "e.g. lqr_kalman:step_noisy")
+    parser.add_argument("--out", type=Path, default=Path("dds_check"), help="output folder (default: dds_check)")
+    parser.add_argument("--params-file", type=Path, action="append", default=[],
+                        help="parameter YAML the nodes would get (default: the nodes' defaults)")
+    args = parser.parse_args(argv)
+    name, _, case_name = args.pair.partition(":")
+    design, case = select(DESIGNS, [name], "design")[0], select(CASES, [case_name], "case")[0]
+    check = cross_check(args.out, args.params_file, design, case, case.steps,
+                        publish_velocity=design.controller.get("state_source") != "estimated")
+    print(f"DDS cross-check {design.name} on {case.name}: bag {check.bag}; largest relative difference "
+          + ", ".join(f"{t} {d:.3g}" for t, d in check.relative_difference.items()))
+    return 0 if check.worst <= 1e-9 else 1
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

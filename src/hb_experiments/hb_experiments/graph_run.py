@@ -28,7 +28,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
-from hb_experiments.bag_recorder_node import DEFAULT_TOPICS, BagRecorder
+from hb_bag.recorder_node import DEFAULT_TOPICS, BagRecorder
 from hb_experiments.processes import NodeFailed, NodeProcess, ros_args
 
 RIG_NODES = (("hb_controller", "sfc_controller"), ("hb_valve_driver", "valve_driver"), ("hb_plant", "sim_plant"))

@@ -13,19 +13,13 @@ import sys
 from datetime import datetime
 from pathlib import Path
 
-from ament_index_python.packages import get_package_share_directory
+from hb_bringup.config_files import step_load_files
+from hb_common.param_files import node_parameters
 from hb_plant.config import PLANT_PARAMETERS
 
-from hb_experiments.analysis import plot_step_run, step_metrics, write_metrics
-from hb_experiments.bag import read_series
+from hb_analysis.step_metrics import plot_step_run, step_metrics, write_metrics
+from hb_bag.bag import read_series
 from hb_experiments.graph_run import RunFailed, run_graph
-from hb_common.param_files import node_parameters
-
-
-def config_files() -> list[Path]:
-    """rig.yaml (hb_bringup), then step_load.yaml (hb_experiments), as installed."""
-    return [Path(get_package_share_directory("hb_bringup")) / "config" / "rig.yaml",
-            Path(get_package_share_directory("hb_experiments")) / "config" / "step_load.yaml"]
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -36,7 +30,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--timeout", type=float, default=300.0, help="wall-time limit of the run (s)")
     args = parser.parse_args(argv)
 
-    files = config_files() + args.params_file
+    files = step_load_files() + args.params_file
     settings = node_parameters(files, "sim_plant", PLANT_PARAMETERS)
     steps = round(settings["duration"] / settings["control_period"])
     out = args.runs_dir / datetime.now().strftime("%Y%m%d-%H%M%S")

@@ -198,7 +198,7 @@ class RecordedLoad:
     ``load_file`` is a CSV table with the columns ``t_s, W_N, theta_rad`` (a header line
     starting with '#' or a letter is skipped), times strictly increasing; before the
     first time the load is zero, after the last the last value holds. ``ros2 run
-    hb_experiments export_load <bag>`` writes such a table from a recorded run's
+    hb_bag export_load <bag>`` writes such a table from a recorded run's
     /bearing/load, so a run can be repeated under the load another run saw.
     """
 

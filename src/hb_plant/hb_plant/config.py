@@ -58,7 +58,7 @@ PLANT_PARAMETERS = SHARED_PARAMETERS + (
               "publish the shaft velocity in /bearing/state; false leaves it empty, as on the real rig, "
               "whose sensors measure displacement only (the controller then needs state_source: estimated)"),
     ParamSpec("load_file", "", "load table of the 'recorded' profile: CSV t_s,W_N,theta_rad "
-                               "(hb_experiments export_load writes one from a bag)"),
+                               "(hb_bag export_load writes one from a bag)"),
 )
 
 

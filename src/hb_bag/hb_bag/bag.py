@@ -1,0 +1,166 @@
+"""rosbag2 bags of the rig: types, writing raw CDR, reading back to arrays (no ROS import).
+
+Bags are MCAP with rosbag2 metadata version 9 (what ``ros2 bag info/play`` read on
+Jazzy and newer), written and read with rosbags. The hb_msgs definitions are taken
+from the installed ``share/hb_msgs/msg/*.msg``, the standard ones from rosbags' Kilted
+type store, so the bag carries every definition a reader needs.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from types import TracebackType
+from typing import Sequence
+
+import numpy as np
+from ament_index_python.packages import get_package_share_directory
+from hb_common import topics
+from numpy.typing import NDArray
+from rosbags.rosbag2 import Reader, StoragePlugin, Writer
+from rosbags.typesys import Stores, get_typestore, get_types_from_msg
+from rosbags.typesys.store import Typestore
+
+NS_PER_S = 1_000_000_000
+
+# The rig topics as a bag in the root namespace names them.
+STATE, PRESSURE, LOAD = (f"/{t}" for t in (topics.STATE, topics.RECESS_PRESSURE, topics.LOAD))
+COMMAND, VOLTAGE = (f"/{t}" for t in (topics.PRESSURE_COMMAND, topics.VOLTAGE_COMMAND))
+
+
+class BagError(ValueError):
+    """A bag that cannot be written or read as asked."""
+
+
+def rig_typestore() -> Typestore:
+    """Kilted's standard types plus hb_msgs, read from its installed .msg files."""
+    store = get_typestore(Stores.ROS2_KILTED)
+    msg_dir = Path(get_package_share_directory("hb_msgs")) / "msg"
+    types = {}
+    for path in sorted(msg_dir.glob("*.msg")):
+        types.update(get_types_from_msg(path.read_text(), f"hb_msgs/msg/{path.stem}"))
+    store.register(types)
+    return store
+
+
+class BagWriter:
+    """Writes raw CDR messages to an MCAP bag; a context manager.
+
+    Args:
+        path: the bag directory to create (must not exist).
+        connections: (topic, msgtype) pairs, e.g. ("/bearing/state", "hb_msgs/msg/ShaftState").
+        typestore: where the definitions come from (default: ``rig_typestore()``).
+    """
+
+    def __init__(self, path: Path | str, connections: list[tuple[str, str]],
+                 typestore: Typestore | None = None) -> None:
+        self.path = Path(path)
+        if self.path.exists():
+            raise BagError(f"{self.path} exists already, not overwriting.")
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self._store = typestore or rig_typestore()
+        self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self._writer.open()
+        self._connections: dict[str, object] = {}
+        self.counts: dict[str, int] = {}
+        self.closed = False
+        for topic, msgtype in connections:
+            self.add_connection(topic, msgtype)
+
+    def add_connection(self, topic: str, msgtype: str, offered_qos: Sequence[object] = ()) -> None:
+        """Add a topic (its definition from the type store) before writing to it.
+
+        Args:
+            topic: resolved topic name.
+            msgtype: e.g. "hb_msgs/msg/ShaftState".
+            offered_qos: rosbags ``Qos`` profiles of its publishers, stored in the metadata.
+
+        Raises:
+            BagError: the type store does not know ``msgtype``.
+        """
+        if msgtype not in self._store.fielddefs:
+            raise BagError(f"{self.path}: no message definition for {msgtype} (topic {topic})")
+        self._connections[topic] = self._writer.add_connection(
+            topic, msgtype, typestore=self._store, offered_qos_profiles=list(offered_qos))  # type: ignore[arg-type]
+        self.counts[topic] = 0
+
+    def write(self, topic: str, timestamp_ns: int, cdr: bytes) -> None:
+        self._writer.write(self._connections[topic], timestamp_ns, cdr)  # type: ignore[arg-type]
+        self.counts[topic] += 1
+
+    def set_custom_data(self, key: str, value: str) -> None:
+        """A string stored in metadata.yaml's ``custom_data`` (e.g. the experiment's parameters)."""
+        self._writer.set_custom_data(key, value)
+
+    def flush(self) -> None:
+        """Put every message written so far into the file as a complete MCAP chunk.
+
+        rosbags closes a chunk only at 1 MiB; the recorder calls this periodically so a
+        killed process leaves at most one period of messages unwritten (``bag_recovery``
+        rebuilds a bag from the chunks). Uses the MCAP storage's ``close_chunk``
+        (rosbags is pinned in requirements.txt).
+        """
+        storage = self._writer.storage
+        if storage is None or self.closed:
+            return
+        if storage.chunk.bio.tell():  # type: ignore[attr-defined]
+            storage.close_chunk()  # type: ignore[attr-defined]
+        storage.bio.flush()  # type: ignore[attr-defined]
+
+    def close(self) -> None:
+        if not self.closed:
+            self.closed = True
+            self._writer.close()
+
+    def __enter__(self) -> BagWriter:
+        return self
+
+    def __exit__(self, exc_type: type[BaseException] | None, exc: BaseException | None,
+                 tb: TracebackType | None) -> None:
+        self.close()
+
+
+@dataclass
+class Series:
+    """One topic's messages as arrays: header stamps (s) and the message fields."""
+
+    stamp: NDArray[np.float64]
+    values: NDArray[np.float64]
+
+
+def read_series(path: Path | str, typestore: Typestore | None = None) -> dict[str, Series]:
+    """Read the rig topics of a bag into arrays keyed by topic (header stamps, in s).
+
+    /bearing/state values are [delta_x, v_x, delta_y, v_y] (v NaN where the plant publishes
+    no velocity); pressure topics [P1..P4];
+    /valve/voltage_command [V1..V4]; /bearing/load [W, theta]. Other topics are skipped.
+
+    Raises:
+        BagError: the bag cannot be read.
+    """
+    store = typestore or rig_typestore()
+    extract = {
+        "hb_msgs/msg/ShaftState": lambda m: [m.displacement[0], *(m.velocity[:1] if len(m.velocity) else [np.nan]),
+                                             m.displacement[1], *(m.velocity[1:2] if len(m.velocity) else [np.nan])],
+        "hb_msgs/msg/RecessPressure": lambda m: list(m.pressure),
+        "hb_msgs/msg/ValveVoltage": lambda m: list(m.voltage),
+        "hb_msgs/msg/BearingLoad": lambda m: [m.magnitude, m.angle],
+    }
+    rows: dict[str, tuple[list[float], list[list[float]]]] = {}
+    try:
+        with Reader(path) as reader:
+            conns = [c for c in reader.connections if c.msgtype in extract]
+            for conn, _, raw in reader.messages(connections=conns):
+                msg = store.deserialize_cdr(raw, conn.msgtype)
+                stamps, values = rows.setdefault(conn.topic, ([], []))
+                stamps.append(msg.header.stamp.sec + msg.header.stamp.nanosec / NS_PER_S)
+                values.append(extract[conn.msgtype](msg))
+    except Exception as err:  # rosbags raises several types; say which bag failed
+        raise BagError(f"{path}: cannot read bag: {err}") from err
+    return {topic: Series(np.asarray(s), np.asarray(v, dtype=float)) for topic, (s, v) in rows.items()}
+
+
+def unique_by_stamp(s: Series) -> Series:
+    """Keep the first message of each stamp (a resent lockstep sample appears twice)."""
+    _, idx = np.unique(s.stamp, return_index=True)
+    return Series(s.stamp[idx], s.values[idx])

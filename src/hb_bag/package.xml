@@ -1,0 +1,20 @@
+<?xml version="1.0"?>
+<?xml-model href="http://download.ros.org/schema/package_format3.xsd" schematypens="http://www.w3.org/2001/XMLSchema"?>
+<package format="3">
+  <name>hb_bag</name>
+  <version>0.1.0</version>
+  <description>Bags of the rig: MCAP writer/reader, the bag recorder node, QoS matching, recovery, replay.</description>
+  <maintainer email="maintainers@hbrig.invalid">hbrig maintainers</maintainer>
+  <license>Apache-2.0</license>
+
+  <exec_depend>rclpy</exec_depend>
+  <exec_depend>hb_msgs</exec_depend>
+  <exec_depend>hb_common</exec_depend>
+  <exec_depend>hb_model</exec_depend>
+  <exec_depend>rosgraph_msgs</exec_depend>
+  <exec_depend>diagnostic_msgs</exec_depend>
+
+  <export>
+    <build_type>ament_python</build_type>
+  </export>
+</package>
