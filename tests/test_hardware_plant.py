@@ -83,6 +83,7 @@ class Operator:
         self.executor.add_node(self.node)
         self.status: dict[str, dict[str, str]] = {}
         self.states = 0
+        self.last_state_ns: int | None = None
         self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diagnostics, qos.DIAGNOSTICS)
         self.node.create_subscription(ShaftState, topics.STATE, self.on_state, qos.RIG_DATA)
         self.pub = self.node.create_publisher(ValveVoltage, topics.VOLTAGE_COMMAND, qos.RIG_DATA)
@@ -96,12 +97,14 @@ class Operator:
             self.status[s.name] = {"message": s.message, "level": int.from_bytes(s.level, "little"),
                                    **{kv.key: kv.value for kv in s.values}}
 
-    def on_state(self, _: ShaftState) -> None:
+    def on_state(self, msg: ShaftState) -> None:
         self.states += 1
+        self.last_state_ns = messages.stamp_to_ns(msg.header.stamp)
 
     def send_command(self) -> None:
-        if self.command is not None:
-            self.pub.publish(messages.voltage_msg(self.node.get_clock().now().nanoseconds, np.array(self.command)))
+        """The command answers the newest sample, as the controller's does (the plant forwards no other)."""
+        if self.command is not None and self.last_state_ns is not None:
+            self.pub.publish(messages.voltage_msg(self.last_state_ns, np.array(self.command)))
 
     def value(self, node: str, key: str):
         return self.status.get(node, {}).get(key)

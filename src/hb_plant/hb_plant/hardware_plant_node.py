@@ -38,7 +38,7 @@ from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackRet
 
 from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS
 from hb_plant.io_link import UdpEndpoint
-from hb_plant.target_session import Sample, TargetSession
+from hb_plant.target_session import REJECT_WARN_HOLD_NS, Sample, TargetSession
 from hb_plant.timing import CycleTimer
 
 SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
@@ -95,7 +95,7 @@ class HardwarePlant(LifecycleNode):
         if not self.session.link.up(time.monotonic_ns()):
             self.get_logger().error("activate refused: no datagram from the target within link_timeout")
             return FAILURE
-        self.session.gate.arm()
+        self.session.arm()
         self.fault = ""
         self._deactivate_requested = False
         self.get_logger().info("active: forwarding valve commands")
@@ -158,15 +158,15 @@ class HardwarePlant(LifecycleNode):
             self.dropped.drop(why)
         else:
             self.timing.answered(stamp_ns)
-        self.session.gate.command(v, now)
-        if v is None or self.session.gate.armed:
+        taken = self.session.command(v, stamp_ns, now)
+        if taken and self.session.gate.armed:
             self.send_command(now, stamp_ns)
 
     # -- the I/O thread -----------------------------------------------------------------
-    def publish_sample(self, s: Sample) -> None:
+    def publish_sample(self, s: Sample, received_ns: int) -> None:
         stamp_ns = self.get_clock().now().nanoseconds
         self.timing.published(stamp_ns)
-        self.session.note_published(stamp_ns, s.sequence)
+        self.session.note_published(stamp_ns, s.sequence, received_ns)
         if self.p["load_cell"]:
             self.pub_load.publish(messages.load_msg(stamp_ns, s.load))
         self.pub_pressure.publish(messages.pressure_msg(stamp_ns, s.pressure))
@@ -195,7 +195,7 @@ class HardwarePlant(LifecycleNode):
                 got = endpoint.receive(0.0)
             if newest is not None:
                 try:
-                    self.publish_sample(newest)
+                    self.publish_sample(newest, now)
                 except RCLError:
                     if self.context.ok():
                         raise
@@ -241,6 +241,7 @@ class HardwarePlant(LifecycleNode):
             **{f"rejected_{k.replace(' ', '_')}": n for k, n in f.rejected.items()},
             "last_reject_reason": f.last_reason or "-", "link_losses": s.link_losses,
             "armed": s.gate.armed, "safe_reason": s.safe_reason or "-", "clamped_commands": s.gate.clamped,
+            **{f"commands_refused_{k}": n for k, n in s.refused.items()},
             "fault": self.fault or "-", "commands_heard": self.commands_heard, **self.dropped.values("voltage"),
             # only the latency part: the host runs no cycle of its own, the target sets the pace
             **{k: v for k, v in self.timing.summary().items() if k.startswith("latency") or k == "answered"}}
@@ -253,7 +254,8 @@ class HardwarePlant(LifecycleNode):
             return level, "link down: no datagram from the target, safe voltages", values
         if state == "active" and s.safe_reason in ("stale command", "invalid command"):
             return ERROR, f"{s.safe_reason}: safe voltages", values
-        level = WARN if (f.rejected_total or self.dropped.total) else OK
+        recent_reject = s.last_reject_ns is not None and now - s.last_reject_ns < REJECT_WARN_HOLD_NS
+        level = WARN if (recent_reject or self.dropped.total) else OK
         if state == "active":
             return level, "active: forwarding valve commands", values
         return level, f"{state}: sensors published, outputs safe", values

@@ -2,8 +2,8 @@
 
 Layout version 1, fixed length, little-endian (the byte order of x86 and ARM targets;
 choose "little endian" in the target's byte pack/unpack blocks). Every field is at a
-fixed offset; the README's "The I/O target link" section documents the same tables
-(and what the target model must do with them).
+fixed offset; docs/io_target_protocol.md is the specification (the same tables, and what
+each end must do with them).
 
 Measurement datagram, target -> host, 88 bytes, once per sample:
 
@@ -121,10 +121,16 @@ def encode_measurement(m: RawMeasurement) -> bytes:
                                             m.sequence % SEQUENCE_MODULUS, m.target_time_ns, *channels))
 
 
+def _check_flags(flags: int, known: int, what: str) -> None:
+    if flags & ~known:
+        raise LayoutError(f"{what} datagram has undefined flag bits 0x{flags & ~known:04x}")
+
+
 def decode_measurement(data: bytes) -> RawMeasurement:
-    """Raises LayoutError: wrong length, magic, version or CRC."""
+    """Raises LayoutError: wrong length, magic, version or CRC, or undefined flag bits."""
     _check_frame(data, MEASUREMENT_SIZE, MEASUREMENT_MAGIC, "measurement")
     _, _, flags, seq, t_ns, *ch = _MEASUREMENT_BODY.unpack_from(data)
+    _check_flags(flags, FLAG_LOAD_CELL | FLAG_TARGET_ARMED, "measurement")
     c = np.asarray(ch, dtype=float)
     return RawMeasurement(sequence=seq, target_time_ns=t_ns, displacement=c[:N_DISPLACEMENT],
                           pressure=c[N_DISPLACEMENT:N_DISPLACEMENT + N_PRESSURE],
@@ -141,9 +147,12 @@ def encode_command(c: Command) -> bytes:
 
 
 def decode_command(data: bytes) -> Command:
-    """Raises LayoutError: wrong length, magic, version or CRC."""
+    """Raises LayoutError: wrong length, magic, version or CRC, undefined flag bits or a non-zero reserved field."""
     _check_frame(data, COMMAND_SIZE, COMMAND_MAGIC, "command")
-    _, _, flags, seq, answers, *v, _ = _COMMAND_BODY.unpack_from(data)
+    _, _, flags, seq, answers, *v, reserved = _COMMAND_BODY.unpack_from(data)
+    _check_flags(flags, FLAG_ARMED, "command")
+    if reserved:
+        raise LayoutError(f"command datagram has reserved field {reserved}, expected 0")
     return Command(sequence=seq, answers=answers, voltage=np.asarray(v, dtype=float), armed=bool(flags & FLAG_ARMED))
 
 

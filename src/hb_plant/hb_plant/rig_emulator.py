@@ -27,7 +27,8 @@ from numpy.typing import NDArray
 
 from hb_plant.calibration import SensorCalibration, calibration_from_parameters
 from hb_plant.config import simulator_from_parameters, step_count
-from hb_plant.io_layout import (N_DISPLACEMENT, N_PRESSURE, RawMeasurement, decode_command, encode_measurement)
+from hb_plant.io_layout import (N_DISPLACEMENT, N_PRESSURE, RawMeasurement, decode_command, encode_measurement,
+                                sequence_gap)
 from hb_plant.io_link import Address, DatagramFilter, UdpEndpoint
 from hb_plant.simulator import BearingSimulator
 from hb_plant.timing import CycleTimer
@@ -118,6 +119,8 @@ class TargetFigures:
     commands: int = 0
     armed_commands: int = 0
     watchdog_trips: int = 0
+    stale_answers: int = 0
+    """armed commands answering a sample more than the watchdog timeout old, applied as disarmed"""
     max_voltage: float = -np.inf
     min_voltage: float = np.inf
     fault_began_ns: int | None = None
@@ -202,6 +205,10 @@ class RigEmulator:
             if got is None:
                 continue
             now = time.monotonic_ns()
+            with self._lock:
+                silent = self._last_command_ns is None or now - self._last_command_ns > self.command_timeout_ns
+            if silent:
+                self.commands.restart()     # resynchronise: after the watchdog timeout any sequence is taken
             command = self.commands.accept(*got)
             if command is None:
                 continue
@@ -217,7 +224,10 @@ class RigEmulator:
                     f.armed_commands += 1
                 elif f.fault_began_ns is not None and f.first_safe_after_fault_ns is None:
                     f.first_safe_after_fault_ns = now
-                if command.armed and np.all(np.isfinite(v)):
+                behind = sequence_gap((self._sequence - 1) % 2**32, command.answers)
+                stale = command.armed and behind * self.period_ns > self.command_timeout_ns
+                f.stale_answers += stale
+                if command.armed and not stale and np.all(np.isfinite(v)):
                     self._held, self._held_armed = v, True
                 else:
                     self._held, self._held_armed = self.safe_voltage.copy(), False
@@ -319,6 +329,7 @@ class RigEmulator:
                 "pacing": "answer" if self.pacing_answer else "realtime",
                 "unanswered_cycles": self.unanswered_cycles, "emulated_time": f"{self.sim.time:.6f}",
                 "commands": f.commands, "armed_commands": f.armed_commands, "watchdog_trips": f.watchdog_trips,
+                "stale_answers": f.stale_answers,
                 "commands_rejected": self.commands.rejected_total,
                 "command_voltage_min": f.min_voltage, "command_voltage_max": f.max_voltage,
                 "fault": self.faults.settings.kind, "faults_injected": self.faults.injected,

@@ -9,7 +9,10 @@ When commands go out: while armed and forwarding, one datagram per valve command
 as soon as it arrives and answering the sample whose stamp it carries (so the target
 sees the true loop latency); while the outputs are held safe, one safe datagram per
 sample received (and once per period while the link is silent), which keeps the
-target's own watchdog fed.
+target's own watchdog fed. A valve command is forwarded only if the sample it answers
+was taken after activation, is newer than the one the last forwarded command answered,
+and is not older than ``command_timeout`` (docs/io_target_protocol.md, "What the host
+does"): a queued or late command never reaches the valves.
 """
 
 from __future__ import annotations
@@ -24,10 +27,13 @@ from numpy.typing import NDArray
 
 from hb_plant.calibration import calibration_from_parameters
 from hb_plant.hardware_config import safe_voltage, voltage_limits
-from hb_plant.io_layout import Command, RawMeasurement, decode_measurement, encode_command
+from hb_plant.io_layout import Command, RawMeasurement, decode_measurement, encode_command, sequence_newer
 from hb_plant.io_link import Address, DatagramFilter, LinkMonitor
 from hb_plant.output_gate import OutputGate
 from hb_plant.velocity_estimate import VelocityEstimator
+
+REJECT_WARN_HOLD_NS = 1_000_000_000
+"""/diagnostics stays WARN this long after the last rejected datagram (docs/io_target_protocol.md)."""
 
 
 @dataclass(frozen=True)
@@ -63,13 +69,24 @@ class TargetSession:
         self.link_losses = 0
         self._was_up = False
         self._command_sequence = 0
-        self._sequence_of_stamp: dict[int, int] = {}
+        self._sample_of_stamp: dict[int, tuple[int, int]] = {}
+        """published stamp -> (sequence, steady-clock receive time) of the sample, the last 1000"""
+        self._last_answered: int | None = None
+        """sequence of the sample the last forwarded command answered (or the newest at arming)"""
+        self.refused: dict[str, int] = {"unknown_sample": 0, "out_of_order": 0, "stale_sample": 0}
+        """valve commands not forwarded, by reason"""
+        self.last_reject_ns: int | None = None
         self._lock = threading.Lock()
 
     def on_datagram(self, data: bytes, source: Address, now_ns: int) -> Sample | None:
         """The SI sample of an accepted datagram received at ``now_ns`` (steady clock); None if rejected."""
+        if not self.link.up(now_ns):
+            self.filter.restart()           # resynchronise: a restarted target counts afresh
+        rejected = self.filter.rejected_total
         raw = self.filter.accept(data, source)
         if raw is None:
+            if self.filter.rejected_total != rejected:
+                self.last_reject_ns = now_ns
             return None
         if not self.link.up(now_ns):
             self.velocity.reset()           # no derivative across a gap in the link
@@ -91,12 +108,49 @@ class TargetSession:
             self.link_losses += 1
         return lost
 
-    def note_published(self, stamp_ns: int, sequence: int) -> None:
-        """The sample ``sequence`` went out stamped ``stamp_ns``: a command with that stamp answers it."""
+    def note_published(self, stamp_ns: int, sequence: int, received_ns: int) -> None:
+        """The sample ``sequence``, received at ``received_ns`` (steady clock), went out stamped
+        ``stamp_ns``: a command with that stamp answers it."""
         with self._lock:
-            self._sequence_of_stamp[stamp_ns] = sequence
-            if len(self._sequence_of_stamp) > 1000:
-                self._sequence_of_stamp.pop(next(iter(self._sequence_of_stamp)))
+            self._sample_of_stamp[stamp_ns] = (sequence, received_ns)
+            if len(self._sample_of_stamp) > 1000:
+                self._sample_of_stamp.pop(next(iter(self._sample_of_stamp)))
+
+    def arm(self) -> None:
+        """Forward commands from now on, but only those answering samples published after this."""
+        with self._lock:
+            self._last_answered = self.filter.last_sequence
+            self.gate.arm()
+
+    def command(self, voltage: NDArray[np.float64] | None, stamp_ns: int, now_ns: int) -> bool:
+        """A valve command stamped ``stamp_ns`` arrived at ``now_ns``: hand it to the gate if it may be forwarded.
+
+        An invalid command (None) goes to the gate at once (safe at once). A valid one is
+        refused, and counted by reason, if no published sample has its stamp, if that sample
+        is not newer than the one the last forwarded command answered (a queued or reordered
+        command), or if the sample is older than the command timeout. The gate's freshness
+        clock is the sample's receive time, so a command ages with the sample it answers.
+
+        Returns:
+            True if the gate took the command (the caller sends it while armed).
+        """
+        if voltage is None:
+            self.gate.command(None, now_ns)
+            return True
+        with self._lock:
+            sample = self._sample_of_stamp.get(stamp_ns)
+            if sample is None:
+                reason = "unknown_sample"
+            elif self._last_answered is not None and not sequence_newer(sample[0], self._last_answered):
+                reason = "out_of_order"
+            elif now_ns - sample[1] > self.gate.command_timeout_ns:
+                reason = "stale_sample"
+            else:
+                self._last_answered = sample[0]
+                self.gate.command(voltage, sample[1])
+                return True
+            self.refused[reason] += 1
+            return False
 
     def command_datagram(self, now_ns: int, stamp_ns: int | None = None) -> bytes:
         """The next command datagram: gated voltages, answering the sample stamped ``stamp_ns``
@@ -104,9 +158,8 @@ class TargetSession:
         voltage, armed, reason = self.gate.output(now_ns, link_up=self.link.up(now_ns))
         with self._lock:
             self._command_sequence += 1
-            answers = self._sequence_of_stamp.pop(stamp_ns, None) if stamp_ns is not None else None
-            if answers is None:
-                answers = self.filter.last_sequence or 0
+            sample = self._sample_of_stamp.get(stamp_ns) if stamp_ns is not None else None
+            answers = sample[0] if sample is not None else (self.filter.last_sequence or 0)
             self.safe_reason = reason
             return encode_command(Command(sequence=self._command_sequence, answers=answers, voltage=voltage,
                                           armed=armed))

@@ -157,3 +157,58 @@ def test_session_calibrates_and_answers_the_last_sample():
     assert c.answers == 3 and not c.armed and np.allclose(c.voltage, safe)
     assert session.on_datagram(encode_measurement(sample(4)), ("10.0.0.9", 40000), 2) is None
     assert not session.check_link(3) and session.check_link(3 + 20_000_000)
+
+
+def test_undefined_flag_bits_and_a_non_zero_reserved_field_are_layout_errors():
+    good = encode_command(Command(sequence=1, answers=0, voltage=np.full(4, 3.0), armed=True))
+    body = bytearray(good[:-4])
+    body[6] |= 0x04                                             # an undefined command flag
+    with pytest.raises(LayoutError, match="undefined flag bits"):
+        decode_command(bytes(body) + zlib.crc32(bytes(body)).to_bytes(4, "little"))
+    body = bytearray(good[:-4])
+    body[48] = 1                                                # reserved, not 0
+    with pytest.raises(LayoutError, match="reserved field 1"):
+        decode_command(bytes(body) + zlib.crc32(bytes(body)).to_bytes(4, "little"))
+    body = bytearray(encode_measurement(sample(1))[:-4])
+    body[6] |= 0x80
+    with pytest.raises(LayoutError, match="undefined flag bits"):
+        decode_measurement(bytes(body) + zlib.crc32(bytes(body)).to_bytes(4, "little"))
+
+
+def test_session_resynchronises_after_a_link_loss_and_stamps_rejections():
+    session = TargetSession(defaults(HARDWARE_PLANT_PARAMETERS))
+    src = ("127.0.0.1", 40000)
+    assert session.on_datagram(encode_measurement(sample(1000)), src, 0) is not None
+    assert session.on_datagram(encode_measurement(sample(5)), src, 1_000_000) is None      # older: rejected
+    assert session.last_reject_ns == 1_000_000
+    lost_at = 1_000_000 + 20_000_000                                                      # link_timeout 20 ms
+    assert session.on_datagram(encode_measurement(sample(5)), src, lost_at) is not None   # restarted target
+    assert session.filter.last_sequence == 5
+
+
+def test_session_forwards_only_fresh_in_order_commands_answering_samples_after_arming():
+    session = TargetSession(defaults(HARDWARE_PLANT_PARAMETERS, command_timeout=0.05))
+    src, ms = ("127.0.0.1", 40000), 1_000_000
+    v = np.full(4, 4.0)
+
+    def publish(seq: int, t: int) -> int:
+        assert session.on_datagram(encode_measurement(sample(seq)), src, t) is not None
+        session.note_published(t, seq, t)           # stamp = receive time, as the node does
+        return t
+
+    before = publish(1, 0)
+    session.arm()
+    assert not session.command(v, before, 1 * ms)                  # answers a sample from before arming
+    assert session.refused["out_of_order"] == 1
+    assert not session.command(v, 12345, 1 * ms)                   # no sample has that stamp
+    s2, s3 = publish(2, 1 * ms), publish(3, 2 * ms)
+    assert session.command(v, s3, 3 * ms)
+    assert decode_command(session.command_datagram(3 * ms, s3)).armed
+    assert not session.command(v, s2, 4 * ms)                      # overtaken by a newer one
+    s4 = publish(4, 5 * ms)
+    assert not session.command(v, s4, 5 * ms + 50 * ms + 1)        # its sample is older than command_timeout
+    assert session.refused == {"unknown_sample": 1, "out_of_order": 2, "stale_sample": 1}
+    # the gate ages a forwarded command with its sample: stale 50 ms after the sample, not after arrival
+    s5 = publish(5, 60 * ms)
+    assert session.command(v, s5, 100 * ms)
+    assert session.gate.output(100 * ms)[1] and session.gate.output(110 * ms + 1)[2] == "stale command"

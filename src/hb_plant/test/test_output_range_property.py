@@ -33,24 +33,26 @@ def test_no_datagram_leaves_with_a_voltage_outside_the_range(limits, bias, event
     v_min, v_max = limits
     session = TargetSession(defaults(HARDWARE_PLANT_PARAMETERS, voltage_min=v_min, voltage_max=v_max,
                                      bias_pressure=bias))
-    now, seq = 0, 0
+    now, seq, stamp = 0, 0, 0
     sent = []
     for kind, arg in events:
         now += 1
         if kind == "command":
             msg = ValveVoltage(voltage=arg)
             v, _ = messages.voltage_from_msg(msg)
-            session.gate.command(v, now)
-            sent.append(session.command_datagram(now, stamp_ns=now))
+            if session.command(v, stamp, now):
+                sent.append(session.command_datagram(now, stamp_ns=stamp))
         elif kind == "arm":
-            session.gate.arm()
+            session.arm()
         elif kind == "disarm":
             session.gate.disarm()
         elif kind == "sample":
             seq += 1
             raw = RawMeasurement(sequence=seq, target_time_ns=now, displacement=np.zeros(2), pressure=np.zeros(4),
                                  load=np.zeros(2))
-            session.on_datagram(encode_measurement(raw), ("127.0.0.1", 1), now)
+            if session.on_datagram(encode_measurement(raw), ("127.0.0.1", 1), now) is not None:
+                stamp = now
+                session.note_published(stamp, seq, now)
             safe = session.safe_datagram(now)
             if safe is not None:
                 sent.append(safe)

@@ -6,6 +6,7 @@ import time
 import numpy as np
 from hb_common.param_spec import defaults
 from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS, RIG_EMULATOR_PARAMETERS
+from hb_plant.io_layout import Command, encode_command
 from hb_plant.io_link import UdpEndpoint
 from hb_plant.rig_emulator import FaultSettings, emulator_from_parameters
 from hb_plant.target_session import TargetSession
@@ -110,5 +111,32 @@ def test_target_watchdog_falls_back_to_safe_voltages():
         rig.serve(40, answer=False)                     # the host stops answering
         assert rig.emulator.summary()["watchdog_trips"] == 1
         assert np.allclose(rig.emulator._held, rig.emulator.safe_voltage)
+    finally:
+        rig.close()
+
+
+def test_target_takes_up_a_restarted_host_after_its_watchdog_and_refuses_stale_answers():
+    rig = Rig()
+    try:
+        rig.session.gate.arm()
+        rig.serve(30, command=lambda s: np.array([4.0, 4.0, 4.0, 4.0]))
+        # the host restarts: a new session counts its commands from 1 again (older than the target's last)
+        rig.session = TargetSession(defaults(HARDWARE_PLANT_PARAMETERS, target_address="127.0.0.1"))
+        rig.serve(40, answer=False)                     # silent for longer than the target's 20 ms watchdog
+        rejected = rig.emulator.commands.rejected_total
+        rig.session.gate.arm()
+        rig.serve(30, command=lambda s: np.array([3.5, 3.5, 3.5, 3.5]))
+        s = rig.emulator.summary()
+        assert rig.emulator.commands.rejected_total == rejected      # sequence 1.. taken up, nothing refused
+        assert s["command_voltage_max"] == 4.0 and np.allclose(rig.emulator._held, 3.5)
+        # an armed command answering a sample 100 periods back is applied as disarmed
+        stale = encode_command(Command(sequence=10_000, answers=(rig.samples[-1].sequence - 100) % 2**32,
+                                       voltage=np.full(4, 5.0), armed=True))
+        rig.host.send(stale)
+        deadline = time.monotonic() + TIMEOUT
+        while rig.emulator.summary()["stale_answers"] == 0:
+            assert time.monotonic() < deadline, "stale command never seen by the target"
+            rig.serve(1, answer=False)
+        assert not np.allclose(rig.emulator._held, 5.0)
     finally:
         rig.close()

@@ -1,0 +1,232 @@
+"""hardware_plant against a target built from docs/io_target_protocol.md alone.
+
+The datagram layouts are parsed out of the document's tables (not taken from
+``hb_plant.io_layout``), so the test fails if the document and the node disagree: the
+target here packs measurements and unpacks commands from those tables, with zlib's
+CRC-32 as the document specifies, and checks what the document promises the host does.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import socket
+import struct
+import threading
+import time
+import zlib
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from hb_bringup.config_files import config_dir
+from hb_common import messages, qos, topics
+from hb_experiments.processes import NodeProcess, ros_args
+from hb_msgs.msg import BearingLoad, ShaftState, ValveVoltage
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState
+
+pytestmark = pytest.mark.graph     # starts node processes over DDS
+
+DOC = Path(__file__).resolve().parent.parent / "docs" / "io_target_protocol.md"
+TYPES = {"char[4]": "4s", "uint16": "H", "uint32": "I", "uint64": "Q", "double[2]": "2d", "double[4]": "4d"}
+PERIOD = 1.0e-3
+LINK_TIMEOUT = 0.5          # generous: a stalled test thread on a loaded machine is not what is tested here
+SAFE_VOLTAGE_DOC = 3.028826  # the document's worked value for Eq. 12 and P_0 = 15 bar
+RAW_DISPLACEMENT = (0.25, -1.5)
+RAW_PRESSURE = (3.0, 3.0, 3.0, 3.0)
+RAW_LOAD = (0.8, 0.6)
+
+
+def doc_layout(name: str) -> tuple[struct.Struct, list[str]]:
+    """The struct and field names of the document's table ``<!-- layout:name -->``; offsets checked."""
+    table = re.search(rf"<!-- layout:{name} -->\n(.*?)<!-- /layout -->", DOC.read_text(), re.S).group(1)
+    rows = [[c.strip() for c in line.strip("|").split("|")] for line in table.splitlines()[2:]]
+    fmt, fields = "<", []
+    for offset, kind, field in rows:
+        assert struct.calcsize(fmt) == int(offset), f"{name}: {field} at {offset}, packed at {struct.calcsize(fmt)}"
+        fmt += TYPES[kind]
+        fields.append(field)
+    return struct.Struct(fmt), fields
+
+
+MEASUREMENT, _ = doc_layout("measurement")
+COMMAND, _ = doc_layout("command")
+
+
+def measurement(seq: int, flags: int = 0x1) -> bytes:
+    body = MEASUREMENT.pack(b"HBM1", 1, flags, seq % 2**32, seq * round(PERIOD * 1e9), *RAW_DISPLACEMENT,
+                            *RAW_PRESSURE, *RAW_LOAD, 0)[:-4]
+    return body + struct.pack("<I", zlib.crc32(body))
+
+
+def command(data: bytes) -> dict:
+    assert len(data) == COMMAND.size
+    magic, version, flags, seq, answers, v1, v2, v3, v4, reserved, crc = COMMAND.unpack(data)
+    assert crc == zlib.crc32(data[:-4]), "command CRC-32 is not zlib's over the bytes before it"
+    return {"magic": magic, "version": version, "flags": flags, "sequence": seq, "answers": answers,
+            "voltage": (v1, v2, v3, v4), "reserved": reserved}
+
+
+class DocTarget:
+    """A free-running 1 kHz target: sends measurements, records every command (with its arrival time)."""
+
+    def __init__(self) -> None:
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.settimeout(0.01)
+        self.port = self.sock.getsockname()[1]
+        self.host: tuple[str, int] | None = None
+        self.sequence = 1000                    # any start is allowed
+        self.sending = threading.Event()
+        self.stop = threading.Event()
+        self.commands: list[dict] = []
+        self.sent: dict[int, int] = {}          # sequence -> send time (steady, ns)
+        self.lock = threading.Lock()
+        self.threads = [threading.Thread(target=self._send, daemon=True),
+                        threading.Thread(target=self._receive, daemon=True)]
+
+    def start(self, host: tuple[str, int]) -> None:
+        self.host = host
+        self.sending.set()
+        for t in self.threads:
+            t.start()
+
+    def send_now(self, data: bytes) -> None:
+        self.sock.sendto(data, self.host)
+
+    def _send(self) -> None:
+        next_t = time.monotonic()
+        while not self.stop.is_set():
+            next_t += PERIOD
+            time.sleep(max(0.0, next_t - time.monotonic()))
+            with self.lock:
+                seq = self.sequence
+                self.sequence += 1              # every sample period consumes a number, sent or not
+                if not self.sending.is_set():
+                    continue
+                self.sent[seq % 2**32] = time.monotonic_ns()
+            self.send_now(measurement(seq))
+
+    def _receive(self) -> None:
+        while not self.stop.is_set():
+            try:
+                data, _ = self.sock.recvfrom(2048)
+            except socket.timeout:
+                continue
+            c = command(data)
+            c["arrived_ns"] = time.monotonic_ns()
+            with self.lock:
+                self.commands.append(c)
+
+    def snapshot(self) -> list[dict]:
+        with self.lock:
+            return list(self.commands)
+
+    def close(self) -> None:
+        self.stop.set()
+        for t in self.threads:
+            t.join(timeout=2.0)
+        self.sock.close()
+
+
+def free_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+def test_hardware_plant_speaks_the_documented_protocol(tmp_path, probe):
+    hw = yaml.safe_load((config_dir() / "hardware.yaml").read_text())["hardware_plant"]["ros__parameters"]
+    target, host_port = DocTarget(), free_port()
+    overrides = tmp_path / "link.yaml"
+    overrides.write_text(yaml.safe_dump({"hardware_plant": {"ros__parameters": {
+        "local_port": host_port, "target_port": target.port, "target_source_port": target.port,
+        "link_timeout": LINK_TIMEOUT, "command_timeout": 0.05}}}))
+    files = [config_dir() / "rig.yaml", config_dir() / "hardware.yaml", overrides]
+    plant = NodeProcess("hb_plant", "hardware_plant", ros_args(files), log_path=tmp_path / "hardware_plant.log")
+    node = probe.node
+    status: dict[str, str] = {}
+    states: list[ShaftState] = []
+    loads: list[BearingLoad] = []
+
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        for s in msg.status:
+            if s.name == "/hardware_plant":
+                status.clear()
+                status.update({kv.key: kv.value for kv in s.values})
+
+    node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics, qos.DIAGNOSTICS)
+    node.create_subscription(ShaftState, topics.STATE, states.append, qos.RIG_DATA)
+    node.create_subscription(BearingLoad, topics.LOAD, loads.append, qos.RIG_DATA)
+    valve = node.create_publisher(ValveVoltage, topics.VOLTAGE_COMMAND, qos.RIG_DATA)
+    lifecycle = node.create_client(ChangeState, "/hardware_plant/change_state")
+
+    def transition(tid: int) -> bool:
+        probe.spin_until(lifecycle.service_is_ready, "for the lifecycle service", plant)
+        future = lifecycle.call_async(ChangeState.Request(transition=Transition(id=tid)))
+        probe.spin_until(future.done, "for change_state", plant)
+        return future.result().success
+
+    plant.start()
+    try:
+        target.start(("127.0.0.1", host_port))
+        assert transition(Transition.TRANSITION_CONFIGURE)
+        probe.spin_until(lambda: len(states) > 50 and len(target.snapshot()) > 50, "for samples and commands", plant)
+
+        # configured: disarmed commands carrying the documented safe voltage, numbered from 1
+        sent = target.snapshot()
+        assert all(c["magic"] == b"HBC1" and c["version"] == 1 and c["reserved"] == 0 for c in sent)
+        assert all(c["flags"] == 0 for c in sent)
+        assert np.allclose([c["voltage"] for c in sent], SAFE_VOLTAGE_DOC, atol=1e-6)
+        assert [c["sequence"] for c in sent] == list(range(1, len(sent) + 1))
+        assert all(c["answers"] in target.sent for c in sent)
+
+        # channels: SI = gain x raw + offset; the load cell carries the load vector W (cos, sin)
+        s = states[-1]
+        assert np.allclose(s.displacement, np.multiply(hw["displacement_gain"], RAW_DISPLACEMENT))
+        w = np.multiply(hw["load_gain"], RAW_LOAD)
+        assert math.isclose(loads[-1].magnitude, math.hypot(*w))
+        assert math.isclose(loads[-1].angle, math.atan2(w[1], w[0]))
+
+        # an undefined flag bit: dropped and counted as a bad layout
+        with target.lock:
+            seq = target.sequence
+            target.sequence += 1
+        target.send_now(measurement(seq, flags=0x1 | 0x8))
+        probe.spin_until(lambda: int(status.get("rejected_bad_layout", 0)) >= 1, "for the rejection", plant)
+
+        # active: a command answering a fresh sample goes out armed at once; one answering an old sample never
+        assert transition(Transition.TRANSITION_ACTIVATE)
+        old_stamp = messages.stamp_to_ns(states[-1].header.stamp)
+        probe.spin_until(lambda: len(states) > 0 and messages.stamp_to_ns(states[-1].header.stamp) > old_stamp
+                         + 120_000_000, "for 120 ms of newer samples", plant)
+        valve.publish(messages.voltage_msg(old_stamp, np.full(4, 7.0)))
+        probe.spin_until(lambda: int(status.get("commands_refused_stale_sample", 0))
+                         + int(status.get("commands_refused_out_of_order", 0)) >= 1, "for the refusal", plant)
+        for _ in range(200):
+            fresh = messages.stamp_to_ns(states[-1].header.stamp)
+            valve.publish(messages.voltage_msg(fresh, np.full(4, 4.0)))
+            probe.executor.spin_once(timeout_sec=0.005)
+        probe.spin_until(lambda: sum(c["flags"] == 1 for c in target.snapshot()) > 20, "for armed commands", plant)
+        armed = [c for c in target.snapshot() if c["flags"] == 1]
+        assert all(c["voltage"] == (4.0, 4.0, 4.0, 4.0) for c in armed)       # never the 7 V of the old sample
+        answered = [c["answers"] for c in armed]
+        assert all(b != a and (b - a) % 2**32 < 2**31 for a, b in zip(answered, answered[1:]))   # strictly newer
+
+        # link loss and resynchronisation: silence, then a target that restarted at sequence 0
+        target.sending.clear()
+        probe.spin_until(lambda: status.get("lifecycle_state") == "inactive" and status.get("link_up") == "False",
+                         "for the link loss", plant)
+        with target.lock:
+            target.sequence = 0
+        seen = len(states)
+        target.sending.set()
+        probe.spin_until(lambda: len(states) > seen + 50 and status.get("link_up") == "True",
+                         "for samples after the restart", plant)
+        assert all(c["flags"] == 0 for c in target.snapshot()[-20:])         # inactive: disarmed again
+    finally:
+        target.close()
+        plant.stop()
