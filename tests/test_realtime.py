@@ -13,13 +13,16 @@ import time
 from pathlib import Path
 
 import numpy as np
+import pytest
 import yaml
 from hb_common import qos, topics
 from hb_msgs.msg import RecessPressure, ShaftState
 from hb_experiments.graph_run import RigGraph
-from hb_experiments.step_load import config_files
+from hb_bringup.config_files import step_load_files
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+
+pytestmark = pytest.mark.graph     # starts node processes over DDS
 
 DURATION = 1.0
 RIG = (topics.STATE, topics.RECESS_PRESSURE, topics.LOAD, topics.PRESSURE_COMMAND, topics.VOLTAGE_COMMAND)
@@ -44,7 +47,7 @@ def _yaml(path: Path, sections: dict) -> Path:
 
 
 def test_composed_realtime_run_holds_the_shaft_and_records_every_message(tmp_path):
-    with RigGraph(tmp_path / "run", config_files(), plant_parameters={"duration": DURATION}, timing_mode="realtime",
+    with RigGraph(tmp_path / "run", step_load_files(), plant_parameters={"duration": DURATION}, timing_mode="realtime",
                   composed=True, timeout=120.0) as graph:
         graph.start()
         graph.wait_complete(round(DURATION * 1e3))
@@ -91,7 +94,7 @@ def test_real_time_settings_not_permitted_are_reported_and_the_loop_runs_on(tmp_
     """A core that does not exist cannot be given (EINVAL, as a missing permission gives EPERM): the
     threads keep the default scheduling, the nodes say so on /diagnostics, and the loop runs."""
     rt = _yaml(tmp_path / "rt.yaml", {"/**": {"cpu_affinity": [1023]}})
-    with RigGraph(tmp_path / "run", [*config_files(), rt], plant_parameters={"duration": 0.3}, record=False,
+    with RigGraph(tmp_path / "run", [*step_load_files(), rt], plant_parameters={"duration": 0.3}, record=False,
                   timing_mode="realtime", composed=True, timeout=120.0) as graph:
         graph.start()
         graph.wait_complete(300)
@@ -110,7 +113,7 @@ def test_stale_states_are_dropped_and_counted_never_answered(tmp_path):
     """A state whose stamp is a second old (a sample the plant sent long ago, as after a stall) is
     dropped by the controller and counted; no command ever answers it. The node keeps answering
     the plant's fresh states."""
-    with RigGraph(tmp_path / "run", config_files(), plant_parameters={"duration": 3.0}, record=False,
+    with RigGraph(tmp_path / "run", step_load_files(), plant_parameters={"duration": 3.0}, record=False,
                   timing_mode="realtime", composed=True, timeout=120.0) as graph:
         node = graph.monitor
         answered: list[int] = []
