@@ -122,6 +122,8 @@ class RigGraph:
         composed: run the rig nodes in one process with one executor (``rig_container``) instead of
             one process each; the emulated I/O target keeps its own process. Topics, node names,
             parameters and services are the same either way.
+        prefix: command put before every node process (launch_ros's ``prefix``, e.g. ``["chrt", "-f", "50"]``:
+            every thread of the process, the middleware's too, at SCHED_FIFO 50).
     """
 
     def __init__(self, out_dir: Path, params_files: Sequence[Path], *,
@@ -130,7 +132,7 @@ class RigGraph:
                  env: dict[str, str] | None = None, nodes: Sequence[tuple[str, str]] | None = None,
                  record_topics: Sequence[str] | None = None,
                  experiment: dict[str, object] | None = None, driver: str | None = None,
-                 plant: str = "sim", composed: bool = False) -> None:
+                 plant: str = "sim", composed: bool = False, prefix: Sequence[str] = ()) -> None:
         if plant not in ("sim", "hardware") or (plant == "hardware" and timing_mode != "realtime"):
             raise ValueError(f"plant {plant!r} with timing_mode {timing_mode!r}: allowed 'sim', or 'hardware' "
                              f"in 'realtime'")
@@ -168,12 +170,12 @@ class RigGraph:
             (out_dir / "experiment.yaml").write_text(yaml.safe_dump(experiment, sort_keys=False))
         env = env or dict(os.environ)
         separate = [(pkg, exe) for pkg, exe in self.nodes if not composed or exe in OWN_PROCESS]
-        self.processes = [NodeProcess(pkg, exe, ros_args(self.params_files), log_path=logs / f"{exe}.log", env=env)
-                          for pkg, exe in separate]
+        self.processes = [NodeProcess(pkg, exe, ros_args(self.params_files), log_path=logs / f"{exe}.log", env=env,
+                                      prefix=list(prefix)) for pkg, exe in separate]
         together = [exe for pkg, exe in self.nodes if (pkg, exe) not in separate]
         if together:
             self.processes.append(NodeProcess(*CONTAINER, ["--nodes", ",".join(together), *ros_args(self.params_files)],
-                                              log_path=logs / f"{CONTAINER[1]}.log", env=env))
+                                              log_path=logs / f"{CONTAINER[1]}.log", env=env, prefix=list(prefix)))
         self.composed = composed
         self.context: rclpy.context.Context | None = None
         self.recorder: BagRecorder | None = None

@@ -50,6 +50,7 @@ class NodeProcess:
         args: the node's arguments (e.g. ``ros_args(...)``).
         log_path: file for stdout and stderr.
         env: environment (default: this process's).
+        prefix: command put before the executable (launch_ros's ``prefix``: e.g. ``chrt -f 50``).
     """
 
     package: str
@@ -57,6 +58,7 @@ class NodeProcess:
     args: list[str] = field(default_factory=list)
     log_path: Path | None = None
     env: dict[str, str] | None = None
+    prefix: list[str] = field(default_factory=list)
     process: subprocess.Popen | None = None
     _log: IO[bytes] | None = None
 
@@ -66,7 +68,7 @@ class NodeProcess:
             os.close(fd)
             self.log_path = Path(path)
         self._log = open(self.log_path, "wb")
-        self.process = subprocess.Popen([str(executable(self.package, self.name)), *self.args],
+        self.process = subprocess.Popen([*self.prefix, str(executable(self.package, self.name)), *self.args],
                                         stdout=self._log, stderr=subprocess.STDOUT, env=self.env,
                                         stdin=subprocess.DEVNULL)
         return self

@@ -1,0 +1,169 @@
+"""Real time at 1 kHz: the project's loop beside the bare rclpy ring, in one invocation.
+
+    python bench/realtime_loop.py [--duration 60] [--soak-minutes 10]   (after `source scripts/env.sh`)
+    make bench-realtime                                                 # the same, quiet-machine run
+
+Rows, each ``--duration`` seconds at 1 kHz, one after the other on this machine:
+
+- the bare rclpy ring (bench/ring_baseline.py): three processes; three under ``chrt -f 50``;
+  one process, one EventsExecutor;
+- the project's graph (sim_plant in real time, sfc_controller, valve_driver): three processes;
+  three under ``chrt -f 50``; composed (``rig_container``); composed under ``chrt -f 50``;
+- the hardware path: hardware_plant + controller + driver composed, against rig_emulator with
+  ``pacing: realtime`` (a free-running target), both under ``chrt -f 50``.
+
+For each: latency from the state publish (hardware path: the measurement datagram leaving the
+target) to the voltage answering it arriving (p50/p99/max), the share of cycles answered
+within the 1 ms period, missed deadlines of the loop, and the 1-minute load average when the
+row ended. The graph rows also give their p99 as a ratio to the bare ring's in the same mode.
+With ``--soak-minutes``, a last row runs the composed rig with the recorder that long and
+prints messages lost in the bag and the container's resident-memory growth from minute 1.
+Targets (issue 9): composed p99 <= 0.5 ms and >= 99.9 % on time; three processes with
+real-time priority >= 99 % and p99 <= 1.5 ms; the graph within 1.3x of the ring's p99; the
+hardware path composed >= 99.9 % within the period. Timing figures: run on a quiet machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import yaml
+from hb_bringup.config_files import config_dir, step_load_files
+from hb_common import topics
+from hb_experiments.graph_run import RigGraph
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from ring_baseline import run_ring  # noqa: E402  (bench/ is no package)
+
+RT = ["chrt", "-f", "50"]
+
+
+def _row(name: str, f: dict[str, float], ring_p99: float | None = None) -> None:
+    ratio = f" ({f['p99_us'] / ring_p99:.2f}x ring)" if ring_p99 else ""
+    print(f"| {name} | {f['p50_us']:.0f} | {f['p99_us']:.0f}{ratio} | {f['max_us']:.0f} | "
+          f"{100 * f['on_time']:.2f} | {f['missed']} | {os.getloadavg()[0]:.2f} |", flush=True)
+
+
+def _plant_figures(s: dict[str, str]) -> dict[str, float]:
+    return {"p50_us": float(s["latency_p50_us"]), "p99_us": float(s["latency_p99_us"]),
+            "max_us": float(s["latency_max_us"]), "on_time": float(s["on_time_share"]),
+            "missed": int(s["missed_deadlines"]), "cycles": int(s["cycles"])}
+
+
+def sim_graph(duration: float, composed: bool, prefix: list[str]) -> dict[str, float]:
+    with tempfile.TemporaryDirectory() as tmp:
+        with RigGraph(Path(tmp), step_load_files(), plant_parameters={"duration": duration}, record=False,
+                      timing_mode="realtime", timeout=duration + 120.0, composed=composed, prefix=prefix) as graph:
+            graph.start()
+            graph.wait_complete(round(duration * 1e3))
+            graph.spin_until(lambda: "latency_p99_us" in graph.monitor.status.get("/sim_plant", {}),
+                             "reading the plant's timing figures")
+            return _plant_figures(graph.monitor.status["/sim_plant"])
+
+
+def hardware_path(duration: float, prefix: list[str]) -> tuple[dict[str, float], dict[str, str]]:
+    with tempfile.TemporaryDirectory() as tmp:
+        ports = Path(tmp) / "ports.yaml"    # ports of their own: another run's target may be on the defaults
+        import socket
+        socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2)]
+        for s in socks:
+            s.bind(("127.0.0.1", 0))
+        host_port, target_port = (s.getsockname()[1] for s in socks)
+        for s in socks:
+            s.close()
+        ports.write_text(yaml.safe_dump({
+            "hardware_plant": {"ros__parameters": {"local_port": host_port, "target_port": target_port}},
+            "rig_emulator": {"ros__parameters": {"host_port": host_port, "local_port": target_port}}}))
+        files = [config_dir() / "rig.yaml", config_dir() / "hardware.yaml", ports]
+        with RigGraph(Path(tmp) / "run", files, plant_parameters={"duration": duration}, record=False,
+                      timing_mode="realtime", plant="hardware", composed=True, prefix=prefix,
+                      timeout=duration + 120.0) as graph:
+            graph.start()
+            graph.wait_complete(round(duration * 1e3))
+            graph.spin_until(lambda: "latency_p99_us" in graph.monitor.status.get("/rig_emulator", {}),
+                             "reading the target's figures")
+            target = dict(graph.monitor.status["/rig_emulator"])
+            host = dict(graph.monitor.status["/hardware_plant"])
+    return _plant_figures(target), host
+
+
+def _rss_kb(pid: int) -> int:
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1])
+    raise RuntimeError(f"no VmRSS for {pid}")
+
+
+def soak(minutes: float, prefix: list[str]) -> None:
+    duration = minutes * 60.0
+    with tempfile.TemporaryDirectory() as tmp:
+        with RigGraph(Path(tmp), step_load_files(), plant_parameters={"duration": duration}, record=True,
+                      timing_mode="realtime", timeout=duration + 300.0, composed=True, prefix=prefix) as graph:
+            (container,) = [p for p in graph.processes if p.name == "rig_container"]
+            pid = container.process.pid
+            if prefix:      # chrt execs the node: same pid
+                pass
+            graph.start()
+            t0 = time.monotonic()
+            graph.spin_until(lambda: time.monotonic() - t0 >= 60.0, "the soak's first minute")
+            rss_1 = _rss_kb(pid)
+            graph.wait_complete(round(duration * 1e3))
+            rss_end = _rss_kb(pid)
+            monitor, recorder = graph.monitor, graph.recorder
+            cmd = monitor.resolve_topic_name(topics.PRESSURE_COMMAND)
+            state = monitor.resolve_topic_name(topics.STATE)
+            graph.spin_until(lambda: recorder.counts.get(cmd, 0) >= int(monitor.value("/sfc_controller", "commands")
+                                                                         or 10**9)
+                             or time.monotonic() - t0 > duration + 30.0, "the recorder catching up")
+            plant = _plant_figures(monitor.status["/sim_plant"])
+            commands = int(monitor.value("/sfc_controller", "commands"))
+            lost = (plant["cycles"] - recorder.counts.get(state, 0)) + (commands - recorder.counts.get(cmd, 0))
+    print(f"| soak, composed + recorder, {minutes:g} min | {plant['p50_us']:.0f} | {plant['p99_us']:.0f} | "
+          f"{plant['max_us']:.0f} | {100 * plant['on_time']:.2f} | {plant['missed']} | {os.getloadavg()[0]:.2f} |")
+    print(f"soak: {lost} messages lost in the bag (states and commands published vs recorded; target 0); "
+          f"container RSS {rss_1} kB at minute 1, {rss_end} kB at the end: {100 * (rss_end / rss_1 - 1):+.1f} % "
+          f"(target <= 5 %)")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=60.0, help="seconds of each row")
+    parser.add_argument("--soak-minutes", type=float, default=0.0, help="also the composed soak with the recorder")
+    parser.add_argument("--rows", default="ring,graph,hardware", help="which groups to run (ring,graph,hardware)")
+    args, _ = parser.parse_known_args()
+    groups = set(args.rows.split(","))
+    print(f"real-time loop at 1 kHz, {args.duration:g} s per row; load average at start "
+          f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}; {os.cpu_count()} cores")
+    print("| row | p50 (us) | p99 (us) | max (us) | within 1 ms (%) | missed deadlines | load avg (1 min) |")
+    print("|---|---|---|---|---|---|---|")
+    ring: dict[str, float] = {}
+    if "ring" in groups:
+        for mode, label in (("three", "bare ring, 3 processes"), ("three_rt", "bare ring, 3 processes, chrt -f 50"),
+                            ("one", "bare ring, 1 process")):
+            f = run_ring(mode, args.duration)
+            ring[mode] = f["p99_us"]
+            _row(label, f)
+    if "graph" in groups:
+        for label, composed, prefix, mode in (("hbrig graph, 3 processes", False, [], "three"),
+                                              ("hbrig graph, 3 processes, chrt -f 50", False, RT, "three_rt"),
+                                              ("hbrig composed (rig_container)", True, [], "one"),
+                                              ("hbrig composed, chrt -f 50", True, RT, "one")):
+            _row(label, sim_graph(args.duration, composed, prefix), ring.get(mode))
+    if "hardware" in groups:
+        target, host = hardware_path(args.duration, RT)
+        _row("hardware path composed vs free-running rig_emulator, chrt -f 50 (target side)", target)
+        print(f"hardware path, host side (sample received -> valve command for it): p50 {host['latency_p50_us']} us, "
+              f"p99 {host['latency_p99_us']} us, max {host['latency_max_us']} us; "
+              f"{host.get('samples_superseded')} samples superseded")
+    if args.soak_minutes:
+        soak(args.soak_minutes, RT)
+    print(f"load average at end {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,149 @@
+"""The bare rclpy ring: what 1 kHz costs on this machine with no project code (the baseline).
+
+    python bench/ring_baseline.py [--duration 60]      (after `source scripts/env.sh`)
+
+A timer-driven "plant" publishes a 4-double message (std_msgs/Float64MultiArray, reliable)
+every millisecond; two relay nodes pass it on; the plant times each message back (the
+latency of that cycle). Three ways: three processes, the same under ``chrt -f 50``, and
+the three nodes in one process with one EventsExecutor. bench/realtime_loop.py runs these
+rows beside the project's graph in the same invocation; this file is also the node
+process (``--role``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+TOPICS = ("ring/a", "ring/b", "ring/c")
+"""plant -> a -> relay 1 -> b -> relay 2 -> c -> plant"""
+
+
+def _nodes(role: str, duration: float, out: Path | None):
+    import rclpy
+    from rclpy.clock import Clock, ClockType
+    from rclpy.node import Node
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from std_msgs.msg import Float64MultiArray
+    qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+
+    class Relay(Node):
+        def __init__(self, i: int) -> None:
+            super().__init__(f"ring_relay{i}")
+            self.pub = self.create_publisher(Float64MultiArray, TOPICS[i + 1], qos)
+            self.create_subscription(Float64MultiArray, TOPICS[i], self.pub.publish, qos)
+
+    class Plant(Node):
+        def __init__(self) -> None:
+            super().__init__("ring_plant")
+            self.pub = self.create_publisher(Float64MultiArray, TOPICS[0], qos)
+            self.create_subscription(Float64MultiArray, TOPICS[2], self.on_back, qos)
+            self.sent: dict[int, int] = {}
+            self.latency: list[int] = []
+            self.k = 0
+            self.missed = 0
+            self.next_ns = 0
+            self.started = False
+            self.done = False
+            self.timer = self.create_timer(1e-3, self.tick, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+        def links(self) -> bool:
+            return self.pub.get_subscription_count() > 0 and self.count_publishers(TOPICS[2]) > 0
+
+        def tick(self) -> None:
+            now = time.monotonic_ns()
+            if not self.started:
+                if not self.links():
+                    return
+                self.started, self.t0, self.next_ns = True, now, now
+            if now - self.next_ns >= 1_000_000:
+                skipped = (now - self.next_ns) // 1_000_000
+                self.missed += skipped
+                self.next_ns += skipped * 1_000_000
+            self.next_ns += 1_000_000
+            self.sent[self.k] = now
+            self.pub.publish(Float64MultiArray(data=[float(self.k), 0.0, 0.0, 0.0]))
+            self.k += 1
+            if now - self.t0 >= duration * 1e9:
+                self.done = True
+
+        def on_back(self, msg) -> None:
+            sent = self.sent.pop(int(msg.data[0]), None)
+            if sent is not None:
+                self.latency.append(time.monotonic_ns() - sent)
+
+        def result(self) -> dict[str, object]:
+            return {"cycles": self.k, "missed_deadlines": int(self.missed), "latency_ns": self.latency}
+
+    make = {"plant": [Plant], "relay1": [lambda: Relay(1)], "relay0": [lambda: Relay(0)],
+            "all": [Plant, lambda: Relay(0), lambda: Relay(1)]}[role]
+    from rclpy.experimental import EventsExecutor
+    with rclpy.init():
+        nodes = [m() for m in make]
+        executor = EventsExecutor()
+        for n in nodes:
+            executor.add_node(n)
+        plant = nodes[0] if isinstance(nodes[0], Plant) else None
+        try:
+            while rclpy.ok() and not (plant is not None and plant.done):
+                executor.spin_once(timeout_sec=0.1)
+        except KeyboardInterrupt:
+            pass
+        if plant is not None and out is not None:
+            out.write_text(json.dumps(plant.result()))
+        executor.shutdown()
+
+
+def figures(result: dict, period_ns: int = 1_000_000) -> dict[str, float]:
+    """p50/p99/max (us), share of cycles answered within the period, missed deadlines."""
+    lat = np.asarray(result["latency_ns"], dtype=float)
+    cycles = max(int(result["cycles"]), 1)
+    return {"p50_us": float(np.percentile(lat, 50) / 1e3), "p99_us": float(np.percentile(lat, 99) / 1e3),
+            "max_us": float(lat.max() / 1e3), "on_time": float(np.count_nonzero(lat <= period_ns) / cycles),
+            "missed": int(result["missed_deadlines"]), "cycles": cycles}
+
+
+def run_ring(mode: str, duration: float) -> dict[str, float]:
+    """One ring run: mode 'three' (three processes), 'three_rt' (the same, chrt -f 50), 'one' (one process)."""
+    with tempfile.TemporaryDirectory() as tmp:
+        out = Path(tmp) / "ring.json"
+        me = [sys.executable, str(Path(__file__).resolve()), "--duration", str(duration)]
+        prefix = ["chrt", "-f", "50"] if mode == "three_rt" else []
+        roles = ["all"] if mode == "one" else ["relay1", "relay0", "plant"]
+        procs = [subprocess.Popen([*prefix, *me, "--role", r, "--out", str(out)], stdin=subprocess.DEVNULL)
+                 for r in roles]
+        try:
+            procs[-1].wait(timeout=duration + 60)
+        finally:
+            for p in procs:
+                if p.poll() is None:
+                    p.send_signal(2)
+                    p.wait(timeout=10)
+        return figures(json.loads(out.read_text()))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--duration", type=float, default=60.0, help="seconds of each ring run")
+    parser.add_argument("--role", choices=("plant", "relay0", "relay1", "all"), help=argparse.SUPPRESS)
+    parser.add_argument("--out", type=Path, help=argparse.SUPPRESS)
+    args, _ = parser.parse_known_args()
+    if args.role:
+        _nodes(args.role, args.duration, args.out)
+        return
+    for mode in ("three", "three_rt", "one"):
+        f = run_ring(mode, args.duration)
+        print(f"bare ring {mode:8s} load {os.getloadavg()[0]:.2f}: p50 {f['p50_us']:.0f} us, p99 {f['p99_us']:.0f} "
+              f"us, max {f['max_us']:.0f} us, {100 * f['on_time']:.2f} % within 1 ms, {f['missed']} missed")
+
+
+if __name__ == "__main__":
+    main()
