@@ -93,7 +93,8 @@ def test_composed_realtime_run_holds_the_shaft_and_records_every_message(tmp_pat
 def test_real_time_settings_not_permitted_are_reported_and_the_loop_runs_on(tmp_path):
     """A core that does not exist cannot be given (EINVAL, as a missing permission gives EPERM): the
     threads keep the default scheduling, the nodes say so on /diagnostics, and the loop runs."""
-    rt = _yaml(tmp_path / "rt.yaml", {"/**": {"cpu_affinity": [1023]}})
+    rt = _yaml(tmp_path / "rt.yaml", {"/**": {"cpu_affinity": [1023]},
+                                      "sim_plant": {"realtime_loop": "thread"}})   # a loop thread of its own too
     with RigGraph(tmp_path / "run", [*step_load_files(), rt], plant_parameters={"duration": 0.3}, record=False,
                   timing_mode="realtime", composed=True, timeout=120.0) as graph:
         graph.start()

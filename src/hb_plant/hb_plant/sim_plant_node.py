@@ -78,12 +78,13 @@ class SimPlant(Node):
 
     # -- publishing ---------------------------------------------------------------
     def publish_measurement(self, m: Measurement, stamp_ns: int) -> None:
-        """Publish one sample; the state goes last because it is what starts the loop's chain."""
+        """Publish one sample: the load before the state (the controller pairs them by stamp), the state as
+        soon as it can go (it starts the loop's chain), the pressures, which no rig node reads, last."""
         if self.lockstep:
             self.pub_clock.publish(ClockMsg(clock=messages.ns_to_stamp(stamp_ns)))
         self.pub_load.publish(messages.load_msg(stamp_ns, m.load))
-        self.pub_pressure.publish(messages.pressure_msg(stamp_ns, m.pressure))
         self.pub_state.publish(messages.state_msg(stamp_ns, m.state, with_velocity=self.p["publish_velocity"]))
+        self.pub_pressure.publish(messages.pressure_msg(stamp_ns, m.pressure))
 
     # -- lockstep -----------------------------------------------------------------
     def links_matched(self) -> bool:
