@@ -4,13 +4,15 @@
     python bench/lockstep_throughput.py [--steps 5000]   (after `source scripts/env.sh`)
 
 Prints steps/s of (a) the in-process loop of the same core objects, (b) the three node
-processes over DDS without the recorder, (c) with the bag recorder, and the ratios.
-Target: >= 1,000 steps/s through the graph.
+processes over DDS without and with the bag recorder, (c) the three nodes composed in one
+process (rig_container) without and with the recorder, the ratios and the load average.
+Targets (issue 9): >= 2,000 steps/s three processes, >= 4,000 composed, >= 1,000 with the recorder.
 """
 
 from __future__ import annotations
 
 import argparse
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -31,18 +33,22 @@ def main() -> None:
     t0 = time.perf_counter()
     run_in_process(files, n, duration=n * 1e-3)
     in_process = n / (time.perf_counter() - t0)
-    print(f"in-process loop:            {in_process:8.0f} steps/s")
+    print(f"in-process loop:            {in_process:8.0f} steps/s; load average {os.getloadavg()[0]:.2f}")
     with tempfile.TemporaryDirectory() as tmp:
-        for record in (False, True):
+        for composed, record, label, target in ((False, False, "3 processes, no recorder:", 2000),
+                                                (False, True, "3 processes + recorder:", 1000),
+                                                (True, False, "composed, no recorder:", 4000),
+                                                (True, True, "composed + recorder:", 1000)):
             rates = []
             for i in range(args.repeats):
-                r = run_graph(Path(tmp) / f"run{record:d}{i}", files, n, plant_parameters=plant, record=record)
+                r = run_graph(Path(tmp) / f"run{composed:d}{record:d}{i}", files, n, plant_parameters=plant,
+                              record=record, composed=composed)
                 rates.append(n / r.wall_time)
-            best, label = max(rates), "DDS graph + recorder:" if record else "DDS graph, no recorder:"
+            best = max(rates)
             print(f"{label:27s} {best:8.0f} steps/s (best of {args.repeats}: "
                   f"{', '.join(f'{x:.0f}' for x in rates)}); graph / in-process = {best / in_process:.3f}; "
-                  f"target 1000 steps/s: {'met' if best >= 1000 else 'NOT met'}")
-
+                  f"target {target} steps/s: {'met' if best >= target else 'NOT met'}; "
+                  f"load average {os.getloadavg()[0]:.2f}", flush=True)
 
 if __name__ == "__main__":
     main()
