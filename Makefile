@@ -1,5 +1,5 @@
 # Entry points of the project. Everything runs inside .venv + install/ (see scripts/).
-.PHONY: setup test demo bench clean
+.PHONY: setup test demo bench bench-realtime clean
 
 setup:
 	bash scripts/setup.sh
@@ -12,6 +12,10 @@ demo: setup
 
 bench: setup
 	bash scripts/run_bench.sh
+
+# the real-time benchmark of issue 9 on its own, with the 10-minute soak (about 20 min; run it on a quiet machine)
+bench-realtime: setup
+	bash scripts/run_bench.sh bench/realtime_loop.py --soak-minutes 10 $(ARGS)
 
 # removes the colcon output and caches; keeps .venv (rm -rf .venv for a full reset)
 clean:

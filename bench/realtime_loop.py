@@ -5,7 +5,7 @@
 
 Rows, each ``--duration`` seconds at 1 kHz, one after the other on this machine:
 
-- the bare rclpy ring (bench/ring_baseline.py): three processes; three under ``chrt -f 50``;
+- the bare rclpy ring (bench/support/ring_baseline.py): three processes; three under ``chrt -f 50``;
   one process, one EventsExecutor;
 - the project's graph (sim_plant in real time, sfc_controller, valve_driver): three processes;
   three under ``chrt -f 50``; composed (``rig_container``); composed under ``chrt -f 50``;
@@ -37,7 +37,7 @@ from hb_bringup.config_files import config_dir, step_load_files
 from hb_common import topics
 from hb_experiments.graph_run import RigGraph
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+sys.path.insert(0, str(Path(__file__).resolve().parent / "support"))
 from ring_baseline import run_ring  # noqa: E402  (bench/ is no package)
 
 RT = ["chrt", "-f", "50"]

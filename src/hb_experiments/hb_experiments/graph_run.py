@@ -292,13 +292,16 @@ class RigGraph:
 def run_graph(out_dir: Path, params_files: Sequence[Path], steps: int, *,
               plant_parameters: dict[str, object] | None = None, record: bool = True,
               timeout: float = 120.0, env: dict[str, str] | None = None,
-              experiment: dict[str, object] | None = None, composed: bool = False) -> RunResult:
-    """Run the lockstep rig graph for ``steps`` steps (the plant's ``duration`` must match).
+              experiment: dict[str, object] | None = None, composed: bool = False,
+              timing_mode: str = "lockstep", prefix: Sequence[str] = ()) -> RunResult:
+    """Run the rig graph for ``steps`` steps (the plant's ``duration`` must match): lockstep, or in real time
+    (``timing_mode="realtime"``; ``RunResult.plant_status`` then holds the plant's timing figures).
 
     Raises:
         RunFailed: a node died, would not start, or the run did not finish in time.
     """
     with RigGraph(out_dir, params_files, plant_parameters=plant_parameters, record=record,
-                  timeout=timeout, env=env, experiment=experiment, composed=composed) as graph:
+                  timeout=timeout, env=env, experiment=experiment, composed=composed, timing_mode=timing_mode,
+                  prefix=prefix) as graph:
         graph.start()
         return graph.wait_complete(steps)

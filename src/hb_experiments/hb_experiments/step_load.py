@@ -3,13 +3,16 @@
 ``python -m hb_experiments.step_load`` (or ``ros2 run hb_experiments step_load_experiment``)
 starts plant, controller and valve driver as separate processes in lockstep, records
 every topic to ``runs/<timestamp>/bag`` (MCAP, rosbag2 metadata v9), then writes
-``figure7.png`` and ``metrics.json`` beside it and prints where they are.
+``figure7.png`` and ``metrics.json`` beside it and prints where they are. ``--realtime``
+runs it on the steady clock instead (metrics.json then holds the plant's real-time
+figures under ``realtime``), ``--composed`` with the rig nodes in one process.
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+from dataclasses import replace
 from datetime import datetime
 from pathlib import Path
 
@@ -22,33 +25,50 @@ from hb_bag.bag import read_series
 from hb_experiments.graph_run import RunFailed, run_graph
 
 
+REALTIME_FIGURES = ("cycles", "missed_deadlines", "answered", "late_answers", "latency_p50_us", "latency_p99_us",
+                    "latency_max_us", "on_time_share", "stale_voltages")
+"""The plant's real-time figures that go into metrics.json."""
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs-dir", type=Path, default=Path("runs"), help="where runs/<timestamp>/ goes")
     parser.add_argument("--params-file", type=Path, action="append", default=[],
                         help="extra parameter file(s) given to every node after the defaults")
     parser.add_argument("--timeout", type=float, default=300.0, help="wall-time limit of the run (s)")
+    parser.add_argument("--realtime", action="store_true",
+                        help="real time on the steady clock (default: lockstep); metrics.json gets the plant's "
+                             "real-time figures")
+    parser.add_argument("--composed", action="store_true", help="the rig nodes in one process (rig_container)")
     args = parser.parse_args(argv)
 
     files = step_load_files() + args.params_file
     settings = node_parameters(files, "sim_plant", PLANT_PARAMETERS)
     steps = round(settings["duration"] / settings["control_period"])
     out = args.runs_dir / datetime.now().strftime("%Y%m%d-%H%M%S")
-    print(f"step_load: {steps} lockstep steps, output in {out}", flush=True)
+    mode = "realtime" if args.realtime else "lockstep"
+    print(f"step_load: {steps} {mode} steps{', composed' if args.composed else ''}, output in {out}", flush=True)
     try:
         experiment = {"kind": "step_load", "parameter_files": [str(f) for f in files],
                       "plant": {k: settings[k] for k in ("duration", "load_profile", "load_magnitude",
                                                          "load_angle_deg", "load_start", "load_duration")}}
-        result = run_graph(out, files, steps, timeout=args.timeout, experiment=experiment)
+        result = run_graph(out, files, steps, timeout=args.timeout, experiment=experiment, timing_mode=mode,
+                           composed=args.composed)
     except RunFailed as err:
         print(f"step_load: FAILED: {err}", file=sys.stderr)
         print(f"step_load: node logs are in {out / 'logs'}", file=sys.stderr)
         return 1
     series = read_series(result.bag)
+    if args.realtime:       # wall-clock stamps: count from the plant's first sample, as lockstep's t_k = k T do
+        t0 = float(series["/bearing/state"].stamp[0])
+        series = {topic: replace(s, stamp=s.stamp - t0) for topic, s in series.items()}
     metrics = step_metrics(series, load_start=settings["load_start"], load_duration=settings["load_duration"],
                            supply_pressure=settings["supply_pressure"])
     metrics["loop_steps_per_second"] = steps / result.wall_time if result.wall_time else None
     metrics["plant_retransmissions"] = int(result.plant_status.get("retransmissions", 0))
+    if args.realtime:       # the plant's real-time summary (its /diagnostics at completion)
+        metrics["realtime"] = {k: float(v) for k, v in result.plant_status.items()
+                               if k in REALTIME_FIGURES}
     write_metrics(metrics, out / "metrics.json")
     plot_step_run(series, out / "figure7.png", title=f"{settings['load_magnitude']:g} N step")
     print(f"bag:     {result.bag}")

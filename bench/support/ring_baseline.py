@@ -1,6 +1,6 @@
 """The bare rclpy ring: what 1 kHz costs on this machine with no project code (the baseline).
 
-    python bench/ring_baseline.py [--duration 60]      (after `source scripts/env.sh`)
+    python bench/support/ring_baseline.py [--duration 60]      (after `source scripts/env.sh`)
 
 A timer-driven "plant" publishes a 4-double message (std_msgs/Float64MultiArray, reliable)
 every millisecond; two relay nodes pass it on; the plant times each message back (the
