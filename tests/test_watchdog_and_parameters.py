@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import pytest
-
 import subprocess
+import time
 
+import pytest
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from hb_common import qos, topics
@@ -79,3 +79,36 @@ def test_out_of_range_parameter_is_refused_at_set_time_naming_it(tmp_path, probe
         assert "watchdog_timeout" in refused.reason and "0.001" in refused.reason
         accepted = probe.set_parameter("/valve_driver", "watchdog_timeout", 0.2, proc)
         assert accepted.successful, accepted.reason
+
+
+def test_a_lowered_watchdog_timeout_trips_in_the_new_time(tmp_path, probe):
+    """Set at run time, watchdog_timeout changes both the timeout and the period of the check."""
+    overrides = tmp_path / "slow_watchdog.yaml"
+    overrides.write_text(yaml.safe_dump({"valve_driver": {"ros__parameters": {"watchdog_timeout": 10.0}}}))
+    safe = ValveModel().voltage_for_pressure(1.5e6)
+    safe_at: list[float] = []
+    answers: list[list[float]] = []
+
+    def on_voltage(m: ValveVoltage) -> None:
+        answers.append(list(m.voltage))
+        if not safe_at and all(abs(v - safe) < 1e-9 for v in m.voltage):
+            safe_at.append(time.monotonic())
+    probe.node.create_subscription(ValveVoltage, topics.VOLTAGE_COMMAND, on_voltage, qos.RIG_DATA)
+    pub = probe.node.create_publisher(RecessPressure, topics.PRESSURE_COMMAND, qos.RIG_DATA)
+
+    def send() -> None:
+        msg = RecessPressure(pressure=[2.0e6, 1.5e6, 1.0e6, 1.5e6])
+        msg.header.stamp = probe.node.get_clock().now().to_msg()
+        pub.publish(msg)
+    with NodeProcess("hb_valve_driver", "valve_driver", ros_args([*step_load_files()[:1], overrides]),
+                     log_path=tmp_path / "vd.log") as proc:
+        probe.spin_until(lambda: send() or len(answers) > 5, "for the driver to answer commands", proc)
+        assert probe.set_parameter("/valve_driver", "watchdog_timeout", 0.3, proc).successful
+        send()
+        last_command = time.monotonic()
+        safe_at.clear()
+        probe.spin_until(lambda: bool(safe_at), "for the watchdog to trip at the lowered timeout", proc)
+        elapsed = safe_at[0] - last_command
+        print(f"watchdog tripped {elapsed:.3f} s after the last command (timeout 0.3 s, was 10 s)")
+        # not before the new timeout; long before the old one or its 5 s check period
+        assert 0.3 <= elapsed < 3.0

@@ -15,6 +15,8 @@
   <exec_depend>hb_bag</exec_depend>
   <exec_depend>hb_bringup</exec_depend>
 
+  <test_depend>python3-pytest</test_depend>
+
   <export>
     <build_type>ament_python</build_type>
   </export>

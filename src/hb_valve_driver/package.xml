@@ -12,6 +12,8 @@
   <exec_depend>hb_common</exec_depend>
   <exec_depend>hb_model</exec_depend>
 
+  <test_depend>python3-pytest</test_depend>
+
   <export>
     <build_type>ament_python</build_type>
   </export>

@@ -104,13 +104,13 @@ class BagReplay(Node):
                     self.publish_step(0)
             return
         if self.lockstep:
-            if time.monotonic() - self._last_send > self.p["retry_period"]:
+            if time.monotonic() - self._last_send > self.p.retry_period:
                 self.retransmissions += 1
                 self.publish_step(self.next_step)
             return
         steps = self.recording.steps
         first = steps[0].log_time_ns
-        elapsed_ns = (time.monotonic() - self._t0) * 1e9 * self.p["rate"]
+        elapsed_ns = (time.monotonic() - self._t0) * 1e9 * self.p.rate
         while self.next_step < len(steps) and steps[self.next_step].log_time_ns - first <= elapsed_ns:
             self.publish_step(self.next_step)
             self.next_step += 1

@@ -8,7 +8,6 @@ from typing import Callable
 
 import rclpy
 from hb_model.errors import ParameterError
-from rclpy._rclpy_pybind11 import RCLError
 from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.experimental import EventsExecutor
@@ -49,7 +48,7 @@ def run_node(make_node: Callable[[], Node], args: list[str] | None = None) -> in
                 executor.spin_once(timeout_sec=0.1)
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
-        except (RCLError, RuntimeError):
+        except RuntimeError:            # rclpy's RCLError included
             # RuntimeError: the EventsExecutor was seen (once in about ten hardware_plant runs, at the
             # end of a run) to fail converting a callback argument; after shutdown that is no error
             if rclpy.ok():

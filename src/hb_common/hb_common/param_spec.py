@@ -7,9 +7,11 @@ default or a range is written once.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping, Sequence
+from functools import lru_cache
+from typing import Any, Iterator, Mapping, Sequence
 
 from hb_model.bearing import SUPPLY_PRESSURE
 from hb_model.errors import ParameterError
@@ -90,6 +92,52 @@ def defaults(specs: Sequence[ParamSpec], **overrides: Any) -> dict[str, Any]:
     return values
 
 
+class ParamSnapshot(Mapping[str, Any]):
+    """Base of the frozen, typed parameter snapshots ``snapshot_type`` makes.
+
+    A node reads ``p.control_period``; the cores, which take any mapping of parameter
+    values (the in-process loop gives them plain dicts), read ``p["control_period"]``.
+    ``replace`` gives the snapshot after a set; the old one is never changed.
+    """
+
+    def __getitem__(self, name: str) -> Any:
+        if name not in self._names():
+            raise KeyError(name)
+        return getattr(self, name)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._names())
+
+    def __len__(self) -> int:
+        return len(self._names())
+
+    def _names(self) -> tuple[str, ...]:
+        return tuple(f.name for f in dataclasses.fields(self))  # type: ignore[arg-type]
+
+    def replace(self, **changes: Any) -> ParamSnapshot:
+        return dataclasses.replace(self, **changes)  # type: ignore[type-var]
+
+
+def _field_type(spec: ParamSpec) -> Any:
+    d = spec.default
+    if isinstance(d, (list, tuple)):
+        return list[str] if d and isinstance(d[0], str) else list[float]
+    return type(d)
+
+
+@lru_cache(maxsize=None)
+def snapshot_type(specs: tuple[ParamSpec, ...], name: str = "Parameters") -> type[ParamSnapshot]:
+    """A frozen dataclass with one typed field per row of ``specs`` (generate_parameter_library's shape)."""
+    fields = [(s.name, _field_type(s)) for s in specs]
+    return dataclasses.make_dataclass(name, fields, bases=(ParamSnapshot,), frozen=True, eq=True)
+
+
+def snapshot(specs: Sequence[ParamSpec], values: Mapping[str, Any], name: str = "Parameters") -> ParamSnapshot:
+    """The snapshot of ``values`` (every row of ``specs`` must be there)."""
+    cls = snapshot_type(tuple(specs), name)
+    return cls(**{s.name: values[s.name] for s in specs})
+
+
 def check_all(specs: Sequence[ParamSpec], values: Mapping[str, Any]) -> None:
     """Check every value of ``values`` that the table knows."""
     for s in specs:
@@ -110,6 +158,13 @@ SHARED_PARAMETERS = (
               "denominator of the valve model G(s), highest power first (paper Eq. 12)", "", low=-1.0e12, high=1.0e12),
 )
 """Parameters every rig node reads; bringup's YAML sets them once under ``/**``."""
+
+VOLTAGE_LIMIT_PARAMETERS = (
+    ParamSpec("voltage_min", 0.0, "lowest voltage ever sent to a valve", "V", low=-100.0, high=100.0),
+    ParamSpec("voltage_max", 10.0, "highest voltage ever sent to a valve (must be > voltage_min)", "V",
+              low=-100.0, high=100.0),
+)
+"""The valves' input range: the valve driver clamps to it, the hardware plant's output gate enforces it."""
 
 
 def markdown_table(specs: Sequence[ParamSpec]) -> str:

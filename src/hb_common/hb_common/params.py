@@ -2,9 +2,11 @@
 
 ``declare_parameters`` declares each row (description, unit, range and read-only flag
 go into the descriptor, so ``ros2 param describe`` shows them), checks the start-up
-values, and installs a set-parameters callback that refuses a bad value with a reason
-naming the parameter and its allowed range; that reason is what ``ros2 param set``
-prints.
+values and returns them as a frozen, typed snapshot (``param_spec.snapshot_type``). As
+ros2/demos does, a set is decided in the on-set callback (range check, then the node's
+``check``), which refuses a bad value with a reason naming the parameter and its
+allowed range (what ``ros2 param set`` prints), and applied in the post-set callback
+(the node's ``apply`` gets the new snapshot).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from hb_common.param_spec import ParamSpec
+from hb_common.param_spec import ParamSnapshot, ParamSpec, snapshot
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:
@@ -38,15 +40,24 @@ def descriptor(spec: ParamSpec) -> ParameterDescriptor:
     return d
 
 
-def declare_parameters(node: Node, specs: Sequence[ParamSpec],
-                       on_change: Callable[[dict[str, Any]], str | None] | None = None) -> dict[str, Any]:
-    """Declare ``specs`` on ``node`` and return their start-up values by name.
+Check = Callable[[ParamSnapshot, dict[str, Any]], "str | None"]
+"""(candidate snapshot, changed values) -> a refusal reason, or None to accept. Decides only."""
+Apply = Callable[[ParamSnapshot, dict[str, Any]], None]
+"""(new snapshot, changed values): make the running node follow an accepted set."""
+
+
+def declare_parameters(node: Node, specs: Sequence[ParamSpec], *, check: Check | None = None,
+                       apply: Apply | None = None) -> ParamSnapshot:
+    """Declare ``specs`` on ``node`` and return their start-up values as a frozen snapshot.
 
     Args:
         node: the node.
         specs: the parameter table.
-        on_change: called with the changed (already range-checked) values when a
-            writable parameter is set; returns a refusal reason or None to accept.
+        check: called in the on-set callback with the candidate snapshot and the changed
+            (already range-checked) values of a set of writable parameters; returns a
+            refusal reason or None. It must not change the node.
+        apply: called in the post-set callback with the new snapshot and the changed
+            values, once the set has been accepted.
 
     Raises:
         ParameterError: a start-up value (from YAML or the command line) is not allowed.
@@ -58,27 +69,43 @@ def declare_parameters(node: Node, specs: Sequence[ParamSpec],
         value = node.declare_parameter(spec.name, default, descriptor(spec)).value
         if isinstance(spec.default, float) and isinstance(value, int):
             value = float(value)
+        if isinstance(value, array.array):
+            value = list(value)
         spec.check(value)
         values[spec.name] = value
+    current = [snapshot(specs, values, f"{type(node).__name__}Parameters")]
+
+    def changed_values(params: list[Parameter]) -> dict[str, Any]:
+        # rclpy hands array parameters over as array.array: the tables speak lists
+        out = {}
+        for p in params:
+            if p.name in by_name:
+                value = list(p.value) if isinstance(p.value, array.array) else p.value
+                if isinstance(by_name[p.name].default, float) and isinstance(value, int):
+                    value = float(value)
+                out[p.name] = value
+        return out
 
     def validate(params: list[Parameter]) -> SetParametersResult:
-        changed = {}
-        for p in params:
-            spec = by_name.get(p.name)
-            if spec is None:
-                continue
-            # rclpy hands array parameters over as array.array: the tables speak lists
-            value = list(p.value) if isinstance(p.value, array.array) else p.value
+        changed = changed_values(params)
+        for name, value in changed.items():
             try:
-                spec.check(value)
+                by_name[name].check(value)
             except ParameterError as err:
                 return SetParametersResult(successful=False, reason=str(err))
-            changed[p.name] = value
-        if changed and on_change is not None:
-            reason = on_change(changed)
+        if changed and check is not None:
+            reason = check(current[0].replace(**changed), changed)
             if reason:
                 return SetParametersResult(successful=False, reason=reason)
         return SetParametersResult(successful=True)
 
+    def after_set(params: list[Parameter]) -> None:
+        changed = changed_values(params)
+        if changed:
+            current[0] = current[0].replace(**changed)
+            if apply is not None:
+                apply(current[0], changed)
+
     node.add_on_set_parameters_callback(validate)
-    return values
+    node.add_post_set_parameters_callback(after_set)
+    return current[0]

@@ -39,3 +39,17 @@ def test_reply_cache_answers_each_stamp_once():
     assert c.classify(1) is Verdict.NEW
     c.store(1, "a1")
     assert c.classify(0) is Verdict.STALE
+
+
+def test_a_core_error_in_its_own_terms_is_told_under_the_parameter_name():
+    from hb_common.rig_parameters import parameter_names
+    from hb_model.load_profiles import UnbalanceLoad
+    with pytest.raises(ParameterError, match="'speed'") as core:       # the core: rad/s, its own name
+        UnbalanceLoad(speed=-10.0)
+    with pytest.raises(ParameterError, match=r"'shaft_speed_rpm' = -95\.5.*for speed = -10\.0") as node:
+        with parameter_names({"shaft_speed_rpm": -95.5}, {"speed": "shaft_speed_rpm"}):
+            UnbalanceLoad(speed=-10.0)
+    assert node.value.name == "shaft_speed_rpm" and core.value.name == "speed"
+    with pytest.raises(ParameterError, match="'other'"):                 # not in the map: passed on as it is
+        with parameter_names({}, {"speed": "shaft_speed_rpm"}):
+            raise ParameterError("other", 1, "no")

@@ -7,8 +7,8 @@ from typing import Any, Mapping
 
 import numpy as np
 from hb_common.param_spec import SHARED_PARAMETERS, ParamSpec
+from hb_common.rig_parameters import valve_from_parameters
 from hb_model.bearing import BearingParameters, bearing_model
-from hb_model.valve import ValveModel
 from numpy.typing import NDArray
 
 from hb_controller.control_law import StateFeedbackController
@@ -84,7 +84,7 @@ def design_from_parameters(p: Mapping[str, Any]) -> ControllerDesign:
         ParameterError: a request the design refuses; the message names the parameter.
     """
     bearing = bearing_model(BearingParameters(supply_pressure=p["supply_pressure"]))
-    valve = ValveModel(numerator_bar_per_v=tuple(p["valve_numerator"]), denominator=tuple(p["valve_denominator"]))
+    valve = valve_from_parameters(p)
     model = design_model(p["design_model"], bearing, valve, p["control_period"])
     spec = DesignSpec(method=p["design_method"], poles=tuple(p["poles"]),
                       valve_poles=tuple(p["valve_poles"]), integral_poles=tuple(p["integral_poles"]),

@@ -7,10 +7,13 @@ control law live in ``design`` and ``control_law``.
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 from hb_common import messages, qos, topics
 from hb_common.diagnostics import OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.node_main import run_node
+from hb_common.param_spec import ParamSnapshot
 from hb_common.params import declare_parameters
 from hb_common.replies import ReplyCache, Verdict
 from hb_model.errors import ParameterError
@@ -18,16 +21,18 @@ from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState
 from numpy.typing import NDArray
 from rclpy.node import Node
 
-from hb_controller.config import CONTROLLER_PARAMETERS, controller_from_parameters, design_from_parameters
+from hb_controller.config import (CONTROLLER_PARAMETERS, ControllerDesign, controller_from_parameters,
+                                  design_from_parameters)
 from hb_controller.pairing import StampPairer
 
 
 class SfcController(Node):
     def __init__(self) -> None:
         super().__init__("sfc_controller")
-        self.p = declare_parameters(self, CONTROLLER_PARAMETERS, on_change=self.redesign)
+        self._candidate: tuple[ParamSnapshot, ControllerDesign] | None = None
+        self.p = declare_parameters(self, CONTROLLER_PARAMETERS, check=self.check_design, apply=self.apply_design)
         self.law = controller_from_parameters(self.p)
-        self.needs_velocity = self.p["state_source"] == "measured"
+        self.needs_velocity = self.p.state_source == "measured"
         self.redesigns = 0
         self.pairer: StampPairer[NDArray[np.float64], tuple[float, float]] = StampPairer()
         self.dropped = DropCounter()
@@ -38,28 +43,35 @@ class SfcController(Node):
         self.pub_command = self.create_publisher(RecessPressure, topics.PRESSURE_COMMAND, qos.RIG_DATA)
         self.sub_state = self.create_subscription(ShaftState, topics.STATE, self.on_state, qos.RIG_DATA)
         self.sub_load = (self.create_subscription(BearingLoad, topics.LOAD, self.on_load, qos.RIG_DATA)
-                         if self.p["load_feedforward"] else None)
+                         if self.p.load_feedforward else None)
         self.diagnostics = DiagnosticsPublisher(self, self.report)
         self.log_design()
 
     def log_design(self) -> None:
         poles = self.law.gains.closed_loop_poles_continuous
-        self.get_logger().info(f"sfc_controller: {self.p['design_method']} on '{self.p['design_model']}', state "
-                               f"{self.p['state_source']}; closed-loop poles (rad/s) "
+        self.get_logger().info(f"sfc_controller: {self.p.design_method} on '{self.p.design_model}', state "
+                               f"{self.p.state_source}; closed-loop poles (rad/s) "
                                + ", ".join(f"{p.real:.3f}" + (f"{p.imag:+.3f}j" if p.imag else "") for p in poles))
 
-    def redesign(self, changed: dict) -> str | None:
-        """Recompute the gains for a parameter change; a refused design keeps the running gain."""
-        values = {**self.p, **changed}
+    def check_design(self, candidate: ParamSnapshot, changed: dict[str, Any]) -> str | None:
+        """On-set: can the design the changed parameters ask for be made? (A refusal keeps the running gain.)"""
         try:
-            d = design_from_parameters(values)
+            self._candidate = (candidate, design_from_parameters(candidate))
         except ParameterError as err:
             return str(err)
+        return None
+
+    def apply_design(self, new: ParamSnapshot, changed: dict[str, Any]) -> None:
+        """Post-set: run the gains designed for the accepted parameters."""
+        if self._candidate is not None and self._candidate[0] == new:
+            d = self._candidate[1]
+        else:
+            d = design_from_parameters(new)
+        self._candidate = None
         self.law.retune(d.gains, d.estimator_gain)
-        self.p = values
+        self.p = new
         self.redesigns += 1
         self.log_design()
-        return None
 
     def on_state(self, msg: ShaftState) -> None:
         x, why = messages.state_from_msg(msg, require_velocity=self.needs_velocity)
@@ -101,7 +113,7 @@ class SfcController(Node):
 
     def report(self) -> StatusReport:
         values = {"commands": self.commands, "saturated_commands": self.saturations, "repeats": self.replies.repeats,
-                  "design": f"{self.p['design_method']} on {self.p['design_model']}, state {self.p['state_source']}",
+                  "design": f"{self.p.design_method} on {self.p.design_model}, state {self.p.state_source}",
                   "redesigns": self.redesigns,
                   "links_matched": self.links_matched(), **self.dropped.values("input")}
         if self.dropped.total:

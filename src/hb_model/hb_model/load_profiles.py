@@ -111,7 +111,7 @@ class UnbalanceLoad:
 
     def __post_init__(self) -> None:
         require_range("unbalance_mass_eccentricity", self.mass_eccentricity, 0.0, math.inf, high_open=True)
-        require_range("shaft_speed_rpm", self.speed, 0.0, math.inf, high_open=True)
+        require_range("speed", self.speed, 0.0, math.inf, high_open=True)   # rad/s
 
     @property
     def magnitude(self) -> float:

@@ -7,7 +7,9 @@ identified and converts to Pa at its outputs, so everything outside sees Pa/V.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import control
 import numpy as np
@@ -18,6 +20,27 @@ from hb_model.units import PA_PER_BAR
 
 PAPER_NUMERATOR_BAR_PER_V: tuple[float, ...] = (3300.9, 5609.6)
 PAPER_DENOMINATOR: tuple[float, ...] = (1.0, 943.8, 1132.7)
+
+
+class VoltageRange(NamedTuple):
+    """The valves' input range [low, high] (V): every voltage sent to a valve lies in it."""
+
+    low: float
+    high: float
+
+    @classmethod
+    def of(cls, low: float, high: float) -> VoltageRange:
+        """The range [low, high]; raises ValueError unless both are finite and low < high."""
+        lo, hi = float(low), float(high)
+        if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+            raise ValueError(f"voltage range [{low!r}, {high!r}] V: need finite low < high")
+        return cls(lo, hi)
+
+    def clip(self, voltage: NDArray[np.float64]) -> tuple[NDArray[np.float64], bool]:
+        """``voltage`` clipped into the range, and whether any element was clipped."""
+        v = np.asarray(voltage, dtype=float)
+        clipped = np.clip(v, self.low, self.high)
+        return clipped, bool(np.any(clipped != v))
 
 
 @dataclass(frozen=True)

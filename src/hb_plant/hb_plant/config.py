@@ -11,10 +11,10 @@ from __future__ import annotations
 from typing import Any, Callable, Mapping
 
 from hb_common.param_spec import SHARED_PARAMETERS, ParamSpec
+from hb_common.rig_parameters import parameter_names, valve_from_parameters
 from hb_model.bearing import BearingParameters
 from hb_model.load_profiles import LOAD_PROFILES, LoadProfile, LoadSettings, StepLoad, make_load_profile
 from hb_model.units import deg_to_rad, rpm_to_rad_per_s
-from hb_model.valve import ValveModel
 
 from hb_plant.simulator import BearingSimulator, SensorNoise
 
@@ -70,13 +70,13 @@ def simulator_from_parameters(p: Mapping[str, Any],
         ParameterError: a value the model refuses (e.g. a bias outside [0, P_s]).
     """
     bearing = BearingParameters(supply_pressure=p["supply_pressure"])
-    valve = ValveModel(numerator_bar_per_v=tuple(p["valve_numerator"]),
-                       denominator=tuple(p["valve_denominator"]))
-    load = make_load_profile(p["load_profile"], LoadSettings(
-        magnitude=p["load_magnitude"], angle=deg_to_rad(p["load_angle_deg"]), start=p["load_start"],
-        duration=p["load_duration"], frequency=p["load_frequency"], duty_cycle=p["load_duty_cycle"],
-        mass_eccentricity=p["unbalance_mass_eccentricity"], shaft_speed=rpm_to_rad_per_s(p["shaft_speed_rpm"]),
-        load_file=p["load_file"]))
+    valve = valve_from_parameters(p)
+    with parameter_names(p, {"speed": "shaft_speed_rpm"}):     # the core works in rad/s
+        load = make_load_profile(p["load_profile"], LoadSettings(
+            magnitude=p["load_magnitude"], angle=deg_to_rad(p["load_angle_deg"]), start=p["load_start"],
+            duration=p["load_duration"], frequency=p["load_frequency"], duty_cycle=p["load_duty_cycle"],
+            mass_eccentricity=p["unbalance_mass_eccentricity"], shaft_speed=rpm_to_rad_per_s(p["shaft_speed_rpm"]),
+            load_file=p["load_file"]))
     if wrap_load is not None:
         load = wrap_load(load)
     noise = SensorNoise(displacement=p["noise_displacement_std"], velocity=p["noise_velocity_std"],

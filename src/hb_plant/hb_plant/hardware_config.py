@@ -6,11 +6,8 @@ plays the I/O target) read the same values from the same YAML, so the two ends a
 
 from __future__ import annotations
 
-from typing import Any, Mapping
 
-from hb_common.param_spec import SHARED_PARAMETERS, ParamSpec
-from hb_model.errors import ParameterError
-from hb_model.valve import ValveModel
+from hb_common.param_spec import SHARED_PARAMETERS, VOLTAGE_LIMIT_PARAMETERS, ParamSpec
 
 from hb_plant.config import PLANT_PARAMETERS
 
@@ -49,8 +46,7 @@ HARDWARE_PLANT_PARAMETERS = SHARED_PARAMETERS + (
     ParamSpec("command_timeout", 0.05,
               "while active, a valve command older than this (steady clock) is stale: safe voltages until a "
               "fresh one arrives", "s", low=1.0e-3, high=10.0),
-    ParamSpec("voltage_min", 0.0, "lowest voltage ever sent to a valve", "V", low=-100.0, high=100.0),
-    ParamSpec("voltage_max", 10.0, "highest voltage ever sent to a valve", "V", low=-100.0, high=100.0),
+    *VOLTAGE_LIMIT_PARAMETERS,
     ParamSpec("load_cell", True, "the rig has a load cell: publish /bearing/load from its channels"),
     ParamSpec("publish_velocity", True,
               "publish the estimated velocity in /bearing/state; false leaves it empty (the rig measures "
@@ -93,16 +89,3 @@ RIG_EMULATOR_PARAMETERS = SHARED_PARAMETERS + _EMULATOR_PLANT_ROWS + (
               low=0, high=7, read_only=False),
     ParamSpec("fault_seed", 0, "seed of the fault generator", low=0, high=2_000_000_000),
 ) + CALIBRATION_PARAMETERS
-
-
-def safe_voltage(p: Mapping[str, Any]) -> float:
-    """The voltage that holds ``bias_pressure`` on a valve of the configured model (V)."""
-    valve = ValveModel(numerator_bar_per_v=tuple(p["valve_numerator"]), denominator=tuple(p["valve_denominator"]))
-    return valve.voltage_for_pressure(p["bias_pressure"])
-
-
-def voltage_limits(p: Mapping[str, Any]) -> tuple[float, float]:
-    """(voltage_min, voltage_max) (V). Raises ParameterError unless min < max."""
-    if not p["voltage_min"] < p["voltage_max"]:
-        raise ParameterError("voltage_max", p["voltage_max"], f"> voltage_min = {p['voltage_min']:g} V")
-    return p["voltage_min"], p["voltage_max"]

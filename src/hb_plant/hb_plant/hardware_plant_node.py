@@ -32,7 +32,6 @@ from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCou
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
-from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 
@@ -49,7 +48,7 @@ class HardwarePlant(LifecycleNode):
         super().__init__("hardware_plant")
         self.p = declare_parameters(self, HARDWARE_PLANT_PARAMETERS)
         self.session = TargetSession(self.p)        # refuses inconsistent parameters at start-up
-        self.period_ns = round(self.p["control_period"] * 1e9)
+        self.period_ns = round(self.p.control_period * 1e9)
         self.dropped = DropCounter()
         self.timing = CycleTimer(self.period_ns)
         self.fault = ""
@@ -61,6 +60,7 @@ class HardwarePlant(LifecycleNode):
         self._stop = threading.Event()
         self._send_lock = threading.Lock()
         self._deactivate_requested = False
+        self._lifecycle_state = "unconfigured"
         self.pub_state = self.create_publisher(ShaftState, topics.STATE, qos.RIG_DATA)
         self.pub_pressure = self.create_publisher(RecessPressure, topics.RECESS_PRESSURE, qos.RIG_DATA)
         self.pub_load = self.create_publisher(BearingLoad, topics.LOAD, qos.RIG_DATA)
@@ -68,28 +68,33 @@ class HardwarePlant(LifecycleNode):
                                                     qos.RIG_DATA)
         self.create_timer(0.005, self.act_on_link_loss, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.diagnostics = DiagnosticsPublisher(self, self.report)
-        self.get_logger().info(f"hardware_plant: target {self.p['target_address']}:{self.p['target_port']}, "
-                               f"listening on {self.p['local_address']}:{self.p['local_port']}; "
+        self.get_logger().info(f"hardware_plant: target {self.p.target_address}:{self.p.target_port}, "
+                               f"listening on {self.p.local_address}:{self.p.local_port}; "
                                f"unconfigured, outputs not driven")
 
     @property
     def lifecycle_state(self) -> str:
-        return self._state_machine.current_state[1]
+        """The primary lifecycle state, as the node's own transitions left it (public API only)."""
+        return self._lifecycle_state
+
+    def _entered(self, state: str) -> TransitionCallbackReturn:
+        self._lifecycle_state = state
+        return SUCCESS
 
     # -- lifecycle ----------------------------------------------------------------
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         try:
-            self.endpoint = UdpEndpoint((self.p["local_address"], self.p["local_port"]),
-                                        (self.p["target_address"], self.p["target_port"]))
+            self.endpoint = UdpEndpoint((self.p.local_address, self.p.local_port),
+                                        (self.p.target_address, self.p.target_port))
         except OSError as err:
-            self.get_logger().error(f"cannot open UDP {self.p['local_address']}:{self.p['local_port']}: {err}")
+            self.get_logger().error(f"cannot open UDP {self.p.local_address}:{self.p.local_port}: {err}")
             return FAILURE
         self.session = TargetSession(self.p)
         self._stop.clear()
         self._io = threading.Thread(target=self.io_loop, name="target_io", daemon=True)
         self._io.start()
         self.get_logger().info("configured: link open, sensors published, outputs safe")
-        return SUCCESS
+        return self._entered("inactive")
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         if not self.session.link.up(time.monotonic_ns()):
@@ -99,7 +104,7 @@ class HardwarePlant(LifecycleNode):
         self.fault = ""
         self._deactivate_requested = False
         self.get_logger().info("active: forwarding valve commands")
-        return SUCCESS
+        return self._entered("active")
 
     def send_command(self, now_ns: int, stamp_ns: int | None = None, only_if_safe: bool = False) -> None:
         """Build and send the next command datagram (one at a time: sequence numbers leave in order)."""
@@ -119,7 +124,7 @@ class HardwarePlant(LifecycleNode):
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._go_safe()
         self.get_logger().info("inactive: outputs safe")
-        return SUCCESS
+        return self._entered("inactive")
 
     def _close(self) -> None:
         self._go_safe()
@@ -133,15 +138,15 @@ class HardwarePlant(LifecycleNode):
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._close()
-        return SUCCESS
+        return self._entered("unconfigured")
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._close()
-        return SUCCESS
+        return self._entered("finalized")
 
     def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._close()
-        return SUCCESS
+        return self._entered("unconfigured")
 
     def destroy_node(self) -> None:
         self._close()
@@ -167,10 +172,10 @@ class HardwarePlant(LifecycleNode):
         stamp_ns = self.get_clock().now().nanoseconds
         self.timing.published(stamp_ns)
         self.session.note_published(stamp_ns, s.sequence, received_ns)
-        if self.p["load_cell"]:
+        if self.p.load_cell:
             self.pub_load.publish(messages.load_msg(stamp_ns, s.load))
         self.pub_pressure.publish(messages.pressure_msg(stamp_ns, s.pressure))
-        self.pub_state.publish(messages.state_msg(stamp_ns, s.state, with_velocity=self.p["publish_velocity"]))
+        self.pub_state.publish(messages.state_msg(stamp_ns, s.state, with_velocity=self.p.publish_velocity))
 
     def io_loop(self) -> None:
         """Receive, publish the newest sample, keep safe outputs fed; on silence send safe datagrams once per period.
@@ -196,7 +201,7 @@ class HardwarePlant(LifecycleNode):
             if newest is not None:
                 try:
                     self.publish_sample(newest, now)
-                except RCLError:
+                except RuntimeError:            # rclpy's RCLError
                     if self.context.ok():
                         raise
                     return          # Ctrl-C invalidated the context
@@ -205,7 +210,7 @@ class HardwarePlant(LifecycleNode):
             lost = session.check_link(now)
             if lost and session.gate.armed:
                 session.gate.disarm()
-                self.fault = f"link lost: no datagram for {self.p['link_timeout']:g} s"
+                self.fault = f"link lost: no datagram for {self.p.link_timeout:g} s"
                 self._deactivate_requested = True
             if not session.link.up(now) and (lost or now - last_send >= self.period_ns):
                 self.send_command(now)

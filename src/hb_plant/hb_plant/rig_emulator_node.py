@@ -16,6 +16,7 @@ from typing import Any
 
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, StatusReport
 from hb_common.node_main import run_node
+from hb_common.param_spec import ParamSnapshot
 from hb_common.params import declare_parameters
 from rclpy.node import Node
 from std_srvs.srv import Trigger
@@ -27,28 +28,28 @@ from hb_plant.rig_emulator import FaultSettings, emulator_from_parameters
 class RigEmulatorNode(Node):
     def __init__(self) -> None:
         super().__init__("rig_emulator")
-        self.p = declare_parameters(self, RIG_EMULATOR_PARAMETERS, on_change=self.on_parameters)
+        self.p = declare_parameters(self, RIG_EMULATOR_PARAMETERS, apply=self.apply_parameters)
         self.emulator = emulator_from_parameters(self.p)
         self.emulator.set_fault(self._fault_settings(self.p))
         self.create_service(Trigger, "~/start", self.on_start)
-        if not self.p["wait_for_start"]:
+        if not self.p.wait_for_start:
             self.emulator.start_experiment()
         self._loop = threading.Thread(target=self.emulator.run, name="target_loop", daemon=True)
         self._loop.start()
         self.diagnostics = DiagnosticsPublisher(self, self.report)
-        self.get_logger().info(f"rig_emulator: target on {self.p['local_address']}:{self.p['local_port']}, "
-                               f"host {self.p['host_address']}:{self.p['host_port']}, "
-                               f"{1.0 / self.p['control_period']:g} Hz, fault '{self.p['fault']}'")
+        self.get_logger().info(f"rig_emulator: target on {self.p.local_address}:{self.p.local_port}, "
+                               f"host {self.p.host_address}:{self.p.host_port}, "
+                               f"{1.0 / self.p.control_period:g} Hz, fault '{self.p.fault}'")
 
     def _fault_settings(self, p: dict[str, Any]) -> FaultSettings:
         return FaultSettings(kind=p["fault"], probability=p["fault_probability"], delay=p["fault_delay"],
                              channel=p["fault_channel"])
 
-    def on_parameters(self, changed: dict[str, Any]) -> str | None:
-        self.p.update(changed)
-        self.emulator.set_fault(self._fault_settings(self.p))
-        self.get_logger().info(f"fault now '{self.p['fault']}'")
-        return None
+    def apply_parameters(self, new: ParamSnapshot, changed: dict[str, Any]) -> None:
+        """Post-set: the fault settings follow the accepted values."""
+        self.p = new
+        self.emulator.set_fault(self._fault_settings(new))
+        self.get_logger().info(f"fault now '{new.fault}'")
 
     def on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         response.success = True

@@ -16,7 +16,6 @@ from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCou
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
-from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock as ClockMsg
@@ -32,9 +31,9 @@ class SimPlant(Node):
         super().__init__("sim_plant")
         self.p = declare_parameters(self, PLANT_PARAMETERS)
         self.sim = simulator_from_parameters(self.p)
-        self.period_ns = round(self.p["control_period"] * 1e9)
+        self.period_ns = round(self.p.control_period * 1e9)
         self.n_steps = step_count(self.p)
-        self.lockstep = self.p["timing_mode"] == "lockstep"
+        self.lockstep = self.p.timing_mode == "lockstep"
         self.complete = False
         self.dropped = DropCounter()
         self.ignored_voltages = 0
@@ -45,9 +44,9 @@ class SimPlant(Node):
         self.sub_voltage = self.create_subscription(ValveVoltage, topics.VOLTAGE_COMMAND, self.on_voltage,
                                                     qos.RIG_DATA)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.start_requested = not self.p["wait_for_start"]
+        self.start_requested = not self.p.wait_for_start
         self._start_event = threading.Event()
-        if self.p["wait_for_start"]:
+        if self.p.wait_for_start:
             self.create_service(Trigger, "~/start", self.on_start)
         if self.lockstep:
             self.pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos.RIG_DATA)
@@ -64,8 +63,8 @@ class SimPlant(Node):
             self._loop = threading.Thread(target=self.realtime_loop, name="plant_loop", daemon=True)
             self._loop.start()
         self.diagnostics = DiagnosticsPublisher(self, self.report)
-        self.get_logger().info(f"sim_plant: {self.p['timing_mode']} at {1.0 / self.p['control_period']:g} Hz, "
-                               f"load '{self.p['load_profile']}', "
+        self.get_logger().info(f"sim_plant: {self.p.timing_mode} at {1.0 / self.p.control_period:g} Hz, "
+                               f"load '{self.p.load_profile}', "
                                f"{self.n_steps or 'unbounded'} steps")
 
     # -- publishing ---------------------------------------------------------------
@@ -75,7 +74,7 @@ class SimPlant(Node):
             self.pub_clock.publish(ClockMsg(clock=messages.ns_to_stamp(stamp_ns)))
         self.pub_load.publish(messages.load_msg(stamp_ns, m.load))
         self.pub_pressure.publish(messages.pressure_msg(stamp_ns, m.pressure))
-        self.pub_state.publish(messages.state_msg(stamp_ns, m.state, with_velocity=self.p["publish_velocity"]))
+        self.pub_state.publish(messages.state_msg(stamp_ns, m.state, with_velocity=self.p.publish_velocity))
 
     # -- lockstep -----------------------------------------------------------------
     def links_matched(self) -> bool:
@@ -104,7 +103,7 @@ class SimPlant(Node):
                 self.lockstep_send()
             return
         stalled_ns = time.monotonic_ns() - self._last_send_ns
-        if not self.complete and stalled_ns > self.p["lockstep_retry_period"] * 1e9:
+        if not self.complete and stalled_ns > self.p.lockstep_retry_period * 1e9:
             self.retransmissions += 1
             self.publish_measurement(self._measurement, self.gate.stamp_ns)
             self._last_send_ns = time.monotonic_ns()
@@ -148,7 +147,7 @@ class SimPlant(Node):
             ct.published(stamp_ns)
             try:
                 self.publish_measurement(self.sim.measure(), stamp_ns)
-            except RCLError:
+            except RuntimeError:            # rclpy's RCLError
                 if self.context.ok():
                     raise
                 return          # Ctrl-C invalidated the context between two cycles
@@ -165,7 +164,7 @@ class SimPlant(Node):
 
     # -- health -------------------------------------------------------------------
     def report(self) -> StatusReport:
-        values: dict[str, object] = {"timing_mode": self.p["timing_mode"], "step": self.sim.step_index,
+        values: dict[str, object] = {"timing_mode": self.p.timing_mode, "step": self.sim.step_index,
                                      "sim_time": f"{self.sim.time:.6f}", "complete": self.complete,
                                      "links_matched": self.links_matched(),
                                      "ignored_voltages": self.ignored_voltages, **self.dropped.values("voltage")}

@@ -26,10 +26,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hb_plant.calibration import calibration_from_parameters
-from hb_plant.hardware_config import safe_voltage, voltage_limits
-from hb_plant.io_layout import Command, RawMeasurement, decode_measurement, encode_command, sequence_newer
+from hb_plant.io_layout import (N_VALVES, Command, RawMeasurement, decode_measurement, encode_command,
+                                sequence_newer)
 from hb_plant.io_link import Address, DatagramFilter, LinkMonitor
-from hb_plant.output_gate import OutputGate
+from hb_common.output_gate import OutputGate
+from hb_common.rig_parameters import safe_voltage, voltage_range_from_parameters
 from hb_plant.velocity_estimate import VelocityEstimator
 
 REJECT_WARN_HOLD_NS = 1_000_000_000
@@ -59,7 +60,8 @@ class TargetSession:
 
     def __init__(self, p: Mapping[str, Any]) -> None:
         self.calibration = calibration_from_parameters(p)
-        self.gate = OutputGate(voltage_limits(p), safe_voltage(p), round(p["command_timeout"] * 1e9))
+        self.gate = OutputGate(voltage_range_from_parameters(p), safe_voltage(p), round(p["command_timeout"] * 1e9),
+                               N_VALVES)
         self.velocity = VelocityEstimator(p["velocity_filter_corner"])
         self.filter = DatagramFilter[RawMeasurement]((p["target_address"], p["target_source_port"]),
                                                      decode_measurement, lambda m: m.sequence)

@@ -51,7 +51,7 @@ class CycleTimer:
     latencies_ns: list[int] = field(default_factory=list)
 
     def __post_init__(self) -> None:
-        require_range("control_period", self.period_ns, 1.0, np.inf, high_open=True)
+        require_range("period_ns", self.period_ns, 1.0, np.inf, high_open=True)
 
     def start(self) -> None:
         self.next_deadline_ns = time.monotonic_ns() + self.period_ns

@@ -15,7 +15,7 @@ from hb_plant.io_layout import (COMMAND_SIZE, MEASUREMENT_SIZE, Command, LayoutE
                                 decode_command, decode_measurement, encode_command, encode_measurement,
                                 sequence_newer)
 from hb_plant.io_link import DatagramFilter, LinkMonitor
-from hb_plant.output_gate import OutputGate
+from hb_common.output_gate import OutputGate
 from hb_plant.target_session import TargetSession
 from hb_plant.velocity_estimate import VelocityEstimator
 

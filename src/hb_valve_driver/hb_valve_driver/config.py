@@ -4,9 +4,8 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from hb_common.param_spec import SHARED_PARAMETERS, ParamSpec
-from hb_model.errors import ParameterError
-from hb_model.valve import ValveModel
+from hb_common.param_spec import SHARED_PARAMETERS, VOLTAGE_LIMIT_PARAMETERS, ParamSpec
+from hb_common.rig_parameters import valve_from_parameters, voltage_range_from_parameters
 
 from hb_valve_driver.inverse_valve import INVERSE_MODELS, InverseValveBank
 
@@ -17,8 +16,7 @@ VALVE_DRIVER_PARAMETERS = SHARED_PARAMETERS + (
               "dynamic: invert the valve model G(s) (with the roll-off), so pressures follow their commands; "
               "static: invert only its DC gain G(0), leaving the valve dynamics to a controller designed on "
               "bearing_valves", choices=INVERSE_MODELS),
-    ParamSpec("voltage_min", 0.0, "lowest valve input voltage", "V", low=-100.0, high=100.0),
-    ParamSpec("voltage_max", 10.0, "highest valve input voltage", "V", low=-100.0, high=100.0),
+    *VOLTAGE_LIMIT_PARAMETERS,
     ParamSpec("watchdog_timeout", 0.05,
               "time without a valid pressure command after which the safe voltage (the one holding "
               "bias_pressure) is sent and /diagnostics reports an error (ROS time: simulated in lockstep)",
@@ -32,8 +30,5 @@ def valve_bank_from_parameters(p: Mapping[str, Any]) -> InverseValveBank:
     Raises:
         ParameterError: a value the model refuses (e.g. voltage_min >= voltage_max).
     """
-    if not p["voltage_min"] < p["voltage_max"]:
-        raise ParameterError("voltage_max", p["voltage_max"], f"> voltage_min = {p['voltage_min']:g} V")
-    valve = ValveModel(numerator_bar_per_v=tuple(p["valve_numerator"]), denominator=tuple(p["valve_denominator"]))
-    return InverseValveBank(valve, p["control_period"], p["rolloff_corner"], (p["voltage_min"], p["voltage_max"]),
-                            inverse_model=p["inverse_model"])
+    return InverseValveBank(valve_from_parameters(p), p["control_period"], p["rolloff_corner"],
+                            voltage_range_from_parameters(p), inverse_model=p["inverse_model"])

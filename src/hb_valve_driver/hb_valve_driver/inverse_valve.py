@@ -22,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hb_model.errors import ParameterError, require_range
-from hb_model.valve import ValveModel
+from hb_model.valve import ValveModel, VoltageRange
 
 N_VALVES = 4
 INVERSE_MODELS = ("dynamic", "static")
@@ -48,7 +48,7 @@ class InverseValveBank:
         valve: the valve model G (shared by the four valves).
         period: command period T (s).
         rolloff_corner: w_c (rad/s).
-        voltage_limits: (v_min, v_max) of the valves' input (V).
+        voltage_limits: (v_min, v_max) of the valves' input (V); ValueError unless finite, v_min < v_max.
         inverse_model: ``dynamic`` (H above) or ``static`` (1/G(0)).
     """
 
@@ -56,10 +56,7 @@ class InverseValveBank:
                  voltage_limits: tuple[float, float], inverse_model: str = "dynamic") -> None:
         if inverse_model not in INVERSE_MODELS:
             raise ParameterError("inverse_model", inverse_model, f"one of {list(INVERSE_MODELS)}")
-        v_min, v_max = voltage_limits
-        if not (np.isfinite(v_min) and np.isfinite(v_max) and v_min < v_max):
-            raise ParameterError("voltage_limits", list(voltage_limits), "finite [v_min, v_max] with v_min < v_max")
-        self.voltage_limits = (float(v_min), float(v_max))
+        self.voltage_limits = VoltageRange.of(*voltage_limits)
         self.valve = valve
         if inverse_model == "dynamic":
             H = control.c2d(control.ss(inverse_transfer_function(valve, rolloff_corner)), period, "tustin")
@@ -89,5 +86,4 @@ class InverseValveBank:
             self.reset(p)
         v_raw = self._x @ self._C + self._D * p
         self._x = self._x @ self._Phi.T + np.outer(p, self._Gamma)
-        v = np.clip(v_raw, *self.voltage_limits)
-        return v, bool(np.any(v != v_raw))
+        return self.voltage_limits.clip(v_raw)

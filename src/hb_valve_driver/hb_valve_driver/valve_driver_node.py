@@ -3,19 +3,23 @@
 Consumes /controller/pressure_command, publishes /valve/voltage_command with the
 stamp of the command it answers. Invalid commands (wrong length, non-finite) are
 dropped and counted and never reach the valves; with no valid command for
-``watchdog_timeout`` the driver sends the safe voltage and reports an error.
+``watchdog_timeout`` the driver sends the safe voltage and reports an error. The
+watchdog is the shared ``OutputGate`` (the hardware plant's last gate too): armed for
+the driver's whole life, its "stale command" is the watchdog trip.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-import numpy as np
 from hb_common import messages, qos, topics
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.node_main import run_node
+from hb_common.output_gate import OutputGate
+from hb_common.param_spec import ParamSnapshot
 from hb_common.params import declare_parameters
 from hb_common.replies import ReplyCache, Verdict
+from hb_common.rig_parameters import safe_voltage
 from hb_msgs.msg import RecessPressure, ValveVoltage
 from rclpy.node import Node
 
@@ -26,32 +30,40 @@ from hb_valve_driver.inverse_valve import N_VALVES
 class ValveDriver(Node):
     def __init__(self) -> None:
         super().__init__("valve_driver")
-        self.p = declare_parameters(self, VALVE_DRIVER_PARAMETERS, on_change=self.on_parameters)
+        self.p = declare_parameters(self, VALVE_DRIVER_PARAMETERS, apply=self.apply_parameters)
         self.bank = valve_bank_from_parameters(self.p)
-        v_min, v_max = self.bank.voltage_limits
-        safe = self.bank.valve.voltage_for_pressure(self.p["bias_pressure"])
-        self.safe_voltage = np.full(N_VALVES, float(np.clip(safe, v_min, v_max)))
-        self.watchdog_timeout_ns = round(self.p["watchdog_timeout"] * 1e9)
+        self.gate = OutputGate(self.bank.voltage_limits, safe_voltage(self.p), self.timeout_ns(self.p), N_VALVES)
+        self.gate.arm()
+        self.safe_voltage = self.gate.safe
         self.dropped = DropCounter()
         self.commands = 0
         self.clamped = 0
         self.watchdog_trips = 0
         self.tripped = False
-        self._last_valid_ns: int | None = None
+        self._started = False
         self.replies: ReplyCache[ValveVoltage] = ReplyCache()
 
         self.pub_voltage = self.create_publisher(ValveVoltage, topics.VOLTAGE_COMMAND, qos.RIG_DATA)
         self.sub_command = self.create_subscription(RecessPressure, topics.PRESSURE_COMMAND, self.on_command,
                                                     qos.RIG_DATA)
-        self._watchdog = self.create_timer(self.p["watchdog_timeout"] / 2.0, self.check_watchdog)
+        self._watchdog = self.create_timer(self.p.watchdog_timeout / 2.0, self.check_watchdog)
         self.diagnostics = DiagnosticsPublisher(self, self.report)
-        self.get_logger().info(f"valve_driver: roll-off {self.p['rolloff_corner']:g} rad/s, "
+        v_min, v_max = self.bank.voltage_limits
+        self.get_logger().info(f"valve_driver: roll-off {self.p.rolloff_corner:g} rad/s, "
                                f"voltages [{v_min:g}, {v_max:g}] V, safe {self.safe_voltage[0]:.4f} V")
 
-    def on_parameters(self, changed: dict[str, Any]) -> str | None:
+    @staticmethod
+    def timeout_ns(p: ParamSnapshot) -> int:
+        return round(p["watchdog_timeout"] * 1e9)
+
+    def apply_parameters(self, new: ParamSnapshot, changed: dict[str, Any]) -> None:
+        """Post-set: a new watchdog_timeout takes effect at once, in the gate and in the check period."""
+        self.p = new
         if "watchdog_timeout" in changed:
-            self.watchdog_timeout_ns = round(changed["watchdog_timeout"] * 1e9)
-        return None
+            self.gate.command_timeout_ns = self.timeout_ns(new)
+            self._watchdog.timer_period_ns = self.timeout_ns(new) // 2
+            self._watchdog.reset()      # rcl applies a new period only from the next trigger: start it now
+            self.get_logger().info(f"watchdog_timeout now {new.watchdog_timeout:g} s")
 
     def on_command(self, msg: RecessPressure) -> None:
         pressure, why = messages.pressure_from_msg(msg)
@@ -73,24 +85,26 @@ class ValveDriver(Node):
         voltage, clamped = self.bank.update(pressure)
         self.clamped += clamped
         self.commands += 1
-        self._last_valid_ns = self.get_clock().now().nanoseconds
+        self.gate.command(voltage, self.get_clock().now().nanoseconds)
         reply = messages.voltage_msg(stamp_ns, voltage)
         self.replies.store(stamp_ns, reply)
         self.pub_voltage.publish(reply)
 
     def check_watchdog(self) -> None:
         now_ns = self.get_clock().now().nanoseconds
-        if self._last_valid_ns is None:
-            self._last_valid_ns = now_ns       # the timeout counts from start-up
-        if now_ns - self._last_valid_ns < self.watchdog_timeout_ns:
+        if not self._started:                   # the timeout counts from start-up (the first check)
+            self._started = True
+            self.gate.command(self.safe_voltage, now_ns)
+        voltage, fresh, _ = self.gate.output(now_ns)
+        if fresh:
             return
         if not self.tripped:
             self.tripped = True
             self.watchdog_trips += 1
-            self.get_logger().error(f"no valid pressure command for {self.p['watchdog_timeout']:g} s: "
+            self.get_logger().error(f"no valid pressure command for {self.p.watchdog_timeout:g} s: "
                                     f"sending the safe voltage {self.safe_voltage[0]:.4f} V")
             self.diagnostics.publish()
-        self.pub_voltage.publish(messages.voltage_msg(now_ns, self.safe_voltage))
+        self.pub_voltage.publish(messages.voltage_msg(now_ns, voltage))
 
     def links_matched(self) -> bool:
         return self.sub_command.get_publisher_count() > 0 and self.pub_voltage.get_subscription_count() > 0

@@ -3,6 +3,8 @@
 import control
 import numpy as np
 import pytest
+from hb_common.param_spec import defaults
+from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS, valve_bank_from_parameters
 from hb_model.errors import ParameterError
 from hb_model.valve import ValveModel
 from hb_valve_driver.inverse_valve import InverseValveBank, inverse_transfer_function
@@ -65,7 +67,9 @@ def test_voltages_are_clamped_to_the_range():
 
 
 def test_bad_limits_and_corner_are_refused():
-    with pytest.raises(ParameterError, match="voltage_limits"):
+    with pytest.raises(ValueError, match=r"voltage range \[5.0, 1.0\] V"):     # the core's own terms
         InverseValveBank(ValveModel(), T, 2000.0, (5.0, 1.0))
+    with pytest.raises(ParameterError, match="voltage_max"):                  # the node layer names the parameter
+        valve_bank_from_parameters(defaults(VALVE_DRIVER_PARAMETERS, voltage_min=5.0, voltage_max=1.0))
     with pytest.raises(ParameterError, match="rolloff_corner"):
         InverseValveBank(ValveModel(), T, -1.0, (0.0, 10.0))

@@ -1,21 +1,20 @@
-"""What voltages go to the valves: the last gate before the I/O target (no ROS import).
+"""What voltages go to the valves: the gate both the valve driver and the hardware plant apply (no ROS import).
 
-The gate holds the latest valve command and hands out the voltages of the next command
-datagram. Safe voltages (the ones that hold the bias pressure, the passive bearing)
-go out unless the gate is armed and the latest command is valid and fresh; every
-voltage that leaves is finite and inside [v_min, v_max], whatever was commanded.
+The gate holds the latest valve command and hands out the voltages to send. Safe
+voltages (the ones that hold the bias pressure, the passive bearing) go out unless the
+gate is armed and the latest command is valid and fresh; every voltage that leaves is
+finite and inside [v_min, v_max], whatever was commanded. The hardware plant arms it
+with its lifecycle and builds every command datagram from it; the valve driver keeps it
+armed and its watchdog is the gate's "stale command".
 """
 
 from __future__ import annotations
 
-import math
 import threading
 
 import numpy as np
-from hb_model.errors import ParameterError
+from hb_model.valve import VoltageRange
 from numpy.typing import NDArray
-
-from hb_plant.io_layout import N_VALVES
 
 SAFE_REASONS = ("not armed", "no command yet", "stale command", "invalid command", "link lost")
 
@@ -24,17 +23,17 @@ class OutputGate:
     """Armed/safe selection of the valve voltages, thread-safe.
 
     Args:
-        voltage_limits: (v_min, v_max) (V).
+        voltage_limits: (v_min, v_max) (V); ValueError unless finite, v_min < v_max.
         safe_voltage: the safe voltage of every valve (V); clipped into the limits.
+        n_valves: how many valves (the length of every command).
         command_timeout_ns: a command older than this (steady clock) is stale.
     """
 
-    def __init__(self, voltage_limits: tuple[float, float], safe_voltage: float, command_timeout_ns: int) -> None:
-        v_min, v_max = (float(v) for v in voltage_limits)
-        if not (math.isfinite(v_min) and math.isfinite(v_max) and v_min < v_max):
-            raise ParameterError("voltage_max", v_max, f"finite and > voltage_min = {v_min:g} V")
-        self.v_min, self.v_max = v_min, v_max
-        self.safe = np.full(N_VALVES, float(np.clip(safe_voltage, v_min, v_max)))
+    def __init__(self, voltage_limits: tuple[float, float], safe_voltage: float, command_timeout_ns: int,
+                 n_valves: int = 4) -> None:
+        self.range = VoltageRange.of(*voltage_limits)
+        self.v_min, self.v_max = self.range
+        self.safe = self.range.clip(np.full(n_valves, float(safe_voltage)))[0]
         self.command_timeout_ns = command_timeout_ns
         self._lock = threading.Lock()
         self._armed = False
@@ -59,7 +58,7 @@ class OutputGate:
     def command(self, voltage: NDArray[np.float64] | None, now_ns: int) -> None:
         """A new command received at ``now_ns``; None (or any non-finite/wrong-length value) means invalid."""
         v = None if voltage is None else np.asarray(voltage, dtype=float)
-        valid = v is not None and v.shape == (N_VALVES,) and bool(np.all(np.isfinite(v)))
+        valid = v is not None and v.shape == self.safe.shape and bool(np.all(np.isfinite(v)))
         with self._lock:
             if valid:
                 self._command, self._command_ns, self._invalid = v, now_ns, False
@@ -83,8 +82,7 @@ class OutputGate:
             elif now_ns - self._command_ns > self.command_timeout_ns:
                 reason = "stale command"
             else:
-                v = np.clip(self._command, self.v_min, self.v_max)
-                if np.any(v != self._command):
-                    self.clamped += 1
+                v, clamped = self.range.clip(self._command)
+                self.clamped += clamped
                 return v, True, ""
         return self.safe.copy(), False, reason

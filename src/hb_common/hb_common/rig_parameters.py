@@ -1,0 +1,64 @@
+"""What the shared rig parameters describe: the valve model, the voltage range, the safe voltage.
+
+One home for building these from parameter values (no ROS import): the plant, the
+controller, the valve driver and the hardware plant all read the same rows of
+``param_spec.SHARED_PARAMETERS`` and ``VOLTAGE_LIMIT_PARAMETERS``. The cores raise
+their own errors; this layer names the parameter.
+"""
+
+from __future__ import annotations
+
+from contextlib import contextmanager
+from typing import Any, Iterator, Mapping
+
+from hb_model.errors import ParameterError
+from hb_model.valve import ValveModel, VoltageRange
+
+__all__ = ["parameter_names", "safe_voltage", "valve_from_parameters", "voltage_range_from_parameters"]
+
+
+def valve_from_parameters(p: Mapping[str, Any]) -> ValveModel:
+    """The valve model G(s) of ``valve_numerator`` / ``valve_denominator``.
+
+    Raises:
+        ParameterError: naming ``valve_denominator`` or ``valve_numerator`` (the model's fields carry
+            the parameter names) if the model refuses them.
+    """
+    return ValveModel(numerator_bar_per_v=tuple(p["valve_numerator"]), denominator=tuple(p["valve_denominator"]))
+
+
+def voltage_range_from_parameters(p: Mapping[str, Any]) -> VoltageRange:
+    """[``voltage_min``, ``voltage_max``] (V).
+
+    Raises:
+        ParameterError: naming ``voltage_max`` unless voltage_min < voltage_max.
+    """
+    try:
+        return VoltageRange.of(p["voltage_min"], p["voltage_max"])
+    except ValueError as err:
+        raise ParameterError("voltage_max", p["voltage_max"], f"> voltage_min = {p['voltage_min']:g} V") from err
+
+
+def safe_voltage(p: Mapping[str, Any]) -> float:
+    """The voltage that holds ``bias_pressure`` on a valve of the configured model (V), P_0 / G(0).
+
+    Not clipped: the consumers clip it into their voltage range.
+    """
+    return valve_from_parameters(p).voltage_for_pressure(p["bias_pressure"])
+
+
+@contextmanager
+def parameter_names(p: Mapping[str, Any], names: Mapping[str, str]) -> Iterator[None]:
+    """Translate a core's ParameterError about its own argument into one naming the node parameter.
+
+    ``names`` maps the core's argument names to parameter names, e.g. ``{"speed":
+    "shaft_speed_rpm"}`` (the core works in rad/s, the parameter is in rpm): the message
+    names the parameter with the user's value and says what the core refused.
+    """
+    try:
+        yield
+    except ParameterError as err:
+        if err.name not in names:
+            raise
+        param = names[err.name]
+        raise ParameterError(param, p[param], f"{err.allowed} for {err.name} = {err.value!r}") from err
