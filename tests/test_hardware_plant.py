@@ -334,11 +334,16 @@ def test_step_load_is_recentred_through_the_hardware_plant_and_emulator(tmp_path
     target would see the loop run away. Paced, every sample is answered before the next
     step, and the run shows what the graph computes through the hardware path. The
     timeouts are widened past this machine's stalls (up to about 0.1 s seen), so that a
-    stall slows the run down instead of tripping a watchdog."""
+    stall slows the run down instead of tripping a watchdog, and so is the age at which the
+    controller and the driver drop an input as stale (in real time, 5 periods)."""
     files, _, _ = hardware_files(tmp_path, link_timeout=2.0, command_timeout=2.0)
     pace = tmp_path / "pace.yaml"
-    sections = {"rig_emulator": {"pacing": "answer", "command_timeout": 1.0}, "valve_driver": {"watchdog_timeout": 2.0},
-                **VELOCITY_SOURCES[velocity]}
+    # paced, a sample is worth answering however late: the stale limit goes past the stalls too
+    patient = {"max_sample_age_periods": 1000.0}
+    sections = {"rig_emulator": {"pacing": "answer", "command_timeout": 1.0},
+                "valve_driver": {"watchdog_timeout": 2.0, **patient}, "sfc_controller": dict(patient)}
+    for node, values in VELOCITY_SOURCES[velocity].items():
+        sections[node] = {**sections.get(node, {}), **values}
     pace.write_text(yaml.safe_dump({node: {"ros__parameters": values} for node, values in sections.items()}))
     with RigGraph(tmp_path / "run", [*files, pace], plant_parameters={"duration": DURATION},
                   timing_mode="realtime", plant="hardware", timeout=120.0) as graph:

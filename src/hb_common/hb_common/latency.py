@@ -22,7 +22,7 @@ class LatencyStats:
     """
 
     def __init__(self, period_ns: int, window: int = 1000, bin_ns: int = 5_000, range_ns: int = 200_000_000) -> None:
-        require_range("control_period", period_ns, 1.0, np.inf, high_open=True)
+        require_range("period_ns", period_ns, 1.0, np.inf, high_open=True)
         self.period_ns = period_ns
         self.bin_ns = bin_ns
         self._hist = np.zeros(range_ns // bin_ns + 1, dtype=np.int64)

@@ -53,7 +53,7 @@ class CycleTimer:
     latency: LatencyStats = field(init=False)
 
     def __post_init__(self) -> None:
-        require_range("control_period", self.period_ns, 1.0, np.inf, high_open=True)
+        require_range("period_ns", self.period_ns, 1.0, np.inf, high_open=True)
         self.latency = LatencyStats(self.period_ns)
 
     def start(self) -> None:
