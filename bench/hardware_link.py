@@ -73,9 +73,10 @@ def main() -> None:
             for fault in to_safe:
                 for _ in range(args.trials):
                     set_fault(graph, client, fault)
-                    graph.spin_until(lambda: graph.monitor.value("/hardware_plant", "lifecycle_state") == "inactive"
+                    graph.spin_until(lambda f=fault: graph.monitor.value("/hardware_plant", "lifecycle_state")
+                                     == "inactive"
                                      and graph.monitor.value("/rig_emulator", "fault_to_safe_ms") is not None
-                                     and graph.monitor.value("/rig_emulator", "fault") == fault,
+                                     and graph.monitor.value("/rig_emulator", "fault") == f,
                                      f"the plant to give up the link ({fault})")
                     to_safe[fault].append(float(graph.monitor.value("/rig_emulator", "fault_to_safe_ms")))
                     set_fault(graph, client, "none")

@@ -27,7 +27,7 @@ def main():
         (BUILDER_NUMPY_INCLUDE, numpy.get_include()),
         (BUILDER_PY_INCLUDE, sysconfig.get_paths()['include']),
     ]
-    for old, new in replacements:
+    for _old, new in replacements:
         if not os.path.isdir(new):
             sys.exit(f'fix_wheel_cmake_paths: local path {new} does not exist')
     files = sorted(glob.glob(os.path.join(venv, 'share', '*', 'cmake', '*.cmake')))

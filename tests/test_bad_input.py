@@ -24,10 +24,10 @@ V_MIN, V_MAX = 0.0, 10.0   # rig.yaml's voltage range
 
 def _bad_states():
     nan, inf = math.nan, math.inf
-    return [dict(displacement=[nan, 0.0], velocity=[0.0, 0.0]),
-            dict(displacement=[0.0, 0.0], velocity=[inf, 0.0]),
-            dict(displacement=[1.0e-6], velocity=[0.0, 0.0]),
-            dict(displacement=[0.0, 0.0, 0.0], velocity=[0.0, 0.0, 0.0])]
+    return [{"displacement": [nan, 0.0], "velocity": [0.0, 0.0]},
+            {"displacement": [0.0, 0.0], "velocity": [inf, 0.0]},
+            {"displacement": [1.0e-6], "velocity": [0.0, 0.0]},
+            {"displacement": [0.0, 0.0, 0.0], "velocity": [0.0, 0.0, 0.0]}]
 
 
 def _bad_commands():

@@ -8,6 +8,7 @@ CRC-32 as the document specifies, and checks what the document promises the host
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
 import socket
@@ -214,7 +215,7 @@ def test_hardware_plant_speaks_the_documented_protocol(tmp_path, probe):
         armed = [c for c in target.snapshot() if c["flags"] == 1]
         assert all(c["voltage"] == (4.0, 4.0, 4.0, 4.0) for c in armed)       # never the 7 V of the old sample
         answered = [c["answers"] for c in armed]
-        assert all(b != a and (b - a) % 2**32 < 2**31 for a, b in zip(answered, answered[1:]))   # strictly newer
+        assert all(b != a and (b - a) % 2**32 < 2**31 for a, b in itertools.pairwise(answered))   # strictly newer
 
         # link loss and resynchronisation: silence, then a target that restarted at sequence 0
         target.sending.clear()

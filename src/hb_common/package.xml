@@ -14,6 +14,8 @@
   <exec_depend>hb_msgs</exec_depend>
   <exec_depend>hb_model</exec_depend>
 
+  <exec_depend>std_srvs</exec_depend>
+
   <test_depend>python3-pytest</test_depend>
 
   <export>

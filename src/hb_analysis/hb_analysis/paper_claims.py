@@ -318,7 +318,7 @@ def gain_readings(model: BearingModel | None = None, period: float = PAPER_PERIO
                     k_si = sign * k * p_scale / l_scale
                     for domain in ("continuous", "sampled 1 ms"):
                         if domain == "continuous":
-                            s = np.linalg.eigvals(model.A - model.B @ k_si)
+                            s = np.linalg.eigvals(model.A - model.B @ k_si).astype(complex)
                         else:
                             s = np.log(np.linalg.eigvals(Phi - Gamma @ k_si).astype(complex)) / period
                         s = s[np.argsort(s.real)]
@@ -493,7 +493,7 @@ def valve_figures(valve: ValveModel | None = None) -> ValveFigures:
     g = np.abs(np.polyval(num, 1j * w) / np.polyval(den, 1j * w))
     return ValveFigures(dc_gain=float(b0 / a0), dc_gain_db=float(20 * np.log10(abs(b0 / a0))),
                         natural_frequency=float(np.sqrt(a0)), damping_ratio=float(a1 / (2 * np.sqrt(a0))),
-                        poles=np.sort(np.roots(den).real), zeros=np.roots(num),
+                        poles=np.sort(np.roots(den).real), zeros=np.roots(num).astype(complex),
                         peak_gain=float(g.max()), peak_frequency=float(w[g.argmax()]))
 
 

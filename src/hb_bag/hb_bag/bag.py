@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 from ament_index_python.packages import get_package_share_directory
@@ -151,7 +151,7 @@ def read_series(path: Path | str, typestore: Typestore | None = None) -> dict[st
         with Reader(path) as reader:
             conns = [c for c in reader.connections if c.msgtype in extract]
             for conn, _, raw in reader.messages(connections=conns):
-                msg = store.deserialize_cdr(raw, conn.msgtype)
+                msg: Any = store.deserialize_cdr(raw, conn.msgtype)
                 stamps, values = rows.setdefault(conn.topic, ([], []))
                 stamps.append(msg.header.stamp.sec + msg.header.stamp.nanosec / NS_PER_S)
                 values.append(extract[conn.msgtype](msg))

@@ -18,6 +18,7 @@ from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, StatusR
 from hb_common.node_main import run_node
 from hb_common.param_spec import ParamSpec
 from hb_common.params import declare_parameters
+from hb_common.readiness import ReadinessService, links_ready
 from hb_model.errors import ParameterError
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -74,6 +75,7 @@ class BagReplay(Node):
         self.create_timer(0.001 if not self.lockstep else 0.01, self.tick,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.diagnostics = DiagnosticsPublisher(self, self.report)
+        self.readiness = ReadinessService(self, links_ready(self.links_matched))
         self.get_logger().info(f"bag_replay: {len(self.recording.steps)} steps of {names} from {p['bag']}, "
                                f"{p['mode']}")
 

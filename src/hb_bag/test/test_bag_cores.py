@@ -68,7 +68,7 @@ def test_recover_rebuilds_a_bag_from_flushed_chunks_of_a_cut_off_file(tmp_path):
     with Reader(result.path) as r:
         got = [store.deserialize_cdr(raw, c.msgtype).voltage[0] for c, _, raw in r.messages()]
     assert got == [float(k) for k in range(200)]
-    with pytest.raises(BagError, match="no .mcap"):
+    with pytest.raises(BagError, match=r"no \.mcap"):
         recover_bag(tmp_path / "nothing")
     shutil.rmtree(result.path)
 

@@ -15,7 +15,7 @@ def test_param_spec_refuses_with_name_and_range():
         with pytest.raises(ParameterError, match=r"watchdog_timeout.*\[0.001, 10\] s"):
             spec.check(bad)
     poles = ParamSpec("poles", (-1.0, -2.0), "d", "rad/s", high=-1e-6, length=2)
-    with pytest.raises(ParameterError, match="poles.*2 finite values"):
+    with pytest.raises(ParameterError, match=r"poles.*2 finite values"):
         poles.check([-1.0])
     choice = ParamSpec("mode", "a", "d", choices=("a", "b"))
     with pytest.raises(ParameterError, match=r"mode.*\['a', 'b'\]"):

@@ -228,7 +228,7 @@ def design(model: DesignModel, spec: DesignSpec) -> StateFeedbackDesign:
         raise ParameterError("design_method", spec.method, "a design whose sampled loop is stable "
                              f"(largest |z| = {np.max(np.abs(poles_z)):.6f})")
     return StateFeedbackDesign(model=model, method=spec.method, K_x=K_x, K_z=K_z, K_w=K_w,
-                               closed_loop_poles=poles_z)
+                               closed_loop_poles=np.asarray(poles_z, dtype=complex))
 
 
 def _static_force_map(model: DesignModel) -> NDArray[np.float64]:

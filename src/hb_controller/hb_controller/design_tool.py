@@ -36,7 +36,7 @@ def _parse_value(text: str) -> Any:
     return yaml.safe_load(text)
 
 
-def _poles(values: NDArray[np.complex128]) -> str:
+def _poles(values: Sequence[complex] | NDArray[np.complex128]) -> str:
     return ", ".join(f"{v.real:.6g}" + (f"{v.imag:+.4g}j" if abs(v.imag) > 1e-9 else "") for v in values)
 
 
@@ -50,8 +50,8 @@ def report(p: dict[str, Any], d: ControllerDesign) -> str:
     lines = [
         f"design: {p['design_method']} on '{m.name}' ({m.n} states), T = {T:g} s, "
         f"integral action {'on' if p['integral_action'] else 'off'}, state {p['state_source']}",
-        f"open-loop poles, continuous (rad/s): {_poles(np.sort_complex(np.linalg.eigvals(m.A)))}",
-        f"open-loop poles, discrete (z):       {_poles(np.sort_complex(np.linalg.eigvals(m.Phi)))}",
+        f"open-loop poles, continuous (rad/s): {_poles(np.sort_complex(np.linalg.eigvals(m.A).astype(complex)))}",
+        f"open-loop poles, discrete (z):       {_poles(np.sort_complex(np.linalg.eigvals(m.Phi).astype(complex)))}",
         "controllable from dp (with integrators): " + ("yes" if not stuck else f"no, modes z = {_poles(stuck)}"),
         "observable from the displacements:       " + ("yes" if not hidden else f"no, modes z = {_poles(hidden)}"),
         f"K_x (Pa per state unit, 2 x {m.n}):", str(g.K_x),

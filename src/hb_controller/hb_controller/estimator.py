@@ -79,7 +79,7 @@ def kalman_gain(model: DesignModel, noise: NoiseSpec) -> tuple[NDArray[np.float6
     P_s = np.asarray(P_s)
     M_s = P_s @ C_s.T @ np.linalg.inv(C_s @ P_s @ C_s.T + np.eye(2))
     M = D[:, None] * M_s / noise.displacement
-    poles = np.linalg.eigvals((np.eye(model.n) - M @ model.C) @ model.Phi)
+    poles = np.linalg.eigvals((np.eye(model.n) - M @ model.C) @ model.Phi).astype(complex)
     return M, poles
 
 

@@ -15,6 +15,7 @@ from hb_common.diagnostics import OK, WARN, DiagnosticsPublisher, DropCounter, S
 from hb_common.node_main import run_node
 from hb_common.param_spec import ParamSnapshot
 from hb_common.params import declare_parameters
+from hb_common.readiness import ReadinessService, links_ready
 from hb_common.replies import ReplyCache, Verdict
 from hb_model.errors import ParameterError
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState
@@ -45,6 +46,7 @@ class SfcController(Node):
         self.sub_load = (self.create_subscription(BearingLoad, topics.LOAD, self.on_load, qos.RIG_DATA)
                          if self.p.load_feedforward else None)
         self.diagnostics = DiagnosticsPublisher(self, self.report)
+        self.readiness = ReadinessService(self, links_ready(self.links_matched))
         self.log_design()
 
     def log_design(self) -> None:

@@ -14,7 +14,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import Any, Callable, Sequence
 
 import rclpy
 import yaml
@@ -22,6 +22,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from hb_common import qos, topics
 from hb_common.messages import TOPIC_TYPES
 from hb_common.node_main import make_executor
+from hb_common.readiness import READY_SERVICE
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
 from rclpy.node import Node
@@ -72,6 +73,40 @@ class GraphMonitor(Node):
 
     def value(self, node: str, key: str) -> str | None:
         return self.status.get(node, {}).get(key)
+
+    def readiness(self, nodes: Sequence[str]) -> Readiness:
+        return Readiness(self, nodes)
+
+
+class Readiness:
+    """Asks every node's ``~/ready`` (std_srvs/Trigger) until each has answered success once."""
+
+    def __init__(self, monitor: Node, nodes: Sequence[str]) -> None:
+        self.clients = {n: monitor.create_client(Trigger, f"{n}/{READY_SERVICE}") for n in nodes}
+        self.pending: dict[str, Any] = {}
+        self.waiting_for: dict[str, str] = dict.fromkeys(nodes, "no answer yet")
+
+    def all_ready(self) -> bool:
+        """One round: collect answers, ask again whoever is not ready; True once all have said ready."""
+        for name, client in self.clients.items():
+            if name not in self.waiting_for:
+                continue
+            future = self.pending.get(name)
+            if future is not None and future.done():
+                del self.pending[name]
+                answer = future.result()
+                if answer.success:
+                    del self.waiting_for[name]
+                    continue
+                self.waiting_for[name] = answer.message
+            if name not in self.pending and client.service_is_ready():
+                self.pending[name] = client.call_async(Trigger.Request())
+        return not self.waiting_for
+
+    def reset(self) -> None:
+        """Ask everyone again (after a change that may take readiness away)."""
+        self.waiting_for = dict.fromkeys(self.clients, "no answer yet")
+        self.pending.clear()
 
 
 @dataclass
@@ -184,10 +219,9 @@ class RigGraph:
                 proc.start()
             if self.plant == "hardware":    # link open, sensors published, outputs safe
                 self.transition_hardware_plant(Transition.TRANSITION_CONFIGURE, "configuring /hardware_plant")
-            names = [f"/{exe}" for _, exe in self.nodes]
-            self.spin_until(lambda: all(self.monitor.value(n, "links_matched") == "True" for n in names)
-                            and (self.recorder is None or self.recorder.links_matched()),
-                            "waiting for every node to match its topics")
+            self.ready = self.monitor.readiness([f"/{exe}" for _, exe in self.nodes])
+            self.spin_until(lambda: self.ready.all_ready() and (self.recorder is None or self.recorder.links_matched()),
+                            "waiting for every node to be ready (~/ready)")
         except BaseException:
             self.__exit__(*sys.exc_info())
             raise
@@ -203,7 +237,9 @@ class RigGraph:
                 except NodeFailed as err:
                     raise RunFailed(f"{what}: {err}") from err
             if time.monotonic() > self._deadline:
-                raise RunFailed(f"{what}: not done within {self.timeout:g} s; node status: {self.monitor.status}")
+                waiting = getattr(getattr(self, "ready", None), "waiting_for", {})
+                raise RunFailed(f"{what}: not done within {self.timeout:g} s; not ready: {waiting}; "
+                                f"node status: {self.monitor.status}")
 
     def transition_hardware_plant(self, transition: int, what: str) -> None:
         """Ask /hardware_plant for a lifecycle transition (lifecycle_msgs/Transition id); RunFailed if refused."""
@@ -222,8 +258,8 @@ class RigGraph:
             self.transition_hardware_plant(Transition.TRANSITION_ACTIVATE, "activating /hardware_plant")
             # until its first command after arming, the plant answers the target with safe
             # voltages itself: a load started then would meet an open loop
-            self.spin_until(lambda: self.monitor.value("/hardware_plant", "safe_reason") == "-",
-                            "waiting for the hardware plant to forward commands")
+            plant = self.monitor.readiness(["/hardware_plant"])
+            self.spin_until(plant.all_ready, "waiting for the hardware plant to forward commands (~/ready)")
         service = f"/{self.driver}/start"
         self.spin_until(self.monitor.start_client.service_is_ready, f"waiting for the {service} service")
         future = self.monitor.start_client.call_async(Trigger.Request())

@@ -129,7 +129,7 @@ class BearingModel:
     @property
     def open_loop_poles(self) -> NDArray[np.complex128]:
         """Eigenvalues of A (rad/s), sorted by real part."""
-        return np.sort_complex(np.linalg.eigvals(self.A))
+        return np.sort_complex(np.linalg.eigvals(self.A).astype(complex))
 
 
 def bearing_model(params: BearingParameters = BearingParameters()) -> BearingModel:

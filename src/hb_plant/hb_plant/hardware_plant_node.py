@@ -31,6 +31,7 @@ from hb_common import messages, qos, topics
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
+from hb_common.readiness import ReadinessService
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
@@ -68,6 +69,7 @@ class HardwarePlant(LifecycleNode):
                                                     qos.RIG_DATA)
         self.create_timer(0.005, self.act_on_link_loss, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.diagnostics = DiagnosticsPublisher(self, self.report)
+        self.readiness = ReadinessService(self, self.ready)
         self.get_logger().info(f"hardware_plant: target {self.p.target_address}:{self.p.target_port}, "
                                f"listening on {self.p.local_address}:{self.p.local_port}; "
                                f"unconfigured, outputs not driven")
@@ -233,6 +235,14 @@ class HardwarePlant(LifecycleNode):
         the safe datagrams, open loop under the load (seen after a stall at start-up)."""
         return (self.sub_voltage.get_publisher_count() > 0 and self.pub_state.get_subscription_count() > 0
                 and self.commands_heard > 0)
+
+    def ready(self) -> tuple[bool, str]:
+        """~/ready: links matched and, when active, valve commands forwarded (not safe voltages)."""
+        if not self.links_matched():
+            return False, "waiting for the state subscriber and a valve command"
+        if self.lifecycle_state == "active" and self.session.safe_reason:
+            return False, f"active but holding safe voltages: {self.session.safe_reason}"
+        return True, f"{self.lifecycle_state}, links matched"
 
     def report(self) -> StatusReport:
         s = self.session

@@ -36,22 +36,25 @@ class DatagramFilter(Generic[T]):
     accepted: int = 0
     lost: int = 0
     """samples missing between accepted ones (sequence gaps)"""
-    rejected: Counter = field(default_factory=Counter)
+    rejected: Counter[str] = field(default_factory=Counter)
     last_reason: str = ""
     last_sequence: int | None = None
 
     def accept(self, data: bytes, source: Address) -> T | None:
         """The datagram if it is to be acted on, else None (counted, reason kept)."""
         if source[0] != self.peer[0] or (self.peer[1] and source[1] != self.peer[1]):
-            return self._reject("foreign peer", f"datagram from {source[0]}:{source[1]}, expected "
-                                                f"{self.peer[0]}:{self.peer[1] or 'any'}")
+            self._reject("foreign peer", f"datagram from {source[0]}:{source[1]}, expected "
+                                         f"{self.peer[0]}:{self.peer[1] or 'any'}")
+            return None
         try:
             datagram = self.decode(data)
         except LayoutError as err:
-            return self._reject("bad layout", str(err))
+            self._reject("bad layout", str(err))
+            return None
         seq = self.sequence_of(datagram)
         if self.last_sequence is not None and not sequence_newer(seq, self.last_sequence):
-            return self._reject("stale sequence", f"sequence {seq} is not newer than {self.last_sequence}")
+            self._reject("stale sequence", f"sequence {seq} is not newer than {self.last_sequence}")
+            return None
         if self.last_sequence is not None:
             self.lost += sequence_gap(seq, self.last_sequence) - 1
         self.last_sequence = seq
@@ -65,7 +68,7 @@ class DatagramFilter(Generic[T]):
     def _reject(self, kind: str, reason: str) -> None:
         self.rejected[kind] += 1
         self.last_reason = reason
-        return None
+        return
 
     @property
     def rejected_total(self) -> int:
@@ -104,7 +107,8 @@ class UdpEndpoint:
 
     @property
     def address(self) -> Address:
-        return self.sock.getsockname()
+        host, port = self.sock.getsockname()
+        return str(host), int(port)
 
     def send(self, data: bytes) -> None:
         try:

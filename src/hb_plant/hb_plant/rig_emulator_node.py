@@ -18,6 +18,7 @@ from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, StatusR
 from hb_common.node_main import run_node
 from hb_common.param_spec import ParamSnapshot
 from hb_common.params import declare_parameters
+from hb_common.readiness import ReadinessService, links_ready
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
@@ -37,6 +38,7 @@ class RigEmulatorNode(Node):
         self._loop = threading.Thread(target=self.emulator.run, name="target_loop", daemon=True)
         self._loop.start()
         self.diagnostics = DiagnosticsPublisher(self, self.report)
+        self.readiness = ReadinessService(self, links_ready(lambda: bool(self.emulator.summary()["host_heard"])))
         self.get_logger().info(f"rig_emulator: target on {self.p.local_address}:{self.p.local_port}, "
                                f"host {self.p.host_address}:{self.p.host_port}, "
                                f"{1.0 / self.p.control_period:g} Hz, fault '{self.p.fault}'")

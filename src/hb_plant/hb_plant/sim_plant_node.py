@@ -15,6 +15,7 @@ from hb_common import messages, qos, topics
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
+from hb_common.readiness import ReadinessService, links_ready
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -63,6 +64,7 @@ class SimPlant(Node):
             self._loop = threading.Thread(target=self.realtime_loop, name="plant_loop", daemon=True)
             self._loop.start()
         self.diagnostics = DiagnosticsPublisher(self, self.report)
+        self.readiness = ReadinessService(self, links_ready(self.links_matched))
         self.get_logger().info(f"sim_plant: {self.p.timing_mode} at {1.0 / self.p.control_period:g} Hz, "
                                f"load '{self.p.load_profile}', "
                                f"{self.n_steps or 'unbounded'} steps")

@@ -80,7 +80,7 @@ class PrbsExcitation:
         if t < self.start:
             return self.offset
         # the small epsilon keeps a sample on a bit edge (t = k T exactly) in its own bit
-        k = int(math.floor((t - self.start) / self.bit_period + 1e-9)) % self._bits.size
+        k = math.floor((t - self.start) / self.bit_period + 1e-9) % self._bits.size
         return self.offset + self.amplitude * (2.0 * float(self._bits[k]) - 1.0)
 
 

@@ -17,6 +17,7 @@ from hb_common.diagnostics import OK, WARN, DiagnosticsPublisher, DropCounter, S
 from hb_common.node_main import run_node
 from hb_common.param_spec import ParamSpec
 from hb_common.params import declare_parameters
+from hb_common.readiness import ReadinessService, links_ready
 from hb_common.replies import ReplyCache, Verdict
 from hb_model.errors import ParameterError
 from hb_msgs.msg import ShaftState, ValveVoltage
@@ -65,6 +66,7 @@ class ValveExcitation(Node):
         self.pub_voltage = self.create_publisher(ValveVoltage, topics.VOLTAGE_COMMAND, qos.RIG_DATA)
         self.sub_state = self.create_subscription(ShaftState, topics.STATE, self.on_state, qos.RIG_DATA)
         self.diagnostics = DiagnosticsPublisher(self, self.report)
+        self.readiness = ReadinessService(self, links_ready(self.links_matched))
         self.get_logger().info(f"valve_excitation: {self.excitation} on valves {valves}")
 
     def on_state(self, msg: ShaftState) -> None:

@@ -48,8 +48,8 @@ def identify_bag(bag: Path, out: Path, args: argparse.Namespace, title: str = ""
 
 
 def describe(fit: ValveFit) -> str:
-    num = " ".join(f"{v:.6g} +- {s:.2g}" for v, s in zip(fit.numerator_bar_per_v, fit.numerator_std))
-    den = " ".join(f"{v:.6g} +- {s:.2g}" for v, s in zip(fit.denominator, fit.denominator_std))
+    num = " ".join(f"{v:.6g} +- {s:.2g}" for v, s in zip(fit.numerator_bar_per_v, fit.numerator_std, strict=True))
+    den = " ".join(f"{v:.6g} +- {s:.2g}" for v, s in zip(fit.denominator, fit.denominator_std, strict=True))
     poles = ", ".join(f"{p:.6g}" for p in fit.poles)
     return (f"numerator (bar/V): {num}\ndenominator: {den}\npoles (rad/s): {poles}\n"
             f"fit {fit.fit_percent:.3f} % ({fit.samples} samples, {fit.fit_time_s:.2f} s, "

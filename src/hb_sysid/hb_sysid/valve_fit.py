@@ -95,11 +95,11 @@ class ValveFit:
 
     @property
     def poles(self) -> NDArray[np.complex128]:
-        return np.roots(self.denominator)
+        return np.roots(self.denominator).astype(complex)
 
     @property
     def zeros(self) -> NDArray[np.complex128]:
-        return np.roots(self.numerator_bar_per_v)
+        return np.roots(self.numerator_bar_per_v).astype(complex)
 
     def valve_model(self) -> ValveModel:
         """The fit as the plant's and driver's ``ValveModel`` (refuses an unstable fit)."""

@@ -125,7 +125,7 @@ def test_a_bag_lacking_the_topic_or_with_too_few_samples_is_refused_by_name(tmp_
     _write_valve_bag(tmp_path / "short", 40)
     with pytest.raises(IdentificationError, match="40 samples are too few"):
         identify(valve_data(read_series(tmp_path / "short")))
-    with pytest.raises(IdentificationError, match="channels 1..4, not 5"):
+    with pytest.raises(IdentificationError, match=r"channels 1\.\.4, not 5"):
         valve_data(read_series(tmp_path / "short"), output_channel=5)
     _write_valve_bag(tmp_path / "good", 3000)
     fit = identify(valve_data(read_series(tmp_path / "good")))

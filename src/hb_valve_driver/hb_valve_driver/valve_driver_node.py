@@ -18,6 +18,7 @@ from hb_common.node_main import run_node
 from hb_common.output_gate import OutputGate
 from hb_common.param_spec import ParamSnapshot
 from hb_common.params import declare_parameters
+from hb_common.readiness import ReadinessService, links_ready
 from hb_common.replies import ReplyCache, Verdict
 from hb_common.rig_parameters import safe_voltage
 from hb_msgs.msg import RecessPressure, ValveVoltage
@@ -48,6 +49,7 @@ class ValveDriver(Node):
                                                     qos.RIG_DATA)
         self._watchdog = self.create_timer(self.p.watchdog_timeout / 2.0, self.check_watchdog)
         self.diagnostics = DiagnosticsPublisher(self, self.report)
+        self.readiness = ReadinessService(self, links_ready(self.links_matched))
         v_min, v_max = self.bank.voltage_limits
         self.get_logger().info(f"valve_driver: roll-off {self.p.rolloff_corner:g} rad/s, "
                                f"voltages [{v_min:g}, {v_max:g}] V, safe {self.safe_voltage[0]:.4f} V")
