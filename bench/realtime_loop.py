@@ -38,7 +38,7 @@ from hb_common import topics
 from hb_experiments.graph_run import RigGraph
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "support"))
-from ring_baseline import run_ring  # noqa: E402  (bench/ is no package)
+from ring_baseline import run_ring  # bench/ is no package: support/ on the path
 
 RT = ["chrt", "-f", "50"]
 

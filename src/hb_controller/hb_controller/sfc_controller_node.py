@@ -16,6 +16,7 @@ from hb_common.freshness import InputFreshness
 from hb_common.node_main import run_node
 from hb_common.param_spec import ParamSnapshot
 from hb_common.params import declare_parameters
+from hb_common.readiness import ReadinessService, links_ready
 from hb_common.replies import ReplyCache, Verdict
 from hb_model.errors import ParameterError
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState
@@ -51,6 +52,7 @@ class SfcController(Node):
         self.sub_load = (self.create_subscription(BearingLoad, topics.LOAD, self.on_load, control_input)
                          if self.p.load_feedforward else None)
         self.diagnostics = DiagnosticsPublisher(self, self.report)
+        self.readiness = ReadinessService(self, links_ready(self.links_matched))
         self.log_design()
 
     def log_design(self) -> None:

@@ -15,6 +15,7 @@ from hb_common import messages, qos, topics
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
+from hb_common.readiness import ReadinessService, links_ready
 from hb_common.realtime import NO_AFFINITY, apply_thread_settings, requested
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
 from rclpy.clock import Clock, ClockType
@@ -69,6 +70,7 @@ class SimPlant(Node):
             else:
                 self._tick_timer = self.create_timer(self.p.control_period, self.realtime_tick, clock=steady)
         self.diagnostics = DiagnosticsPublisher(self, self.report)
+        self.readiness = ReadinessService(self, links_ready(self.links_matched))
         if not self.lockstep and self.own_thread:
             self._loop.start()
         self.get_logger().info(f"sim_plant: {self.p.timing_mode} at {1.0 / self.p.control_period:g} Hz, "
