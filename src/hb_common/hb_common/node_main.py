@@ -28,6 +28,10 @@ def make_executor(context: rclpy.context.Context | None = None) -> Executor:
     return EventsExecutor(context=context)
 
 
+MAX_EXECUTOR_ERRORS = 100
+"""Executor errors a running process survives (each loses one event) before it gives up."""
+
+
 def _executor_thread_settings(nodes: Sequence[Node]) -> None:
     """Apply the nodes' ``thread_priority`` / ``cpu_affinity`` to the calling (executor) thread.
 
@@ -80,16 +84,25 @@ def run_nodes(make_nodes: Sequence[Callable[[], Node]], args: list[str] | None =
         _executor_thread_settings(nodes)
         if any(node.has_parameter("gc_freeze") and node.get_parameter("gc_freeze").value for node in nodes):
             freeze_garbage_collector()
+        conversion_errors = 0
         try:
             while rclpy.ok():
-                executor.spin_once(timeout_sec=0.1)
+                try:
+                    executor.spin_once(timeout_sec=0.1)
+                except RuntimeError as err:     # rclpy's RCLError included
+                    # after shutdown (a publish racing Ctrl-C) no error. While running: the EventsExecutor
+                    # now and then fails to convert a callback argument ("Unable to convert call argument
+                    # '0' to Python object", seen under heavy load in about one run in ten); that event is
+                    # lost, the process goes on (a dead rig process is worse), unless it keeps happening.
+                    if not rclpy.ok():
+                        break
+                    conversion_errors += 1
+                    print(f"[WARN] executor: {err}; event dropped ({conversion_errors})", file=sys.stderr,
+                          flush=True)
+                    if conversion_errors > MAX_EXECUTOR_ERRORS:
+                        raise
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
-        except RuntimeError:            # rclpy's RCLError included
-            # RuntimeError: the EventsExecutor was seen (once in about ten hardware_plant runs, at the
-            # end of a run) to fail converting a callback argument; after shutdown that is no error
-            if rclpy.ok():
-                raise
         finally:
             executor.shutdown()
             for node in reversed(nodes):
