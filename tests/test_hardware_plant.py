@@ -66,7 +66,8 @@ def hardware_files(tmp_path: Path, **plant: object) -> tuple[list[Path], int, in
     run = tmp_path / "ports.yaml"
     run.write_text(yaml.safe_dump({
         "hardware_plant": {"ros__parameters": {"local_port": host_port, "target_port": target_port,
-                                               "link_timeout": LINK_TIMEOUT, **plant}},
+                                               "target_source_port": target_port, "link_timeout": LINK_TIMEOUT,
+                                               **plant}},
         "rig_emulator": {"ros__parameters": {"host_port": host_port, "local_port": target_port}}}))
     return [share / "rig.yaml", share / "hardware.yaml", run], host_port, target_port
 
@@ -376,3 +377,19 @@ def test_step_load_is_recentred_through_the_hardware_plant_and_emulator(tmp_path
     slope = np.diff(d[:, 0])
     moving = np.abs(slope) > 1e-10
     assert np.mean(np.sign(v[1:][moving, 0]) == np.sign(slope[moving])) > 0.9
+
+
+def test_activation_is_refused_with_an_unpinned_target(tmp_path):
+    """target_source_port 0 would let any process on the target's address drive the valves."""
+    procs, _ = start(tmp_path, target_source_port=0)
+    op = Operator(procs)
+    try:
+        assert op.transition(Transition.TRANSITION_CONFIGURE)
+        op.spin_until(lambda: op.plant("link_up") == "True", "for the link")
+        assert op.transition(Transition.TRANSITION_ACTIVATE) is False
+        op.fresh_status("/hardware_plant")
+        assert op.plant("lifecycle_state") == "inactive" and op.target("armed_commands") == "0"
+    finally:
+        op.close()
+        stop(procs)
+    assert "activate refused: target_source_port is 0" in (tmp_path / "hardware_plant.log").read_text()

@@ -9,6 +9,8 @@ CRC-32 as the document specifies, and checks what the document promises the host
 from __future__ import annotations
 
 import itertools
+import hashlib
+import hmac
 import math
 import re
 import socket
@@ -57,24 +59,53 @@ MEASUREMENT, _ = doc_layout("measurement")
 COMMAND, _ = doc_layout("command")
 
 
-def measurement(seq: int, flags: int = 0x1) -> bytes:
-    body = MEASUREMENT.pack(b"HBM1", 1, flags, seq % 2**32, seq * round(PERIOD * 1e9), *RAW_DISPLACEMENT,
-                            *RAW_PRESSURE, *RAW_LOAD, 0)[:-4]
-    return body + struct.pack("<I", zlib.crc32(body))
+def doc_v2_trailer() -> tuple[int, int, int]:
+    """(offset in a measurement, offset in a command, tag length) of the v2 trailer, from the document."""
+    table = re.search(r"<!-- layout:v2-trailer -->\n(.*?)<!-- /layout -->", DOC.read_text(), re.S).group(1)
+    rows = [[c.strip() for c in line.strip("|").split("|")] for line in table.splitlines()[2:]]
+    (m0, c0), kinds = (int(x) for x in rows[0][0].split("/")), [r[1] for r in rows]
+    assert kinds == ["uint64", "uint64", "uint8[16]"], kinds
+    return m0, c0, 16
 
 
-def command(data: bytes) -> dict:
-    assert len(data) == COMMAND.size
-    magic, version, flags, seq, answers, v1, v2, v3, v4, reserved, crc = COMMAND.unpack(data)
-    assert crc == zlib.crc32(data[:-4]), "command CRC-32 is not zlib's over the bytes before it"
+V2_MEASUREMENT_AT, V2_COMMAND_AT, TAG = doc_v2_trailer()
+
+
+def measurement(seq: int, flags: int = 0x1, v2: tuple[bytes, int, int] | None = None) -> bytes:
+    """v1, or with ``v2`` = (key, sender nonce, peer nonce) the authenticated layout."""
+    body = MEASUREMENT.pack(b"HBM1", 1 if v2 is None else 2, flags, seq % 2**32, seq * round(PERIOD * 1e9),
+                            *RAW_DISPLACEMENT, *RAW_PRESSURE, *RAW_LOAD, 0)[:-4]
+    if v2 is None:
+        return body + struct.pack("<I", zlib.crc32(body))
+    key, sender, peer = v2
+    assert len(body) == V2_MEASUREMENT_AT
+    signed = body + struct.pack("<QQ", sender, peer)
+    return signed + hmac.new(key, signed, hashlib.sha256).digest()[:TAG]
+
+
+def command(data: bytes, key: bytes | None = None) -> dict:
+    if key is None:
+        assert len(data) == COMMAND.size
+        magic, version, flags, seq, answers, v1, v2, v3, v4, reserved, crc = COMMAND.unpack(data)
+        assert crc == zlib.crc32(data[:-4]), "command CRC-32 is not zlib's over the bytes before it"
+        nonces = (0, 0)
+    else:
+        assert len(data) == V2_COMMAND_AT + 16 + TAG
+        assert data[-TAG:] == hmac.new(key, data[:-TAG], hashlib.sha256).digest()[:TAG], "command HMAC tag"
+        magic, version, flags, seq, answers, v1, v2, v3, v4, reserved = struct.unpack_from(
+            COMMAND.format[:-1], data)
+        nonces = struct.unpack_from("<QQ", data, V2_COMMAND_AT)
     return {"magic": magic, "version": version, "flags": flags, "sequence": seq, "answers": answers,
-            "voltage": (v1, v2, v3, v4), "reserved": reserved}
+            "voltage": (v1, v2, v3, v4), "reserved": reserved, "sender_nonce": nonces[0], "peer_nonce": nonces[1]}
 
 
 class DocTarget:
     """A free-running 1 kHz target: sends measurements, records every command (with its arrival time)."""
 
-    def __init__(self) -> None:
+    def __init__(self, key: bytes | None = None) -> None:
+        self.key = key
+        self.nonce = 0x5EED_0000_0000_0001      # the target's connection nonce (v2)
+        self.echo = 0                            # the host's nonce as last seen (v2)
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(("127.0.0.1", 0))
         self.sock.settimeout(0.01)
@@ -109,7 +140,10 @@ class DocTarget:
                 if not self.sending.is_set():
                     continue
                 self.sent[seq % 2**32] = time.monotonic_ns()
-            self.send_now(measurement(seq))
+            self.send_now(self.measurement(seq))
+
+    def measurement(self, seq: int, flags: int = 0x1) -> bytes:
+        return measurement(seq, flags, None if self.key is None else (self.key, self.nonce, self.echo))
 
     def _receive(self) -> None:
         while not self.stop.is_set():
@@ -117,7 +151,9 @@ class DocTarget:
                 data, _ = self.sock.recvfrom(2048)
             except socket.timeout:
                 continue
-            c = command(data)
+            c = command(data, self.key)
+            if self.key is not None and c["peer_nonce"] in (0, self.nonce):
+                self.echo = c["sender_nonce"]       # the document's handshake: answer the host's nonce
             c["arrived_ns"] = time.monotonic_ns()
             with self.lock:
                 self.commands.append(c)
@@ -196,7 +232,7 @@ def test_hardware_plant_speaks_the_documented_protocol(tmp_path, probe):
         with target.lock:
             seq = target.sequence
             target.sequence += 1
-        target.send_now(measurement(seq, flags=0x1 | 0x8))
+        target.send_now(target.measurement(seq, flags=0x1 | 0x8))
         probe.spin_until(lambda: int(status.get("rejected_bad_layout", 0)) >= 1, "for the rejection", plant)
 
         # active: a command answering a fresh sample goes out armed at once; one answering an old sample never
@@ -228,6 +264,56 @@ def test_hardware_plant_speaks_the_documented_protocol(tmp_path, probe):
         probe.spin_until(lambda: len(states) > seen + 50 and status.get("link_up") == "True",
                          "for samples after the restart", plant)
         assert all(c["flags"] == 0 for c in target.snapshot()[-20:])         # inactive: disarmed again
+    finally:
+        target.close()
+        plant.stop()
+
+
+def test_hardware_plant_speaks_the_documented_authenticated_layout(tmp_path, probe):
+    """Layout 2 from the document: the handshake, tags on every command, forged and replayed datagrams refused."""
+    key_file = tmp_path / "rig.key"
+    key_file.write_text("00112233445566778899aabbccddeeff" * 2 + "\n")
+    key_file.chmod(0o600)
+    key = bytes.fromhex(key_file.read_text().strip())
+    target, host_port = DocTarget(key), free_port()
+    overrides = tmp_path / "link.yaml"
+    overrides.write_text(yaml.safe_dump({"hardware_plant": {"ros__parameters": {
+        "local_port": host_port, "target_port": target.port, "target_source_port": target.port,
+        "link_timeout": LINK_TIMEOUT, "link_layout_version": 2, "link_key_file": str(key_file)}}}))
+    files = [config_dir() / "rig.yaml", config_dir() / "hardware.yaml", overrides]
+    plant = NodeProcess("hb_plant", "hardware_plant", ros_args(files), log_path=tmp_path / "hardware_plant.log")
+    status: dict[str, str] = {}
+    states: list[ShaftState] = []
+
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        for s in msg.status:
+            if s.name == "/hardware_plant":
+                status.clear()
+                status.update({kv.key: kv.value for kv in s.values})
+    probe.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics, qos.DIAGNOSTICS)
+    probe.node.create_subscription(ShaftState, topics.STATE, states.append, qos.RIG_DATA)
+    lifecycle = probe.node.create_client(ChangeState, "/hardware_plant/change_state")
+    plant.start()
+    try:
+        target.start(("127.0.0.1", host_port))
+        probe.spin_until(lifecycle.service_is_ready, "for the lifecycle service", plant)
+        future = lifecycle.call_async(ChangeState.Request(transition=Transition(id=Transition.TRANSITION_CONFIGURE)))
+        probe.spin_until(future.done, "for configure", plant)
+        probe.spin_until(lambda: len(states) > 50, "for samples after the handshake", plant)
+        sent = target.snapshot()
+        assert all(c["version"] == 2 for c in sent)                 # every tag verified in command()
+        host_nonce = sent[-1]["sender_nonce"]
+        assert host_nonce != 0 and {c["sender_nonce"] for c in sent} == {host_nonce}
+        assert sent[-1]["peer_nonce"] == target.nonce               # the host answers the target's connection
+        # forged (tag of another key) and replayed (another connection's nonce) measurements: refused, counted
+        with target.lock:
+            seq = target.sequence
+            target.sequence += 2
+        target.send_now(measurement(seq, v2=(b"k" * 32, target.nonce, host_nonce)))
+        target.send_now(measurement(seq + 1, v2=(key, target.nonce, host_nonce ^ 1)))
+        probe.spin_until(lambda: int(status.get("rejected_unauthenticated", 0)) >= 1
+                         and int(status.get("rejected_replayed", 0)) >= 1, "for both refusals", plant)
+        assert status.get("link_layout_version") == "2" and int(status.get("handshakes", 0)) >= 1
     finally:
         target.close()
         plant.stop()

@@ -23,6 +23,7 @@ setup(
             'sim_plant = hb_plant.sim_plant_node:main',
             'hardware_plant = hb_plant.hardware_plant_node:main',
             'rig_emulator = hb_plant.rig_emulator_node:main',
+            'make_link_key = hb_plant.link_key:main',
         ],
     },
 )

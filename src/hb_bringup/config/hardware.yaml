@@ -8,7 +8,9 @@ hardware_plant:
   ros__parameters:
     target_address: 127.0.0.1        # the I/O target (the emulator on loopback)
     target_port: 50101               # target's UDP port for command datagrams
-    target_source_port: 0            # 0: accept the target's datagrams from any source port
+    target_source_port: 50101        # the target's datagrams must come from this port (0 = any: activation refused)
+    link_layout_version: 1           # 2 on a real rig: HMAC-SHA256 with link_key_file (docs/io_target_protocol.md)
+    link_key_file: ''                # layout 2: the rig's key (ros2 run hb_plant make_link_key <path>)
     local_address: 0.0.0.0
     local_port: 50102                # host's UDP port for measurement datagrams
     link_timeout: 0.02               # s, silence = link lost -> safe voltages, deactivate
@@ -32,6 +34,8 @@ rig_emulator:
     local_address: 127.0.0.1
     local_port: 50101
     command_timeout: 0.02            # s, the target's own watchdog
+    link_layout_version: 1           # must match the hardware plant's
+    link_key_file: ''
     load_cell: true
     duration: 0.0                    # s after ~/start (0: run until stopped)
     load_profile: step

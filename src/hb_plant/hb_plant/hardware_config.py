@@ -30,13 +30,26 @@ CALIBRATION_PARAMETERS = (
               low=-1.0e6, high=1.0e6, length=2),
 )
 
+LINK_PARAMETERS = (
+    ParamSpec("link_layout_version", 1,
+              "datagram layout of the I/O target link: 1 (CRC-32 only) or 2 (HMAC-SHA256 with the rig's key and "
+              "per-connection nonces: what a real rig should use, docs/io_target_protocol.md)", low=1, high=2),
+    ParamSpec("link_key_file", "",
+              "layout 2: file with the rig's key (hex; only its owner may access it; make_link_key writes one)"),
+)
+"""The link's layout and key: the same on the hardware plant and the target (the emulator)."""
+
 HARDWARE_PLANT_PARAMETERS = SHARED_PARAMETERS + (
     ParamSpec("target_address", "127.0.0.1",
               "IPv4 address of the I/O target: commands go there, and only datagrams from it are accepted"),
     ParamSpec("target_port", TARGET_PORT, "UDP port on the target that receives the command datagrams",
               low=1, high=65535),
-    ParamSpec("target_source_port", 0,
-              "UDP source port the target's measurement datagrams must come from (0: any)", low=0, high=65535),
+    ParamSpec("target_source_port", TARGET_PORT,
+              "UDP source port the target's measurement datagrams must come from (0: any, which activation "
+              "refuses unless allow_unpinned_target)", low=0, high=65535),
+    ParamSpec("allow_unpinned_target", False,
+              "UNSAFE: allow activation with target_source_port 0, so that any process on the target's address "
+              "can send measurements"),
     ParamSpec("local_address", "0.0.0.0", "local IPv4 address to receive the measurement datagrams on"),
     ParamSpec("local_port", HOST_PORT, "local UDP port that receives the measurement datagrams", low=1,
               high=65535),
@@ -54,7 +67,7 @@ HARDWARE_PLANT_PARAMETERS = SHARED_PARAMETERS + (
     ParamSpec("velocity_filter_corner", 2000.0,
               "corner of the low-pass on the displacement difference that gives /bearing/state velocity",
               "rad/s", low=1.0, high=1.0e6),
-) + CALIBRATION_PARAMETERS
+) + LINK_PARAMETERS + CALIBRATION_PARAMETERS
 
 FAULTS = ("none", "drop", "delay", "duplicate", "corrupt", "stop", "stuck")
 """Faults the emulator injects on its measurement datagrams (see ``rig_emulator.FaultInjector``)."""
@@ -88,4 +101,4 @@ RIG_EMULATOR_PARAMETERS = SHARED_PARAMETERS + _EMULATOR_PLANT_ROWS + (
               "raw channel frozen by the 'stuck' fault: 0, 1 displacement x, y; 2..5 pressure 1..4; 6, 7 load",
               low=0, high=7, read_only=False),
     ParamSpec("fault_seed", 0, "seed of the fault generator", low=0, high=2_000_000_000),
-) + CALIBRATION_PARAMETERS
+) + LINK_PARAMETERS + CALIBRATION_PARAMETERS

@@ -99,6 +99,10 @@ class HardwarePlant(LifecycleNode):
         return self._entered("inactive")
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        if self.p.target_source_port == 0 and not self.p.allow_unpinned_target:
+            self.get_logger().error("activate refused: target_source_port is 0, so any process on the target's "
+                                    "address could drive the valves; pin it (or, unsafe, allow_unpinned_target)")
+            return FAILURE
         if not self.session.link.up(time.monotonic_ns()):
             self.get_logger().error("activate refused: no datagram from the target within link_timeout")
             return FAILURE
@@ -251,7 +255,8 @@ class HardwarePlant(LifecycleNode):
         state = self.lifecycle_state
         values: dict[str, object] = {
             "lifecycle_state": state, "link_up": s.link.up(now), "links_matched": self.links_matched(),
-            "samples": f.accepted, "samples_lost": f.lost,
+            "samples": f.accepted, "samples_lost": f.lost, "link_layout_version": self.p.link_layout_version,
+            "handshakes": f.handshakes,
             "samples_superseded": self.superseded, "datagrams_rejected": f.rejected_total,
             **{f"rejected_{k.replace(' ', '_')}": n for k, n in f.rejected.items()},
             "last_reject_reason": f.last_reason or "-", "link_losses": s.link_losses,

@@ -1,23 +1,66 @@
 """The UDP link to the I/O target: socket, peer filtering, sequence and link-loss checks (no ROS import).
 
-``DatagramFilter`` decides, for every datagram that arrives, whether it is a sample to
-act on: it must come from the configured peer, have the measurement layout (length,
-magic, version, CRC-32) and a sequence number newer than the last one accepted.
-Everything else is counted by reason and never acted on. ``LinkMonitor`` says whether
+``DatagramFilter`` decides, for every datagram that arrives, whether it is one to act
+on: it must come from the configured peer, have the layout (length, magic, version,
+CRC-32, or with layout version 2 the HMAC-SHA256 tag), belong to this connection
+(version 2: ``PeerBinding``) and carry a sequence number newer than the last one
+accepted. Everything else is counted by reason and never acted on. ``LinkMonitor`` says whether
 the link is up (a sample accepted within ``timeout``). ``UdpEndpoint`` is the socket.
 """
 
 from __future__ import annotations
 
+import secrets
 import socket
 from collections import Counter
 from dataclasses import dataclass, field
 from typing import Callable, Generic, TypeVar
 
-from hb_plant.io_layout import LayoutError, sequence_gap, sequence_newer
+from hb_plant.io_layout import AuthenticationError, LayoutError, sequence_gap, sequence_newer
 
 Address = tuple[str, int]
 T = TypeVar("T")
+
+
+def new_nonce() -> int:
+    """A connection nonce: 64 random bits, never 0 (0 means "none yet" on the wire)."""
+    return secrets.randbits(64) or 1
+
+
+@dataclass
+class PeerBinding:
+    """Layout version 2: which connection a datagram belongs to.
+
+    Each end draws its own nonce per connection (``own``) and puts it in every datagram
+    it sends, with the peer's nonce as last seen (``echo``). A received datagram is acted
+    on only if it echoes ``own`` (nothing recorded before this connection began can) and
+    comes from the bound peer nonce; the binding moves to a new peer nonce (a restarted
+    peer) only when the caller allows it (after a link loss or watchdog timeout), and
+    never back to one seen before in this connection. A datagram echoing 0 is the peer's
+    first contact: it only tells whom to answer.
+    """
+
+    own: int = field(default_factory=new_nonce)
+    echo: int = 0
+    bound: int | None = None
+    seen: set[int] = field(default_factory=set)
+
+    def check(self, sender: int, peer: int, may_rebind: bool) -> tuple[str | None, bool]:
+        """(why it is not acted on, or None; whether the binding moved to ``sender``)."""
+        if sender == 0:
+            return "bad layout", False
+        if peer == 0:
+            self.echo = sender
+            return "handshake", False
+        if peer != self.own:
+            return "replayed", False
+        if sender == self.bound:
+            return None, False
+        if self.bound is None or (may_rebind and sender not in self.seen):
+            self.bound = self.echo = sender
+            self.seen.add(sender)
+            return None, True
+        return "replayed", False
 
 
 @dataclass
@@ -28,17 +71,24 @@ class DatagramFilter(Generic[T]):
         peer: (host, port) the datagrams must come from; port 0 accepts any source port.
         decode: bytes -> datagram; raises LayoutError for a malformed one.
         sequence_of: the datagram's sequence number.
+        binding: layout version 2: the connection check, with ``nonces_of`` the datagram's
+            (sender, peer) nonces; None for version 1.
     """
 
     peer: Address
     decode: Callable[[bytes], T]
     sequence_of: Callable[[T], int]
+    binding: PeerBinding | None = None
+    nonces_of: Callable[[T], tuple[int, int]] | None = None
     accepted: int = 0
+    handshakes: int = 0
+    """v2: first-contact datagrams (echoing no nonce yet), used only to learn the peer's nonce"""
     lost: int = 0
     """samples missing between accepted ones (sequence gaps)"""
     rejected: Counter[str] = field(default_factory=Counter)
     last_reason: str = ""
     last_sequence: int | None = None
+    _resync: bool = False
 
     def accept(self, data: bytes, source: Address) -> T | None:
         """The datagram if it is to be acted on, else None (counted, reason kept)."""
@@ -48,9 +98,26 @@ class DatagramFilter(Generic[T]):
             return None
         try:
             datagram = self.decode(data)
+        except AuthenticationError as err:
+            self._reject("unauthenticated", str(err))
+            return None
         except LayoutError as err:
             self._reject("bad layout", str(err))
             return None
+        if self.binding is not None and self.nonces_of is not None:
+            kind, rebound = self.binding.check(*self.nonces_of(datagram), may_rebind=self._resync)
+            if kind == "handshake":
+                self.handshakes += 1
+                return None
+            if kind is not None:
+                self._reject(kind, f"datagram of another connection (nonces {self.nonces_of(datagram)}, "
+                                   f"this one {self.binding.own}, bound to {self.binding.bound})")
+                return None
+            if rebound:
+                self.last_sequence = None
+        elif self._resync:
+            self.last_sequence = None
+        self._resync = False
         seq = self.sequence_of(datagram)
         if self.last_sequence is not None and not sequence_newer(seq, self.last_sequence):
             self._reject("stale sequence", f"sequence {seq} is not newer than {self.last_sequence}")
@@ -62,8 +129,9 @@ class DatagramFilter(Generic[T]):
         return datagram
 
     def restart(self) -> None:
-        """Accept any sequence number next (a target that restarted counts from 0 again)."""
-        self.last_sequence = None
+        """Let the next datagram resynchronise: v1, any sequence number (a restarted peer counts
+        afresh); v2, a new peer nonce, whose datagrams start a new sequence."""
+        self._resync = True
 
     def _reject(self, kind: str, reason: str) -> None:
         self.rejected[kind] += 1

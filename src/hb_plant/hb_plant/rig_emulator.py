@@ -27,9 +27,10 @@ from numpy.typing import NDArray
 
 from hb_plant.calibration import SensorCalibration, calibration_from_parameters
 from hb_plant.config import simulator_from_parameters, step_count
-from hb_plant.io_layout import (N_DISPLACEMENT, N_PRESSURE, RawMeasurement, decode_command, encode_measurement,
-                                sequence_gap)
-from hb_plant.io_link import Address, DatagramFilter, UdpEndpoint
+from hb_plant.io_layout import (N_DISPLACEMENT, N_PRESSURE, LinkKey, RawMeasurement, decode_command,
+                                encode_measurement, sequence_gap)
+from hb_plant.io_link import Address, DatagramFilter, PeerBinding, UdpEndpoint
+from hb_plant.link_key import link_key_from_parameters
 from hb_plant.simulator import BearingSimulator
 from hb_plant.timing import CycleTimer
 
@@ -146,15 +147,19 @@ class RigEmulator:
             "answer": each step waits (at most ``command_timeout``, at least T since the last
             one) for the command answering the last sample, so the emulated rig runs slower
             than the wall clock when the host cannot keep up (see the README).
+        key: the rig's link key for layout version 2 (HMAC, nonces); None for version 1.
     """
 
     def __init__(self, sim: BearingSimulator, load: StartedLoad, calibration: SensorCalibration, *,
                  local: Address, host: Address, command_timeout_ns: int, load_cell: bool = True,
-                 steps: int = 0, seed: int = 0, pacing: str = "realtime") -> None:
+                 steps: int = 0, seed: int = 0, pacing: str = "realtime", key: LinkKey | None = None) -> None:
         self.sim, self.load, self.calibration = sim, load, calibration
         self.period_ns = round(sim.period * 1e9)
         self.endpoint = UdpEndpoint(local, host)
-        self.commands = DatagramFilter((host[0], 0), decode_command, lambda c: c.sequence)
+        self.key = key
+        self.binding = PeerBinding() if key is not None else None
+        self.commands = DatagramFilter((host[0], 0), lambda data: decode_command(data, key), lambda c: c.sequence,
+                                       binding=self.binding, nonces_of=lambda c: (c.sender_nonce, c.peer_nonce))
         self.command_timeout_ns = command_timeout_ns
         self.load_cell = load_cell
         self.steps = steps
@@ -261,7 +266,9 @@ class RigEmulator:
                               displacement=raw[:N_DISPLACEMENT],
                               pressure=raw[N_DISPLACEMENT:N_DISPLACEMENT + N_PRESSURE],
                               load=raw[N_DISPLACEMENT + N_PRESSURE:], load_cell=self.load_cell,
-                              target_armed=self._held_armed)
+                              target_armed=self._held_armed,
+                              sender_nonce=self.binding.own if self.binding else 0,
+                              peer_nonce=self.binding.echo if self.binding else 0)
 
     def _send_due(self, now_ns: int) -> None:
         while self._pending and self._pending[0][0] <= now_ns:
@@ -292,7 +299,7 @@ class RigEmulator:
                 if not first and not self.complete:
                     self.sim.step(self._voltage_for_step(now))
                 first = False
-                data = encode_measurement(self._raw_sample())
+                data = encode_measurement(self._raw_sample(), self.key)
                 with self._lock:
                     out = self.faults.transform(data, now)
                     spoiled = not (len(out) == 1 and out[0] == (now, data))
@@ -331,6 +338,7 @@ class RigEmulator:
                 "commands": f.commands, "armed_commands": f.armed_commands, "watchdog_trips": f.watchdog_trips,
                 "stale_answers": f.stale_answers,
                 "commands_rejected": self.commands.rejected_total,
+                **{f"commands_rejected_{k.replace(' ', '_')}": n for k, n in self.commands.rejected.items()},
                 "command_voltage_min": f.min_voltage, "command_voltage_max": f.max_voltage,
                 "fault": self.faults.settings.kind, "faults_injected": self.faults.injected,
                 "host_heard": f.commands > 0, "applying_host_voltages": self._held_armed,
@@ -362,4 +370,5 @@ def emulator_from_parameters(p: Mapping[str, Any], *, local: Address | None = No
                        local=local or (p["local_address"], p["local_port"]),
                        host=host or (p["host_address"], p["host_port"]),
                        command_timeout_ns=round(p["command_timeout"] * 1e9), load_cell=p["load_cell"],
-                       steps=step_count(p), seed=p["fault_seed"], pacing=p["pacing"])
+                       steps=step_count(p), seed=p["fault_seed"], pacing=p["pacing"],
+                       key=link_key_from_parameters(p))

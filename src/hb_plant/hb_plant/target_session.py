@@ -28,7 +28,8 @@ from numpy.typing import NDArray
 from hb_plant.calibration import calibration_from_parameters
 from hb_plant.io_layout import (N_VALVES, Command, RawMeasurement, decode_measurement, encode_command,
                                 sequence_newer)
-from hb_plant.io_link import Address, DatagramFilter, LinkMonitor
+from hb_plant.io_link import Address, DatagramFilter, LinkMonitor, PeerBinding
+from hb_plant.link_key import link_key_from_parameters
 from hb_common.output_gate import OutputGate
 from hb_common.rig_parameters import safe_voltage, voltage_range_from_parameters
 from hb_plant.velocity_estimate import VelocityEstimator
@@ -63,8 +64,13 @@ class TargetSession:
         self.gate = OutputGate(voltage_range_from_parameters(p), safe_voltage(p), round(p["command_timeout"] * 1e9),
                                N_VALVES)
         self.velocity = VelocityEstimator(p["velocity_filter_corner"])
+        self.key = link_key_from_parameters(p)
+        self.binding = PeerBinding() if self.key is not None else None
+        key = self.key
         self.filter = DatagramFilter[RawMeasurement]((p["target_address"], p["target_source_port"]),
-                                                     decode_measurement, lambda m: m.sequence)
+                                                     lambda data: decode_measurement(data, key), lambda m: m.sequence,
+                                                     binding=self.binding,
+                                                     nonces_of=lambda m: (m.sender_nonce, m.peer_nonce))
         self.link = LinkMonitor(round(p["link_timeout"] * 1e9))
         self.last_sample: Sample | None = None
         self.safe_reason = "not armed"
@@ -163,8 +169,10 @@ class TargetSession:
             sample = self._sample_of_stamp.get(stamp_ns) if stamp_ns is not None else None
             answers = sample[0] if sample is not None else (self.filter.last_sequence or 0)
             self.safe_reason = reason
+            b = self.binding
             return encode_command(Command(sequence=self._command_sequence, answers=answers, voltage=voltage,
-                                          armed=armed))
+                                          armed=armed, sender_nonce=b.own if b else 0, peer_nonce=b.echo if b else 0),
+                                  self.key)
 
     def safe_datagram(self, now_ns: int) -> bytes | None:
         """A command datagram if the gate holds the outputs safe now (else None: commands go out as they come)."""

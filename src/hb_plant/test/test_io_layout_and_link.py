@@ -11,10 +11,11 @@ from hb_model.errors import ParameterError
 from hb_model.valve import ValveModel
 from hb_plant.calibration import calibration_from_parameters
 from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS
-from hb_plant.io_layout import (COMMAND_SIZE, MEASUREMENT_SIZE, Command, LayoutError, RawMeasurement,
-                                decode_command, decode_measurement, encode_command, encode_measurement,
-                                sequence_newer)
-from hb_plant.io_link import DatagramFilter, LinkMonitor
+from hb_plant.io_layout import (COMMAND_SIZE, COMMAND_SIZE_V2, MEASUREMENT_SIZE, MEASUREMENT_SIZE_V2,
+                                AuthenticationError, Command, LayoutError, LinkKey, RawMeasurement, decode_command,
+                                decode_measurement, encode_command, encode_measurement, sequence_newer)
+from hb_plant.io_link import DatagramFilter, LinkMonitor, PeerBinding
+from hb_plant.link_key import load_link_key, write_link_key
 from hb_common.output_gate import OutputGate
 from hb_plant.target_session import TargetSession
 from hb_plant.velocity_estimate import VelocityEstimator
@@ -148,7 +149,7 @@ def test_gate_is_safe_until_armed_with_a_fresh_valid_command():
 def test_session_calibrates_and_answers_the_last_sample():
     p = defaults(HARDWARE_PLANT_PARAMETERS)
     session = TargetSession(p)
-    s = session.on_datagram(encode_measurement(sample(3)), ("127.0.0.1", 40000), 0)
+    s = session.on_datagram(encode_measurement(sample(3)), PEER, 0)
     assert s is not None
     assert np.allclose(s.state[[0, 2]], [0.25e-4, -1.5e-4]) and np.allclose(s.pressure[0], 1.5e6)
     assert math.isclose(s.load[0], 100.0) and math.isclose(s.load[1], math.atan2(0.6, 0.8))
@@ -177,7 +178,7 @@ def test_undefined_flag_bits_and_a_non_zero_reserved_field_are_layout_errors():
 
 def test_session_resynchronises_after_a_link_loss_and_stamps_rejections():
     session = TargetSession(defaults(HARDWARE_PLANT_PARAMETERS))
-    src = ("127.0.0.1", 40000)
+    src = PEER
     assert session.on_datagram(encode_measurement(sample(1000)), src, 0) is not None
     assert session.on_datagram(encode_measurement(sample(5)), src, 1_000_000) is None      # older: rejected
     assert session.last_reject_ns == 1_000_000
@@ -188,7 +189,7 @@ def test_session_resynchronises_after_a_link_loss_and_stamps_rejections():
 
 def test_session_forwards_only_fresh_in_order_commands_answering_samples_after_arming():
     session = TargetSession(defaults(HARDWARE_PLANT_PARAMETERS, command_timeout=0.05))
-    src, ms = ("127.0.0.1", 40000), 1_000_000
+    src, ms = PEER, 1_000_000
     v = np.full(4, 4.0)
 
     def publish(seq: int, t: int) -> int:
@@ -212,3 +213,76 @@ def test_session_forwards_only_fresh_in_order_commands_answering_samples_after_a
     s5 = publish(5, 60 * ms)
     assert session.command(v, s5, 100 * ms)
     assert session.gate.output(100 * ms)[1] and session.gate.output(110 * ms + 1)[2] == "stale command"
+
+
+KEY = LinkKey(bytes(range(32)))
+
+
+def test_layout_2_round_trips_and_refuses_forged_or_other_key_datagrams():
+    m = sample(9)
+    m = RawMeasurement(m.sequence, m.target_time_ns, m.displacement, m.pressure, m.load, True, False, 11, 22)
+    data = encode_measurement(m, KEY)
+    assert len(data) == MEASUREMENT_SIZE_V2 == 116
+    got = decode_measurement(data, KEY)
+    assert (got.sequence, got.sender_nonce, got.peer_nonce) == (9, 11, 22) and np.array_equal(got.pressure, m.pressure)
+    forged = bytearray(data)
+    forged[30] ^= 0x01                                          # a flipped bit anywhere
+    with pytest.raises(AuthenticationError, match="HMAC"):
+        decode_measurement(bytes(forged), KEY)
+    with pytest.raises(AuthenticationError):
+        decode_measurement(data, LinkKey(b"another rig's key!"))
+    with pytest.raises(LayoutError, match="expected 88"):       # a v1 endpoint does not take v2
+        decode_measurement(data)
+    c = Command(sequence=3, answers=9, voltage=np.full(4, 3.5), armed=True, sender_nonce=5, peer_nonce=6)
+    assert decode_command(encode_command(c, KEY), KEY).voltage.tolist() == [3.5] * 4
+    assert len(encode_command(c, KEY)) == COMMAND_SIZE_V2 == 84
+    assert "bytes" in repr(KEY) and "\\x00" not in repr(KEY)       # the secret is never printed
+
+
+def test_peer_binding_acts_only_on_this_connection():
+    b = PeerBinding(own=100)
+    assert b.check(7, 0, may_rebind=False) == ("handshake", False) and b.echo == 7   # first contact
+    assert b.check(7, 100, may_rebind=False) == (None, True) and b.bound == 7
+    assert b.check(7, 99, may_rebind=True) == ("replayed", False)       # echoes another connection of ours
+    assert b.check(8, 100, may_rebind=False) == ("replayed", False)     # another peer connection, link up
+    assert b.check(8, 100, may_rebind=True) == (None, True) and b.bound == 8   # a restarted peer
+    assert b.check(7, 100, may_rebind=True) == ("replayed", False)      # never back to a connection seen
+    assert b.check(0, 100, may_rebind=True) == ("bad layout", False)
+
+
+def test_a_v2_session_ignores_replays_from_an_earlier_connection(tmp_path):
+    key_file = tmp_path / "rig.key"
+    write_link_key(key_file)
+    p = defaults(HARDWARE_PLANT_PARAMETERS, link_layout_version=2, link_key_file=str(key_file))
+    key = load_link_key(key_file)
+    src = PEER
+    old = TargetSession(p)           # an earlier connection of the host, recorded by an attacker
+    new = TargetSession(p)
+    assert old.binding.own != new.binding.own
+
+    def meas(seq, echo, target_nonce=555):
+        s = sample(seq)
+        return encode_measurement(RawMeasurement(seq, s.target_time_ns, s.displacement, s.pressure, s.load,
+                                                 sender_nonce=target_nonce, peer_nonce=echo), key)
+    recorded = meas(50, old.binding.own)
+    assert new.on_datagram(meas(1, 0), src, 0) is None and new.filter.handshakes == 1   # first contact
+    assert decode_command(new.command_datagram(1), key).peer_nonce == 555               # answers the target
+    assert new.on_datagram(meas(2, new.binding.own), src, 2) is not None
+    assert new.on_datagram(recorded, src, 3) is None and new.filter.rejected["replayed"] == 1
+    assert new.on_datagram(encode_measurement(sample(3)), src, 4) is None                # v1: not accepted
+    assert new.filter.rejected["bad layout"] == 1 and new.filter.accepted == 1
+
+
+def test_the_link_key_must_be_private_and_is_named_when_wrong(tmp_path):
+    key_file = tmp_path / "rig.key"
+    write_link_key(key_file)
+    assert len(load_link_key(key_file).secret) == 32 and key_file.stat().st_mode & 0o777 == 0o600
+    key_file.chmod(0o644)
+    with pytest.raises(ValueError, match="accessible to others"):
+        load_link_key(key_file)
+    with pytest.raises(ParameterError, match="link_key_file"):
+        TargetSession(defaults(HARDWARE_PLANT_PARAMETERS, link_layout_version=2, link_key_file=str(key_file)))
+    with pytest.raises(ParameterError, match="link_key_file"):
+        TargetSession(defaults(HARDWARE_PLANT_PARAMETERS, link_layout_version=2))
+    with pytest.raises(FileExistsError):
+        write_link_key(key_file)

@@ -6,8 +6,9 @@ import time
 import numpy as np
 from hb_common.param_spec import defaults
 from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS, RIG_EMULATOR_PARAMETERS
-from hb_plant.io_layout import Command, encode_command
+from hb_plant.io_layout import Command, LinkKey, encode_command
 from hb_plant.io_link import UdpEndpoint
+from hb_plant.link_key import load_link_key, write_link_key
 from hb_plant.rig_emulator import FaultSettings, emulator_from_parameters
 from hb_plant.target_session import TargetSession
 
@@ -17,18 +18,22 @@ TIMEOUT = 20.0
 class Rig:
     """Emulator thread + host session on ephemeral loopback ports; the test plays the host loop."""
 
-    def __init__(self, **emulator_overrides):
+    def __init__(self, host_overrides=None, **emulator_overrides):
+        host_overrides = host_overrides or {}
         p = defaults(RIG_EMULATOR_PARAMETERS, **emulator_overrides)
         self.host = UdpEndpoint(("127.0.0.1", 0), ("127.0.0.1", 0))
         self.emulator = emulator_from_parameters(p, local=("127.0.0.1", 0), host=self.host.address)
         self.host.peer = self.emulator.endpoint.address
-        self.session = TargetSession(defaults(HARDWARE_PLANT_PARAMETERS, target_address="127.0.0.1"))
+        self.host_parameters = defaults(HARDWARE_PLANT_PARAMETERS, target_address="127.0.0.1",
+                                        target_source_port=self.emulator.endpoint.address[1], **host_overrides)
+        self.session = TargetSession(self.host_parameters)
         self.thread = threading.Thread(target=self.emulator.run, daemon=True)
         self.thread.start()
         self.samples = []
 
     def serve(self, n, answer=True, command=None):
-        """Receive until ``n`` samples are accepted (or the timeout), answering each."""
+        """Receive until ``n`` samples are accepted (or the timeout), answering each (and, while the link
+        is not up, every datagram: the node's safe datagrams, which carry the v2 handshake)."""
         deadline = time.monotonic() + TIMEOUT
         got = 0
         while got < n and time.monotonic() < deadline:
@@ -38,6 +43,8 @@ class Rig:
                 continue
             s = self.session.on_datagram(*r, now)
             if s is None:
+                if answer and not self.session.link.up(now):     # as the node: keep the target fed while silent
+                    self.host.send(self.session.command_datagram(now))
                 continue
             got += 1
             self.samples.append(s)
@@ -46,6 +53,13 @@ class Rig:
             if answer:
                 self.host.send(self.session.command_datagram(time.monotonic_ns()))
         assert got == n, f"only {got} of {n} samples accepted"
+
+    def drain(self, n):
+        """Receive ``n`` datagrams without answering (the host silent for n periods)."""
+        deadline = time.monotonic() + TIMEOUT
+        for _ in range(n):
+            while self.host.receive(0.05) is None:
+                assert time.monotonic() < deadline, "the target stopped sending"
 
     def close(self):
         self.emulator.stop()
@@ -121,7 +135,7 @@ def test_target_takes_up_a_restarted_host_after_its_watchdog_and_refuses_stale_a
         rig.session.gate.arm()
         rig.serve(30, command=lambda s: np.array([4.0, 4.0, 4.0, 4.0]))
         # the host restarts: a new session counts its commands from 1 again (older than the target's last)
-        rig.session = TargetSession(defaults(HARDWARE_PLANT_PARAMETERS, target_address="127.0.0.1"))
+        rig.session = TargetSession(rig.host_parameters)
         rig.serve(40, answer=False)                     # silent for longer than the target's 20 ms watchdog
         rejected = rig.emulator.commands.rejected_total
         rig.session.gate.arm()
@@ -138,5 +152,50 @@ def test_target_takes_up_a_restarted_host_after_its_watchdog_and_refuses_stale_a
             assert time.monotonic() < deadline, "stale command never seen by the target"
             rig.serve(1, answer=False)
         assert not np.allclose(rig.emulator._held, 5.0)
+    finally:
+        rig.close()
+
+
+def test_layout_2_forged_replayed_and_wrong_key_commands_change_nothing_at_the_target(tmp_path):
+    key_file = tmp_path / "rig.key"
+    write_link_key(key_file)
+    v2 = {"link_layout_version": 2, "link_key_file": str(key_file)}
+    rig = Rig(host_overrides=v2, **v2)
+    try:
+        rig.serve(20)                                     # handshake, then samples accepted
+        assert rig.session.filter.handshakes >= 1 and rig.session.filter.rejected_total == 0
+        rig.session.gate.arm()
+        recorded = []
+        rig.serve(60, command=lambda s: np.array([4.0, 4.0, 4.0, 4.0]))
+        first = rig.emulator.summary()
+        assert first["armed_commands"] >= 10 and first["command_voltage_max"] == 4.0
+        # the host restarts: its new connection's commands are taken, the old one's are replays
+        old = rig.session
+        recorded = [old.command_datagram(time.monotonic_ns()) for _ in range(3)]   # what an attacker recorded
+        rig.session = TargetSession(rig.host_parameters)
+        rig.drain(40)                                     # longer than the target's watchdog: safe, rebind allowed
+        rig.serve(10)                                     # the new connection's handshake, then its samples
+        rig.session.gate.arm()
+        rig.serve(40, command=lambda s: np.array([3.5, 3.5, 3.5, 3.5]))
+        before = rig.emulator.summary()
+        assert before["armed_commands"] > first["armed_commands"]        # the new connection drives the valves
+        key = load_link_key(key_file)
+        latest = rig.samples[-1].sequence
+        forged = bytearray(encode_command(Command(sequence=2**31, answers=latest, voltage=np.full(4, 9.0),
+                                                  armed=True, sender_nonce=rig.session.binding.own,
+                                                  peer_nonce=rig.session.binding.echo), key))
+        forged[20] ^= 0x40                                # tampered voltage
+        other_key = encode_command(Command(sequence=2**31, answers=latest, voltage=np.full(4, 9.0), armed=True,
+                                           sender_nonce=rig.session.binding.own, peer_nonce=rig.session.binding.echo),
+                                   LinkKey(b"not this rig's key at all"))
+        for data in [*recorded, bytes(forged), other_key]:
+            rig.host.send(data)
+        deadline = time.monotonic() + TIMEOUT
+        while rig.emulator.commands.rejected["replayed"] < 3 or rig.emulator.commands.rejected["unauthenticated"] < 2:
+            assert time.monotonic() < deadline, rig.emulator.commands.rejected
+            rig.serve(1, command=lambda s: np.array([3.5, 3.5, 3.5, 3.5]))
+        after = rig.emulator.summary()
+        assert after["command_voltage_max"] == before["command_voltage_max"] == 4.0     # 9 V never taken
+        assert after["armed_commands"] > before["armed_commands"]                     # the real host still does
     finally:
         rig.close()
