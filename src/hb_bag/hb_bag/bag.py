@@ -8,6 +8,7 @@ type store, so the bag carries every definition a reader needs.
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from types import TracebackType
@@ -43,8 +44,19 @@ def rig_typestore() -> Typestore:
     return store
 
 
+CHUNK_LIMIT = 1 << 20
+"""rosbags closes a chunk once it holds more than this (bytes): the most one write can add to the file."""
+CLOSING_RESERVE = 256 * 1024
+"""Free space kept for closing the bag (summary, metadata.yaml), bytes."""
+
+
 class BagWriter:
     """Writes raw CDR messages to an MCAP bag; a context manager.
+
+    The writer never fills the disk: before anything goes to the file it checks that the
+    file system keeps room for the largest chunk and for closing the bag. When it would
+    not, it stops: the bag is closed, readable up to the last message written, and every
+    later message is counted in ``dropped`` (``stopped`` says why).
 
     Args:
         path: the bag directory to create (must not exist).
@@ -54,6 +66,8 @@ class BagWriter:
 
     def __init__(self, path: Path | str, connections: list[tuple[str, str]],
                  typestore: Typestore | None = None) -> None:
+        self.stopped: str | None = None
+        self.dropped = 0
         self.path = Path(path)
         if self.path.exists():
             raise BagError(f"{self.path} exists already, not overwriting.")
@@ -85,8 +99,46 @@ class BagWriter:
         self.counts[topic] = 0
 
     def write(self, topic: str, timestamp_ns: int, cdr: bytes) -> None:
-        self._writer.write(self._connections[topic], timestamp_ns, cdr)  # type: ignore[arg-type]
+        """Add one message; dropped (counted) once the writer has stopped."""
+        if self.stopped is not None:
+            self.dropped += 1
+            return
+        pending = self._pending_bytes()
+        if pending + len(cdr) > CHUNK_LIMIT - 64 * 1024 and not self._room_for(pending + len(cdr)):
+            self.stop(f"disk full: less than {(pending + CLOSING_RESERVE) >> 10} KiB left on the bag's file system")
+            self.dropped += 1
+            return
+        try:
+            self._writer.write(self._connections[topic], timestamp_ns, cdr)  # type: ignore[arg-type]
+        except OSError as err:
+            self._fail(err)
+            self.dropped += 1
+            return
         self.counts[topic] += 1
+
+    def space_left(self) -> int:
+        """Bytes free for this process on the bag's file system."""
+        st = os.statvfs(self.path)
+        return st.f_bavail * st.f_frsize
+
+    def _pending_bytes(self) -> int:
+        storage = self._writer.storage
+        return int(storage.chunk.bio.tell()) if storage is not None else 0  # type: ignore[attr-defined]
+
+    def _room_for(self, pending: int) -> bool:
+        return self.space_left() >= pending + CLOSING_RESERVE
+
+    def stop(self, reason: str) -> None:
+        """Stop recording: close the bag (readable up to here) and drop what comes after."""
+        if self.stopped is None:
+            self.stopped = reason
+            try:
+                self.close()
+            except OSError as err:          # not even the summary fits: the flushed chunks stay recoverable
+                self.stopped = f"{reason}; closing failed ({err.strerror}): run bag_recover"
+
+    def _fail(self, err: OSError) -> None:
+        self.stop(f"write failed: {err.strerror or err}")
 
     def set_custom_data(self, key: str, value: str) -> None:
         """A string stored in metadata.yaml's ``custom_data`` (e.g. the experiment's parameters)."""
@@ -103,9 +155,16 @@ class BagWriter:
         storage = self._writer.storage
         if storage is None or self.closed:
             return
-        if storage.chunk.bio.tell():  # type: ignore[attr-defined]
-            storage.close_chunk()  # type: ignore[attr-defined]
-        storage.bio.flush()  # type: ignore[attr-defined]
+        pending = self._pending_bytes()
+        if not self._room_for(pending):
+            self.stop(f"disk full: less than {(pending + CLOSING_RESERVE) >> 10} KiB left on the bag's file system")
+            return
+        try:
+            if pending:
+                storage.close_chunk()  # type: ignore[attr-defined]
+            storage.bio.flush()  # type: ignore[attr-defined]
+        except OSError as err:
+            self._fail(err)
 
     def close(self) -> None:
         if not self.closed:

@@ -22,7 +22,7 @@ from pathlib import Path
 from typing import Callable
 
 from hb_common import qos, topics
-from hb_common.diagnostics import OK, WARN, DiagnosticsPublisher, StatusReport
+from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, StatusReport
 from hb_common.node_main import run_node
 from hb_common.param_spec import ParamSpec
 from hb_common.params import declare_parameters
@@ -69,7 +69,8 @@ class BagRecorder(Node):
         self.refused: dict[str, str] = {}
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(p["discovery_period"], self.discover, clock=steady)
-        self.create_timer(p["flush_period"], self.writer.flush, clock=steady)
+        self.create_timer(p["flush_period"], self.flush, clock=steady)
+        self._stop_logged = False
         self.discover()
         self.diagnostics = DiagnosticsPublisher(self, self.report, period=0.2)
         self.get_logger().info(f"recording {sorted(self.wanted)} to {self.path}")
@@ -103,6 +104,15 @@ class BagRecorder(Node):
             self.subscriptions_by_topic[topic] = self.create_subscription(
                 cls, topic, self._writer_for(topic), profile, raw=True)
 
+    def flush(self) -> None:
+        """Periodic flush; a writer that stopped (disk full) is reported once, loudly, and the node runs on."""
+        self.writer.flush()
+        if self.writer.stopped and not self._stop_logged:
+            self._stop_logged = True
+            self.get_logger().error(f"recording stopped: {self.writer.stopped}; {self.path} closed with "
+                                    f"{count_summary(self.writer.counts)}; later messages are dropped and counted")
+            self.diagnostics.publish()
+
     def _writer_for(self, topic: str) -> Callable[[bytes], None]:
         clock = self.get_clock()
         write = self.writer.write
@@ -131,12 +141,16 @@ class BagRecorder(Node):
         values["bag"] = str(self.path)
         values["waiting_for"] = ", ".join(waiting) or "-"
         values.update({f"refused {t}": why for t, why in self.refused.items()})
+        values["dropped"] = self.writer.dropped
+        values["space_left_bytes"] = self.writer.space_left() if self.path.exists() else 0
+        if self.writer.stopped:
+            return ERROR, f"recording stopped: {self.writer.stopped}", values
         if self.refused:
             return WARN, f"not recording {sorted(self.refused)}", values
         return (OK, "recording", values) if not waiting else (WARN, "waiting for publishers", values)
 
     def destroy_node(self) -> None:
-        if not self.writer.closed:
+        if not self.writer.closed and not self.writer.stopped:
             self.writer.close()
             self.get_logger().info(f"closed {self.path}: {count_summary(self.writer.counts)}")
         super().destroy_node()

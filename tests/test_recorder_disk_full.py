@@ -1,0 +1,74 @@
+"""The recorder's disk fills up mid-run: it says so, its bag stays readable, the rig runs on.
+
+The test mounts a 2 MiB tmpfs of its own (as root) and records a lockstep run into it
+with a bag_recorder process, while the runner records the same run elsewhere. The run
+writes about 1 kB a step, so the small file system is full a third of the way in.
+"""
+
+from __future__ import annotations
+
+import subprocess
+from pathlib import Path
+
+import pytest
+from hb_bringup.config_files import step_load_files
+from hb_experiments.graph_run import RigGraph
+from hb_experiments.processes import NodeProcess, ros_args
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+
+pytestmark = pytest.mark.graph     # starts node processes over DDS
+
+STEPS = 4000
+
+
+@pytest.fixture
+def small_disk(tmp_path):
+    mount = tmp_path / "small"
+    mount.mkdir()
+    out = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=2m", "tmpfs", str(mount)], capture_output=True,
+                         text=True)
+    if out.returncode != 0:
+        pytest.skip(f"cannot mount a small tmpfs here (needs root): {out.stderr.strip()}")
+    yield mount
+    subprocess.run(["umount", "-l", str(mount)], check=False)
+
+
+def _mcap_messages(bag: Path) -> dict[str, list]:
+    (mcap_file,) = sorted(bag.glob("*.mcap"))
+    by_topic: dict[str, list] = {}
+    with open(mcap_file, "rb") as f:
+        for _, channel, message, _ in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
+            by_topic.setdefault(channel.topic, []).append(message.log_time)
+    return by_topic
+
+
+def test_a_full_disk_stops_the_recorder_cleanly_and_nothing_else(tmp_path, small_disk):
+    plant = {"duration": STEPS * 1e-3}
+    bag = small_disk / "bag"
+    recorder = NodeProcess("hb_bag", "bag_recorder", ros_args(parameters={"output": str(bag), "use_sim_time": True}),
+                           log_path=tmp_path / "recorder.log")
+    with RigGraph(tmp_path / "run", step_load_files(), plant_parameters=plant) as graph:
+        recorder.start()
+        graph.processes.append(recorder)         # watched for failure while spinning
+        graph.spin_until(lambda: graph.monitor.value("/bag_recorder", "links_matched") == "True",
+                         "the recorder matching")
+        graph.start()
+        result = graph.wait_complete(STEPS)
+        graph.spin_until(lambda: (graph.monitor.value("/bag_recorder", "message") or "").startswith(
+            "recording stopped") and int(graph.monitor.value("/bag_recorder", "dropped") or 0) > 0,
+            "the recorder reporting the full disk and the messages it drops")
+        status = dict(graph.monitor.status["/bag_recorder"])
+    # the rest of the graph: the whole run, recorded by the runner on the big disk
+    assert all(n == STEPS + 1 for t, n in result.counts.items() if t != "/diagnostics"), result.counts
+    # the recorder: ERROR on /diagnostics and in its log, still running (stopped cleanly above: exit 0)
+    assert status["level"] == "2" and "disk full" in status["message"] and int(status["dropped"]) > 0
+    print(f"recorder status after the disk filled: {status['message']}; dropped {status['dropped']}")
+    log = (tmp_path / "recorder.log").read_text()
+    assert "[ERROR]" in log and "recording stopped: disk full" in log
+    # its bag: closed (metadata.yaml), readable by an independent reader, the run's start without a gap
+    assert (bag / "metadata.yaml").exists()
+    msgs = _mcap_messages(bag)
+    clock = msgs["/clock"]
+    assert 500 < len(clock) < STEPS, len(clock)
+    assert clock == sorted(clock) and len(msgs["/valve/voltage_command"]) >= len(clock) - 2
