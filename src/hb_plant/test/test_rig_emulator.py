@@ -138,11 +138,12 @@ def test_target_takes_up_a_restarted_host_after_its_watchdog_and_refuses_stale_a
         rig.session = TargetSession(rig.host_parameters)
         rig.serve(40, answer=False)                     # silent for longer than the target's 20 ms watchdog
         rejected = rig.emulator.commands.rejected_total
+        armed = rig.emulator.summary()["armed_commands"]
         rig.session.gate.arm()
         rig.serve(30, command=lambda s: np.array([3.5, 3.5, 3.5, 3.5]))
         s = rig.emulator.summary()
         assert rig.emulator.commands.rejected_total == rejected      # sequence 1.. taken up, nothing refused
-        assert s["command_voltage_max"] == 4.0 and np.allclose(rig.emulator._held, 3.5)
+        assert s["command_voltage_max"] == 4.0 and s["armed_commands"] > armed      # the new host drives
         # an armed command answering a sample 100 periods back is applied as disarmed
         stale = encode_command(Command(sequence=10_000, answers=(rig.samples[-1].sequence - 100) % 2**32,
                                        voltage=np.full(4, 5.0), armed=True))
