@@ -77,7 +77,8 @@ def hardware_path(duration: float, prefix: list[str]) -> tuple[dict[str, float],
         for s in socks:
             s.close()
         ports.write_text(yaml.safe_dump({
-            "hardware_plant": {"ros__parameters": {"local_port": host_port, "target_port": target_port}},
+            "hardware_plant": {"ros__parameters": {"local_port": host_port, "target_port": target_port,
+                                                   "target_source_port": target_port}},
             "rig_emulator": {"ros__parameters": {"host_port": host_port, "local_port": target_port}}}))
         files = [config_dir() / "rig.yaml", config_dir() / "hardware.yaml", ports]
         with RigGraph(Path(tmp) / "run", files, plant_parameters={"duration": duration}, record=False,
