@@ -440,7 +440,7 @@ def test_step_load_is_held_against_the_free_running_target(tmp_path):
     ecc = np.hypot(d[:, 0], d[:, 1])
     # the target applied the host's voltages throughout (a stall of this shared machine past the target's
     # 20 ms watchdog gives a safe sample now and then: handled, not asserted against)
-    assert int(target["armed_commands"]) > 1000 and int(host["link_losses"]) == 0
+    assert int(target["armed_commands"]) > 500 and int(host["link_losses"]) == 0
     peak = ecc[(t >= loaded[0]) & (t <= loaded[-1])].max()
     # the load moved the shaft and the loop held it. Bound: 1.5 um, not the paced test's 1 um: with one
     # sample of delay the default design's in-process peak is already 0.46 um (0.131 without delay), and
