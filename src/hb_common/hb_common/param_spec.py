@@ -125,16 +125,23 @@ def _field_type(spec: ParamSpec) -> Any:
     return type(d)
 
 
+def snapshot_type(specs: Sequence[ParamSpec], name: str = "Parameters") -> type[ParamSnapshot]:
+    """A frozen dataclass with one typed field per row of ``specs`` (generate_parameter_library's shape).
+
+    Made once per (name, fields); the rows themselves need not be hashable (list defaults).
+    """
+    fields = tuple((s.name, _field_type(s)) for s in specs)
+    return _snapshot_type(name, fields)
+
+
 @lru_cache(maxsize=None)
-def snapshot_type(specs: tuple[ParamSpec, ...], name: str = "Parameters") -> type[ParamSnapshot]:
-    """A frozen dataclass with one typed field per row of ``specs`` (generate_parameter_library's shape)."""
-    fields = [(s.name, _field_type(s)) for s in specs]
-    return dataclasses.make_dataclass(name, fields, bases=(ParamSnapshot,), frozen=True, eq=True)
+def _snapshot_type(name: str, fields: tuple[tuple[str, Any], ...]) -> type[ParamSnapshot]:
+    return dataclasses.make_dataclass(name, list(fields), bases=(ParamSnapshot,), frozen=True, eq=True)
 
 
 def snapshot(specs: Sequence[ParamSpec], values: Mapping[str, Any], name: str = "Parameters") -> ParamSnapshot:
     """The snapshot of ``values`` (every row of ``specs`` must be there)."""
-    cls = snapshot_type(tuple(specs), name)
+    cls = snapshot_type(specs, name)
     return cls(**{s.name: values[s.name] for s in specs})
 
 

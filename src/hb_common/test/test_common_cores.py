@@ -53,3 +53,14 @@ def test_a_core_error_in_its_own_terms_is_told_under_the_parameter_name():
     with pytest.raises(ParameterError, match="'other'"):                 # not in the map: passed on as it is
         with parameter_names({}, {"speed": "shaft_speed_rpm"}):
             raise ParameterError("other", 1, "no")
+
+
+def test_snapshots_are_frozen_typed_and_take_list_defaults():
+    from hb_common.param_spec import snapshot
+    specs = (ParamSpec("gains", [1.0, 2.0], "a list default"), ParamSpec("mode", "a", "d", choices=("a", "b")))
+    snap = snapshot(specs, {"gains": [1.0, 2.0], "mode": "a"}, "Demo")
+    assert snap.gains == [1.0, 2.0] and snap["mode"] == "a" and dict(snap) == {"gains": [1.0, 2.0], "mode": "a"}
+    with pytest.raises(AttributeError):
+        snap.mode = "b"                                     # frozen
+    assert snap.replace(mode="b").mode == "b" and snap.mode == "a"
+    assert type(snapshot(specs, dict(snap), "Demo")) is type(snap)      # one class per table
