@@ -19,6 +19,7 @@ from hb_common.node_main import run_node
 from hb_common.param_spec import ParamSnapshot
 from hb_common.params import declare_parameters
 from hb_common.readiness import ReadinessService, links_ready
+from hb_common.realtime import NO_AFFINITY, apply_thread_settings, requested
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
@@ -35,13 +36,20 @@ class RigEmulatorNode(Node):
         self.create_service(Trigger, "~/start", self.on_start)
         if not self.p.wait_for_start:
             self.emulator.start_experiment()
-        self._loop = threading.Thread(target=self.emulator.run, name="target_loop", daemon=True)
-        self._loop.start()
+        self._loop = threading.Thread(target=self.run_target, name="target_loop", daemon=True)
         self.diagnostics = DiagnosticsPublisher(self, self.report)
         self.readiness = ReadinessService(self, links_ready(lambda: bool(self.emulator.summary()["host_heard"])))
+        self._loop.start()
         self.get_logger().info(f"rig_emulator: target on {self.p.local_address}:{self.p.local_port}, "
                                f"host {self.p.host_address}:{self.p.host_port}, "
                                f"{1.0 / self.p.control_period:g} Hz, fault '{self.p.fault}'")
+
+    def run_target(self) -> None:
+        """The target's loop thread (its receive thread inherits the real-time settings)."""
+        priority, cpus = requested(self.p)
+        if priority or cpus != NO_AFFINITY:
+            self.diagnostics.thread_settings.append(apply_thread_settings("target", priority, cpus))
+        self.emulator.run()
 
     def _fault_settings(self, p: dict[str, Any]) -> FaultSettings:
         return FaultSettings(kind=p["fault"], probability=p["fault_probability"], delay=p["fault_delay"],

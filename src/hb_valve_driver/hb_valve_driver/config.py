@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from hb_common.param_spec import SHARED_PARAMETERS, VOLTAGE_LIMIT_PARAMETERS, ParamSpec
+from hb_common.param_spec import (REALTIME_PARAMETERS, SHARED_PARAMETERS, STALE_PARAMETER, VOLTAGE_LIMIT_PARAMETERS,
+                                   ParamSpec)
 from hb_common.rig_parameters import valve_from_parameters, voltage_range_from_parameters
 
 from hb_valve_driver.inverse_valve import INVERSE_MODELS, InverseValveBank
@@ -21,7 +22,8 @@ VALVE_DRIVER_PARAMETERS = SHARED_PARAMETERS + (
               "time without a valid pressure command after which the safe voltage (the one holding "
               "bias_pressure) is sent and /diagnostics reports an error (ROS time: simulated in lockstep)",
               "s", low=1.0e-3, high=10.0, read_only=False),
-)
+    STALE_PARAMETER,
+) + REALTIME_PARAMETERS
 
 
 def valve_bank_from_parameters(p: Mapping[str, Any]) -> InverseValveBank:
