@@ -65,7 +65,7 @@ def test_a_full_disk_stops_the_recorder_cleanly_and_nothing_else(tmp_path, small
     assert status["level"] == "2" and "disk full" in status["message"] and int(status["dropped"]) > 0
     print(f"recorder status after the disk filled: {status['message']}; dropped {status['dropped']}")
     log = (tmp_path / "recorder.log").read_text()
-    assert "[ERROR]" in log and "recording stopped: disk full" in log
+    assert "[ERROR]" in log and "recording stopped: disk full" in log and "FATAL" not in log
     # its bag: closed (metadata.yaml), readable by an independent reader, the run's start without a gap
     assert (bag / "metadata.yaml").exists()
     msgs = _mcap_messages(bag)

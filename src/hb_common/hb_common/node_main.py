@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import os
+import signal
 import sys
+import threading
 from typing import Callable, Sequence
 
 import rclpy
+from rclpy.signals import SignalHandlerOptions
 from hb_model.errors import ParameterError
 from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
@@ -67,8 +70,26 @@ def run_nodes(make_nodes: Sequence[Callable[[], Node]], args: list[str] | None =
     racing the shutdown) is a normal shutdown, not an error. After start-up the executor
     thread takes the nodes' real-time settings and the garbage collector is frozen
     (``gc_freeze``).
+
+    SIGINT and SIGTERM (Ctrl-C, ``ros2 launch`` forwarding it, ``kill``) only ask the loop
+    to stop: the executor stops, the nodes are destroyed (the hardware plant sends its
+    safe datagram, the recorder closes its bag) and only then is the context shut down,
+    so no callback ever runs against an invalid context and the process exits 0.
     """
-    with rclpy.init(args=args):
+    stop = threading.Event()
+
+    def request_stop(signum: int, _frame: object) -> None:
+        stop.set()
+    previous = {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        return _spin_nodes(make_nodes, args, stop)
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+
+
+def _spin_nodes(make_nodes: Sequence[Callable[[], Node]], args: list[str] | None, stop: threading.Event) -> int:
+    with rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO):
         nodes: list[Node] = []
         try:
             for make in make_nodes:
@@ -86,7 +107,7 @@ def run_nodes(make_nodes: Sequence[Callable[[], Node]], args: list[str] | None =
             freeze_garbage_collector()
         conversion_errors = 0
         try:
-            while rclpy.ok():
+            while rclpy.ok() and not stop.is_set():
                 try:
                     executor.spin_once(timeout_sec=0.1)
                 except RuntimeError as err:     # rclpy's RCLError included

@@ -1,0 +1,77 @@
+"""Ctrl-C and SIGTERM end every rig process cleanly: exit status 0, no FATAL line, no traceback.
+
+The rig runs in real time with traffic on every topic (plant, controller, valve driver,
+the hardware plant configured against the emulator, a recorder), then each process gets
+one signal, as ``ros2 launch`` forwards a single Ctrl-C or a service manager stops it.
+"""
+
+from __future__ import annotations
+
+import signal
+import socket
+
+import pytest
+import yaml
+from diagnostic_msgs.msg import DiagnosticArray
+from hb_bringup.config_files import config_dir
+from hb_common import qos, topics
+from hb_experiments.processes import NodeProcess, ros_args
+from lifecycle_msgs.msg import Transition
+from lifecycle_msgs.srv import ChangeState
+
+pytestmark = pytest.mark.graph     # starts node processes over DDS
+
+NODES = [("hb_plant", "sim_plant"), ("hb_controller", "sfc_controller"), ("hb_valve_driver", "valve_driver"),
+         ("hb_plant", "rig_emulator"), ("hb_plant", "hardware_plant"), ("hb_bag", "bag_recorder")]
+
+
+def _free_ports(n: int) -> list[int]:
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
+    for s in socks:
+        s.bind(("127.0.0.1", 0))
+    ports = [s.getsockname()[1] for s in socks]
+    for s in socks:
+        s.close()
+    return ports
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_one_signal_ends_every_rig_process_with_status_0(tmp_path, probe, sig):
+    host_port, target_port = _free_ports(2)
+    extra = tmp_path / "run.yaml"
+    extra.write_text(yaml.safe_dump({
+        "sim_plant": {"ros__parameters": {"timing_mode": "realtime", "load_profile": "step"}},
+        "bag_recorder": {"ros__parameters": {"output": str(tmp_path / "bag")}},
+        "hardware_plant": {"ros__parameters": {"local_port": host_port, "target_port": target_port,
+                                               "target_source_port": target_port}},
+        "rig_emulator": {"ros__parameters": {"host_port": host_port, "local_port": target_port}}}))
+    files = [config_dir() / "rig.yaml", config_dir() / "hardware.yaml", extra]
+    procs = [NodeProcess(pkg, exe, ros_args(files), log_path=tmp_path / f"{exe}.log").start() for pkg, exe in NODES]
+    counts: dict[str, int] = {}
+
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        for s in msg.status:
+            if s.name == "/bag_recorder":
+                counts.update({kv.key: int(kv.value) for kv in s.values if kv.key.startswith("count ")})
+    probe.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics, qos.DIAGNOSTICS)
+    lifecycle = probe.node.create_client(ChangeState, "/hardware_plant/change_state")
+    try:
+        probe.spin_until(lifecycle.service_is_ready, "for the hardware plant", procs[4])
+        future = lifecycle.call_async(ChangeState.Request(transition=Transition(id=Transition.TRANSITION_CONFIGURE)))
+        probe.spin_until(future.done, "for configure", procs[4])
+        assert future.result().success
+        rig = [f"/{t}" for t in topics.RIG_TOPICS]
+        probe.spin_until(lambda: all(counts.get(f"count {t}", 0) > 200 for t in rig), "for traffic on every topic",
+                         procs[-1])
+    finally:
+        for p in procs:
+            if p.process is not None and p.process.poll() is None:
+                p.process.send_signal(sig)
+        codes = {p.name: p.process.wait(timeout=20) for p in procs}
+        for p in procs:
+            p.stop()
+    assert codes == {exe: 0 for _, exe in NODES}, codes
+    for _, exe in NODES:
+        log = (tmp_path / f"{exe}.log").read_text()
+        assert "FATAL" not in log and "Traceback" not in log, f"{exe}:\n{log[-2000:]}"
+    assert (tmp_path / "bag" / "metadata.yaml").exists()      # the recorder closed its bag
