@@ -22,7 +22,7 @@ from hb_controller.design import (
     StateFeedbackDesign,
     design,
 )
-from hb_controller.design_models import DESIGN_MODELS, design_model
+from hb_controller.design_models import DESIGN_MODELS, MAX_DELAY, design_model
 from hb_controller.estimator import STATE_SOURCES, NoiseSpec, kalman_gain
 
 _LQR, _NOISE = LqrWeights(), NoiseSpec()
@@ -34,6 +34,10 @@ CONTROLLER_PARAMETERS = SHARED_PARAMETERS + (
               "model the gain is designed on: the bearing alone (pair with the valve driver's "
               "inverse_model: dynamic) or bearing + valves (pair with inverse_model: static)",
               choices=DESIGN_MODELS),
+    ParamSpec("design_delay", 1,
+              "command delay the design model carries: samples from the sample a command answers to the first "
+              "one it acts on (1: the real rig's, and the plants' default; 0: the idealised loop)", "samples",
+              low=0, high=MAX_DELAY),
     ParamSpec("state_source", "measured",
               "measured: the bearing state of /bearing/state (needs its velocity); estimated: a Kalman "
               "filter on the measured displacements only", choices=STATE_SOURCES),
@@ -63,7 +67,7 @@ CONTROLLER_PARAMETERS = SHARED_PARAMETERS + (
               "feed the measured load (/bearing/load, the paper's F_d) forward; the state of sample k is then "
               "computed only with the load of the same stamp"),
 )
-"""``integral_action``, ``design_model``, ``state_source`` and ``load_feedforward`` change the
+"""``integral_action``, ``design_model``, ``design_delay``, ``state_source`` and ``load_feedforward`` change the
 controller's structure and are fixed at start-up; the design parameters can be set at run
 time (the gain is recomputed, and a request the design refuses is refused)."""
 
@@ -85,7 +89,7 @@ def design_from_parameters(p: Mapping[str, Any]) -> ControllerDesign:
     """
     bearing = bearing_model(BearingParameters(supply_pressure=p["supply_pressure"]))
     valve = ValveModel(numerator_bar_per_v=tuple(p["valve_numerator"]), denominator=tuple(p["valve_denominator"]))
-    model = design_model(p["design_model"], bearing, valve, p["control_period"])
+    model = design_model(p["design_model"], bearing, valve, p["control_period"], p["design_delay"])
     spec = DesignSpec(method=p["design_method"], poles=tuple(p["poles"]),
                       valve_poles=tuple(p["valve_poles"]), integral_poles=tuple(p["integral_poles"]),
                       integral_action=p["integral_action"],

@@ -4,7 +4,8 @@ A continuous gain applied at 1 kHz loses much of its speed, so every design is m
 on the ZOH-discretised model (``design_models``) at the control period:
 
 - ``pole_placement``: the paper's method (Tits-Yang ``place_poles`` through
-  python-control) with the continuous poles p mapped to z = exp(p T);
+  python-control) with the continuous poles p mapped to z = exp(p T); with a command
+  delay the gain acts on the state predicted over the delay (``_predictive``);
 - ``lqr``: discrete LQR (``control.dlqr``) with diagonal weights on displacement,
   velocity, displacement integral and differential pressure.
 
@@ -145,7 +146,7 @@ def augmented(model: DesignModel, integral_action: bool) -> tuple[NDArray[np.flo
 def _target_poles(model: DesignModel, spec: DesignSpec) -> tuple[NDArray[np.float64], str]:
     poles = list(spec.poles)
     names = "poles"
-    if model.n > N_BEARING_STATES:
+    if model.n_plant > N_BEARING_STATES:
         poles += list(spec.valve_poles)
         names += " / valve_poles"
     if spec.integral_action:
@@ -185,6 +186,27 @@ def _place(Phi_a: NDArray[np.float64], Gamma_a: NDArray[np.float64], model: Desi
     return K_a
 
 
+def _predictive(K_0: NDArray[np.float64], model: DesignModel, integral_action: bool) -> NDArray[np.float64]:
+    """The gain K_0 of the undelayed (augmented) model applied to the state predicted ``model.delay`` samples ahead.
+
+    xi_{k+d} = Phi^d xi_k + sum_j Phi^(d-1-j) Gamma dp_{k-d+j} (the commands on their way are
+    known), so dp_k = -K_0 xi_{k+d|k} gives the undelayed loop's poles plus 2 d at z = 0: the
+    pole placement acts on the shaft as designed, one delay later. Columns are ordered as
+    ``augmented(model)``: [x, dp_{k-d} .. dp_{k-1}, z].
+    """
+    d = model.delay
+    if d == 0:
+        return K_0
+    Phi, Gamma = augmented(model.undelayed(), integral_action)
+    n0 = model.n_plant
+    K = np.zeros((K_0.shape[0], Phi.shape[0] + 2 * d))
+    ahead = K_0 @ np.linalg.matrix_power(Phi, d)
+    K[:, :n0], K[:, n0 + 2 * d:] = ahead[:, :n0], ahead[:, n0:]
+    for j in range(d):
+        K[:, n0 + 2 * j:n0 + 2 * j + 2] = K_0 @ np.linalg.matrix_power(Phi, d - 1 - j) @ Gamma
+    return K
+
+
 def _lqr(Phi_a: NDArray[np.float64], Gamma_a: NDArray[np.float64], model: DesignModel,
          spec: DesignSpec) -> NDArray[np.float64]:
     w = spec.lqr
@@ -193,7 +215,7 @@ def _lqr(Phi_a: NDArray[np.float64], Gamma_a: NDArray[np.float64], model: Design
         q += [w.integral, w.integral]
     Q, R = np.diag(q), w.pressure * np.eye(2)
     try:
-        K_a, _, _ = control.dlqr(Phi_a, Gamma_a, Q, R)
+        K_a, _, _ = control.dlqr(Phi_a, Gamma_a, Q, R, method="scipy")   # slycot (for disk_margins) fails here
     except (ValueError, np.linalg.LinAlgError, control.ControlArgument) as err:
         raise ParameterError("lqr_*_weight", [w.displacement, w.velocity, w.integral, w.pressure],
                              f"weights with a stabilising LQR solution ({err})") from err
@@ -209,19 +231,22 @@ def design(model: DesignModel, spec: DesignSpec) -> StateFeedbackDesign:
     """
     if model.name not in DESIGN_MODELS:
         raise ParameterError("design_model", model.name, f"one of {list(DESIGN_MODELS)}")
+    stuck = [z for z in uncontrollable_modes(*augmented(model.undelayed(), spec.integral_action)) if abs(z) >= 1.0]
     Phi_a, Gamma_a = augmented(model, spec.integral_action)
-    stuck = [z for z in uncontrollable_modes(Phi_a, Gamma_a) if abs(z) >= 1.0]
     if stuck:
         raise ParameterError("design_model", model.name, "a model whose unstable modes the pressures can move "
                              f"(uncontrollable: z = {', '.join(f'{z:.4g}' for z in stuck)})")
-    K_a = _place(Phi_a, Gamma_a, model, spec) if spec.method == "pole_placement" else _lqr(Phi_a, Gamma_a,
-                                                                                         model, spec)
+    if spec.method == "pole_placement":
+        u = model.undelayed()
+        K_a = _predictive(_place(*augmented(u, spec.integral_action), u, spec), model, spec.integral_action)
+    else:
+        K_a = _lqr(Phi_a, Gamma_a, model, spec)
     n = model.n
     K_x, K_z = K_a[:, :n], (K_a[:, n:] if spec.integral_action else np.zeros((2, 2)))
     # Feedforward: the static dp whose force cancels the load's, dp = -pinv(B_u G_n(0)) B_w w.
     # For the bearing model the load and dp enter the same channels, so this also cancels
     # the load exactly in the discrete model within one period.
-    K_w = -np.linalg.pinv(model.B_u[:N_BEARING_STATES] if n == N_BEARING_STATES
+    K_w = -np.linalg.pinv(model.B_u[:N_BEARING_STATES] if model.n_plant == N_BEARING_STATES
                           else _static_force_map(model)) @ model.B_w[:N_BEARING_STATES]
     poles_z = np.linalg.eigvals(Phi_a - Gamma_a @ K_a)
     if np.max(np.abs(poles_z)) >= 1.0:
@@ -234,6 +259,6 @@ def design(model: DesignModel, spec: DesignSpec) -> StateFeedbackDesign:
 def _static_force_map(model: DesignModel) -> NDArray[np.float64]:
     """d(bearing state derivative)/d(dp command) in steady state of the valves: B_dp G_n(0)."""
     nb = N_BEARING_STATES
-    A_vv, B_v = model.A[nb:, nb:], model.B_u[nb:]
+    A_vv, B_v = model.A[nb:, nb:], model.B_u[nb:]         # continuous, undelayed
     valve_state_per_dp = -np.linalg.solve(A_vv, B_v)          # steady valve states per unit dp
     return model.A[:nb, nb:] @ valve_state_per_dp

@@ -44,22 +44,23 @@ def report(p: dict[str, Any], d: ControllerDesign) -> str:
     """The design report as text."""
     g, m = d.gains, d.gains.model
     T = m.period
-    Phi_a, Gamma_a = augmented(m, p["integral_action"])
-    stuck, hidden = uncontrollable_modes(Phi_a, Gamma_a), unobservable_modes(m.Phi, m.C)
+    u = m.undelayed()
+    stuck, hidden = uncontrollable_modes(*augmented(u, p["integral_action"])), unobservable_modes(u.Phi, u.C)
     np.set_printoptions(precision=5, linewidth=110)
     lines = [
         f"design: {p['design_method']} on '{m.name}' ({m.n} states), T = {T:g} s, "
-        f"integral action {'on' if p['integral_action'] else 'off'}, state {p['state_source']}",
+        f"integral action {'on' if p['integral_action'] else 'off'}, state {p['state_source']}, "
+        f"command delay {m.delay} sample(s) in the model",
         f"open-loop poles, continuous (rad/s): {_poles(np.sort_complex(np.linalg.eigvals(m.A)))}",
-        f"open-loop poles, discrete (z):       {_poles(np.sort_complex(np.linalg.eigvals(m.Phi)))}",
+        f"open-loop poles, discrete (z), delay included: {_poles(np.sort_complex(np.linalg.eigvals(m.Phi)))}",
         "controllable from dp (with integrators): " + ("yes" if not stuck else f"no, modes z = {_poles(stuck)}"),
         "observable from the displacements:       " + ("yes" if not hidden else f"no, modes z = {_poles(hidden)}"),
         f"K_x (Pa per state unit, 2 x {m.n}):", str(g.K_x),
         "K_z (Pa/(m s)):", str(g.K_z),
         "K_w (Pa/N, load feedforward):", str(g.K_w),
         "paper's K (Eq. 11 form, 4 x 4, Pa per bearing-state unit):", str(g.K),
-        f"closed-loop poles, continuous (rad/s): {_poles(g.closed_loop_poles_continuous)}",
-        f"closed-loop poles, discrete (z):       {_poles(np.sort_complex(g.closed_loop_poles))}",
+        f"closed-loop poles with the delay, continuous (rad/s): {_poles(g.closed_loop_poles_continuous)}",
+        f"closed-loop poles with the delay, discrete (z):       {_poles(np.sort_complex(g.closed_loop_poles))}",
         f"largest |z|: {np.max(np.abs(g.closed_loop_poles)):.6f}",
     ]
     if d.estimator_poles is not None:

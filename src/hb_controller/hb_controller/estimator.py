@@ -61,7 +61,8 @@ def kalman_gain(model: DesignModel, noise: NoiseSpec) -> tuple[NDArray[np.float6
             displacements do not show.
     """
     noise.check()
-    hidden = [z for z in unobservable_modes(model.Phi, model.C) if abs(z) >= 1.0]
+    u = model.undelayed()
+    hidden = [z for z in unobservable_modes(u.Phi, u.C) if abs(z) >= 1.0]
     if hidden:
         raise ParameterError("state_source", "estimated", "a model whose unstable modes the displacements show "
                              f"(unobservable: z = {', '.join(f'{z:.4g}' for z in hidden)})")
@@ -72,7 +73,7 @@ def kalman_gain(model: DesignModel, noise: NoiseSpec) -> tuple[NDArray[np.float6
     D = _balancing_scale(model.Phi, G, C)
     Phi_s, G_s, C_s = model.Phi * D[None, :] / D[:, None], G / D[:, None], C * D[None, :]
     try:
-        _, P_s, _ = control.dlqe(Phi_s, G_s, C_s, np.eye(2), np.eye(2))
+        _, P_s, _ = control.dlqe(Phi_s, G_s, C_s, np.eye(2), np.eye(2), method="scipy")
     except (ValueError, np.linalg.LinAlgError, control.ControlArgument) as err:
         raise ParameterError("estimator_force_noise", noise.force,
                              f"noise levels with a stabilising filter solution ({err})") from err

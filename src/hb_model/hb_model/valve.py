@@ -56,7 +56,7 @@ class ValveModel:
 
     def state_space(self) -> control.StateSpace:
         """A minimal continuous realisation of G(s) (Pa/V)."""
-        return control.ss(self.transfer_function)
+        return control.tf2ss(self.transfer_function, method="scipy")   # the same realisation with or without slycot
 
     @property
     def relative_degree(self) -> int:
@@ -66,6 +66,34 @@ class ValveModel:
     def voltage_for_pressure(self, pressure: float) -> float:
         """Steady-state voltage (V) that holds ``pressure`` (Pa)."""
         return pressure / self.dc_gain
+
+
+def perturbed_valve(valve: ValveModel, gain_scale: float = 1.0,
+                    pole_scale: tuple[float, ...] | None = None) -> ValveModel:
+    """``valve`` with its DC gain times ``gain_scale`` and each pole times ``pole_scale``.
+
+    The zeros stay. Poles are taken in order of increasing real part (Eq. 12: the fast
+    pole -942.6 rad/s first, then the slow one -1.202 rad/s); they must be real.
+
+    Raises:
+        ParameterError: a scale that is not finite and > 0, a wrong count, or complex poles.
+    """
+    den = np.asarray(valve.denominator, float)
+    poles = np.roots(den)
+    if np.any(np.abs(poles.imag) > 1e-9 * np.abs(poles)):
+        raise ParameterError("valve_denominator", list(den), "real poles (to scale them one by one)")
+    poles = np.sort(poles.real)
+    scale = np.ones(poles.size) if pole_scale is None else np.asarray(pole_scale, float)
+    if scale.shape != poles.shape or not np.all(np.isfinite(scale) & (scale > 0)):
+        raise ParameterError("valve_pole_scale", list(np.atleast_1d(scale)), f"{poles.size} finite factors > 0")
+    if not (np.isfinite(gain_scale) and gain_scale > 0):
+        raise ParameterError("valve_gain_scale", gain_scale, "a finite factor > 0")
+    new_den = np.poly(poles * scale) * den[0]
+    num = np.asarray(valve.numerator_bar_per_v, float)
+    dc_bar = valve.dc_gain / PA_PER_BAR * gain_scale
+    new_num = num * (dc_bar * new_den[-1] / num[-1])
+    return ValveModel(numerator_bar_per_v=tuple(float(c) for c in new_num),
+                      denominator=tuple(float(c) for c in new_den))
 
 
 def steady_state(sys: control.StateSpace, u: NDArray[np.float64] | float) -> NDArray[np.float64]:

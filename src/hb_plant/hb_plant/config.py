@@ -11,12 +11,15 @@ from __future__ import annotations
 from typing import Any, Callable, Mapping
 
 from hb_common.param_spec import SHARED_PARAMETERS, ParamSpec
-from hb_model.bearing import BearingParameters
+import numpy as np
+from hb_model.bearing import PAPER_FILM, BearingParameters, FilmCoefficients
+from hb_model.errors import ParameterError
 from hb_model.load_profiles import LOAD_PROFILES, LoadProfile, LoadSettings, StepLoad, make_load_profile
 from hb_model.units import deg_to_rad, rpm_to_rad_per_s
-from hb_model.valve import ValveModel
+from hb_model.valve import ValveModel, perturbed_valve
 
-from hb_plant.simulator import BearingSimulator, SensorNoise
+from hb_plant.command_delay import MAX_COMMAND_DELAY
+from hb_plant.simulator import N_RECESSES, BearingSimulator, SensorNoise
 
 TIMING_MODES = ("lockstep", "realtime")
 _STEP = StepLoad()
@@ -59,7 +62,49 @@ PLANT_PARAMETERS = SHARED_PARAMETERS + (
               "whose sensors measure displacement only (the controller then needs state_source: estimated)"),
     ParamSpec("load_file", "", "load table of the 'recorded' profile: CSV t_s,W_N,theta_rad "
                                "(hb_experiments export_load writes one from a bag)"),
+    ParamSpec("command_delay", 1,
+              "samples from the sample a command answers to the first step it acts on, in lockstep (sim_plant) "
+              "and pacing answer (rig_emulator); 1 is the real rig's (the command arrives after its sample and "
+              "acts from the next), 0 the idealised loop; in real time a command always acts from the first "
+              "sample after it arrives", "samples", low=0, high=MAX_COMMAND_DELAY),
+    ParamSpec("film_stiffness", [PAPER_FILM.K_xx, PAPER_FILM.K_xy, PAPER_FILM.K_yx, PAPER_FILM.K_yy],
+              "oil-film stiffness [K_xx, K_xy, K_yx, K_yy] of the simulated rig (default: the film derived from the "
+              "paper's open-loop poles; the robustness study writes others)", "N/m",
+              low=-1.0e12, high=1.0e12, length=4),
+    ParamSpec("film_damping", [PAPER_FILM.C_xx, PAPER_FILM.C_xy, PAPER_FILM.C_yx, PAPER_FILM.C_yy],
+              "oil-film damping [C_xx, C_xy, C_yx, C_yy] of the simulated rig", "N s/m",
+              low=-1.0e12, high=1.0e12, length=4),
+    ParamSpec("valve_gain_scale", [1.0] * N_RECESSES,
+              "DC gain of each real valve (recess 1..4) relative to the valve model", "",
+              low=0.01, high=100.0, length=N_RECESSES),
+    ParamSpec("valve_pole_scale", [1.0] * 8,
+              "each real valve's poles relative to the model's, valve by valve, fastest pole first "
+              "(4 x the valve order values)", "", low=0.01, high=100.0),
 )
+
+
+def effective_command_delay(p: Mapping[str, Any]) -> int:
+    """The plant's command delay (samples): ``command_delay`` when the plant waits for each command
+    (lockstep, pacing answer); 1 in real time, where a command acts from the first sample after it arrives."""
+    waits = p.get("timing_mode") == "lockstep" or p.get("pacing") == "answer"
+    return int(p["command_delay"]) if waits else 1
+
+
+def real_valves(p: Mapping[str, Any], valve: ValveModel) -> list[ValveModel]:
+    """The four real valves: ``valve`` scaled by ``valve_gain_scale`` and ``valve_pole_scale``.
+
+    Raises:
+        ParameterError: ``valve_pole_scale`` not 4 x the valve order long.
+    """
+    order = len(valve.denominator) - 1
+    poles = np.asarray(p["valve_pole_scale"], float)
+    if poles.size != N_RECESSES * order:
+        raise ParameterError("valve_pole_scale", list(poles), f"{N_RECESSES * order} values (4 valves x order "
+                             f"{order})")
+    gains = p["valve_gain_scale"]
+    if all(g == 1.0 for g in gains) and np.all(poles == 1.0):
+        return [valve] * N_RECESSES
+    return [perturbed_valve(valve, gains[i], tuple(poles[i * order:(i + 1) * order])) for i in range(N_RECESSES)]
 
 
 def simulator_from_parameters(p: Mapping[str, Any],
@@ -69,7 +114,9 @@ def simulator_from_parameters(p: Mapping[str, Any],
     Raises:
         ParameterError: a value the model refuses (e.g. a bias outside [0, P_s]).
     """
-    bearing = BearingParameters(supply_pressure=p["supply_pressure"])
+    k, c = p["film_stiffness"], p["film_damping"]
+    film = FilmCoefficients(K_xx=k[0], K_xy=k[1], K_yx=k[2], K_yy=k[3], C_xx=c[0], C_xy=c[1], C_yx=c[2], C_yy=c[3])
+    bearing = BearingParameters(supply_pressure=p["supply_pressure"], film=film)
     valve = ValveModel(numerator_bar_per_v=tuple(p["valve_numerator"]),
                        denominator=tuple(p["valve_denominator"]))
     load = make_load_profile(p["load_profile"], LoadSettings(
@@ -82,7 +129,8 @@ def simulator_from_parameters(p: Mapping[str, Any],
     noise = SensorNoise(displacement=p["noise_displacement_std"], velocity=p["noise_velocity_std"],
                         pressure=p["noise_pressure_std"], seed=p["noise_seed"])
     return BearingSimulator(p["control_period"], p["bias_pressure"], bearing=bearing, valve=valve,
-                            load=load, noise=noise)
+                            load=load, noise=noise, valves=real_valves(p, valve),
+                            command_delay=effective_command_delay(p))
 
 
 def step_count(p: Mapping[str, Any]) -> int:

@@ -6,11 +6,23 @@ w = W [cos, sin] (2). Its zero-order-hold discretisation is exact for voltages a
 load held over each period. The recess pressures are physically limited to
 [0, P_s]; when a valve's linear output leaves that range, the clipped-off excess is
 fed back to the bearing as a held pressure input for that period.
+
+The four valves may differ from each other and from the model the valve driver inverts
+(the uncertainty study, ``hb_model.uncertainty``). Each real valve is calibrated at the
+operating point: the safe voltage (the one the nominal model gives for the bias
+pressure) holds the bias pressure on every recess, so a valve's gain and poles change
+how it answers a voltage change, not where it rests (an output offset
+P_0 - G_i(0) v_bias per valve; zero for the nominal valve).
+
+Voltages pass through a ``CommandDelay`` of ``command_delay`` samples before they act:
+the voltage given to ``step`` at t_k answers the sample of t_k and acts over
+[t_{k+d}, t_{k+d+1}).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -21,6 +33,8 @@ from hb_model.errors import ParameterError, require_range
 from hb_model.load_profiles import LoadProfile, NoLoad
 from hb_model.sampling import zoh
 from hb_model.valve import ValveModel, steady_state
+
+from hb_plant.command_delay import CommandDelay
 
 N_RECESSES = 4
 
@@ -64,10 +78,12 @@ class BearingSimulator:
         bias_pressure: operating-point pressure of every recess (Pa); the valves start
             settled at the voltage that holds it and the shaft at rest at the centre.
         bearing: bearing parameters (Table 1 by default).
-        valve: valve model (Eq. 12 by default).
+        valve: the valve model (Eq. 12 by default); its bias voltage is the rig's safe voltage.
         load: load profile.
         noise: sensor noise.
         initial_displacement: [delta_x, delta_y] at t = 0 (m).
+        valves: the four real valves, recess 1..4, all of the same order (default: ``valve``).
+        command_delay: d, samples from the sample a voltage answers to the first step it acts on.
     """
 
     def __init__(self, period: float, bias_pressure: float, *,
@@ -75,7 +91,9 @@ class BearingSimulator:
                  valve: ValveModel = ValveModel(),
                  load: LoadProfile = NoLoad(),
                  noise: SensorNoise = SensorNoise(),
-                 initial_displacement: tuple[float, float] = (0.0, 0.0)) -> None:
+                 initial_displacement: tuple[float, float] = (0.0, 0.0),
+                 valves: Sequence[ValveModel] | None = None,
+                 command_delay: int = 0) -> None:
         require_range("bias_pressure", bias_pressure, 0.0, bearing.supply_pressure)
         self.period = require_range("control_period", period, 0.0, np.inf, low_open=True, high_open=True)
         self.supply_pressure = bearing.supply_pressure
@@ -84,9 +102,12 @@ class BearingSimulator:
         self._rng = np.random.default_rng(noise.seed)
 
         model = bearing_model(bearing)
-        vss = valve.state_space()
-        n_v = vss.A.shape[0]
-        Av, Bv, Cv = (block_diag(*([m] * N_RECESSES)) for m in (vss.A, vss.B, vss.C))
+        real = list(valves) if valves is not None else [valve] * N_RECESSES
+        if len(real) != N_RECESSES or len({len(v.denominator) for v in real}) != 1:
+            raise ParameterError("valves", len(real), f"{N_RECESSES} valve models of the same order")
+        vss = [v.state_space() for v in real]
+        n_v = vss[0].A.shape[0]
+        Av, Bv, Cv = (block_diag(*[np.asarray(getattr(v, m), float) for v in vss]) for m in ("A", "B", "C"))
         n = 4 + Av.shape[0]
         A = np.zeros((n, n))
         A[:4, :4] = model.A
@@ -103,8 +124,11 @@ class BearingSimulator:
         self._xi[[0, 2]] = initial_displacement
         self.bias_voltage = valve.voltage_for_pressure(bias_pressure)
         """Voltage that holds the bias pressure (V)."""
-        self._xi[4:] = np.tile(steady_state(vss, self.bias_voltage), N_RECESSES)
+        self._xi[4:] = np.concatenate([steady_state(v, self.bias_voltage) for v in vss])
+        self._pressure_offset = bias_pressure - np.array([v.dc_gain for v in real]) * self.bias_voltage
+        self._pressure_offset[[v == valve for v in real]] = 0.0
         self._n_valve_states = n_v
+        self._delay = CommandDelay(command_delay, np.full(N_RECESSES, self.bias_voltage))
         self.step_index = 0
 
     @property
@@ -117,8 +141,27 @@ class BearingSimulator:
         """True bearing state x (m, m/s), a copy."""
         return self._xi[:4].copy()
 
+    @property
+    def command_delay(self) -> int:
+        """d (samples)."""
+        return self._delay.delay
+
+    def matrices(self) -> tuple[NDArray[np.float64], ...]:
+        """(Phi, Gamma_v, Gamma_w, Gamma_e, C_pressure, pressure_offset) of the exact step (shapes in the class doc).
+
+        xi_{k+1} = Phi xi_k + Gamma_v v + Gamma_w w + Gamma_e (excess + offset);
+        linear pressures C_pressure xi[4:] + offset (Pa). For batch simulation of many plants.
+        """
+        return (self._Phi, self._Gamma_v, self._Gamma_w, self._Gamma_e, self._C_pressure,
+                self._pressure_offset.copy())
+
+    @property
+    def initial_state(self) -> NDArray[np.float64]:
+        """xi at step 0 (only meaningful before the first step), a copy."""
+        return self._xi.copy()
+
     def _linear_pressure(self) -> NDArray[np.float64]:
-        return self._C_pressure @ self._xi[4:]
+        return self._C_pressure @ self._xi[4:] + self._pressure_offset
 
     @property
     def pressure(self) -> NDArray[np.float64]:
@@ -146,6 +189,6 @@ class BearingSimulator:
         W, theta = self._load.at(self.time)
         p_lin = self._linear_pressure()
         excess = np.clip(p_lin, 0.0, self.supply_pressure) - p_lin
-        self._xi = (self._Phi @ self._xi + self._Gamma_v @ v
-                    + self._Gamma_w @ load_components(W, theta) + self._Gamma_e @ excess)
+        self._xi = (self._Phi @ self._xi + self._Gamma_v @ self._delay.push(v)
+                    + self._Gamma_w @ load_components(W, theta) + self._Gamma_e @ (excess + self._pressure_offset))
         self.step_index += 1

@@ -62,7 +62,8 @@ class InverseValveBank:
         self.voltage_limits = (float(v_min), float(v_max))
         self.valve = valve
         if inverse_model == "dynamic":
-            H = control.c2d(control.ss(inverse_transfer_function(valve, rolloff_corner)), period, "tustin")
+            H = control.c2d(control.tf2ss(inverse_transfer_function(valve, rolloff_corner), method="scipy"), period,
+                            "tustin")
             self._Phi, self._Gamma = np.asarray(H.A), np.asarray(H.B)[:, 0]
             self._C, self._D = np.asarray(H.C)[0], float(np.asarray(H.D)[0, 0])
             # State per unit constant input, to settle the filters: x = Phi x + Gamma u.
