@@ -46,8 +46,17 @@ def test_yaml_names_only_declared_parameters_with_allowed_values(path):
 
 
 def test_docs_controller_comparison_is_generated_from_the_code():
-    from hb_experiments.comparison import csv_text, markdown, run_comparison
+    from hb_experiments.comparison import DESIGNS, csv_text, markdown, robustness_of, run_comparison
     results = run_comparison([])
-    assert (ROOT / "docs/controller_comparison.md").read_text() == markdown(results), (
+    assert (ROOT / "docs/controller_comparison.md").read_text() == markdown(results, robustness_of([], DESIGNS)), (
         "run: ros2 run hb_experiments compare_controllers --out docs")
     assert (ROOT / "docs/controller_comparison.csv").read_text() == csv_text(results)
+
+
+def test_docs_robustness_study_is_current_with_the_code():
+    """docs/robustness.md (1,000 plants per design, too long to rerun here) carries the fingerprint of
+    the code its figures come from; any change to that code asks for it to be regenerated."""
+    from hb_experiments.robustness import fingerprint
+    text = (ROOT / "docs/robustness.md").read_text()
+    assert f"Code fingerprint `{fingerprint()}`" in text, "run: ros2 run hb_experiments robustness --all --out docs"
+    assert "| `robust` | 1 |" in text and text.count("| yes |") >= 1

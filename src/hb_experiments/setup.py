@@ -35,6 +35,7 @@ setup(
             'controller_replay = hb_experiments.controller_replay:main',
             'export_load = hb_experiments.load_table:main',
             'report = hb_experiments.report:main',
+            'robustness = hb_experiments.robustness:main',
         ],
     },
 )

@@ -23,10 +23,19 @@ sim_plant:
     noise_velocity_std: 0.0          # m/s
     noise_pressure_std: 0.0          # Pa
     noise_seed: 0
+    command_delay: 1                 # samples: a command acts from the sample after the one it answers (the rig's)
 
 sfc_controller:
   ros__parameters:
-    poles: [-84.0, -84.001, -84.002, -84.003]   # rad/s, the paper's
+    # the robust default (docs/robustness.md): LQR on the isotropic soft film, one sample of delay
+    design_method: lqr               # pole_placement: the paper's (poles below); fragile, see docs/robustness.md
+    design_film: isotropic_soft
+    design_delay: 1                  # samples
+    lqr_displacement_weight: 1.0e+12     # 1/m^2
+    lqr_velocity_weight: 1.0e+8          # s^2/m^2
+    lqr_integral_weight: 3.0e+15         # 1/(m s)^2
+    lqr_pressure_weight: 1.0e-8          # 1/Pa^2
+    poles: [-84.0, -84.001, -84.002, -84.003]   # rad/s, the paper's (pole_placement only)
     integral_action: true
     integral_poles: [-60.0, -60.001]            # rad/s
     load_feedforward: true

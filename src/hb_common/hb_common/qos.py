@@ -16,3 +16,7 @@ RIG_DATA = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=RIG_DATA_DEPTH,
 
 DIAGNOSTICS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                          reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+
+LATCHED = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
+                     reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+"""State that a late subscriber must still get: /rig/outputs_applied."""

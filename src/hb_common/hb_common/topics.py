@@ -20,3 +20,8 @@ DIAGNOSTICS = "/diagnostics"
 """diagnostic_msgs/DiagnosticArray, every node."""
 
 RIG_TOPICS = (STATE, RECESS_PRESSURE, LOAD, PRESSURE_COMMAND, VOLTAGE_COMMAND)
+
+OUTPUTS_APPLIED = "rig/outputs_applied"
+"""std_msgs/Bool, latched: whether the rig applies the valve commands (the hardware plant's
+armed state). Controller and valve driver hold their integrators and filters on the
+applied (safe) output while it is false; with no publisher (the sim plant) outputs are applied."""

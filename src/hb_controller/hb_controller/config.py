@@ -8,6 +8,7 @@ from typing import Any, Mapping
 import numpy as np
 from hb_common.param_spec import SHARED_PARAMETERS, ParamSpec
 from hb_model.bearing import BearingParameters, bearing_model
+from hb_model.uncertainty import DESIGN_FILMS, design_film
 from hb_model.valve import ValveModel
 from numpy.typing import NDArray
 
@@ -28,7 +29,7 @@ from hb_controller.estimator import STATE_SOURCES, NoiseSpec, kalman_gain
 _LQR, _NOISE = LqrWeights(), NoiseSpec()
 
 CONTROLLER_PARAMETERS = SHARED_PARAMETERS + (
-    ParamSpec("design_method", "pole_placement", "how the gain is designed (discrete, at control_period)",
+    ParamSpec("design_method", "lqr", "how the gain is designed (discrete, at control_period)",
               choices=DESIGN_METHODS, read_only=False),
     ParamSpec("design_model", "bearing",
               "model the gain is designed on: the bearing alone (pair with the valve driver's "
@@ -38,6 +39,10 @@ CONTROLLER_PARAMETERS = SHARED_PARAMETERS + (
               "command delay the design model carries: samples from the sample a command answers to the first "
               "one it acts on (1: the real rig's, and the plants' default; 0: the idealised loop)", "samples",
               low=0, high=MAX_DELAY),
+    ParamSpec("design_film", "isotropic_soft",
+              "film of the design model: paper (derived from the paper's poles, principal axes at 45 deg) or "
+              "isotropic_soft (the soft principal axis in every direction: a gain that does not depend on "
+              "where the real film's axes lie)", choices=DESIGN_FILMS),
     ParamSpec("state_source", "measured",
               "measured: the bearing state of /bearing/state (needs its velocity); estimated: a Kalman "
               "filter on the measured displacements only", choices=STATE_SOURCES),
@@ -67,7 +72,7 @@ CONTROLLER_PARAMETERS = SHARED_PARAMETERS + (
               "feed the measured load (/bearing/load, the paper's F_d) forward; the state of sample k is then "
               "computed only with the load of the same stamp"),
 )
-"""``integral_action``, ``design_model``, ``design_delay``, ``state_source`` and ``load_feedforward`` change the
+"""``integral_action``, ``design_model``, ``design_film``, ``design_delay``, ``state_source`` and ``load_feedforward`` change the
 controller's structure and are fixed at start-up; the design parameters can be set at run
 time (the gain is recomputed, and a request the design refuses is refused)."""
 
@@ -87,7 +92,7 @@ def design_from_parameters(p: Mapping[str, Any]) -> ControllerDesign:
     Raises:
         ParameterError: a request the design refuses; the message names the parameter.
     """
-    bearing = bearing_model(BearingParameters(supply_pressure=p["supply_pressure"]))
+    bearing = bearing_model(BearingParameters(supply_pressure=p["supply_pressure"], film=design_film(p["design_film"])))
     valve = ValveModel(numerator_bar_per_v=tuple(p["valve_numerator"]), denominator=tuple(p["valve_denominator"]))
     model = design_model(p["design_model"], bearing, valve, p["control_period"], p["design_delay"])
     spec = DesignSpec(method=p["design_method"], poles=tuple(p["poles"]),

@@ -61,8 +61,14 @@ class StateFeedbackController:
         self.gains = gains
         self.estimator.set_gain(estimator_gain)
 
-    def update(self, x: NDArray[np.float64], load: tuple[float, float] | None = None) -> PressureCommand:
+    def update(self, x: NDArray[np.float64], load: tuple[float, float] | None = None,
+               applied: bool = True) -> PressureCommand:
         """One control step for measured x (m, m/s) and load (W (N), theta (rad)).
+
+        ``applied``: whether the rig applies this command (``hb_common.applied_output``). When it
+        does not, the rig holds the bias pressure on every recess (safe voltages); the command is
+        then that safe one, the integrators stand still and the model is predicted with it, so
+        nothing winds up and the first applied command starts from the present state.
 
         The caller guarantees finite displacements x[0], x[2], and finite velocities
         x[1], x[3] unless the estimator is a Kalman filter (which does not read them).
@@ -70,11 +76,11 @@ class StateFeedbackController:
         g = self.gains
         w = load_components(*load) if self.load_feedforward and load is not None else np.zeros(2)
         x_hat = self.estimator.correct(x)
-        dp = -g.K_x @ x_hat - g.K_z @ self.z + g.K_w @ w
+        dp = -g.K_x @ x_hat - g.K_z @ self.z + g.K_w @ w if applied else np.zeros(2)
         p_raw = allocate(dp, self.bias_pressure)
         p = np.clip(p_raw, 0.0, self.supply_pressure)
         saturated = bool(np.any(p != p_raw))
-        if not saturated:
+        if applied and not saturated:
             self.z = self.z + g.period * x[[0, 2]]
         self.estimator.predict(x_hat, differential(p), w)
         self.x_hat = x_hat

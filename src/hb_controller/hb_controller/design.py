@@ -53,10 +53,10 @@ class LqrWeights:
         pressure: R on dp_x, dp_y (1/Pa^2), > 0.
     """
 
-    displacement: float = 1.0e13
-    velocity: float = 0.0
-    integral: float = 1.0e17
-    pressure: float = 1.0e-10
+    displacement: float = 1.0e12
+    velocity: float = 1.0e8
+    integral: float = 3.0e15
+    pressure: float = 1.0e-8
 
     def check(self) -> None:
         for name in ("displacement", "velocity", "integral"):
@@ -65,6 +65,12 @@ class LqrWeights:
                 raise ParameterError(f"lqr_{name}_weight", value, ">= 0 (Q must be positive semi-definite)")
         if not (np.isfinite(self.pressure) and self.pressure > 0.0):
             raise ParameterError("lqr_pressure_weight", self.pressure, "> 0 (R must be positive definite)")
+
+
+EARLIER_LQR = {"lqr_displacement_weight": 1.0e13, "lqr_velocity_weight": 0.0, "lqr_integral_weight": 1.0e17,
+               "lqr_pressure_weight": 1.0e-10}
+"""The LQR weights hbrig used before the robustness study (as parameters): fast on the model, but
+it relies on the film's 45-degree axes and has no margin for a sample of delay."""
 
 
 @dataclass(frozen=True)
@@ -82,7 +88,7 @@ class DesignSpec:
         lqr: the LQR weights.
     """
 
-    method: str = "pole_placement"
+    method: str = "lqr"
     poles: tuple[float, ...] = PAPER_POLES
     valve_poles: tuple[float, ...] = DEFAULT_VALVE_POLES
     integral_poles: tuple[float, ...] = DEFAULT_INTEGRAL_POLES

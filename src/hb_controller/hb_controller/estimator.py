@@ -109,7 +109,7 @@ class StateEstimator:
         """x_hat_{k|k-1}: deviation from the centred, biased operating point."""
 
     @property
-    def _predicts(self) -> bool:
+    def predicts(self) -> bool:
         # The bearing model fed its measured state needs no prediction at all.
         return self.gain is not None or self.model.n > N_BEARING_STATES
 
@@ -131,6 +131,6 @@ class StateEstimator:
 
     def predict(self, x_posterior: NDArray[np.float64], dp: NDArray[np.float64], w: NDArray[np.float64]) -> None:
         """Advance to x_hat_{k+1|k} with the differential pressure applied (Pa, 2) and load (N, 2)."""
-        if self._predicts:
+        if self.predicts:
             m = self.model
             self.x_prior = m.Phi @ x_posterior + m.Gamma_u @ dp + m.Gamma_w @ w

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 from hb_common import messages, qos, topics
+from hb_common.applied_output import AppliedOutput
 from hb_common.diagnostics import OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
@@ -17,6 +18,7 @@ from hb_model.errors import ParameterError
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState
 from numpy.typing import NDArray
 from rclpy.node import Node
+from std_msgs.msg import Bool
 
 from hb_controller.config import CONTROLLER_PARAMETERS, controller_from_parameters, design_from_parameters
 from hb_controller.pairing import StampPairer
@@ -39,6 +41,10 @@ class SfcController(Node):
         self.sub_state = self.create_subscription(ShaftState, topics.STATE, self.on_state, qos.RIG_DATA)
         self.sub_load = (self.create_subscription(BearingLoad, topics.LOAD, self.on_load, qos.RIG_DATA)
                          if self.p["load_feedforward"] else None)
+        self.outputs = AppliedOutput()
+        self.sub_applied = self.create_subscription(Bool, topics.OUTPUTS_APPLIED,
+                                                    lambda m: self.outputs.report(m.data), qos.LATCHED)
+        self.held = 0
         self.diagnostics = DiagnosticsPublisher(self, self.report)
         self.log_design()
 
@@ -89,7 +95,9 @@ class SfcController(Node):
             self.compute(stamp_ns, *pair)
 
     def compute(self, stamp_ns: int, x: NDArray[np.float64], load: tuple[float, float] | None) -> None:
-        command = self.law.update(x, load)
+        applied = self.outputs.applied(self.sub_applied.get_publisher_count())
+        self.held += not applied
+        command = self.law.update(x, load, applied=applied)
         self.saturations += command.saturated
         self.commands += 1
         reply = messages.pressure_msg(stamp_ns, command.pressure)
@@ -102,7 +110,8 @@ class SfcController(Node):
     def report(self) -> StatusReport:
         values = {"commands": self.commands, "saturated_commands": self.saturations, "repeats": self.replies.repeats,
                   "design": f"{self.p['design_method']} on {self.p['design_model']}, state {self.p['state_source']}",
-                  "redesigns": self.redesigns,
+                  "redesigns": self.redesigns, "outputs_applied": self.outputs.applied(
+                      self.sub_applied.get_publisher_count()), "samples_held_safe": self.held,
                   "links_matched": self.links_matched(), **self.dropped.values("input")}
         if self.dropped.total:
             return WARN, f"{self.dropped.total} invalid input messages dropped", values

@@ -33,12 +33,14 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 from hb_common.param_files import node_parameters
+from hb_controller.design import EARLIER_LQR
 from hb_plant.config import PLANT_PARAMETERS
 from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS
 from numpy.typing import NDArray
 
 from hb_experiments.analysis import settling_time
 from hb_experiments.reference import LoopRecord, run_in_process
+from hb_experiments.robustness import Assessment, assess
 
 UM_PER_M, BAR_PER_PA = 1.0e6, 1.0e-5
 SETTLING_BAND = 0.02
@@ -67,18 +69,23 @@ class Case:
 
 
 _NO_FF = {"load_feedforward": False}
-_LQR = {"design_method": "lqr"}
+_PP = {"design_method": "pole_placement", "design_film": "paper"}
+_LQR = {"design_method": "lqr", "design_film": "paper", **EARLIER_LQR}
 _FULL = {"design_model": "bearing_valves"}
 _STATIC = {"inverse_model": "static"}
 _KF = {"state_source": "estimated"}
 
 DESIGNS: tuple[Design, ...] = (
     Design("paper_sfc", "the paper: pole placement at -84 rad/s, no integral, no feedforward",
-           {"integral_action": False, **_NO_FF}),
-    Design("pp_integral", "pole placement + integral action", _NO_FF),
-    Design("pp_integral_ff", "pole placement + integral + load feedforward (hbrig's default)"),
-    Design("lqr_integral", "discrete LQR + integral action", {**_LQR, **_NO_FF}),
-    Design("lqr_integral_ff", "discrete LQR + integral + load feedforward", _LQR),
+           {**_PP, "integral_action": False, **_NO_FF}),
+    Design("pp_integral", "pole placement + integral action", {**_PP, **_NO_FF}),
+    Design("pp_integral_ff", "pole placement + integral + load feedforward (hbrig's default before the "
+           "robustness study)", _PP),
+    Design("robust", "LQR on the isotropic soft film, one sample of delay in the model, integral + load "
+           "feedforward (hbrig's default: docs/robustness.md)"),
+    Design("robust_no_ff", "the default without load feedforward", _NO_FF),
+    Design("lqr_integral", "discrete LQR (the earlier, fast weights) + integral action", {**_LQR, **_NO_FF}),
+    Design("lqr_integral_ff", "discrete LQR (earlier weights) + integral + load feedforward", _LQR),
     Design("lqr_kalman", "LQR + integral, Kalman filter on the displacements only", {**_LQR, **_NO_FF, **_KF}),
     Design("lqr_full_model", "LQR on bearing + valves, static valve inverse", {**_LQR, **_NO_FF, **_FULL}, _STATIC),
     Design("lqr_full_model_kalman", "LQR on bearing + valves, Kalman filter, static valve inverse",
@@ -86,6 +93,7 @@ DESIGNS: tuple[Design, ...] = (
     Design("lqr_bearing_static", "LQR on the bearing alone with the static valve inverse (valve lag ignored)",
            {**_LQR, **_NO_FF}, _STATIC),
 )
+"""Each design names every parameter it depends on, so a change of the defaults changes only ``robust``."""
 
 _STEP = {"load_profile": "step", "load_magnitude": 100.0, "load_angle_deg": 35.0,
          "load_start": 0.1, "load_duration": 0.5}
@@ -182,8 +190,33 @@ def rows(results: Sequence[Result]) -> list[list[str]]:
     return [[r.design.name, r.case.name, *(_cell(r.metrics, k) for k in COLUMNS[2:])] for r in results]
 
 
-def markdown(results: Sequence[Result]) -> str:
-    """The comparison as Markdown: the designs, the cases, then the table."""
+ROBUSTNESS_SAMPLES, ROBUSTNESS_GRID_ANGLES = 200, 12
+"""The comparison's robustness columns come from a smaller study than docs/robustness.md (1,000 + 432)."""
+
+
+def robustness_of(files: Sequence[Path], designs: Sequence[Design]) -> dict[str, Assessment]:
+    """The robustness figures of every design over a sample of the uncertainty set (``robustness.assess``)."""
+    return {d.name: assess(files, d.controller, d.valve_driver, samples=ROBUSTNESS_SAMPLES,
+                           grid_angles=ROBUSTNESS_GRID_ANGLES) for d in designs}
+
+
+def robustness_table(robust: Mapping[str, Assessment]) -> list[str]:
+    """The robustness columns, one row per design."""
+    a0 = next(iter(robust.values()))
+    out = ["", "## Robustness", "",
+           f"Over the uncertainty set ({a0.grid} film-grid members + {a0.samples} random members, seed "
+           "1; the full study with 1,000 is [robustness.md](robustness.md)): the worst closed-loop spectral radius, "
+           "the disk margins at the plant input on the nominal plant with one sample of delay, and the share of "
+           "sampled plants meeting the step specification.", "",
+           "| design | worst spectral radius | disk gain margin (dB) | disk phase margin (deg) | meets the step "
+           "spec | holds the set |", "|---|---|---|---|---|---|"]
+    out += [f"| `{name}` | {a.worst_spectral_radius:.4f} | {a.disk_margin[1]:.2f} | {a.disk_margin[2]:.1f} | "
+            f"{100 * a.spec_share:.1f} % | {'yes' if a.passes() else 'no'} |" for name, a in robust.items()]
+    return out
+
+
+def markdown(results: Sequence[Result], robust: Mapping[str, Assessment] | None = None) -> str:
+    """The comparison as Markdown: the designs, the cases, the table, then the robustness columns."""
     designs = {r.design.name: r.design for r in results}
     cases = {r.case.name: r.case for r in results}
     out = ["# Controller comparison", "",
@@ -197,6 +230,8 @@ def markdown(results: Sequence[Result]) -> str:
     out += [f"| `{c.name}` | {c.description} |" for c in cases.values()]
     out += ["", "## Results", "", "| " + " | ".join(HEADERS) + " |", "|" + "---|" * len(HEADERS)]
     out += ["| " + " | ".join(row) + " |" for row in rows(results)]
+    if robust:
+        out += robustness_table(robust)
     out += ["", "Plots: `comparison_<case>.png` beside this file.", ""]
     return "\n".join(out)
 
@@ -233,10 +268,11 @@ def plot_cases(results: Sequence[Result], out_dir: Path) -> list[Path]:
     return paths
 
 
-def write_outputs(results: Sequence[Result], out_dir: Path, *, plots: bool = True) -> list[Path]:
+def write_outputs(results: Sequence[Result], out_dir: Path, *, plots: bool = True,
+                  robust: Mapping[str, Assessment] | None = None) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     md, table = out_dir / "controller_comparison.md", out_dir / "controller_comparison.csv"
-    md.write_text(markdown(results))
+    md.write_text(markdown(results, robust))
     table.write_text(csv_text(results))
     return [md, table, *(plot_cases(results, out_dir) if plots else [])]
 
@@ -259,13 +295,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--design", action="append", help="run only these designs (repeatable)")
     parser.add_argument("--case", action="append", help="run only these cases (repeatable)")
     parser.add_argument("--no-plots", action="store_true", help="write the tables only")
+    parser.add_argument("--no-robustness", action="store_true", help="leave out the robustness columns")
     parser.add_argument("--dds-check", metavar="DESIGN:CASE",
                         help="also run this pair through the node graph over DDS in lockstep and compare it with "
                              "the in-process loop (needs the ROS environment), e.g. lqr_kalman:step_noisy")
     args = parser.parse_args(argv)
     results = run_comparison(args.params_file, select(DESIGNS, args.design, "design"),
                              select(CASES, args.case, "case"))
-    for path in write_outputs(results, args.out, plots=not args.no_plots):
+    designs = select(DESIGNS, args.design, "design")
+    robust = None if args.no_robustness else robustness_of(args.params_file, designs)
+    for path in write_outputs(results, args.out, plots=not args.no_plots, robust=robust):
         print(path)
     if args.dds_check:
         name, _, case_name = args.dds_check.partition(":")

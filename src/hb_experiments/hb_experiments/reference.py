@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 from hb_common.param_files import node_parameters
@@ -40,10 +40,15 @@ class LoopRecord:
 
 
 def run_in_process(files: Sequence[Path], steps: int, *, controller: Mapping[str, Any] | None = None,
-                   valve_driver: Mapping[str, Any] | None = None, **plant_overrides: Any) -> LoopRecord:
+                   valve_driver: Mapping[str, Any] | None = None,
+                   outputs_applied: Callable[[float], bool] | None = None, bumpless: bool = True,
+                   **plant_overrides: Any) -> LoopRecord:
     """Run plant, controller and valve driver cores for ``steps`` steps, as the lockstep graph does.
 
     ``controller`` and ``valve_driver`` override those nodes' values, ``plant_overrides`` the plant's.
+    ``outputs_applied(t)`` false: the rig gets the safe voltages at t, as behind a disarmed hardware
+    plant; controller and driver are told so (``bumpless``) or, with ``bumpless=False``, left to
+    believe their output is applied (what they did before /rig/outputs_applied existed).
     """
     sim = simulator_from_parameters(node_parameters(files, "sim_plant", PLANT_PARAMETERS, **plant_overrides))
     law = controller_from_parameters(node_parameters(files, "sfc_controller", CONTROLLER_PARAMETERS,
@@ -53,8 +58,12 @@ def run_in_process(files: Sequence[Path], steps: int, *, controller: Mapping[str
     rows: dict[str, list] = {k: [] for k in LoopRecord.__dataclass_fields__}
     for k in range(steps + 1):
         m = sim.measure()
-        command = law.update(m.state, m.load)
-        voltage, _ = bank.update(command.pressure)
+        applied = outputs_applied is None or outputs_applied(m.time)
+        told = applied or not bumpless
+        command = law.update(m.state, m.load, applied=told)
+        voltage, _ = bank.update(command.pressure, applied=told)
+        if not applied:
+            voltage = np.full(4, sim.bias_voltage)
         for key, value in (("time", m.time), ("state", m.state), ("true_state", sim.state),
                            ("recess_pressure", m.pressure),
                            ("load", m.load), ("pressure_command", command.pressure), ("voltage", voltage)):

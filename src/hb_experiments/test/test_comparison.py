@@ -40,7 +40,7 @@ def test_ignoring_the_valve_lag_at_lqr_gain_saturates(step_results):
 
 
 def test_command_on_a_reduced_case_set_writes_the_expected_rows(tmp_path, capsys):
-    assert main(["--out", str(tmp_path), "--case", "step", "--case", "ramp", "--no-plots"]) == 0
+    assert main(["--out", str(tmp_path), "--case", "step", "--case", "ramp", "--no-plots", "--no-robustness"]) == 0
     with open(tmp_path / "controller_comparison.csv") as f:
         rows = list(csv.DictReader(f))
     assert [(r["design"], r["case"]) for r in rows] == [(d.name, c) for c in ("step", "ramp") for d in DESIGNS]

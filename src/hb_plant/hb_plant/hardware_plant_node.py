@@ -35,6 +35,7 @@ from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
 from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from std_msgs.msg import Bool
 
 from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS
 from hb_plant.io_link import UdpEndpoint
@@ -66,6 +67,8 @@ class HardwarePlant(LifecycleNode):
         self.pub_load = self.create_publisher(BearingLoad, topics.LOAD, qos.RIG_DATA)
         self.sub_voltage = self.create_subscription(ValveVoltage, topics.VOLTAGE_COMMAND, self.on_voltage,
                                                     qos.RIG_DATA)
+        self.pub_applied = self.create_publisher(Bool, topics.OUTPUTS_APPLIED, qos.LATCHED)
+        self.pub_applied.publish(Bool(data=False))
         self.create_timer(0.005, self.act_on_link_loss, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.diagnostics = DiagnosticsPublisher(self, self.report)
         self.get_logger().info(f"hardware_plant: target {self.p['target_address']}:{self.p['target_port']}, "
@@ -96,6 +99,7 @@ class HardwarePlant(LifecycleNode):
             self.get_logger().error("activate refused: no datagram from the target within link_timeout")
             return FAILURE
         self.session.gate.arm()
+        self.pub_applied.publish(Bool(data=True))      # controller and driver start from the present state
         self.fault = ""
         self._deactivate_requested = False
         self.get_logger().info("active: forwarding valve commands")
@@ -115,6 +119,8 @@ class HardwarePlant(LifecycleNode):
     def _go_safe(self) -> None:
         self.session.gate.disarm()
         self.send_command(time.monotonic_ns())
+        if self.context.ok():
+            self.pub_applied.publish(Bool(data=False))
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._go_safe()
@@ -158,7 +164,8 @@ class HardwarePlant(LifecycleNode):
             self.dropped.drop(why)
         else:
             self.timing.answered(stamp_ns)
-        self.session.gate.command(v, now)
+        # the stamp is the host's receive time of the sample this command answers (publish_sample)
+        self.session.gate.command(v, now, sample_age_ns=self.get_clock().now().nanoseconds - stamp_ns)
         if v is None or self.session.gate.armed:
             self.send_command(now, stamp_ns)
 
@@ -205,6 +212,7 @@ class HardwarePlant(LifecycleNode):
             lost = session.check_link(now)
             if lost and session.gate.armed:
                 session.gate.disarm()
+                self.pub_applied.publish(Bool(data=False))
                 self.fault = f"link lost: no datagram for {self.p['link_timeout']:g} s"
                 self._deactivate_requested = True
             if not session.link.up(now) and (lost or now - last_send >= self.period_ns):
@@ -241,6 +249,7 @@ class HardwarePlant(LifecycleNode):
             **{f"rejected_{k.replace(' ', '_')}": n for k, n in f.rejected.items()},
             "last_reject_reason": f.last_reason or "-", "link_losses": s.link_losses,
             "armed": s.gate.armed, "safe_reason": s.safe_reason or "-", "clamped_commands": s.gate.clamped,
+            "stale_commands_refused": s.gate.stale_refused,
             "fault": self.fault or "-", "commands_heard": self.commands_heard, **self.dropped.values("voltage"),
             # only the latency part: the host runs no cycle of its own, the target sets the pace
             **{k: v for k, v in self.timing.summary().items() if k.startswith("latency") or k == "answered"}}

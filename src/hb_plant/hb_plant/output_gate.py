@@ -26,7 +26,7 @@ class OutputGate:
     Args:
         voltage_limits: (v_min, v_max) (V).
         safe_voltage: the safe voltage of every valve (V); clipped into the limits.
-        command_timeout_ns: a command older than this (steady clock) is stale.
+        command_timeout_ns: a command answering a sample older than this (steady clock) is stale.
     """
 
     def __init__(self, voltage_limits: tuple[float, float], safe_voltage: float, command_timeout_ns: int) -> None:
@@ -41,12 +41,15 @@ class OutputGate:
         self._command: NDArray[np.float64] | None = None
         self._command_ns = 0
         self._invalid = False
+        self._stale = False
         self.clamped = 0
+        self.stale_refused = 0
+        """commands refused because the sample they answer was older than the timeout on arrival"""
 
     def arm(self) -> None:
         """Forward commands from now on; a command from before arming is never used."""
         with self._lock:
-            self._command, self._invalid, self._armed = None, False, True
+            self._command, self._invalid, self._stale, self._armed = None, False, False, True
 
     def disarm(self) -> None:
         with self._lock:
@@ -56,13 +59,23 @@ class OutputGate:
     def armed(self) -> bool:
         return self._armed
 
-    def command(self, voltage: NDArray[np.float64] | None, now_ns: int) -> None:
-        """A new command received at ``now_ns``; None (or any non-finite/wrong-length value) means invalid."""
+    def command(self, voltage: NDArray[np.float64] | None, now_ns: int, sample_age_ns: int = 0) -> None:
+        """A new command received at ``now_ns``; None (or any non-finite/wrong-length value) means invalid.
+
+        ``sample_age_ns``: how old, when the command arrived, the sample it answers was. A command
+        is stale once its sample is older than ``command_timeout``: one answering an old sample (a
+        backlog, a stalled host) is never forwarded, however fresh its arrival.
+        """
         v = None if voltage is None else np.asarray(voltage, dtype=float)
         valid = v is not None and v.shape == (N_VALVES,) and bool(np.all(np.isfinite(v)))
         with self._lock:
-            if valid:
-                self._command, self._command_ns, self._invalid = v, now_ns, False
+            if valid and sample_age_ns > self.command_timeout_ns:
+                self._command, self._invalid = None, False     # stale on arrival: safe until a fresh one
+                self.stale_refused += 1
+                self._stale = True
+            elif valid:
+                self._command, self._command_ns, self._invalid = v, now_ns - max(sample_age_ns, 0), False
+                self._stale = False
             else:                       # safe at once, until the next valid command
                 self._command, self._invalid = None, True
 
@@ -79,7 +92,7 @@ class OutputGate:
             elif self._invalid:
                 reason = "invalid command"
             elif self._command is None:
-                reason = "no command yet"
+                reason = "stale command" if self._stale else "no command yet"
             elif now_ns - self._command_ns > self.command_timeout_ns:
                 reason = "stale command"
             else:

@@ -74,18 +74,28 @@ class InverseValveBank:
         self._x = np.zeros((N_VALVES, self._Phi.shape[0]))
         self.initialised = False
 
+    @property
+    def filter_matrices(self) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], float]:
+        """(Phi (n_h, n_h), Gamma (n_h,), C (n_h,), D) of each valve's discrete filter (V/Pa; n_h = 0 for static)."""
+        return self._Phi, self._Gamma, self._C, self._D
+
     def reset(self, pressure: NDArray[np.float64]) -> None:
         """Settle every filter at the steady state for ``pressure`` (Pa, 4)."""
         self._x = np.outer(np.asarray(pressure, float), self._x_per_unit)
         self.initialised = True
 
-    def update(self, pressure: NDArray[np.float64]) -> tuple[NDArray[np.float64], bool]:
+    def update(self, pressure: NDArray[np.float64], applied: bool = True) -> tuple[NDArray[np.float64], bool]:
         """Voltages (V, 4) for this period's pressure command (Pa, 4), and whether any was clamped.
 
         The first command settles the filters on itself, so start-up has no transient.
+        With ``applied`` false (the rig holds its safe voltages, ``hb_common.applied_output``)
+        the filters are held settled on ``pressure`` instead, which the controller then makes
+        the safe (bias) pressure: they track the output the valves actually get.
         The caller guarantees a finite 4-vector.
         """
         p = np.asarray(pressure, float)
+        if not applied:
+            self.reset(p)
         if not self.initialised:
             self.reset(p)
         v_raw = self._x @ self._C + self._D * p

@@ -12,12 +12,14 @@ from typing import Any
 
 import numpy as np
 from hb_common import messages, qos, topics
+from hb_common.applied_output import AppliedOutput
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
 from hb_common.replies import ReplyCache, Verdict
 from hb_msgs.msg import RecessPressure, ValveVoltage
 from rclpy.node import Node
+from std_msgs.msg import Bool
 
 from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS, valve_bank_from_parameters
 from hb_valve_driver.inverse_valve import N_VALVES
@@ -43,6 +45,9 @@ class ValveDriver(Node):
         self.pub_voltage = self.create_publisher(ValveVoltage, topics.VOLTAGE_COMMAND, qos.RIG_DATA)
         self.sub_command = self.create_subscription(RecessPressure, topics.PRESSURE_COMMAND, self.on_command,
                                                     qos.RIG_DATA)
+        self.outputs = AppliedOutput()
+        self.sub_applied = self.create_subscription(Bool, topics.OUTPUTS_APPLIED,
+                                                    lambda m: self.outputs.report(m.data), qos.LATCHED)
         self._watchdog = self.create_timer(self.p["watchdog_timeout"] / 2.0, self.check_watchdog)
         self.diagnostics = DiagnosticsPublisher(self, self.report)
         self.get_logger().info(f"valve_driver: roll-off {self.p['rolloff_corner']:g} rad/s, "
@@ -70,7 +75,8 @@ class ValveDriver(Node):
             self.bank.reset(pressure)   # resume from the new command, not from stale filter state
             self.tripped = False
             self.get_logger().info("valid pressure commands again: watchdog cleared")
-        voltage, clamped = self.bank.update(pressure)
+        applied = self.outputs.applied(self.sub_applied.get_publisher_count())
+        voltage, clamped = self.bank.update(pressure, applied=applied)
         self.clamped += clamped
         self.commands += 1
         self._last_valid_ns = self.get_clock().now().nanoseconds
@@ -98,6 +104,7 @@ class ValveDriver(Node):
     def report(self) -> StatusReport:
         values = {"commands": self.commands, "clamped_commands": self.clamped, "repeats": self.replies.repeats,
                   "watchdog_trips": self.watchdog_trips, "links_matched": self.links_matched(),
+                  "outputs_applied": self.outputs.applied(self.sub_applied.get_publisher_count()),
                   **self.dropped.values("command")}
         if self.tripped:
             return ERROR, "watchdog: no valid pressure command, sending the safe voltage", values
