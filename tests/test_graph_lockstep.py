@@ -55,7 +55,9 @@ def _array(msgs, field):
     return np.array([list(getattr(m, field)) for m in msgs], dtype=float)
 
 
-def test_shaft_recentred_within_1um_within_100ms_of_the_step(bag_messages):
+def test_shaft_recentred_within_1um_within_100ms_of_the_step(bag_messages, step_run):
+    """With the rig's sample of command delay in the plant (the default) and in the design."""
+    assert step_run.plant_status.get("command_delay") == "1"
     d = _array(bag_messages["/bearing/state"], "displacement")
     t = np.arange(STEPS + 1) * 1e-3
     eccentricity = np.hypot(d[:, 0], d[:, 1])

@@ -23,7 +23,7 @@ def bearing_design(spec: DesignSpec):
 
 
 def test_poles_are_placed_in_discrete_time():
-    g = bearing_design(DesignSpec())
+    g = bearing_design(DesignSpec(method="pole_placement"))
     want = np.exp(np.array(PAPER_POLES + (-60.0, -60.001)) * T)
     got = np.sort(g.closed_loop_poles.real)
     assert np.max(np.abs(g.closed_loop_poles.imag)) < 1e-6
@@ -44,7 +44,7 @@ def test_allocation_is_symmetric_minimum_norm_and_keeps_the_flow():
 
 def test_feedforward_cancels_the_load_in_the_discrete_model():
     m = bearing_model()
-    g = bearing_design(DesignSpec())
+    g = bearing_design(DesignSpec(method="pole_placement"))
     _, Gamma = zoh(m.A, np.hstack([m.B @ ALLOCATION_MATRIX, m.E]), T)
     w = np.array([81.9, 57.4])
     assert np.allclose(Gamma[:, :2] @ (g.K_w @ w) + Gamma[:, 2:] @ w, 0.0, atol=1e-18)
@@ -67,20 +67,20 @@ def _closed_loop(spec: DesignSpec, feedforward: bool, steps: int = 1000):
 
 @pytest.mark.parametrize("feedforward", [True, False])
 def test_shaft_back_within_1um_within_100ms_with_integral_action(feedforward):
-    x, p = _closed_loop(DesignSpec(integral_action=True), feedforward)
+    x, p = _closed_loop(DesignSpec(method="pole_placement", integral_action=True), feedforward)
     ecc = np.hypot(x[:, 0], x[:, 2])
     assert ecc[200:600].max() < 1e-6 and ecc[700:].max() < 1e-6
     assert p.min() > 0.0 and p.max() < PS
 
 
 def test_pure_state_feedback_leaves_an_offset_under_constant_load():
-    x, _ = _closed_loop(DesignSpec(integral_action=False), feedforward=False)
+    x, _ = _closed_loop(DesignSpec(method="pole_placement", integral_action=False), feedforward=False)
     ecc = np.hypot(x[:, 0], x[:, 2])
     assert ecc[550] > 1e-6        # still off-centre at the end of the load
 
 
 def test_saturation_holds_the_integrators():
-    law = StateFeedbackController(bearing_design(DesignSpec()), P0, PS)
+    law = StateFeedbackController(bearing_design(DesignSpec(method="pole_placement")), P0, PS)
     cmd = law.update(np.array([1e-3, 0.0, 0.0, 0.0]))     # 1 mm: far beyond the pressure range
     assert cmd.saturated and cmd.pressure.min() == 0.0 and cmd.pressure.max() == PS
     assert np.all(law.z == 0.0)

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from hb_common.param_spec import defaults
 from hb_controller.config import CONTROLLER_PARAMETERS, controller_from_parameters, design_from_parameters
-from hb_controller.design import DesignSpec, LqrWeights, design
+from hb_controller.design import EARLIER_LQR, DesignSpec, LqrWeights, design
 from hb_controller.design_models import design_model, uncontrollable_modes, unobservable_modes
 from hb_controller.design_tool import main as design_tool
 from hb_model.bearing import bearing_model
@@ -25,14 +25,17 @@ def params(**overrides):
     return defaults(CONTROLLER_PARAMETERS, **overrides)
 
 
-@pytest.mark.parametrize("method, model, source", [
-    (m, d, s) for m, d, s in itertools.product(("pole_placement", "lqr"), ("bearing", "bearing_valves"),
-                                               ("measured", "estimated"))
+@pytest.mark.parametrize("method, model, source, film, delay", [
+    (m, d, s, f, k) for m, d, s, f, k in itertools.product(("pole_placement", "lqr"), ("bearing", "bearing_valves"),
+                                                           ("measured", "estimated"), ("paper", "isotropic_soft"),
+                                                           (0, 1, 2))
     if not (m == "pole_placement" and d == "bearing_valves")])
-def test_every_design_stabilises_the_sampled_loop(method, model, source):
-    d = design_from_parameters(params(design_method=method, design_model=model, state_source=source))
-    n = 4 if model == "bearing" else 8
-    assert d.gains.K_x.shape == (2, n)
+def test_every_design_stabilises_the_sampled_loop(method, model, source, film, delay):
+    """Every method on every model and film, with the command delay in the model (two states per sample)."""
+    d = design_from_parameters(params(design_method=method, design_model=model, state_source=source,
+                                      design_film=film, design_delay=delay))
+    n = (4 if model == "bearing" else 8) + 2 * delay
+    assert d.gains.K_x.shape == (2, n) and d.gains.model.delay == delay
     assert np.max(np.abs(d.gains.closed_loop_poles)) < 1.0
     assert len(d.gains.closed_loop_poles) == n + 2
     if source == "estimated":
@@ -40,13 +43,13 @@ def test_every_design_stabilises_the_sampled_loop(method, model, source):
 
 
 def test_pole_placement_on_the_valve_model_places_spread_poles_and_refuses_the_papers_cluster():
-    spread = params(design_model="bearing_valves", poles=[-50.0, -60.0, -70.0, -80.0],
+    spread = params(design_method="pole_placement", design_model="bearing_valves", design_delay=0, poles=[-50.0, -60.0, -70.0, -80.0],
                     valve_poles=[-300.0, -310.0, -200.0, -210.0], integral_poles=[-30.0, -31.0])
     got = design_from_parameters(spread).gains.closed_loop_poles_continuous
     want = np.sort([-50.0, -60.0, -70.0, -80.0, -300.0, -310.0, -200.0, -210.0, -30.0, -31.0])
     assert np.allclose(np.sort(got.real), want, rtol=1e-3) and np.abs(got.imag).max() < 1e-6
     with pytest.raises(ParameterError, match="accurately on the 'bearing_valves' model"):
-        design_from_parameters(params(design_model="bearing_valves"))
+        design_from_parameters(params(design_method="pole_placement", design_model="bearing_valves"))
 
 
 def test_both_models_are_controllable_and_observable_and_a_cancelled_valve_is_not():
@@ -61,11 +64,12 @@ def test_both_models_are_controllable_and_observable_and_a_cancelled_valve_is_no
 
 
 @pytest.mark.parametrize("overrides, parameter, words", [
-    ({"poles": [-84.0, -84.0, -84.0, -50.0]}, "poles", "repeated more than 2"),
+    ({"design_method": "pole_placement", "poles": [-84.0, -84.0, -84.0, -50.0]}, "poles", "repeated more than 2"),
     ({"design_method": "lqr", "lqr_pressure_weight": 0.0}, "lqr_pressure_weight", "positive definite"),
     ({"state_source": "estimated", "estimator_displacement_noise": 0.0}, "estimator_displacement_noise",
      "positive definite"),
-    ({"design_model": "bearing_valves"}, "valve_poles", "accurately"),
+    ({"design_method": "pole_placement", "design_model": "bearing_valves"}, "valve_poles", "accurately"),
+    ({"design_delay": 9}, "design_delay", "[0, 5]"),
 ])
 def test_invalid_design_requests_are_refused_naming_the_parameter(overrides, parameter, words):
     with pytest.raises(ParameterError, match=parameter) as err:
@@ -101,7 +105,8 @@ def test_kalman_estimate_converges_on_noisy_displacements():
                            noise=SensorNoise(displacement=sigma, seed=3), initial_displacement=(1e-6, -1e-6))
     law = controller_from_parameters(params(design_method="lqr", design_model="bearing_valves",
                                             state_source="estimated", estimator_displacement_noise=sigma,
-                                            estimator_force_noise=1.0))
+                                            estimator_force_noise=1.0, design_film="paper", design_delay=0,
+                                            **EARLIER_LQR))
     bank = InverseValveBank(ValveModel(), T, 2000.0, (0.0, 10.0), inverse_model="static")
     errors, true, measured = [], [], []
     for _ in range(1000):
@@ -140,11 +145,12 @@ def test_design_tool_prints_the_design_and_writes_the_node_yaml(tmp_path, capsys
     assert design_tool(["--set", "design_method=lqr", "--set", "state_source=estimated", "--output", str(out)]) == 0
     text = capsys.readouterr().out
     for words in ("open-loop poles, continuous", "0.3", "controllable from dp (with integrators): yes",
-                  "observable from the displacements:       yes", "closed-loop poles, discrete",
+                  "observable from the displacements:       yes", "closed-loop poles with the delay, discrete",
+                  "command delay 1 sample(s) in the model",
                   "Kalman filter poles"):
         assert words in text
     values = yaml.safe_load(out.read_text())["sfc_controller"]["ros__parameters"]
     assert values["design_method"] == "lqr" and values["state_source"] == "estimated"
     assert design_from_parameters(params(**values)).gains.method == "lqr"
-    assert design_tool(["--set", "poles=[-84, -84, -84, -50]"]) == 2
+    assert design_tool(["--set", "design_method=pole_placement", "--set", "poles=[-84, -84, -84, -50]"]) == 2
     assert "repeated more than 2" in capsys.readouterr().err

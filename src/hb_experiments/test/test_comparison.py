@@ -10,6 +10,9 @@ from hb_experiments.comparison import CASES, DESIGNS, main, run_comparison
 
 STEP = [c for c in CASES if c.name == "step"]
 VALVE_LAG_IGNORED = "lqr_bearing_static"     # shown to fail on purpose: the valve lag left out of the design
+FAST_LQR_ON_THE_BEARING = ("lqr_integral", "lqr_integral_ff")
+"""The earlier, fast LQR weights on the bearing model: with the rig's sample of delay (now in the model too)
+they rely on a dynamic valve inverse that lags a further sample, and oscillate (issue 13)."""
 
 
 @pytest.fixture(scope="module")
@@ -18,7 +21,8 @@ def step_results():
 
 
 @pytest.mark.parametrize("design", [d for d in DESIGNS if d.controller.get("integral_action", True)
-                                    and d.name != VALVE_LAG_IGNORED], ids=lambda d: d.name)
+                                    and d.name != VALVE_LAG_IGNORED and d.name not in FAST_LQR_ON_THE_BEARING],
+                         ids=lambda d: d.name)
 def test_integral_designs_recentre_within_1um_within_100ms_of_each_edge(step_results, design):
     r = step_results[design.name].record
     t, x = r.time, r.true_state
@@ -27,6 +31,17 @@ def test_integral_designs_recentre_within_1um_within_100ms_of_each_edge(step_res
         after = e[(t >= edge + 0.1 - 1e-9) & (t < edge + 0.4)]
         assert after.size and after.max() < 1e-6, edge
     assert r.recess_pressure.min() > 0.0 and r.recess_pressure.max() < 3.0e6
+
+
+def _recentred(record):
+    t, e = record.time, np.hypot(record.true_state[:, 0], record.true_state[:, 2])
+    return all(e[(t >= edge + 0.1 - 1e-9) & (t < edge + 0.4)].max() < 1e-6 for edge in (0.1, 0.6))
+
+
+@pytest.mark.parametrize("name", FAST_LQR_ON_THE_BEARING)
+def test_the_earlier_fast_lqr_on_the_bearing_does_not_survive_the_delay(step_results, name):
+    assert not _recentred(step_results[name].record)
+    assert _recentred(step_results["robust"].record)
 
 
 def test_the_papers_pure_state_feedback_keeps_an_offset(step_results):

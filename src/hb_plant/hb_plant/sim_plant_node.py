@@ -168,7 +168,8 @@ class SimPlant(Node):
         values: dict[str, object] = {"timing_mode": self.p["timing_mode"], "step": self.sim.step_index,
                                      "sim_time": f"{self.sim.time:.6f}", "complete": self.complete,
                                      "links_matched": self.links_matched(),
-                                     "ignored_voltages": self.ignored_voltages, **self.dropped.values("voltage")}
+                                     "ignored_voltages": self.ignored_voltages, "command_delay": self.sim.command_delay,
+                                     **self.dropped.values("voltage")}
         level, message = OK, "running"
         if self.lockstep:
             values["retransmissions"] = self.retransmissions

@@ -1,0 +1,124 @@
+"""Robust by design (issue 13): the batch loop is the node loop, the default holds a seeded sample of the
+uncertainty set, the paper's pole placement does not, re-arming is bumpless, the command's exit status."""
+
+from __future__ import annotations
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+import yaml
+from hb_common.param_files import node_parameters
+from hb_experiments.batch_simulation import BatchLoop, PlantBatch
+from hb_experiments.reference import run_in_process
+from hb_experiments.robustness import (REQUIREMENT, SPEC, assess, cores_from_parameters, disk_margins_at_input,
+                                       main)
+from hb_model.bearing import load_components
+from hb_model.uncertainty import NOMINAL, film_grid, sample
+from hb_plant.config import PLANT_PARAMETERS, simulator_from_parameters
+
+SAMPLES, GRID_ANGLES = 100, 6          # lean: the full study (1,000 + 432 per design) is docs/robustness.md
+PAPER_PP = {"design_method": "pole_placement", "design_film": "paper"}
+
+
+@pytest.fixture(scope="module")
+def default_assessment():
+    return assess([], samples=SAMPLES, grid_angles=GRID_ANGLES)
+
+
+@pytest.mark.parametrize("controller, driver", [
+    ({}, {}),
+    ({**PAPER_PP, "command_delay": 0}, {}),
+    ({"design_model": "bearing_valves", "state_source": "estimated", "design_delay": 2}, {"inverse_model": "static"}),
+], ids=["default", "paper_pp", "full_model_kalman"])
+def test_the_batch_loop_is_the_in_process_loop_of_the_node_cores(controller, driver):
+    member = replace(sample(1, 3)[0], delay=controller.pop("command_delay", 1) if "command_delay" in controller
+                     else 2 if controller.get("design_delay") == 2 else 1)
+    plant = {k: v for k, v in __import__("hb_model.uncertainty", fromlist=["x"]).plant_parameters(
+        member, 3.0e6).items()}
+    ref = run_in_process([], 800, controller=controller, valve_driver=driver, **plant)
+    loop = BatchLoop(PlantBatch.from_members([member], node_parameters([], "sim_plant", PLANT_PARAMETERS)),
+                     cores_from_parameters([], controller, driver))
+    w = np.array([load_components(*load) for load in ref.load])
+    rec = loop.run(w)
+    assert np.abs(rec.displacement[0] - ref.state[:, [0, 2]]).max() <= 1e-9 * np.abs(ref.state).max()
+    assert np.abs(rec.voltage[0] - ref.voltage).max() <= 1e-9 * np.abs(ref.voltage).max()
+    assert np.abs(ref.state[:, [0, 2]]).max() > 1e-8          # the load did move the shaft
+
+
+def test_the_spectral_radius_says_whether_the_linear_loop_grows():
+    cores = cores_from_parameters([], PAPER_PP)
+    members = [NOMINAL, replace(NOMINAL, film_angle=np.radians(65.0))]       # the film turned by 20 degrees
+    loop = BatchLoop(PlantBatch.from_members(members, node_parameters([], "sim_plant", PLANT_PARAMETERS)), cores)
+    rho = loop.spectral_radius()
+    assert rho[0] < 1.0 < rho[1]
+    A = loop.closed_loop_matrices()
+    s = np.random.default_rng(0).standard_normal((2, A.shape[1]))
+    norms = []
+    for _ in range(2):
+        for _ in range(1000):
+            s = np.einsum("nij,nj->ni", A, s)
+        norms.append(np.linalg.norm(s, axis=1))
+    growth = norms[1] / norms[0]                 # over the last 1000 steps, past the transient
+    assert growth[0] < 1.0 and growth[1] > 1e6
+
+
+def test_the_default_holds_a_seeded_sample_of_the_set(default_assessment):
+    a = default_assessment
+    assert a.worst_spectral_radius < 1.0 and a.worst_spectral_radius_no_delay < 1.0
+    assert a.disk_margin[1] >= REQUIREMENT.gain_margin_db and a.disk_margin[2] >= REQUIREMENT.phase_margin_deg
+    assert a.spec_share >= REQUIREMENT.spec_share and a.worst_plants_meeting_spec == len(a.worst_members)
+    assert a.spec_share_no_feedforward < a.spec_share        # the figure without feedforward is lower
+    assert a.passes()
+
+
+def test_the_papers_pole_placement_does_not_hold_the_set():
+    a = assess([], PAPER_PP, samples=SAMPLES, grid_angles=GRID_ANGLES)
+    assert a.worst_spectral_radius > 1.0 and a.spec_share < 0.5 and not a.passes()
+
+
+def test_disk_margins_shrink_with_the_delay():
+    cores = cores_from_parameters([])
+    loop = BatchLoop(PlantBatch.from_members([NOMINAL, replace(NOMINAL, delay=2)],
+                                             node_parameters([], "sim_plant", PLANT_PARAMETERS)), cores)
+    one, two = disk_margins_at_input(loop, 0), disk_margins_at_input(loop, 1)
+    assert two[1] < one[1] and two[2] < one[2]
+
+
+def test_robustness_command_exit_status_and_worst_plant_yaml(tmp_path, capsys):
+    worst = tmp_path / "worst.yaml"
+    small = ["--samples", "30", "--grid-angles", "4"]
+    assert main(small + ["--set", "design_method=pole_placement", "--set", "design_film=paper",
+                         "--worst-plant", str(worst)]) == 1
+    out = capsys.readouterr().out
+    assert "FAILS: unstable on part of the set" in out
+    params = yaml.safe_load(worst.read_text())["sim_plant"]["ros__parameters"]
+    p = node_parameters([worst], "sim_plant", PLANT_PARAMETERS)          # the sim plant accepts it
+    assert p["film_stiffness"] == params["film_stiffness"]
+    sim = simulator_from_parameters(p)
+    assert sim.command_delay == params["command_delay"]
+    assert main(small) == 0 and "verdict: holds the set" in capsys.readouterr().out
+    assert main(small + ["--set", "design_delay=9"]) == 2
+
+
+def test_rearming_is_bumpless():
+    """Disarm for 1 s under load, re-arm: back within 1 um within 0.1 s; without telling the controller
+    and the driver (what they did before), the wound-up integrators take far longer.
+
+    The load (300 N) lies along the film's stiff axis, where the disarmed, passive bearing holds the shaft
+    (about 2 um off centre); along the soft axis the open-loop film is unstable (+0.3 rad/s) and a rig
+    left without control drifts by centimetres in a second, which no controller undoes in 0.1 s."""
+    off, on = 0.5, 1.5
+
+    def run(bumpless):
+        r = run_in_process([], 2500, outputs_applied=lambda t: not off <= t < on - 1e-9, bumpless=bumpless,
+                           load_start=0.2, load_duration=10.0, load_angle_deg=45.0, load_magnitude=300.0)
+        e = np.hypot(r.state[:, 0], r.state[:, 2])
+        return r, e, r.time
+    r, e, t = run(True)
+    assert e[(t >= on - 0.01) & (t < on)].min() > 1.5e-6                 # the shaft had left the band
+    assert e[t >= on + 0.1 - 1e-9].max() < 1e-6
+    held = (t >= off + 0.01) & (t < on - 1e-9)
+    assert np.all(r.pressure_command[held] == 1.5e6)                     # the safe output, not a wound-up one
+    _, e_wound, _ = run(False)
+    assert e_wound[(t >= on + 0.1 - 1e-9) & (t < on + 0.3)].max() > 1e-6
