@@ -157,3 +157,18 @@ def test_session_calibrates_and_answers_the_last_sample():
     assert c.answers == 3 and not c.armed and np.allclose(c.voltage, safe)
     assert session.on_datagram(encode_measurement(sample(4)), ("10.0.0.9", 40000), 2) is None
     assert not session.check_link(3) and session.check_link(3 + 20_000_000)
+
+
+def test_a_command_answering_a_sample_older_than_the_timeout_is_never_forwarded():
+    """The age that counts is the sample's, not the command's arrival (issue 13: 569 ms old samples went out)."""
+    ms = 1_000_000
+    gate = OutputGate((0.0, 10.0), 3.0, command_timeout_ns=50 * ms)
+    gate.arm()
+    gate.command(np.full(4, 4.0), now_ns=1000 * ms, sample_age_ns=60 * ms)     # fresh arrival, old sample
+    v, armed, reason = gate.output(1000 * ms)
+    assert not armed and reason == "stale command" and np.all(v == 3.0) and gate.stale_refused == 1
+    gate.command(np.full(4, 4.0), now_ns=1001 * ms, sample_age_ns=30 * ms)
+    assert gate.output(1001 * ms)[1]
+    assert gate.output(1021 * ms)[1]                      # its sample is now 50 ms old: at the bound
+    v, armed, reason = gate.output(1022 * ms)             # 51 ms: no longer forwarded
+    assert not armed and reason == "stale command"
