@@ -4,7 +4,7 @@
 
 Prints the wall time of building the plants (one exact ZOH step per member of the
 uncertainty set), of simulating the paper's step on all of them with the default
-controller and valve driver (``hb_experiments.batch_simulation``; target <= 10 s), of their
+controller and valve driver (``hb_analysis.batch_simulation``; target <= 10 s), of their
 closed-loop spectral radii, and the same loop one plant at a time through the node cores
 (``reference.run_in_process``, for 20 plants, scaled) for comparison, with the load average.
 """
@@ -17,9 +17,9 @@ import time
 
 import numpy as np
 from hb_common.param_files import node_parameters
-from hb_experiments.batch_simulation import BatchLoop, PlantBatch
-from hb_experiments.reference import run_in_process
-from hb_experiments.robustness import SPEC, cores_from_parameters
+from hb_analysis.batch_simulation import BatchLoop, PlantBatch
+from hb_analysis.reference import run_in_process
+from hb_analysis.robustness import SPEC, cores_from_parameters
 from hb_model.uncertainty import plant_parameters, sample
 from hb_plant.config import PLANT_PARAMETERS
 

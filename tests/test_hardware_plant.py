@@ -37,6 +37,8 @@ from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, Paramet
 from rcl_interfaces.srv import SetParameters
 from rclpy.node import Node
 
+pytestmark = pytest.mark.graph     # starts node processes over DDS
+
 TIMEOUT = 30.0
 LINK_TIMEOUT = 0.05
 """50 ms, not the shipped 20 ms: on this loaded shared machine a process is now and then
@@ -81,6 +83,7 @@ class Operator:
         self.executor.add_node(self.node)
         self.status: dict[str, dict[str, str]] = {}
         self.states = 0
+        self.last_state_ns: int | None = None
         self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diagnostics, qos.DIAGNOSTICS)
         self.node.create_subscription(ShaftState, topics.STATE, self.on_state, qos.RIG_DATA)
         self.pub = self.node.create_publisher(ValveVoltage, topics.VOLTAGE_COMMAND, qos.RIG_DATA)
@@ -94,12 +97,14 @@ class Operator:
             self.status[s.name] = {"message": s.message, "level": int.from_bytes(s.level, "little"),
                                    **{kv.key: kv.value for kv in s.values}}
 
-    def on_state(self, _: ShaftState) -> None:
+    def on_state(self, msg: ShaftState) -> None:
         self.states += 1
+        self.last_state_ns = messages.stamp_to_ns(msg.header.stamp)
 
     def send_command(self) -> None:
-        if self.command is not None:
-            self.pub.publish(messages.voltage_msg(self.node.get_clock().now().nanoseconds, np.array(self.command)))
+        """The command answers the newest sample, as the controller's does (the plant forwards no other)."""
+        if self.command is not None and self.last_state_ns is not None:
+            self.pub.publish(messages.voltage_msg(self.last_state_ns, np.array(self.command)))
 
     def value(self, node: str, key: str):
         return self.status.get(node, {}).get(key)
@@ -294,7 +299,7 @@ def paced_loop_peak(files: list[Path]) -> float:
     displacements (or none, NaN, when the plant publishes none), controller, valve driver,
     each step with the voltage of the sample before (m)."""
     from hb_controller.config import CONTROLLER_PARAMETERS, controller_from_parameters
-    from hb_experiments.reference import node_parameters
+    from hb_analysis.reference import node_parameters
     from hb_plant.config import simulator_from_parameters
     from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS, RIG_EMULATOR_PARAMETERS
     from hb_plant.velocity_estimate import VelocityEstimator

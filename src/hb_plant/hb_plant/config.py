@@ -61,7 +61,7 @@ PLANT_PARAMETERS = SHARED_PARAMETERS + (
               "publish the shaft velocity in /bearing/state; false leaves it empty, as on the real rig, "
               "whose sensors measure displacement only (the controller then needs state_source: estimated)"),
     ParamSpec("load_file", "", "load table of the 'recorded' profile: CSV t_s,W_N,theta_rad "
-                               "(hb_experiments export_load writes one from a bag)"),
+                               "(hb_bag export_load writes one from a bag)"),
     ParamSpec("command_delay", 1,
               "samples from the sample a command answers to the first step it acts on, in lockstep (sim_plant) "
               "and pacing answer (rig_emulator); 1 is the real rig's (the command arrives after its sample and "
