@@ -44,6 +44,8 @@ def test_design_requests_at_run_time_are_refused_with_a_reason_or_redesign(tmp_p
                      log_path=tmp_path / "controller.log") as proc:
         def set_parameter(name: str, value):
             return probe.set_parameter("/sfc_controller", name, value, proc)
+        paper = set_parameter("design_method", "pole_placement")     # the default is LQR (the robust one)
+        assert paper.successful, paper.reason
         triple = set_parameter("poles", [-84.0, -84.0, -84.0, -50.0])
         assert not triple.successful and "poles" in triple.reason and "repeated more than 2" in triple.reason
         unstable = set_parameter("integral_poles", [-60.0, 5.0])
@@ -56,4 +58,4 @@ def test_design_requests_at_run_time_are_refused_with_a_reason_or_redesign(tmp_p
         n = len(reports)
         probe.spin_until(lambda: any(r.get("design", "").startswith("lqr") for r in reports[n:]),
                          "for the controller to report the LQR design", proc)
-        assert [r for r in reports[n:] if r.get("design", "").startswith("lqr")][-1]["redesigns"] == "1"
+        assert [r for r in reports[n:] if r.get("design", "").startswith("lqr")][-1]["redesigns"] == "2"

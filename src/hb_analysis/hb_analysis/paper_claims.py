@@ -395,7 +395,7 @@ def claim_published_gain() -> ClaimResult:
 
 def _step_run(files: list[Path], controller: dict[str, Any], steps: int, load: StepLoad) -> dict[str, float | None]:
     """Run the in-process loop with these controller settings; figures of the step response."""
-    rec = run_in_process(files, steps, controller=controller)
+    rec = run_in_process(files, steps, controller=controller, command_delay=0)     # the paper's simulation
     t, x = rec.time, rec.state
     ecc = np.hypot(x[:, 0], x[:, 2])
     t_off = load.start + load.duration
@@ -416,14 +416,15 @@ def _seconds(v: float | None) -> str:
 
 PURE_SFC = "paper's pure SFC, u = -K x"
 _PAPER_METHOD = {"design_method": "pole_placement", "design_model": "bearing", "state_source": "measured",
-                 "poles": list(PAPER_POLES)}
+                 "poles": list(PAPER_POLES), "design_film": "paper", "design_delay": 0}
 STEP_CASES = {PURE_SFC: {**_PAPER_METHOD, "integral_action": False, "load_feedforward": False},
               "+ integral action (repo)": {**_PAPER_METHOD, "integral_action": True, "load_feedforward": False},
-              "+ integral action + load feedforward (repo default)": {**_PAPER_METHOD, "integral_action": True,
+              "+ integral action + load feedforward": {**_PAPER_METHOD, "integral_action": True,
                                                                       "load_feedforward": True}}
 """Controller settings (sfc_controller parameters) the step-load claim is run with: the paper's
 method (pole placement at its poles on the bearing model, full measured state), with and
-without the repository's offset remedies; everything else as rig.yaml and step_load.yaml set it."""
+without the repository's offset remedies, on the paper's simulation: no command delay in the
+plant or the design; everything else as rig.yaml and step_load.yaml set it."""
 
 
 def step_responses() -> dict[str, dict[str, float | None]]:

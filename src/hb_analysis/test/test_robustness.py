@@ -11,10 +11,10 @@ import yaml
 from hb_common.param_files import node_parameters
 from hb_analysis.batch_simulation import BatchLoop, PlantBatch
 from hb_analysis.reference import run_in_process
-from hb_analysis.robustness import (REQUIREMENT, SPEC, assess, cores_from_parameters, disk_margins_at_input,
+from hb_analysis.robustness import (REQUIREMENT, assess, cores_from_parameters, disk_margins_at_input,
                                        main)
 from hb_model.bearing import load_components
-from hb_model.uncertainty import NOMINAL, film_grid, sample
+from hb_model.uncertainty import NOMINAL, sample
 from hb_plant.config import PLANT_PARAMETERS, simulator_from_parameters
 
 SAMPLES, GRID_ANGLES = 100, 6          # lean: the full study (1,000 + 432 per design) is docs/robustness.md

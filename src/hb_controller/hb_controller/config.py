@@ -72,7 +72,8 @@ CONTROLLER_PARAMETERS = SHARED_PARAMETERS + (
               "feed the measured load (/bearing/load, the paper's F_d) forward; the state of sample k is then "
               "computed only with the load of the same stamp"),
 )
-"""``integral_action``, ``design_model``, ``design_film``, ``design_delay``, ``state_source`` and ``load_feedforward`` change the
+"""``integral_action``, ``design_model``, ``design_film``, ``design_delay``, ``state_source`` and
+``load_feedforward`` change the
 controller's structure and are fixed at start-up; the design parameters can be set at run
 time (the gain is recomputed, and a request the design refuses is refused)."""
 

@@ -43,7 +43,8 @@ def test_every_design_stabilises_the_sampled_loop(method, model, source, film, d
 
 
 def test_pole_placement_on_the_valve_model_places_spread_poles_and_refuses_the_papers_cluster():
-    spread = params(design_method="pole_placement", design_model="bearing_valves", design_delay=0, poles=[-50.0, -60.0, -70.0, -80.0],
+    spread = params(design_method="pole_placement", design_model="bearing_valves", design_delay=0,
+                    poles=[-50.0, -60.0, -70.0, -80.0],
                     valve_poles=[-300.0, -310.0, -200.0, -210.0], integral_poles=[-30.0, -31.0])
     got = design_from_parameters(spread).gains.closed_loop_poles_continuous
     want = np.sort([-50.0, -60.0, -70.0, -80.0, -300.0, -310.0, -200.0, -210.0, -30.0, -31.0])

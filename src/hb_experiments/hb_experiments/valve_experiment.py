@@ -38,7 +38,9 @@ def run_identification(out: Path, excitation: dict[str, object], duration: float
     """Record one open-loop run of ``duration`` s with the ``valve_excitation`` parameters ``excitation``."""
     out.mkdir(parents=True, exist_ok=True)
     files = step_load_files() + list(extra_files or [])
-    plant = {"duration": duration, "load_profile": "none", "noise_pressure_std": pressure_noise}
+    # command_delay 0: the fit (hb_sysid.valve_fit) takes u_k as acting from t_k; the host-to-target
+    # transport delay the plant models by default is not the valve's, and the fit does not model it yet
+    plant = {"duration": duration, "load_profile": "none", "noise_pressure_std": pressure_noise, "command_delay": 0}
     exc_file = out / "excitation.yaml"
     exc_file.write_text(yaml.safe_dump({"valve_excitation": {"ros__parameters": excitation}}))
     steps = round(duration / 1e-3)

@@ -188,5 +188,5 @@ def plant_parameters(member: PlantVariation, supply_pressure: float = SUPPLY_PRE
             "supply_pressure": float(supply_pressure * member.supply_scale)}
 
 
-__all__ = ["BOUNDS", "DESIGN_FILMS", "NOMINAL", "design_film", "isotropic_soft_film", "PlantVariation", "UncertaintyBounds", "film", "film_grid", "plant_parameters",
-           "sample", "with_delay"]
+__all__ = ["BOUNDS", "DESIGN_FILMS", "NOMINAL", "PlantVariation", "UncertaintyBounds", "design_film", "film",
+           "film_grid", "isotropic_soft_film", "plant_parameters", "sample", "with_delay"]
