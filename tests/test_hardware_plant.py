@@ -360,6 +360,7 @@ def test_step_load_is_recentred_through_the_hardware_plant_and_emulator(tmp_path
     assert np.allclose(w[on], 100.0, rtol=1e-9)
     # the target applied the host's voltages throughout the run
     assert int(target["armed_commands"]) > 1000 and float(target["command_voltage_max"]) <= 10.0
+    assert target["command_delay"] == "1"             # each command acts from the sample after the one it answers
     # the load moved the shaft; the loop held it within 1 um, as with sim_plant, and re-centred it
     peak = ecc[on[0]:on[-1]].max()
     assert 1e-8 < peak < 1e-6

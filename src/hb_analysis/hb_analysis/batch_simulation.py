@@ -187,25 +187,21 @@ class BatchLoop:
         return v, p, saturated, np.any(v != v_raw, axis=1)
 
     def plant_step(self, s: BatchState, v: Array, w: Array, linear: bool) -> NDArray[np.bool_]:
-        """Advance every plant one period with the voltage deviations ``v`` (N, 4) just computed;
-        returns which plants' recess pressures were at a limit."""
+        """Advance every plant one period with the voltage deviations ``v`` (N, 4) just computed (one row per
+        plant of the batch); returns which plants' recess pressures were at a limit."""
         pl = self.plants
         n = v.shape[0]
-        idx = np.arange(n)
-        d = pl.delay[:n] if n == pl.size else np.resize(pl.delay, n)
-        applied = np.where((d == 0)[:, None], v, s.on_way[idx, np.maximum(d - 1, 0)])
+        d = pl.delay
+        applied = np.where((d == 0)[:, None], v, s.on_way[np.arange(n), np.maximum(d - 1, 0)])
         s.on_way = np.concatenate([v[:, None, :], s.on_way[:, :-1]], axis=1)
-        Phi, Gv, Gw, Ge, Cp = (np.resize(a, (n,) + a.shape[1:]) if n != pl.size else a
-                               for a in (pl.Phi, pl.Gamma_v, pl.Gamma_w, pl.Gamma_e, pl.C_p))
-        p_lin = np.einsum("nij,nj->ni", Cp, s.xi[:, 4:])
+        p_lin = np.einsum("nij,nj->ni", pl.C_p, s.xi[:, 4:])
         if linear:
             excess = np.zeros_like(p_lin)
         else:
-            supply = pl.supply if n == pl.size else np.resize(pl.supply, n)
-            excess = np.clip(p_lin, -pl.bias_pressure, (supply - pl.bias_pressure)[:, None]) - p_lin
-        s.xi = (np.einsum("nij,nj->ni", Phi, s.xi) + np.einsum("nij,nj->ni", Gv, applied)
-                + np.einsum("nij,nj->ni", Gw, np.broadcast_to(w, (n, 2)))
-                + np.einsum("nij,nj->ni", Ge, excess))
+            excess = np.clip(p_lin, -pl.bias_pressure, (pl.supply - pl.bias_pressure)[:, None]) - p_lin
+        s.xi = (np.einsum("nij,nj->ni", pl.Phi, s.xi) + np.einsum("nij,nj->ni", pl.Gamma_v, applied)
+                + np.einsum("nij,nj->ni", pl.Gamma_w, np.broadcast_to(w, (n, 2)))
+                + np.einsum("nij,nj->ni", pl.Gamma_e, excess))
         return np.any(excess != 0.0, axis=1)
 
     # -- runs ----------------------------------------------------------------------------

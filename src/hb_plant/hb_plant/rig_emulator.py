@@ -335,6 +335,7 @@ class RigEmulator:
                 "fault": self.faults.settings.kind, "faults_injected": self.faults.injected,
                 "host_heard": f.commands > 0, "applying_host_voltages": self._held_armed,
                 "started": self.start_step is not None, "complete": self.complete,
+                "command_delay": self.sim.command_delay,
                 "step": self.sim.step_index}
             if lat.size:
                 values.update({"answered": int(lat.size), "latency_p50_us": float(np.percentile(lat, 50)),

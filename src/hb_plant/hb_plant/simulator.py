@@ -155,11 +155,6 @@ class BearingSimulator:
         return (self._Phi, self._Gamma_v, self._Gamma_w, self._Gamma_e, self._C_pressure,
                 self._pressure_offset.copy())
 
-    @property
-    def initial_state(self) -> NDArray[np.float64]:
-        """xi at step 0 (only meaningful before the first step), a copy."""
-        return self._xi.copy()
-
     def _linear_pressure(self) -> NDArray[np.float64]:
         return self._C_pressure @ self._xi[4:] + self._pressure_offset
 
