@@ -296,8 +296,8 @@ def stamps(msgs) -> np.ndarray:
 
 def paced_loop_peak(files: list[Path]) -> float:
     """Peak eccentricity of the in-process loop: sim (emulator values), velocity from the
-    displacements (or none, NaN, when the plant publishes none), controller, valve driver,
-    each step with the voltage of the sample before (m)."""
+    displacements (or none, NaN, when the plant publishes none), controller, valve driver;
+    each voltage acting from the sample after the one it answers (the emulator's command_delay) (m)."""
     from hb_controller.config import CONTROLLER_PARAMETERS, controller_from_parameters
     from hb_analysis.reference import node_parameters
     from hb_plant.config import simulator_from_parameters
