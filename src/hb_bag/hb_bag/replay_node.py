@@ -18,6 +18,7 @@ from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, StatusR
 from hb_common.node_main import run_node
 from hb_common.param_spec import ParamSpec
 from hb_common.params import declare_parameters
+from hb_common.readiness import ReadinessService, links_ready
 from hb_model.errors import ParameterError
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -74,6 +75,7 @@ class BagReplay(Node):
         self.create_timer(0.001 if not self.lockstep else 0.01, self.tick,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.diagnostics = DiagnosticsPublisher(self, self.report)
+        self.readiness = ReadinessService(self, links_ready(self.links_matched))
         self.get_logger().info(f"bag_replay: {len(self.recording.steps)} steps of {names} from {p['bag']}, "
                                f"{p['mode']}")
 
@@ -104,13 +106,13 @@ class BagReplay(Node):
                     self.publish_step(0)
             return
         if self.lockstep:
-            if time.monotonic() - self._last_send > self.p["retry_period"]:
+            if time.monotonic() - self._last_send > self.p.retry_period:
                 self.retransmissions += 1
                 self.publish_step(self.next_step)
             return
         steps = self.recording.steps
         first = steps[0].log_time_ns
-        elapsed_ns = (time.monotonic() - self._t0) * 1e9 * self.p["rate"]
+        elapsed_ns = (time.monotonic() - self._t0) * 1e9 * self.p.rate
         while self.next_step < len(steps) and steps[self.next_step].log_time_ns - first <= elapsed_ns:
             self.publish_step(self.next_step)
             self.next_step += 1

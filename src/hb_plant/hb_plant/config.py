@@ -12,6 +12,7 @@ from typing import Any, Callable, Mapping
 
 from hb_common.param_spec import SHARED_PARAMETERS, ParamSpec
 import numpy as np
+from hb_common.rig_parameters import parameter_names, valve_from_parameters
 from hb_model.bearing import PAPER_FILM, BearingParameters, FilmCoefficients
 from hb_model.errors import ParameterError
 from hb_model.load_profiles import LOAD_PROFILES, LoadProfile, LoadSettings, StepLoad, make_load_profile
@@ -117,13 +118,13 @@ def simulator_from_parameters(p: Mapping[str, Any],
     k, c = p["film_stiffness"], p["film_damping"]
     film = FilmCoefficients(K_xx=k[0], K_xy=k[1], K_yx=k[2], K_yy=k[3], C_xx=c[0], C_xy=c[1], C_yx=c[2], C_yy=c[3])
     bearing = BearingParameters(supply_pressure=p["supply_pressure"], film=film)
-    valve = ValveModel(numerator_bar_per_v=tuple(p["valve_numerator"]),
-                       denominator=tuple(p["valve_denominator"]))
-    load = make_load_profile(p["load_profile"], LoadSettings(
-        magnitude=p["load_magnitude"], angle=deg_to_rad(p["load_angle_deg"]), start=p["load_start"],
-        duration=p["load_duration"], frequency=p["load_frequency"], duty_cycle=p["load_duty_cycle"],
-        mass_eccentricity=p["unbalance_mass_eccentricity"], shaft_speed=rpm_to_rad_per_s(p["shaft_speed_rpm"]),
-        load_file=p["load_file"]))
+    valve = valve_from_parameters(p)
+    with parameter_names(p, {"speed": "shaft_speed_rpm"}):     # the core works in rad/s
+        load = make_load_profile(p["load_profile"], LoadSettings(
+            magnitude=p["load_magnitude"], angle=deg_to_rad(p["load_angle_deg"]), start=p["load_start"],
+            duration=p["load_duration"], frequency=p["load_frequency"], duty_cycle=p["load_duty_cycle"],
+            mass_eccentricity=p["unbalance_mass_eccentricity"], shaft_speed=rpm_to_rad_per_s(p["shaft_speed_rpm"]),
+            load_file=p["load_file"]))
     if wrap_load is not None:
         load = wrap_load(load)
     noise = SensorNoise(displacement=p["noise_displacement_std"], velocity=p["noise_velocity_std"],
