@@ -18,7 +18,7 @@ filter order.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -66,7 +66,7 @@ class PlantBatch:
             sim = simulator_from_parameters({**plant, **plant_parameters(m, plant["supply_pressure"]),
                                              "timing_mode": "lockstep", "load_profile": "none"})
             mats.append(sim.matrices()[:5])
-        Phi, Gv, Gw, Ge, Cp = (np.stack(x) for x in zip(*mats))
+        Phi, Gv, Gw, Ge, Cp = (np.stack(x) for x in zip(*mats, strict=True))
         return cls(Phi=Phi, Gamma_v=Gv, Gamma_w=Gw, Gamma_e=Ge, C_p=Cp,
                    delay=np.array([m.delay for m in members], dtype=np.int64),
                    supply=np.array([plant["supply_pressure"] * m.supply_scale for m in members]),
@@ -147,7 +147,6 @@ class BatchLoop:
         self.voltage_range = (cores.bank.voltage_limits[0] - v0, cores.bank.voltage_limits[1] - v0)
         self.H = cores.bank.filter_matrices
         self.feedforward = cores.law.load_feedforward
-        self.estimated = self.M is not None
         self.predicts = cores.law.estimator.predicts
 
     def initial(self, count: int | None = None) -> BatchState:
@@ -163,7 +162,7 @@ class BatchLoop:
         """Controller and valve driver on the sample of ``s``: (voltage deviations (N, 4),
         pressure command deviations (N, 4), saturated (N,), clamped (N,)); updates the controller state."""
         x = s.xi[:, :4]
-        if self.estimated:
+        if self.M is not None:              # Kalman filter on the displacements
             x_hat = s.x_prior + (x[:, [0, 2]] - s.x_prior @ self.model.C.T) @ self.M.T
         else:
             x_hat = s.x_prior.copy()
@@ -254,9 +253,8 @@ class BatchLoop:
     def loop_at_plant_input(self, plant: int = 0) -> tuple[Array, Array, Array]:
         """(A, B, C) of the loop broken at the plant input (the four voltages into the delay line) for plant
         ``plant``: u -> plant, controller, driver -> v; the closed loop is u = v, so L = -C (zI - A)^-1 B."""
-        one = PlantBatch(*(np.asarray(getattr(self.plants, f))[plant:plant + 1]
-                           for f in ("Phi", "Gamma_v", "Gamma_w", "Gamma_e", "C_p", "delay", "supply")),
-                         bias_pressure=self.plants.bias_pressure)
+        one = replace(self.plants, **{f: getattr(self.plants, f)[plant:plant + 1]
+                                      for f in ("Phi", "Gamma_v", "Gamma_w", "Gamma_e", "C_p", "delay", "supply")})
         loop = BatchLoop(one, self.cores)
         n_s = loop.initial(1).flat().shape[1]
         A, B, C = np.empty((n_s, n_s)), np.empty((n_s, 4)), np.empty((4, n_s))

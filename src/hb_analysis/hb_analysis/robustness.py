@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import argparse
 import hashlib
+import itertools
 import sys
 from dataclasses import dataclass, replace
 from pathlib import Path
@@ -83,7 +84,7 @@ class StepSpec:
         t = rec.time
         ok = e.max(axis=1) <= self.peak
         edges = (self.start, self.start + self.duration, np.inf)
-        for a, b in zip(edges[:-1], edges[1:]):
+        for a, b in itertools.pairwise(edges):
             window = (t >= a + self.recover - 1e-12) & (t < b)
             if window.any():
                 ok &= e[:, window].max(axis=1) <= self.band
@@ -335,7 +336,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                 for delay in (1, 0):
                     a = assess(args.params_file, {**d.controller, "design_delay": delay}, d.valve_driver, **kw)
                     rows.append((d, delay, a))
-                    print(f"{d.name}, design delay {delay}: ρ {a.worst_spectral_radius:.4f}, "
+                    print(f"{d.name}, design delay {delay}: spectral radius {a.worst_spectral_radius:.4f}, "
                           f"{a.disk_margin[1]:.2f} dB / {a.disk_margin[2]:.1f} deg, spec {100 * a.spec_share:.1f} %",
                           flush=True)
             args.out.mkdir(parents=True, exist_ok=True)

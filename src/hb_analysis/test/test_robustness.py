@@ -14,7 +14,7 @@ from hb_analysis.reference import run_in_process
 from hb_analysis.robustness import (REQUIREMENT, assess, cores_from_parameters, disk_margins_at_input,
                                        main)
 from hb_model.bearing import load_components
-from hb_model.uncertainty import NOMINAL, sample
+from hb_model.uncertainty import NOMINAL, plant_parameters, sample
 from hb_plant.config import PLANT_PARAMETERS, simulator_from_parameters
 
 SAMPLES, GRID_ANGLES = 100, 6          # lean: the full study (1,000 + 432 per design) is docs/robustness.md
@@ -26,17 +26,16 @@ def default_assessment():
     return assess([], samples=SAMPLES, grid_angles=GRID_ANGLES)
 
 
-@pytest.mark.parametrize("controller, driver", [
-    ({}, {}),
-    ({**PAPER_PP, "command_delay": 0}, {}),
-    ({"design_model": "bearing_valves", "state_source": "estimated", "design_delay": 2}, {"inverse_model": "static"}),
-], ids=["default", "paper_pp", "full_model_kalman"])
-def test_the_batch_loop_is_the_in_process_loop_of_the_node_cores(controller, driver):
-    member = replace(sample(1, 3)[0], delay=controller.pop("command_delay", 1) if "command_delay" in controller
-                     else 2 if controller.get("design_delay") == 2 else 1)
-    plant = {k: v for k, v in __import__("hb_model.uncertainty", fromlist=["x"]).plant_parameters(
-        member, 3.0e6).items()}
-    ref = run_in_process([], 800, controller=controller, valve_driver=driver, **plant)
+@pytest.mark.parametrize("controller, driver, delay", [
+    ({}, {}, 1),
+    (PAPER_PP, {}, 0),
+    ({"design_model": "bearing_valves", "state_source": "estimated", "design_delay": 2}, {"inverse_model": "static"},
+     2),
+], ids=["default", "paper_pp_no_delay", "full_model_kalman_delay_2"])
+def test_the_batch_loop_is_the_in_process_loop_of_the_node_cores(controller, driver, delay):
+    """An off-model member of the set (film, valves, supply), the paper's step, to 1e-9."""
+    member = replace(sample(1, 3)[0], delay=delay)
+    ref = run_in_process([], 800, controller=controller, valve_driver=driver, **plant_parameters(member, 3.0e6))
     loop = BatchLoop(PlantBatch.from_members([member], node_parameters([], "sim_plant", PLANT_PARAMETERS)),
                      cores_from_parameters([], controller, driver))
     w = np.array([load_components(*load) for load in ref.load])
