@@ -70,11 +70,11 @@ def test_ignoring_the_valve_lag_at_lqr_gain_saturates(step_results):
 
 
 def test_docs_robustness_study_is_current_with_the_code():
-    """docs/robustness.md (1,000 plants per design, too long to rerun here) carries the fingerprint of
-    the code its figures come from; any change to that code asks for it to be regenerated."""
-    from hb_analysis.robustness import fingerprint
+    """docs/robustness.md (1,000 plants per design, too long to rerun here) ends with the figures of every
+    design on a small study; recomputed here, they must be the same."""
+    from hb_analysis.robustness import check_line
     text = (DOCS / "robustness.md").read_text()
-    assert f"Code fingerprint `{fingerprint()}`" in text, "run: ros2 run hb_analysis robustness --all --out docs"
+    assert f"`{check_line(DESIGNS)}`" in text, "run: ros2 run hb_analysis robustness --all --out docs"
     assert "| `robust` | 1 |" in text and "| `pp_integral_ff` | 1 |" in text
 
 
