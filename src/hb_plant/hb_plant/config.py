@@ -68,17 +68,17 @@ PLANT_PARAMETERS = SHARED_PARAMETERS + (
               "and pacing answer (rig_emulator); 1 is the real rig's (the command arrives after its sample and "
               "acts from the next), 0 the idealised loop; in real time a command always acts from the first "
               "sample after it arrives", "samples", low=0, high=MAX_COMMAND_DELAY),
-    ParamSpec("film_stiffness", [PAPER_FILM.K_xx, PAPER_FILM.K_xy, PAPER_FILM.K_yx, PAPER_FILM.K_yy],
+    ParamSpec("film_stiffness", (PAPER_FILM.K_xx, PAPER_FILM.K_xy, PAPER_FILM.K_yx, PAPER_FILM.K_yy),
               "oil-film stiffness [K_xx, K_xy, K_yx, K_yy] of the simulated rig (default: the film derived from the "
               "paper's open-loop poles; the robustness study writes others)", "N/m",
               low=-1.0e12, high=1.0e12, length=4),
-    ParamSpec("film_damping", [PAPER_FILM.C_xx, PAPER_FILM.C_xy, PAPER_FILM.C_yx, PAPER_FILM.C_yy],
+    ParamSpec("film_damping", (PAPER_FILM.C_xx, PAPER_FILM.C_xy, PAPER_FILM.C_yx, PAPER_FILM.C_yy),
               "oil-film damping [C_xx, C_xy, C_yx, C_yy] of the simulated rig", "N s/m",
               low=-1.0e12, high=1.0e12, length=4),
-    ParamSpec("valve_gain_scale", [1.0] * N_RECESSES,
+    ParamSpec("valve_gain_scale", (1.0,) * N_RECESSES,
               "DC gain of each real valve (recess 1..4) relative to the valve model", "",
               low=0.01, high=100.0, length=N_RECESSES),
-    ParamSpec("valve_pole_scale", [1.0] * 8,
+    ParamSpec("valve_pole_scale", (1.0,) * 8,
               "each real valve's poles relative to the model's, valve by valve, fastest pole first "
               "(4 x the valve order values)", "", low=0.01, high=100.0),
 )
