@@ -43,10 +43,6 @@ class ParamSpec:
     length: int | None = None
     read_only: bool = True
 
-    def __post_init__(self) -> None:
-        if isinstance(self.default, list):      # a table row must hash (snapshot_type caches on the table)
-            object.__setattr__(self, "default", tuple(self.default))
-
     def allowed(self) -> str:
         if self.choices is not None:
             return f"one of {list(self.choices)}"
