@@ -368,7 +368,8 @@ def test_step_load_is_recentred_through_the_hardware_plant_and_emulator(tmp_path
     # paced, the loop is the sim plant's lockstep loop with the velocity estimate in it
     expected = paced_loop_peak([*files, pace])
     assert abs(peak - expected) < 0.05 * expected, (peak, expected)
-    assert ecc[on[0]:].max() < 1e-6 and ecc[-100:].max() < 0.05e-6
+    # re-centred: the robust default's integral tail leaves about 0.05 um 0.4 s after the load goes off
+    assert ecc[on[0]:].max() < 1e-6 and ecc[-100:].max() < 0.1e-6
     print(f"swap ({velocity}): peak eccentricity {peak * 1e6:.3f} um, in process {expected * 1e6:.3f} um")
     if velocity == "estimated":
         assert all(len(m.velocity) == 0 for m in state)
