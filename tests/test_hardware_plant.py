@@ -298,8 +298,8 @@ def stamps(msgs) -> np.ndarray:
 
 def paced_loop_peak(files: list[Path]) -> float:
     """Peak eccentricity of the in-process loop: sim (emulator values), velocity from the
-    displacements (or none, NaN, when the plant publishes none), controller, valve driver,
-    each step with the voltage of the sample before (m)."""
+    displacements (or none, NaN, when the plant publishes none), controller, valve driver;
+    each voltage acting from the sample after the one it answers (the emulator's command_delay) (m)."""
     from hb_controller.config import CONTROLLER_PARAMETERS, controller_from_parameters
     from hb_analysis.reference import node_parameters
     from hb_plant.config import simulator_from_parameters
@@ -367,13 +367,15 @@ def test_step_load_is_recentred_through_the_hardware_plant_and_emulator(tmp_path
     assert np.allclose(w[on], 100.0, rtol=1e-9)
     # the target applied the host's voltages throughout the run
     assert int(target["armed_commands"]) > 1000 and float(target["command_voltage_max"]) <= 10.0
+    assert target["command_delay"] == "1"             # each command acts from the sample after the one it answers
     # the load moved the shaft; the loop held it within 1 um, as with sim_plant, and re-centred it
     peak = ecc[on[0]:on[-1]].max()
     assert 1e-8 < peak < 1e-6
     # paced, the loop is the sim plant's lockstep loop with the velocity estimate in it
     expected = paced_loop_peak([*files, pace])
     assert abs(peak - expected) < 0.05 * expected, (peak, expected)
-    assert ecc[on[0]:].max() < 1e-6 and ecc[-100:].max() < 0.05e-6
+    # re-centred: the robust default's integral tail leaves about 0.05 um 0.4 s after the load goes off
+    assert ecc[on[0]:].max() < 1e-6 and ecc[-100:].max() < 0.1e-6
     print(f"swap ({velocity}): peak eccentricity {peak * 1e6:.3f} um, in process {expected * 1e6:.3f} um")
     if velocity == "estimated":
         assert all(len(m.velocity) == 0 for m in state)

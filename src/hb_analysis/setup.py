@@ -22,6 +22,7 @@ setup(
         'console_scripts': [
             'compare_controllers = hb_analysis.comparison:main',
             'paper_claims_report = hb_analysis.paper_claims:main',
+            'robustness = hb_analysis.robustness:main',
         ],
     },
 )

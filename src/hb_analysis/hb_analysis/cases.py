@@ -10,6 +10,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Any, Mapping
 
+from hb_controller.design import EARLIER_LQR
+
 __all__ = ["CASES", "DESIGNS", "Case", "Design"]
 
 
@@ -34,18 +36,23 @@ class Case:
 
 
 _NO_FF = {"load_feedforward": False}
-_LQR = {"design_method": "lqr"}
+_PP = {"design_method": "pole_placement", "design_film": "paper"}
+_LQR = {"design_method": "lqr", "design_film": "paper", **EARLIER_LQR}
 _FULL = {"design_model": "bearing_valves"}
 _STATIC = {"inverse_model": "static"}
 _KF = {"state_source": "estimated"}
 
 DESIGNS: tuple[Design, ...] = (
     Design("paper_sfc", "the paper: pole placement at -84 rad/s, no integral, no feedforward",
-           {"integral_action": False, **_NO_FF}),
-    Design("pp_integral", "pole placement + integral action", _NO_FF),
-    Design("pp_integral_ff", "pole placement + integral + load feedforward (hbrig's default)"),
-    Design("lqr_integral", "discrete LQR + integral action", {**_LQR, **_NO_FF}),
-    Design("lqr_integral_ff", "discrete LQR + integral + load feedforward", _LQR),
+           {**_PP, "integral_action": False, **_NO_FF}),
+    Design("pp_integral", "pole placement + integral action", {**_PP, **_NO_FF}),
+    Design("pp_integral_ff", "pole placement + integral + load feedforward (hbrig's default before the "
+           "robustness study)", _PP),
+    Design("robust", "LQR on the isotropic soft film, one sample of delay in the model, integral + load "
+           "feedforward (hbrig's default: docs/robustness.md)"),
+    Design("robust_no_ff", "the default without load feedforward", _NO_FF),
+    Design("lqr_integral", "discrete LQR (the earlier, fast weights) + integral action", {**_LQR, **_NO_FF}),
+    Design("lqr_integral_ff", "discrete LQR (earlier weights) + integral + load feedforward", _LQR),
     Design("lqr_kalman", "LQR + integral, Kalman filter on the displacements only", {**_LQR, **_NO_FF, **_KF}),
     Design("lqr_full_model", "LQR on bearing + valves, static valve inverse", {**_LQR, **_NO_FF, **_FULL}, _STATIC),
     Design("lqr_full_model_kalman", "LQR on bearing + valves, Kalman filter, static valve inverse",
@@ -53,6 +60,7 @@ DESIGNS: tuple[Design, ...] = (
     Design("lqr_bearing_static", "LQR on the bearing alone with the static valve inverse (valve lag ignored)",
            {**_LQR, **_NO_FF}, _STATIC),
 )
+"""Each design names every parameter it depends on, so a change of the defaults changes only ``robust``."""
 
 _STEP = {"load_profile": "step", "load_magnitude": 100.0, "load_angle_deg": 35.0,
          "load_start": 0.1, "load_duration": 0.5}

@@ -37,9 +37,10 @@ from hb_plant.config import PLANT_PARAMETERS
 from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS
 from numpy.typing import NDArray
 
-from hb_analysis.step_metrics import settling_time
 from hb_analysis.cases import CASES, DESIGNS, Case, Design
 from hb_analysis.reference import LoopRecord, run_in_process
+from hb_analysis.robustness import Assessment, assess
+from hb_analysis.step_metrics import settling_time
 
 UM_PER_M, BAR_PER_PA = 1.0e6, 1.0e-5
 SETTLING_BAND = 0.02
@@ -124,8 +125,33 @@ def rows(results: Sequence[Result]) -> list[list[str]]:
     return [[r.design.name, r.case.name, *(_cell(r.metrics, k) for k in COLUMNS[2:])] for r in results]
 
 
-def markdown(results: Sequence[Result]) -> str:
-    """The comparison as Markdown: the designs, the cases, then the table."""
+ROBUSTNESS_SAMPLES, ROBUSTNESS_GRID_ANGLES = 200, 12
+"""The comparison's robustness columns come from a smaller study than docs/robustness.md (1,000 + 432)."""
+
+
+def robustness_of(files: Sequence[Path], designs: Sequence[Design]) -> dict[str, Assessment]:
+    """The robustness figures of every design over a sample of the uncertainty set (``robustness.assess``)."""
+    return {d.name: assess(files, d.controller, d.valve_driver, samples=ROBUSTNESS_SAMPLES,
+                           grid_angles=ROBUSTNESS_GRID_ANGLES) for d in designs}
+
+
+def robustness_table(robust: Mapping[str, Assessment]) -> list[str]:
+    """The robustness columns, one row per design."""
+    a0 = next(iter(robust.values()))
+    out = ["", "## Robustness", "",
+           f"Over the uncertainty set ({a0.grid} film-grid members + {a0.samples} random members, seed "
+           "1; the full study with 1,000 is [robustness.md](robustness.md)): the worst closed-loop spectral radius, "
+           "the disk margins at the plant input on the nominal plant with one sample of delay, and the share of "
+           "sampled plants meeting the step specification.", "",
+           "| design | worst spectral radius | disk gain margin (dB) | disk phase margin (deg) | meets the step "
+           "spec | holds the set |", "|---|---|---|---|---|---|"]
+    out += [f"| `{name}` | {a.worst_spectral_radius:.4f} | {a.disk_margin[1]:.2f} | {a.disk_margin[2]:.1f} | "
+            f"{100 * a.spec_share:.1f} % | {'yes' if a.passes() else 'no'} |" for name, a in robust.items()]
+    return out
+
+
+def markdown(results: Sequence[Result], robust: Mapping[str, Assessment] | None = None) -> str:
+    """The comparison as Markdown: the designs, the cases, the table, then the robustness columns."""
     designs = {r.design.name: r.design for r in results}
     cases = {r.case.name: r.case for r in results}
     out = ["# Controller comparison", "",
@@ -139,6 +165,8 @@ def markdown(results: Sequence[Result]) -> str:
     out += [f"| `{c.name}` | {c.description} |" for c in cases.values()]
     out += ["", "## Results", "", "| " + " | ".join(HEADERS) + " |", "|" + "---|" * len(HEADERS)]
     out += ["| " + " | ".join(row) + " |" for row in rows(results)]
+    if robust:
+        out += robustness_table(robust)
     out += ["", "Plots: `comparison_<case>.png` beside this file.", ""]
     return "\n".join(out)
 
@@ -175,10 +203,11 @@ def plot_cases(results: Sequence[Result], out_dir: Path) -> list[Path]:
     return paths
 
 
-def write_outputs(results: Sequence[Result], out_dir: Path, *, plots: bool = True) -> list[Path]:
+def write_outputs(results: Sequence[Result], out_dir: Path, *, plots: bool = True,
+                  robust: Mapping[str, Assessment] | None = None) -> list[Path]:
     out_dir.mkdir(parents=True, exist_ok=True)
     md, table = out_dir / "controller_comparison.md", out_dir / "controller_comparison.csv"
-    md.write_text(markdown(results))
+    md.write_text(markdown(results, robust))
     table.write_text(csv_text(results))
     return [md, table, *(plot_cases(results, out_dir) if plots else [])]
 
@@ -201,10 +230,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--design", action="append", help="run only these designs (repeatable)")
     parser.add_argument("--case", action="append", help="run only these cases (repeatable)")
     parser.add_argument("--no-plots", action="store_true", help="write the tables only")
+    parser.add_argument("--no-robustness", action="store_true", help="leave out the robustness columns")
     args = parser.parse_args(argv)
     results = run_comparison(args.params_file, select(DESIGNS, args.design, "design"),
                              select(CASES, args.case, "case"))
-    for path in write_outputs(results, args.out, plots=not args.no_plots):
+    designs = select(DESIGNS, args.design, "design")
+    robust = None if args.no_robustness else robustness_of(args.params_file, designs)
+    for path in write_outputs(results, args.out, plots=not args.no_plots, robust=robust):
         print(path)
     return 0
 

@@ -61,7 +61,8 @@ def kalman_gain(model: DesignModel, noise: NoiseSpec) -> tuple[NDArray[np.float6
             displacements do not show.
     """
     noise.check()
-    hidden = [z for z in unobservable_modes(model.Phi, model.C) if abs(z) >= 1.0]
+    u = model.undelayed()
+    hidden = [z for z in unobservable_modes(u.Phi, u.C) if abs(z) >= 1.0]
     if hidden:
         raise ParameterError("state_source", "estimated", "a model whose unstable modes the displacements show "
                              f"(unobservable: z = {', '.join(f'{z:.4g}' for z in hidden)})")
@@ -72,7 +73,7 @@ def kalman_gain(model: DesignModel, noise: NoiseSpec) -> tuple[NDArray[np.float6
     D = _balancing_scale(model.Phi, G, C)
     Phi_s, G_s, C_s = model.Phi * D[None, :] / D[:, None], G / D[:, None], C * D[None, :]
     try:
-        _, P_s, _ = control.dlqe(Phi_s, G_s, C_s, np.eye(2), np.eye(2))
+        _, P_s, _ = control.dlqe(Phi_s, G_s, C_s, np.eye(2), np.eye(2), method="scipy")
     except (ValueError, np.linalg.LinAlgError, control.ControlArgument) as err:
         raise ParameterError("estimator_force_noise", noise.force,
                              f"noise levels with a stabilising filter solution ({err})") from err
@@ -108,7 +109,7 @@ class StateEstimator:
         """x_hat_{k|k-1}: deviation from the centred, biased operating point."""
 
     @property
-    def _predicts(self) -> bool:
+    def predicts(self) -> bool:
         # The bearing model fed its measured state needs no prediction at all.
         return self.gain is not None or self.model.n > N_BEARING_STATES
 
@@ -130,6 +131,6 @@ class StateEstimator:
 
     def predict(self, x_posterior: NDArray[np.float64], dp: NDArray[np.float64], w: NDArray[np.float64]) -> None:
         """Advance to x_hat_{k+1|k} with the differential pressure applied (Pa, 2) and load (N, 2)."""
-        if self._predicts:
+        if self.predicts:
             m = self.model
             self.x_prior = m.Phi @ x_posterior + m.Gamma_u @ dp + m.Gamma_w @ w

@@ -36,6 +36,7 @@ from hb_common.realtime import NO_AFFINITY, apply_thread_settings, requested
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
+from std_msgs.msg import Bool
 
 from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS
 from hb_plant.io_link import UdpEndpoint
@@ -68,6 +69,8 @@ class HardwarePlant(LifecycleNode):
         self.pub_load = self.create_publisher(BearingLoad, topics.LOAD, qos.RIG_DATA)
         self.sub_voltage = self.create_subscription(ValveVoltage, topics.VOLTAGE_COMMAND, self.on_voltage,
                                                     qos.CONTROL_INPUT)     # always real time: the newest
+        self.pub_applied = self.create_publisher(Bool, topics.OUTPUTS_APPLIED, qos.LATCHED)
+        self.pub_applied.publish(Bool(data=False))
         self.create_timer(0.005, self.act_on_link_loss, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.diagnostics = DiagnosticsPublisher(self, self.report)
         self.readiness = ReadinessService(self, self.ready)
@@ -108,6 +111,7 @@ class HardwarePlant(LifecycleNode):
             self.get_logger().error("activate refused: no datagram from the target within link_timeout")
             return FAILURE
         self.session.arm()
+        self.pub_applied.publish(Bool(data=True))      # controller and driver start from the present state
         self.fault = ""
         self._deactivate_requested = False
         self.get_logger().info("active: forwarding valve commands")
@@ -127,6 +131,8 @@ class HardwarePlant(LifecycleNode):
     def _go_safe(self) -> None:
         self.session.gate.disarm()
         self.send_command(time.monotonic_ns())
+        if self.context.ok():
+            self.pub_applied.publish(Bool(data=False))
 
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._go_safe()
@@ -220,6 +226,7 @@ class HardwarePlant(LifecycleNode):
             lost = session.check_link(now)
             if lost and session.gate.armed:
                 session.gate.disarm()
+                self.pub_applied.publish(Bool(data=False))
                 self.fault = f"link lost: no datagram for {self.p.link_timeout:g} s"
                 self._deactivate_requested = True
             if not session.link.up(now) and (lost or now - last_send >= self.period_ns):
