@@ -66,8 +66,10 @@ def report(p: dict[str, Any], d: ControllerDesign) -> str:
     ]
     if d.estimator_poles is not None:
         est = np.sort_complex(d.estimator_poles)
+        with np.errstate(divide="ignore", invalid="ignore"):      # z = 0 (the delay states): -inf rad/s
+            continuous = np.sort_complex(np.log(est) / T)
         lines += [f"Kalman filter poles, discrete (z): {_poles(est)}",
-                  f"Kalman filter poles, continuous (rad/s): {_poles(np.sort_complex(np.log(est) / T))}"]
+                  f"Kalman filter poles, continuous (rad/s): {_poles(continuous)}"]
     return "\n".join(lines)
 
 
