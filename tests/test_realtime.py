@@ -87,7 +87,7 @@ def test_composed_realtime_run_holds_the_shaft_and_records_every_message(tmp_pat
     on = np.flatnonzero(w > 50.0)
     assert 450 < on.size < 550
     assert 1e-8 < ecc[on[0]:on[-1]].max() < 1e-6
-    assert ecc[-100:].max() < 0.05e-6
+    assert ecc[-100:].max() < 0.1e-6       # re-centred (the robust default's integral tail: ~0.06 um)
 
 
 def test_real_time_settings_not_permitted_are_reported_and_the_loop_runs_on(tmp_path):

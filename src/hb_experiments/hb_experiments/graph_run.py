@@ -23,8 +23,8 @@ from hb_common import qos, topics
 from hb_common.messages import TOPIC_TYPES
 from hb_common.node_main import make_executor
 from hb_common.readiness import READY_SERVICE
-from lifecycle_msgs.msg import Transition
-from lifecycle_msgs.srv import ChangeState
+from lifecycle_msgs.msg import State, Transition
+from lifecycle_msgs.srv import ChangeState, GetState
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
@@ -59,6 +59,7 @@ class GraphMonitor(Node):
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diagnostics, qos.DIAGNOSTICS)
         self.start_client = self.create_client(Trigger, start_service)
         self.lifecycle_client = self.create_client(ChangeState, "/hardware_plant/change_state")
+        self.lifecycle_state_client = self.create_client(GetState, "/hardware_plant/get_state")
         # Times the loop where it closes: the voltage commands (raw: nothing deserialised).
         self.voltage_count = 0
         self.first_voltage_ns = self.last_voltage_ns = 0
@@ -82,6 +83,13 @@ class GraphMonitor(Node):
 
     def readiness(self, nodes: Sequence[str]) -> Readiness:
         return Readiness(self, nodes)
+
+
+TRANSITION_GOALS = {Transition.TRANSITION_CONFIGURE: State.PRIMARY_STATE_INACTIVE,
+                    Transition.TRANSITION_ACTIVATE: State.PRIMARY_STATE_ACTIVE,
+                    Transition.TRANSITION_DEACTIVATE: State.PRIMARY_STATE_INACTIVE,
+                    Transition.TRANSITION_CLEANUP: State.PRIMARY_STATE_UNCONFIGURED}
+"""The primary state each transition the runner asks for ends in."""
 
 
 class Readiness:
@@ -260,12 +268,32 @@ class RigGraph:
                                 f"node status: {self.monitor.status}")
 
     def transition_hardware_plant(self, transition: int, what: str) -> None:
-        """Ask /hardware_plant for a lifecycle transition (lifecycle_msgs/Transition id); RunFailed if refused."""
-        client = self.monitor.lifecycle_client
+        """Ask /hardware_plant for a lifecycle transition (lifecycle_msgs/Transition id); RunFailed if refused.
+
+        The answer is the ChangeState response or, should that response not arrive (seen now and
+        then on a loaded machine: the node had changed state, the reply never came), the node's own
+        lifecycle state from GetState, asked once a second.
+        """
+        client, state_client = self.monitor.lifecycle_client, self.monitor.lifecycle_state_client
         self.spin_until(client.service_is_ready, f"{what}: waiting for the lifecycle service")
         future = client.call_async(ChangeState.Request(transition=Transition(id=transition)))
-        self.spin_until(future.done, what)
-        if not future.result().success:
+        goal = TRANSITION_GOALS.get(transition)
+        asked: list[Any] = []
+        last_ask = [time.monotonic()]
+
+        def reached() -> bool:
+            if future.done():
+                return True
+            if asked and asked[-1].done():
+                if goal is not None and asked[-1].result().current_state.id == goal:
+                    return True
+                asked.clear()
+            if not asked and time.monotonic() - last_ask[0] > 1.0 and state_client.service_is_ready():
+                last_ask[0] = time.monotonic()
+                asked.append(state_client.call_async(GetState.Request()))
+            return False
+        self.spin_until(reached, what)
+        if future.done() and not future.result().success:
             raise RunFailed(f"{what}: transition refused; node status: {self.monitor.status.get('/hardware_plant')}")
 
     def start(self) -> None:

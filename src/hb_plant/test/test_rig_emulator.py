@@ -195,6 +195,7 @@ def test_layout_2_forged_replayed_and_wrong_key_commands_change_nothing_at_the_t
         while rig.emulator.commands.rejected["replayed"] < 3 or rig.emulator.commands.rejected["unauthenticated"] < 2:
             assert time.monotonic() < deadline, rig.emulator.commands.rejected
             rig.serve(1, command=lambda s: np.array([3.5, 3.5, 3.5, 3.5]))
+        rig.serve(10, command=lambda s: np.array([3.5, 3.5, 3.5, 3.5]))
         after = rig.emulator.summary()
         assert after["command_voltage_max"] == before["command_voltage_max"] == 4.0     # 9 V never taken
         assert after["armed_commands"] > before["armed_commands"]                     # the real host still does
