@@ -68,7 +68,9 @@ def test_prbs_identification_experiment_recovers_eq12_within_2_percent(tmp_path)
     excitation = {"signal": "prbs", "offset": 3.0, "amplitude": 1.0, "prbs_order": 12}
     result = run_identification(tmp_path, excitation, 8.0, pressure_noise=500.0, timeout=400.0)
     assert result.counts["/valve/voltage_command"] == result.counts["/bearing/recess_pressure"] == 8001
-    fit = identify(valve_data(read_series(result.bag)))
+    ident = identify(valve_data(read_series(result.bag)))
+    assert ident.accepted and ident.fit.delay.samples == 0, ident.reasons
+    fit = ident.fit
     got = np.array([*fit.numerator_bar_per_v, *fit.denominator[1:]])
     want = np.array([*PAPER_NUMERATOR_BAR_PER_V, *PAPER_DENOMINATOR[1:]])
     assert np.all(np.abs(got - want) / want < 0.02), (got, want)
@@ -78,6 +80,7 @@ def test_prbs_identification_experiment_recovers_eq12_within_2_percent(tmp_path)
     assert metrics["kind"] == "valve_identification"
     assert (tmp_path / "report" / "figure11.png").stat().st_size > 10_000
     assert (tmp_path / "report" / "bode.png").stat().st_size > 10_000
+    assert (tmp_path / "report" / "residuals.png").stat().st_size > 10_000
     params = yaml.safe_load((tmp_path / "report" / "identified_valve.yaml").read_text())["/**"]["ros__parameters"]
     assert np.allclose(params["valve_numerator"], fit.numerator_bar_per_v)
 

@@ -16,6 +16,7 @@ import numpy as np
 from hb_common.param_files import node_parameters
 from hb_controller.config import CONTROLLER_PARAMETERS, controller_from_parameters
 from hb_model.units import PA_PER_BAR
+from hb_model.valve import ValveModel
 from hb_plant.config import PLANT_PARAMETERS, simulator_from_parameters
 from hb_plant.simulator import BearingSimulator, SensorNoise
 from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS, valve_bank_from_parameters
@@ -66,19 +67,24 @@ def run_in_process(files: Sequence[Path], steps: int, *, controller: Mapping[str
 
 def valve_run_in_process(excitation: Any, seconds: float, *, pressure_noise: float = 0.0, seed: int = 0,
                          period: float = 1.0e-3, bias_pressure: float = 1.5e6,
-                         channel: int = 2) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+                         channel: int = 2, input_delay: int = 0) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """The open-loop valve experiment in process: u (V) on all four valves, y (bar) of one recess.
 
     The plant's own simulator (no load), ``excitation.at(t)`` held over each period as the
     ``valve_excitation`` node does, recess ``channel`` (0-based) measured with white
-    pressure noise ``pressure_noise`` (Pa). Returns N + 1 samples for N = seconds / period.
+    pressure noise ``pressure_noise`` (Pa). ``input_delay`` samples pass between a voltage
+    u_k and the valve (an amplifier, a sensor filter, an I/O box): the valve gets u_k-d,
+    and before the record the voltage that holds the bias pressure. Returns N + 1
+    samples (u as commanded) for N = seconds / period.
     """
     sim = BearingSimulator(period, bias_pressure, noise=SensorNoise(pressure=pressure_noise, seed=seed))
     n = round(seconds / period)
     u, y = np.empty(n + 1), np.empty(n + 1)
+    pending = [ValveModel().voltage_for_pressure(bias_pressure)] * input_delay
     for k in range(n + 1):
         m = sim.measure()
         y[k], u[k] = m.pressure[channel] / PA_PER_BAR, excitation.at(m.time)
+        pending.append(u[k])
         if k < n:
-            sim.step(np.full(4, u[k]))
+            sim.step(np.full(4, pending.pop(0)))
     return u, y

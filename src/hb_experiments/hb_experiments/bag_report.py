@@ -22,7 +22,8 @@ import yaml
 from hb_analysis.step_metrics import plot_step_run, step_metrics, write_metrics
 from hb_bag.bag import COMMAND, LOAD, PRESSURE, VOLTAGE, BagError, Series, read_series, unique_by_stamp
 from hb_sysid.valve_fit import IdentificationError
-from hb_sysid.valve_report import (identification_metrics, identify, plot_bode, plot_figure11, valve_data,
+from hb_sysid.valve_report import (identification_metrics, identify, plot_bode, plot_figure11, plot_residuals,
+                                   valve_data,
                                          write_parameters)
 
 
@@ -64,13 +65,14 @@ def report(bag: Path, out: Path) -> dict[str, Any]:
     kind = kind_of(series, experiment)
     out.mkdir(parents=True, exist_ok=True)
     if kind == "valve_identification":
-        data = valve_data(series)
-        fit = identify(data)
-        plot_figure11(data, fit, out / "figure11.png")
-        plot_bode(data, fit, out / "bode.png")
-        write_parameters(fit, out / "identified_valve.yaml")
-        metrics = identification_metrics(data, fit)
-        plots = ["figure11.png", "bode.png"]
+        ident = identify(valve_data(series))
+        plot_figure11(ident, out / "figure11.png")
+        plot_bode(ident, out / "bode.png")
+        plot_residuals(ident, out / "residuals.png")
+        if ident.accepted:
+            write_parameters(ident.fit, out / "identified_valve.yaml")
+        metrics = identification_metrics(ident)
+        plots = ["figure11.png", "bode.png", "residuals.png"]
     else:
         start, duration = load_window(series)
         metrics = step_metrics(series, load_start=start, load_duration=duration)

@@ -3,9 +3,10 @@
 Runs the open-loop valve experiment in lockstep (sim_plant and valve_excitation as
 processes, every topic recorded to ``runs/<timestamp>/bag`` with the experiment's
 parameters in the bag's metadata), then fits G(s) to it as ``identify_valve`` does
-and writes figure11.png, bode.png, identification.json and identified_valve.yaml
-beside the bag. ``--signal sine`` is the paper's experiment (0.25 Hz, 1 V); ``chirp``
-and ``prbs`` are the broadband ones.
+(same options, same exit status) and writes figure11.png, bode.png, residuals.png,
+identification.json and, for an accepted model, identified_valve.yaml beside the bag.
+``--signal sine`` is the paper's experiment (0.25 Hz, 1 V); ``chirp`` (two sweeps of
+half the duration: the second validates) and ``prbs`` are the broadband ones.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from hb_bag.bag import BagError
 from hb_sysid.excitation import EXCITATIONS
 from hb_experiments.graph_run import RigGraph, RunFailed, RunResult
 from hb_sysid.valve_fit import IdentificationError
-from hb_sysid.identify_valve_cli import add_channel_arguments, describe, identify_bag
+from hb_sysid.identify_valve_cli import add_channel_arguments, describe, identify_bag, verdict
 from hb_bringup.config_files import step_load_files
 
 ID_NODES = (("hb_sysid", "valve_excitation"), ("hb_plant", "sim_plant"))
@@ -64,21 +65,22 @@ def main(argv: list[str] | None = None) -> int:
     add_channel_arguments(parser)
     args = parser.parse_args(argv)
     excitation: dict[str, object] = {"signal": args.signal, "offset": args.offset, "amplitude": args.amplitude}
-    if args.signal == "chirp":
-        excitation["sweep_duration"] = args.duration
+    if args.signal == "chirp":      # two sweeps: the first estimates, the second validates
+        excitation["sweep_duration"] = args.duration / 2
+        args.validation_fraction = 0.5
     out = args.runs_dir / datetime.now().strftime("%Y%m%d-%H%M%S")
     print(f"valve identification: {args.signal}, {args.duration:g} s, output in {out}", flush=True)
     try:
         result = run_identification(out, excitation, args.duration, pressure_noise=args.pressure_noise,
                                     extra_files=args.params_file)
-        _, fit = identify_bag(result.bag, out, args, title=args.signal)
+        ident = identify_bag(result.bag, out, args, title=args.signal)
     except (RunFailed, BagError, IdentificationError) as err:
         print(f"valve identification: FAILED: {err}", file=sys.stderr)
         return 1
-    print(describe(fit))
-    print(f"bag: {result.bag}\nfigures: {out / 'figure11.png'}, {out / 'bode.png'}\n"
-          f"model: {out / 'identified_valve.yaml'}\nmetrics: {out / 'identification.json'}")
-    return 0
+    print(describe(ident))
+    print(f"bag: {result.bag}\nfigures: {out / 'figure11.png'}, {out / 'bode.png'}, {out / 'residuals.png'}\n"
+          f"metrics: {out / 'identification.json'}")
+    return verdict(ident, args.accept, out)
 
 
 if __name__ == "__main__":

@@ -7,7 +7,8 @@ An excitation is any object with ``at(t) -> V`` (valve voltage at time t, s -> V
 
 - ``sine``: the paper's identification input (0.25 Hz, 1 V; section 4.2, Figure 11).
 - ``chirp``: a logarithmic swept sine from ``f0`` to ``f1`` over ``duration`` (the
-  paper's planned swept-sine identification), via ``scipy.signal.chirp``.
+  paper's planned swept-sine identification), via ``scipy.signal.chirp``, repeated
+  (periodic), so that a record of two sweeps splits into estimation and validation data.
 - ``prbs``: a maximum-length pseudo-random binary sequence (``scipy.signal.max_len_seq``),
   one bit per ``bit_period``: flat spectrum up to about 1 / (2 bit_period).
 """
@@ -57,7 +58,7 @@ class ChirpExcitation:
     def at(self, t: float) -> float:
         if t < self.start:
             return self.offset
-        tau = min(t - self.start, self.duration)
+        tau = (t - self.start) % self.duration      # periodic: a second sweep validates the first
         s = chirp(tau, f0=self.f0, t1=self.duration, f1=self.f1, method="logarithmic", phi=-90.0)
         return self.offset + self.amplitude * float(s)
 

@@ -123,10 +123,10 @@ def test_a_bag_lacking_the_topic_or_with_too_few_samples_is_refused_by_name(tmp_
     with pytest.raises(IdentificationError, match="no topic /bearing/recess_pressure"):
         valve_data(read_series(tmp_path / "only_voltage"))
     _write_valve_bag(tmp_path / "short", 40)
-    with pytest.raises(IdentificationError, match="40 samples are too few"):
+    with pytest.raises(IdentificationError, match="samples are too few"):
         identify(valve_data(read_series(tmp_path / "short")))
     with pytest.raises(IdentificationError, match="channels 1..4, not 5"):
         valve_data(read_series(tmp_path / "short"), output_channel=5)
     _write_valve_bag(tmp_path / "good", 3000)
-    fit = identify(valve_data(read_series(tmp_path / "good")))
-    assert np.all(_relative_errors(fit) < 1e-6)
+    ident = identify(valve_data(read_series(tmp_path / "good")))
+    assert np.all(_relative_errors(ident.fit) < 1e-6) and ident.fit.delay.samples == 0
