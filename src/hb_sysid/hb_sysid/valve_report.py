@@ -195,8 +195,8 @@ def write_parameters(fit: ValveFit, path: Path) -> None:
 
 
 def zoom_window(data: ValveData, transitions: int = 40) -> tuple[int, int]:
-    """(begin, end) samples of a window with about ``transitions`` input crossings of its median."""
-    s = np.sign(data.u - np.median(data.u))
+    """(begin, end) samples of a window with about ``transitions`` input crossings of its mean."""
+    s = np.sign(data.u - np.mean(data.u))
     changes = np.count_nonzero(np.diff(s[s != 0]))
     rate = changes / max(data.t.size, 1)           # per sample
     length = data.t.size if rate == 0 else int(np.clip(transitions / rate, 50, data.t.size))
@@ -264,8 +264,8 @@ def plot_bode(ident: ValveIdentification, path: Path, *, eq12: bool = False, min
                        label=f"+-{sigmas:g} standard errors (covariance)")
     ax[1].fill_between(f, ph - sigmas * np.degrees(phase_std), ph + sigmas * np.degrees(phase_std), color="r",
                        alpha=0.25)
-    ax[0].semilogx(f, mag, "r-", label=f"model, ZOH-sampled, delay {fit.delay.samples} samples")
-    ax[1].semilogx(f, ph, "r-")
+    ax[0].semilogx(f, mag, "r-", zorder=3, label=f"model, ZOH-sampled, delay {fit.delay.samples} samples")
+    ax[1].semilogx(f, ph, "r-", zorder=3)
     hc = model_response(fit, f)
     ax[0].semilogx(f, 20 * np.log10(np.abs(hc)), "m--", lw=0.8, label="model, continuous")
     ax[1].semilogx(f, np.degrees(np.unwrap(np.angle(hc))), "m--", lw=0.8)
@@ -276,9 +276,9 @@ def plot_bode(ident: ValveIdentification, path: Path, *, eq12: bool = False, min
     h1_phase = np.degrees(np.angle(h1.response))
     ref = np.interp(h1.frequency_hz, f, ph)
     h1_phase = h1_phase + 360.0 * np.round((ref - h1_phase) / 360.0)       # on the model's branch
-    ax[0].semilogx(h1.frequency_hz[good], 20 * np.log10(np.abs(h1.response[good])), "b.", ms=3,
+    ax[0].semilogx(h1.frequency_hz[good], 20 * np.log10(np.abs(h1.response[good])), "b.", ms=1.5,
                    label=f"H1 from data (coherence >= {min_coherence:g})")
-    ax[1].semilogx(h1.frequency_hz[good], h1_phase[good], "b.", ms=3)
+    ax[1].semilogx(h1.frequency_hz[good], h1_phase[good], "b.", ms=1.5)
     lo, hi = ident.band_hz
     for a in ax:
         a.axvspan(lo, hi, color="g", alpha=0.05, zorder=0)
