@@ -32,13 +32,12 @@ from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCou
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
-from rclpy._rclpy_pybind11 import RCLError
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 
 from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS
 from hb_plant.io_link import UdpEndpoint
-from hb_plant.target_session import Sample, TargetSession
+from hb_plant.target_session import REJECT_WARN_HOLD_NS, Sample, TargetSession
 from hb_plant.timing import CycleTimer
 
 SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
@@ -49,7 +48,7 @@ class HardwarePlant(LifecycleNode):
         super().__init__("hardware_plant")
         self.p = declare_parameters(self, HARDWARE_PLANT_PARAMETERS)
         self.session = TargetSession(self.p)        # refuses inconsistent parameters at start-up
-        self.period_ns = round(self.p["control_period"] * 1e9)
+        self.period_ns = round(self.p.control_period * 1e9)
         self.dropped = DropCounter()
         self.timing = CycleTimer(self.period_ns)
         self.fault = ""
@@ -61,6 +60,7 @@ class HardwarePlant(LifecycleNode):
         self._stop = threading.Event()
         self._send_lock = threading.Lock()
         self._deactivate_requested = False
+        self._lifecycle_state = "unconfigured"
         self.pub_state = self.create_publisher(ShaftState, topics.STATE, qos.RIG_DATA)
         self.pub_pressure = self.create_publisher(RecessPressure, topics.RECESS_PRESSURE, qos.RIG_DATA)
         self.pub_load = self.create_publisher(BearingLoad, topics.LOAD, qos.RIG_DATA)
@@ -68,38 +68,43 @@ class HardwarePlant(LifecycleNode):
                                                     qos.RIG_DATA)
         self.create_timer(0.005, self.act_on_link_loss, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.diagnostics = DiagnosticsPublisher(self, self.report)
-        self.get_logger().info(f"hardware_plant: target {self.p['target_address']}:{self.p['target_port']}, "
-                               f"listening on {self.p['local_address']}:{self.p['local_port']}; "
+        self.get_logger().info(f"hardware_plant: target {self.p.target_address}:{self.p.target_port}, "
+                               f"listening on {self.p.local_address}:{self.p.local_port}; "
                                f"unconfigured, outputs not driven")
 
     @property
     def lifecycle_state(self) -> str:
-        return self._state_machine.current_state[1]
+        """The primary lifecycle state, as the node's own transitions left it (public API only)."""
+        return self._lifecycle_state
+
+    def _entered(self, state: str) -> TransitionCallbackReturn:
+        self._lifecycle_state = state
+        return SUCCESS
 
     # -- lifecycle ----------------------------------------------------------------
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         try:
-            self.endpoint = UdpEndpoint((self.p["local_address"], self.p["local_port"]),
-                                        (self.p["target_address"], self.p["target_port"]))
+            self.endpoint = UdpEndpoint((self.p.local_address, self.p.local_port),
+                                        (self.p.target_address, self.p.target_port))
         except OSError as err:
-            self.get_logger().error(f"cannot open UDP {self.p['local_address']}:{self.p['local_port']}: {err}")
+            self.get_logger().error(f"cannot open UDP {self.p.local_address}:{self.p.local_port}: {err}")
             return FAILURE
         self.session = TargetSession(self.p)
         self._stop.clear()
         self._io = threading.Thread(target=self.io_loop, name="target_io", daemon=True)
         self._io.start()
         self.get_logger().info("configured: link open, sensors published, outputs safe")
-        return SUCCESS
+        return self._entered("inactive")
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
         if not self.session.link.up(time.monotonic_ns()):
             self.get_logger().error("activate refused: no datagram from the target within link_timeout")
             return FAILURE
-        self.session.gate.arm()
+        self.session.arm()
         self.fault = ""
         self._deactivate_requested = False
         self.get_logger().info("active: forwarding valve commands")
-        return SUCCESS
+        return self._entered("active")
 
     def send_command(self, now_ns: int, stamp_ns: int | None = None, only_if_safe: bool = False) -> None:
         """Build and send the next command datagram (one at a time: sequence numbers leave in order)."""
@@ -119,7 +124,7 @@ class HardwarePlant(LifecycleNode):
     def on_deactivate(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._go_safe()
         self.get_logger().info("inactive: outputs safe")
-        return SUCCESS
+        return self._entered("inactive")
 
     def _close(self) -> None:
         self._go_safe()
@@ -133,15 +138,15 @@ class HardwarePlant(LifecycleNode):
 
     def on_cleanup(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._close()
-        return SUCCESS
+        return self._entered("unconfigured")
 
     def on_shutdown(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._close()
-        return SUCCESS
+        return self._entered("finalized")
 
     def on_error(self, state: LifecycleState) -> TransitionCallbackReturn:
         self._close()
-        return SUCCESS
+        return self._entered("unconfigured")
 
     def destroy_node(self) -> None:
         self._close()
@@ -158,19 +163,19 @@ class HardwarePlant(LifecycleNode):
             self.dropped.drop(why)
         else:
             self.timing.answered(stamp_ns)
-        self.session.gate.command(v, now)
-        if v is None or self.session.gate.armed:
+        taken = self.session.command(v, stamp_ns, now)
+        if taken and self.session.gate.armed:
             self.send_command(now, stamp_ns)
 
     # -- the I/O thread -----------------------------------------------------------------
-    def publish_sample(self, s: Sample) -> None:
+    def publish_sample(self, s: Sample, received_ns: int) -> None:
         stamp_ns = self.get_clock().now().nanoseconds
         self.timing.published(stamp_ns)
-        self.session.note_published(stamp_ns, s.sequence)
-        if self.p["load_cell"]:
+        self.session.note_published(stamp_ns, s.sequence, received_ns)
+        if self.p.load_cell:
             self.pub_load.publish(messages.load_msg(stamp_ns, s.load))
         self.pub_pressure.publish(messages.pressure_msg(stamp_ns, s.pressure))
-        self.pub_state.publish(messages.state_msg(stamp_ns, s.state, with_velocity=self.p["publish_velocity"]))
+        self.pub_state.publish(messages.state_msg(stamp_ns, s.state, with_velocity=self.p.publish_velocity))
 
     def io_loop(self) -> None:
         """Receive, publish the newest sample, keep safe outputs fed; on silence send safe datagrams once per period.
@@ -195,8 +200,8 @@ class HardwarePlant(LifecycleNode):
                 got = endpoint.receive(0.0)
             if newest is not None:
                 try:
-                    self.publish_sample(newest)
-                except RCLError:
+                    self.publish_sample(newest, now)
+                except RuntimeError:            # rclpy's RCLError
                     if self.context.ok():
                         raise
                     return          # Ctrl-C invalidated the context
@@ -205,7 +210,7 @@ class HardwarePlant(LifecycleNode):
             lost = session.check_link(now)
             if lost and session.gate.armed:
                 session.gate.disarm()
-                self.fault = f"link lost: no datagram for {self.p['link_timeout']:g} s"
+                self.fault = f"link lost: no datagram for {self.p.link_timeout:g} s"
                 self._deactivate_requested = True
             if not session.link.up(now) and (lost or now - last_send >= self.period_ns):
                 self.send_command(now)
@@ -241,6 +246,7 @@ class HardwarePlant(LifecycleNode):
             **{f"rejected_{k.replace(' ', '_')}": n for k, n in f.rejected.items()},
             "last_reject_reason": f.last_reason or "-", "link_losses": s.link_losses,
             "armed": s.gate.armed, "safe_reason": s.safe_reason or "-", "clamped_commands": s.gate.clamped,
+            **{f"commands_refused_{k}": n for k, n in s.refused.items()},
             "fault": self.fault or "-", "commands_heard": self.commands_heard, **self.dropped.values("voltage"),
             # only the latency part: the host runs no cycle of its own, the target sets the pace
             **{k: v for k, v in self.timing.summary().items() if k.startswith("latency") or k == "answered"}}
@@ -253,7 +259,8 @@ class HardwarePlant(LifecycleNode):
             return level, "link down: no datagram from the target, safe voltages", values
         if state == "active" and s.safe_reason in ("stale command", "invalid command"):
             return ERROR, f"{s.safe_reason}: safe voltages", values
-        level = WARN if (f.rejected_total or self.dropped.total) else OK
+        recent_reject = s.last_reject_ns is not None and now - s.last_reject_ns < REJECT_WARN_HOLD_NS
+        level = WARN if (recent_reject or self.dropped.total) else OK
         if state == "active":
             return level, "active: forwarding valve commands", values
         return level, f"{state}: sensors published, outputs safe", values
