@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any, Iterator, Mapping, Sequence
 
-from hb_model.bearing import SUPPLY_PRESSURE
+from hb_model.bearing import PAPER_FILM, SUPPLY_PRESSURE
 from hb_model.errors import ParameterError
 from hb_model.valve import PAPER_DENOMINATOR, PAPER_NUMERATOR_BAR_PER_V
 
@@ -165,6 +165,18 @@ VOLTAGE_LIMIT_PARAMETERS = (
               low=-100.0, high=100.0),
 )
 """The valves' input range: the valve driver clamps to it, the hardware plant's output gate enforces it."""
+
+FILM_PARAMETERS = (
+    ParamSpec("film_stiffness", [PAPER_FILM.K_xx, PAPER_FILM.K_xy, PAPER_FILM.K_yx, PAPER_FILM.K_yy],
+              "oil-film stiffness [K_xx, K_xy, K_yx, K_yy] (Eq. 1): the simulated rig's in sim_plant, the design "
+              "model's in sfc_controller and design_tool (default: the film derived from the paper's open-loop "
+              "poles, hb_model.bearing.PAPER_FILM)", "N/m", low=-1.0e12, high=1.0e12, length=4),
+    ParamSpec("film_damping", [PAPER_FILM.C_xx, PAPER_FILM.C_xy, PAPER_FILM.C_yx, PAPER_FILM.C_yy],
+              "oil-film damping [C_xx, C_xy, C_yx, C_yy] (Eq. 1), as film_stiffness", "N s/m",
+              low=-1.0e12, high=1.0e12, length=4),
+)
+"""The bearing's film (one home: ``hb_model.bearing.FilmCoefficients``); an identified film given under
+``/**`` reaches the plant and the controller's design model alike."""
 
 
 def markdown_table(specs: Sequence[ParamSpec]) -> str:

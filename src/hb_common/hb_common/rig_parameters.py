@@ -1,4 +1,4 @@
-"""What the shared rig parameters describe: the valve model, the voltage range, the safe voltage.
+"""What the shared rig parameters describe: the valve model, the film, the voltage range, the safe voltage.
 
 One home for building these from parameter values (no ROS import): the plant, the
 controller, the valve driver and the hardware plant all read the same rows of
@@ -9,12 +9,41 @@ their own errors; this layer names the parameter.
 from __future__ import annotations
 
 from contextlib import contextmanager
-from typing import Any, Iterator, Mapping
+from typing import Any, Iterable, Iterator, Mapping
 
+from hb_model.bearing import BearingParameters, FilmCoefficients, bearing_model
 from hb_model.errors import ParameterError
 from hb_model.valve import ValveModel, VoltageRange
 
-__all__ = ["parameter_names", "safe_voltage", "valve_from_parameters", "voltage_range_from_parameters"]
+__all__ = ["bearing_from_parameters", "film_from_parameters", "film_summary", "format_poles", "parameter_names",
+           "safe_voltage", "valve_from_parameters", "voltage_range_from_parameters"]
+
+
+def format_poles(poles: Iterable[complex]) -> str:
+    """Poles (rad/s) as a reader wants them in a log line: "-3443.500, -144.700, -2.100, 0.300"."""
+    return ", ".join(f"{p.real:.3f}" + (f"{p.imag:+.3f}j" if p.imag else "") for p in poles)
+
+
+def film_summary(p: Mapping[str, Any]) -> str:
+    """The film of the parameters and the open-loop poles it gives the bearing, for a start-up log line."""
+    film = film_from_parameters(p)
+    poles = bearing_model(bearing_from_parameters(p)).open_loop_poles
+    return (f"film K = {film.stiffness.ravel().tolist()} N/m, C = {film.damping.ravel().tolist()} N s/m; "
+            f"open-loop poles (rad/s) {format_poles(poles)}")
+
+
+def film_from_parameters(p: Mapping[str, Any]) -> FilmCoefficients:
+    """The film of ``film_stiffness`` / ``film_damping`` (``FILM_PARAMETERS``).
+
+    Raises:
+        ParameterError: naming ``film_stiffness`` or ``film_damping``.
+    """
+    return FilmCoefficients.of(p["film_stiffness"], p["film_damping"])
+
+
+def bearing_from_parameters(p: Mapping[str, Any]) -> BearingParameters:
+    """Table 1 with ``supply_pressure`` and the film of ``film_stiffness`` / ``film_damping``."""
+    return BearingParameters(supply_pressure=p["supply_pressure"], film=film_from_parameters(p))
 
 
 def valve_from_parameters(p: Mapping[str, Any]) -> ValveModel:

@@ -6,9 +6,9 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
-from hb_common.param_spec import SHARED_PARAMETERS, ParamSpec
-from hb_common.rig_parameters import valve_from_parameters
-from hb_model.bearing import BearingParameters, bearing_model
+from hb_common.param_spec import FILM_PARAMETERS, SHARED_PARAMETERS, ParamSpec
+from hb_common.rig_parameters import bearing_from_parameters, valve_from_parameters
+from hb_model.bearing import bearing_model
 from numpy.typing import NDArray
 
 from hb_controller.control_law import StateFeedbackController
@@ -27,7 +27,7 @@ from hb_controller.estimator import STATE_SOURCES, NoiseSpec, kalman_gain
 
 _LQR, _NOISE = LqrWeights(), NoiseSpec()
 
-CONTROLLER_PARAMETERS = SHARED_PARAMETERS + (
+CONTROLLER_PARAMETERS = SHARED_PARAMETERS + FILM_PARAMETERS + (
     ParamSpec("design_method", "pole_placement", "how the gain is designed (discrete, at control_period)",
               choices=DESIGN_METHODS, read_only=False),
     ParamSpec("design_model", "bearing",
@@ -83,7 +83,7 @@ def design_from_parameters(p: Mapping[str, Any]) -> ControllerDesign:
     Raises:
         ParameterError: a request the design refuses; the message names the parameter.
     """
-    bearing = bearing_model(BearingParameters(supply_pressure=p["supply_pressure"]))
+    bearing = bearing_model(bearing_from_parameters(p))
     valve = valve_from_parameters(p)
     model = design_model(p["design_model"], bearing, valve, p["control_period"])
     spec = DesignSpec(method=p["design_method"], poles=tuple(p["poles"]),

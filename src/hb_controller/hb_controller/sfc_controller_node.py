@@ -16,6 +16,7 @@ from hb_common.node_main import run_node
 from hb_common.param_spec import ParamSnapshot
 from hb_common.params import declare_parameters
 from hb_common.replies import ReplyCache, Verdict
+from hb_common.rig_parameters import film_summary, format_poles
 from hb_model.errors import ParameterError
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState
 from numpy.typing import NDArray
@@ -50,8 +51,8 @@ class SfcController(Node):
     def log_design(self) -> None:
         poles = self.law.gains.closed_loop_poles_continuous
         self.get_logger().info(f"sfc_controller: {self.p.design_method} on '{self.p.design_model}', state "
-                               f"{self.p.state_source}; closed-loop poles (rad/s) "
-                               + ", ".join(f"{p.real:.3f}" + (f"{p.imag:+.3f}j" if p.imag else "") for p in poles))
+                               f"{self.p.state_source}; closed-loop poles (rad/s) {format_poles(poles)}; "
+                               f"design model's {film_summary(self.p)}")
 
     def check_design(self, candidate: ParamSnapshot, changed: dict[str, Any]) -> str | None:
         """On-set: can the design the changed parameters ask for be made? (A refusal keeps the running gain.)"""

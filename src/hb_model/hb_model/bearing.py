@@ -45,6 +45,29 @@ class FilmCoefficients:
     C_yx: float
     C_yy: float
 
+    def __post_init__(self) -> None:
+        if not np.all(np.isfinite(self.stiffness)):
+            raise ParameterError("film_stiffness", self.stiffness.ravel().tolist(), "finite values")
+        if not np.all(np.isfinite(self.damping)):
+            raise ParameterError("film_damping", self.damping.ravel().tolist(), "finite values")
+
+    @classmethod
+    def of(cls, stiffness: object, damping: object) -> FilmCoefficients:
+        """From [K_xx, K_xy, K_yx, K_yy] (N/m) and [C_xx, C_xy, C_yx, C_yy] (N s/m), or 2x2 matrices.
+
+        Raises:
+            ParameterError: naming ``film_stiffness`` / ``film_damping``: not 4 finite values.
+        """
+        k, c = np.ravel(np.asarray(stiffness, float)), np.ravel(np.asarray(damping, float))
+        for name, v in (("film_stiffness", k), ("film_damping", c)):
+            if v.size != 4:
+                raise ParameterError(name, v.tolist(), "4 values [xx, xy, yx, yy]")
+        return cls(*map(float, k), *map(float, c))
+
+    def as_lists(self) -> dict[str, list[float]]:
+        """The rig's parameters ``film_stiffness`` and ``film_damping``."""
+        return {"film_stiffness": self.stiffness.ravel().tolist(), "film_damping": self.damping.ravel().tolist()}
+
     @property
     def stiffness(self) -> NDArray[np.float64]:
         """2x2 stiffness matrix [[K_xx, K_xy], [K_yx, K_yy]] (N/m)."""

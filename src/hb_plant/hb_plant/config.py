@@ -10,9 +10,8 @@ from __future__ import annotations
 
 from typing import Any, Callable, Mapping
 
-from hb_common.param_spec import SHARED_PARAMETERS, ParamSpec
-from hb_common.rig_parameters import parameter_names, valve_from_parameters
-from hb_model.bearing import BearingParameters
+from hb_common.param_spec import FILM_PARAMETERS, SHARED_PARAMETERS, ParamSpec
+from hb_common.rig_parameters import bearing_from_parameters, parameter_names, valve_from_parameters
 from hb_model.load_profiles import LOAD_PROFILES, LoadProfile, LoadSettings, StepLoad, make_load_profile
 from hb_model.units import deg_to_rad, rpm_to_rad_per_s
 
@@ -21,7 +20,7 @@ from hb_plant.simulator import BearingSimulator, SensorNoise
 TIMING_MODES = ("lockstep", "realtime")
 _STEP = StepLoad()
 
-PLANT_PARAMETERS = SHARED_PARAMETERS + (
+PLANT_PARAMETERS = SHARED_PARAMETERS + FILM_PARAMETERS + (
     ParamSpec("timing_mode", "lockstep",
               "lockstep: own /clock and advance step k only when the voltage for step k has arrived; "
               "realtime: integrate on a steady 1/T loop holding the latest voltages", choices=TIMING_MODES),
@@ -69,7 +68,7 @@ def simulator_from_parameters(p: Mapping[str, Any],
     Raises:
         ParameterError: a value the model refuses (e.g. a bias outside [0, P_s]).
     """
-    bearing = BearingParameters(supply_pressure=p["supply_pressure"])
+    bearing = bearing_from_parameters(p)
     valve = valve_from_parameters(p)
     with parameter_names(p, {"speed": "shaft_speed_rpm"}):     # the core works in rad/s
         load = make_load_profile(p["load_profile"], LoadSettings(

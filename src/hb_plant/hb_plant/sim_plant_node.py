@@ -15,6 +15,7 @@ from hb_common import messages, qos, topics
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
+from hb_common.rig_parameters import film_summary
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -65,7 +66,7 @@ class SimPlant(Node):
         self.diagnostics = DiagnosticsPublisher(self, self.report)
         self.get_logger().info(f"sim_plant: {self.p.timing_mode} at {1.0 / self.p.control_period:g} Hz, "
                                f"load '{self.p.load_profile}', "
-                               f"{self.n_steps or 'unbounded'} steps")
+                               f"{self.n_steps or 'unbounded'} steps; {film_summary(self.p)}")
 
     # -- publishing ---------------------------------------------------------------
     def publish_measurement(self, m: Measurement, stamp_ns: int) -> None:
