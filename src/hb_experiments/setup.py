@@ -22,6 +22,7 @@ setup(
         'console_scripts': [
             'step_load_experiment = hb_experiments.step_load:main',
             'valve_identification_experiment = hb_experiments.valve_experiment:main',
+            'film_identification_experiment = hb_experiments.film_experiment:main',
             'controller_replay = hb_experiments.controller_replay:main',
             'dds_cross_check = hb_experiments.cross_check:main',
             'bag_report = hb_experiments.bag_report:main',

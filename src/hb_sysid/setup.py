@@ -22,6 +22,7 @@ setup(
         'console_scripts': [
             'valve_excitation = hb_sysid.excitation_node:main',
             'identify_valve = hb_sysid.identify_valve_cli:main',
+            'identify_film = hb_sysid.identify_film_cli:main',
         ],
     },
 )

@@ -167,11 +167,11 @@ VOLTAGE_LIMIT_PARAMETERS = (
 """The valves' input range: the valve driver clamps to it, the hardware plant's output gate enforces it."""
 
 FILM_PARAMETERS = (
-    ParamSpec("film_stiffness", [PAPER_FILM.K_xx, PAPER_FILM.K_xy, PAPER_FILM.K_yx, PAPER_FILM.K_yy],
+    ParamSpec("film_stiffness", (PAPER_FILM.K_xx, PAPER_FILM.K_xy, PAPER_FILM.K_yx, PAPER_FILM.K_yy),
               "oil-film stiffness [K_xx, K_xy, K_yx, K_yy] (Eq. 1): the simulated rig's in sim_plant, the design "
               "model's in sfc_controller and design_tool (default: the film derived from the paper's open-loop "
               "poles, hb_model.bearing.PAPER_FILM)", "N/m", low=-1.0e12, high=1.0e12, length=4),
-    ParamSpec("film_damping", [PAPER_FILM.C_xx, PAPER_FILM.C_xy, PAPER_FILM.C_yx, PAPER_FILM.C_yy],
+    ParamSpec("film_damping", (PAPER_FILM.C_xx, PAPER_FILM.C_xy, PAPER_FILM.C_yx, PAPER_FILM.C_yy),
               "oil-film damping [C_xx, C_xy, C_yx, C_yy] (Eq. 1), as film_stiffness", "N s/m",
               low=-1.0e12, high=1.0e12, length=4),
 )

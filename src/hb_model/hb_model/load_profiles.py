@@ -137,8 +137,41 @@ class RampLoad(StepLoad):
         return self.magnitude * ramp, self.angle
 
 
+@dataclass(frozen=True)
+class PrbsLoad:
+    """A force whose x and y components are two independent maximum-length PRBS of +-``magnitude``.
+
+    One bit per 1 / ``frequency`` s from ``start`` for ``duration``; the y sequence is the
+    x one shifted by half its period, so the two are uncorrelated. The excitation that
+    makes the film identifiable from a closed-loop record (``hb_sysid.film_fit``).
+    """
+
+    magnitude: float = 100.0
+    start: float = 0.0
+    duration: float = math.inf
+    frequency: float = 200.0
+    order: int = 12
+
+    def __post_init__(self) -> None:
+        require_range("load_magnitude", self.magnitude, 0.0, math.inf, high_open=True)
+        require_range("load_frequency", self.frequency, 0.0, math.inf, low_open=True, high_open=True)
+        import numpy as np
+        from scipy.signal import max_len_seq
+        bits = 2.0 * max_len_seq(self.order)[0].astype(float) - 1.0
+        object.__setattr__(self, "_bits", (bits, np.roll(bits, bits.size // 2)))
+
+    def at(self, t: float) -> tuple[float, float]:
+        if not self.start <= t < self.start + self.duration:
+            return 0.0, 0.0
+        bx, by = self._bits      # type: ignore[attr-defined]
+        k = int(math.floor((t - self.start) * self.frequency + 1e-9)) % bx.size
+        wx, wy = self.magnitude * bx[k], self.magnitude * by[k]
+        return math.hypot(wx, wy), math.atan2(wy, wx)
+
+
 LOAD_PROFILES: dict[str, type] = {"none": NoLoad, "step": StepLoad, "rotating": RotatingLoad,
-                                  "milling": MillingLoad, "unbalance": UnbalanceLoad, "ramp": RampLoad}
+                                  "milling": MillingLoad, "unbalance": UnbalanceLoad, "ramp": RampLoad,
+                                  "prbs": PrbsLoad}
 
 
 @dataclass(frozen=True)
@@ -154,7 +187,7 @@ class LoadSettings:
     duration: float = 0.5
     """s"""
     frequency: float = 10.0
-    """rotation ('rotating') or tooth-passing ('milling') frequency (Hz)"""
+    """rotation ('rotating') or tooth-passing ('milling') frequency, bit rate ('prbs') (Hz)"""
     duty_cycle: float = 0.3
     """fraction of a tooth period the tooth cuts ('milling')"""
     mass_eccentricity: float = 1.0e-3
@@ -173,6 +206,8 @@ def make_load_profile(name: str, s: LoadSettings) -> LoadProfile:
     """
     if name == "none":
         return NoLoad()
+    if name == "prbs":
+        return PrbsLoad(magnitude=s.magnitude, start=s.start, duration=s.duration, frequency=s.frequency)
     if name == "step":
         return StepLoad(magnitude=s.magnitude, angle=s.angle, start=s.start, duration=s.duration)
     if name == "rotating":
