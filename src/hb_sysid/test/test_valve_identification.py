@@ -174,3 +174,15 @@ def test_identify_valve_command_writes_the_yaml_only_for_an_accepted_model(tmp_p
     forced = _cli(tmp_path / "bag", "--out", tmp_path / "forced", "--delay", "0", "--accept", "--eq12")
     assert forced.returncode == 0 and (tmp_path / "forced" / "identified_valve.yaml").is_file()
     assert "relative_error_vs_eq12" in json.loads((tmp_path / "forced" / "identification.json").read_text())
+
+
+def test_figure11s_zoom_window_shows_about_40_transitions_of_any_signal():
+    from hb_sysid.valve_report import zoom_window
+    for ex, seconds in ((PrbsExcitation(3.0, 1.0, 0.002, 12), 20.0), (SineExcitation(3.0, 1.0, 0.25), 20.0)):
+        u = np.array([ex.at(k * T) for k in range(round(seconds / T))])
+        data = _data(u, u)
+        begin, end = zoom_window(data)
+        crossings = np.count_nonzero(np.diff(np.sign(u[begin:end] - u.mean())))
+        assert end - begin == u.size or 30 <= crossings <= 50, (end - begin, crossings)
+    prbs = np.array([PrbsExcitation(3.0, 1.0, 0.002, 12).at(k * T) for k in range(20000)])
+    assert zoom_window(_data(prbs, prbs))[1] < 500          # 60 s of PRBS zoomed to a fraction of a second
