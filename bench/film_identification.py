@@ -57,7 +57,7 @@ def main() -> None:
     print(f"{args.seconds:g} s at 1 kHz ({data.t.size} samples; {ident.estimation_samples} estimate): fit time "
           f"{elapsed:.3f} s wall, {cpu:.3f} s CPU, load average {load_before:.2f}")
     print(f"{'':6s} {'truth':>12s} {'identified':>12s} {'std':>9s} {'error %':>8s} {'error/std':>9s}")
-    for n, t, v, s in zip(NAMES, truth, fit.theta, fit.std):
+    for n, t, v, s in zip(NAMES, truth, fit.theta, fit.std, strict=True):
         print(f"{n:6s} {t:12.6g} {v:12.6g} {s:9.2g} {100 * (v - t) / t:8.3f} {(v - t) / s:9.2f}")
     poles, p_re, p_im = fit.open_loop_poles()
     print("open-loop poles, truth:     ", np.round(bearing_model(BearingParameters(film=TRUE)).open_loop_poles, 3))
@@ -85,7 +85,7 @@ def main() -> None:
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
         fig, ax = plt.subplots(figsize=(8, 4))
-        for (label, (t, ecc)), style in zip(runs.items(), ("k-", "r--", "b:")):
+        for (label, (t, ecc)), style in zip(runs.items(), ("k-", "r--", "b:"), strict=True):
             ax.plot(t, ecc * 1e6, style, label=label)
         ax.set_xlabel("time (s)")
         ax.set_ylabel("eccentricity (um)")

@@ -28,7 +28,7 @@ def test_a_bad_film_is_refused_naming_the_parameter_and_its_range():
         check_all(FILM_PARAMETERS, {"film_stiffness": [1.0, 2.0, 3.0]})
     with pytest.raises(ParameterError, match="film_damping"):
         check_all(FILM_PARAMETERS, {"film_damping": [1.0, 2.0, 3.0, 1e13]})
-    with pytest.raises(ParameterError, match="film_damping.*finite"):
+    with pytest.raises(ParameterError, match=r"film_damping.*finite"):
         FilmCoefficients.of(PAPER_FILM.stiffness, [1.0, float("nan"), 0.0, 1.0])
 
 

@@ -164,7 +164,7 @@ class PrbsLoad:
         if not self.start <= t < self.start + self.duration:
             return 0.0, 0.0
         bx, by = self._bits      # type: ignore[attr-defined]
-        k = int(math.floor((t - self.start) * self.frequency + 1e-9)) % bx.size
+        k = math.floor((t - self.start) * self.frequency + 1e-9) % bx.size
         wx, wy = self.magnitude * bx[k], self.magnitude * by[k]
         return math.hypot(wx, wy), math.atan2(wy, wx)
 

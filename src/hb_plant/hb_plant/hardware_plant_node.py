@@ -31,6 +31,7 @@ from hb_common import messages, qos, topics
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
+from hb_common.readiness import ReadinessService
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
@@ -68,6 +69,7 @@ class HardwarePlant(LifecycleNode):
                                                     qos.RIG_DATA)
         self.create_timer(0.005, self.act_on_link_loss, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.diagnostics = DiagnosticsPublisher(self, self.report)
+        self.readiness = ReadinessService(self, self.ready)
         self.get_logger().info(f"hardware_plant: target {self.p.target_address}:{self.p.target_port}, "
                                f"listening on {self.p.local_address}:{self.p.local_port}; "
                                f"unconfigured, outputs not driven")
@@ -97,6 +99,10 @@ class HardwarePlant(LifecycleNode):
         return self._entered("inactive")
 
     def on_activate(self, state: LifecycleState) -> TransitionCallbackReturn:
+        if self.p.target_source_port == 0 and not self.p.allow_unpinned_target:
+            self.get_logger().error("activate refused: target_source_port is 0, so any process on the target's "
+                                    "address could drive the valves; pin it (or, unsafe, allow_unpinned_target)")
+            return FAILURE
         if not self.session.link.up(time.monotonic_ns()):
             self.get_logger().error("activate refused: no datagram from the target within link_timeout")
             return FAILURE
@@ -234,6 +240,14 @@ class HardwarePlant(LifecycleNode):
         return (self.sub_voltage.get_publisher_count() > 0 and self.pub_state.get_subscription_count() > 0
                 and self.commands_heard > 0)
 
+    def ready(self) -> tuple[bool, str]:
+        """~/ready: links matched and, when active, valve commands forwarded (not safe voltages)."""
+        if not self.links_matched():
+            return False, "waiting for the state subscriber and a valve command"
+        if self.lifecycle_state == "active" and self.session.safe_reason:
+            return False, f"active but holding safe voltages: {self.session.safe_reason}"
+        return True, f"{self.lifecycle_state}, links matched"
+
     def report(self) -> StatusReport:
         s = self.session
         now = time.monotonic_ns()
@@ -241,7 +255,8 @@ class HardwarePlant(LifecycleNode):
         state = self.lifecycle_state
         values: dict[str, object] = {
             "lifecycle_state": state, "link_up": s.link.up(now), "links_matched": self.links_matched(),
-            "samples": f.accepted, "samples_lost": f.lost,
+            "samples": f.accepted, "samples_lost": f.lost, "link_layout_version": self.p.link_layout_version,
+            "handshakes": f.handshakes,
             "samples_superseded": self.superseded, "datagrams_rejected": f.rejected_total,
             **{f"rejected_{k.replace(' ', '_')}": n for k, n in f.rejected.items()},
             "last_reject_reason": f.last_reason or "-", "link_losses": s.link_losses,

@@ -197,7 +197,7 @@ class FilmFit:
         coefficients: its standard error says how well the record determines it.
         """
         K_sym = (self.film.stiffness + self.film.stiffness.T) / 2.0
-        vals, vecs = np.linalg.eigh(K_sym)
+        _vals, vecs = np.linalg.eigh(K_sym)
         n = vecs[:, 0]
         g = np.outer(n, n).ravel()                      # d(n' K n)/dK_ij
         cov = np.array(self.covariance)
@@ -212,8 +212,8 @@ class FilmFit:
 
     def as_dict(self) -> dict[str, object]:
         poles, p_re, p_im = self.open_loop_poles()
-        return {"coefficients": {n: float(v) for n, v in zip(NAMES, self.theta)},
-                "standard_errors": {n: float(v) for n, v in zip(NAMES, self.std)},
+        return {"coefficients": {n: float(v) for n, v in zip(NAMES, self.theta, strict=True)},
+                "standard_errors": {n: float(v) for n, v in zip(NAMES, self.std, strict=True)},
                 "open_loop_poles_rad_per_s": [str(complex(p)) if p.imag else float(p.real) for p in poles],
                 "open_loop_poles_std_real": [float(v) for v in p_re],
                 "open_loop_poles_std_imag": [float(v) for v in p_im], "soft_axis": self.soft_axis(),

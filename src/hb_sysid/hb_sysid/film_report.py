@@ -56,7 +56,7 @@ def identify_film(data: FilmData, *, valve: ValveModel = ValveModel(),
     """Fit on the first part of the record, validate on the rest."""
     if not 0.0 < validation_fraction <= 0.9:
         raise IdentificationError(f"validation fraction must be in (0, 0.9], got {validation_fraction}")
-    cut = int(round(data.t.size * (1.0 - validation_fraction)))
+    cut = round(data.t.size * (1.0 - validation_fraction))
     fit = fit_film(data.part(0, cut), bearing=bearing, valve=valve if data.voltage is not None else None, lags=lags)
     val = validation_fit(fit, data.part(cut, data.t.size), valve if data.voltage is not None else None)
     return FilmIdentification(fit, val, f"the last {100 * validation_fraction:g} % of the record", cut)
@@ -68,7 +68,7 @@ def film_metrics(ident: FilmIdentification, truth: FilmCoefficients | None = Non
         "fit_percent_y_row": ident.validation_fit[1]}, "estimation_samples": ident.estimation_samples}
     if truth is not None:
         t = np.concatenate([truth.stiffness.ravel(), truth.damping.ravel()])
-        m["relative_error_vs_truth"] = {n: float(v) for n, v in zip(NAMES, (ident.fit.theta - t) / t)}
+        m["relative_error_vs_truth"] = {n: float(v) for n, v in zip(NAMES, (ident.fit.theta - t) / t, strict=True)}
     return m
 
 

@@ -42,11 +42,11 @@ def describe(ident: FilmIdentification) -> str:
     fit = ident.fit
     lines = ["film coefficients (K: N/m, C: N s/m):"]
     lines += [f"  {n} = {v:.6g} +- {s:.2g} ({abs(s / v) * 100 if v else float('inf'):.2f} %)"
-              for n, v, s in zip(NAMES, fit.theta, fit.std)]
+              for n, v, s in zip(NAMES, fit.theta, fit.std, strict=True)]
     poles, p_re, p_im = fit.open_loop_poles()
     lines.append("open-loop poles (rad/s): " + ", ".join(
         f"({p.real:.5g} +- {sr:.2g}){p.imag:+.5g}j (+- {si:.2g})" if p.imag else f"{p.real:.5g} +- {sr:.2g}"
-        for p, sr, si in zip(poles, p_re, p_im)))
+        for p, sr, si in zip(poles, p_re, p_im, strict=True)))
     soft = fit.soft_axis()
     lines.append(f"soft principal axis at {soft['angle_deg']:.2f} deg: stiffness {soft['stiffness_N_per_m']:.4g} +- "
                  f"{soft['stiffness_std']:.2g} N/m, damping {soft['damping_N_s_per_m']:.4g} +- "

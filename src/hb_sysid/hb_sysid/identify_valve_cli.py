@@ -96,7 +96,7 @@ def _roots(values: np.ndarray, re_std: np.ndarray, im_std: np.ndarray) -> str:
     if values.size == 0:
         return "none"
     parts = []
-    for v, sr, si in zip(values, re_std, im_std):
+    for v, sr, si in zip(values, re_std, im_std, strict=True):
         if abs(v.imag) > 0:
             parts.append(f"({v.real:.6g} +- {sr:.2g}) + ({v.imag:.6g} +- {si:.2g})j")
         else:
@@ -106,8 +106,8 @@ def _roots(values: np.ndarray, re_std: np.ndarray, im_std: np.ndarray) -> str:
 
 def describe(ident: ValveIdentification) -> str:
     fit = ident.fit
-    num = " ".join(f"{v:.6g} +- {s:.2g}" for v, s in zip(fit.numerator_bar_per_v, fit.numerator_std))
-    den = " ".join(f"{v:.6g} +- {s:.2g}" for v, s in zip(fit.denominator, fit.denominator_std))
+    num = " ".join(f"{v:.6g} +- {s:.2g}" for v, s in zip(fit.numerator_bar_per_v, fit.numerator_std, strict=True))
+    den = " ".join(f"{v:.6g} +- {s:.2g}" for v, s in zip(fit.denominator, fit.denominator_std, strict=True))
     d = fit.delay
     delay = (f"{d.samples} samples ({d.seconds * 1e3:.3g} ms) beyond the hold, given" if d.given else
              f"{d.samples} samples ({d.seconds * 1e3:.3g} ms) beyond the hold; 95 % confidence set "

@@ -311,11 +311,11 @@ class ValveFit:
 
     @property
     def poles(self) -> NDArray[np.complex128]:
-        return np.roots(self.denominator)
+        return np.roots(self.denominator).astype(complex)
 
     @property
     def zeros(self) -> NDArray[np.complex128]:
-        return np.roots(self.numerator_bar_per_v)
+        return np.roots(self.numerator_bar_per_v).astype(complex)
 
     @property
     def dc_gain_bar_per_v(self) -> float:

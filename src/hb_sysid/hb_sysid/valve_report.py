@@ -119,7 +119,7 @@ def split(data: ValveData, fraction: float) -> tuple[ValveData, ValveData, str]:
         raise IdentificationError(f"validation fraction must be in [0, 0.9], got {fraction}")
     if fraction == 0.0:
         return data, data, "the estimation data (no independent validation data)"
-    cut = int(round(data.t.size * (1.0 - fraction)))
+    cut = round(data.t.size * (1.0 - fraction))
     return (data.part(0, cut), data.part(cut, data.t.size),
             f"the last {100 * fraction:g} % of the record ({data.t[cut] - data.t[0]:.3g} s on)")
 

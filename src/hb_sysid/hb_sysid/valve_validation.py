@@ -121,7 +121,7 @@ def assess(fit: ValveFit, validation_fit: float, band: tuple[float, float],
         reasons.append(f"fit on the validation data {validation_fit:.1f} % is below {thresholds.min_fit:g} %")
     names = [f"b{fit.n_zeros - i}" for i in range(fit.n_zeros + 1)] + [f"a{fit.n_poles - i}"
                                                                         for i in range(1, fit.n_poles + 1)]
-    for name, value, rel in zip(names, fit.theta, fit.relative_std):
+    for name, value, rel in zip(names, fit.theta, fit.relative_std, strict=True):
         if not rel <= thresholds.max_relative_std:
             reasons.append(f"{name} = {value:.4g} is not determined by the data: relative standard error "
                            f"{rel:.2g} > {thresholds.max_relative_std:g}")

@@ -29,7 +29,7 @@ def _record(seconds: float, seed: int = 2, **overrides) -> FilmData:
 def test_the_true_film_has_an_unstable_pole_and_differs_from_the_default():
     poles = bearing_model(BearingParameters(film=TRUE)).open_loop_poles
     assert np.sum(poles.real > 0) == 1
-    assert TRUE.K_xy != TRUE.K_yx and TRUE != BearingParameters().film
+    assert TRUE.K_xy != TRUE.K_yx and BearingParameters().film != TRUE
     assert np.all(np.linalg.eigvalsh((TRUE.damping + TRUE.damping.T) / 2) > 0)
 
 
