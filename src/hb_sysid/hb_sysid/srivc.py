@@ -92,10 +92,10 @@ def srivc(u: NDArray[np.float64], y: NDArray[np.float64], period: float, n_poles
         if not np.all(np.isfinite(new)):
             raise np.linalg.LinAlgError("SRIVC diverged")
         den = _stabilised(np.concatenate([[1.0], new[:n]]))
-        new = new[:n + m + 1]
-        num = new[n:]
-        change = np.linalg.norm(new - theta) / max(np.linalg.norm(new), 1e-300)
-        theta = new
+        coefficients = np.asarray(new[:n + m + 1], dtype=float)
+        num = coefficients[n:]
+        change = float(np.linalg.norm(coefficients - theta)) / max(float(np.linalg.norm(coefficients)), 1e-300)
+        theta = coefficients
         if change < tolerance:
             break
     return num, den

@@ -158,7 +158,7 @@ def arx_loss(u: NDArray[np.float64], y: NDArray[np.float64], n: int, delay: int,
     phi = np.column_stack(rows)
     coef, *_ = np.linalg.lstsq(phi, y[k], rcond=None)
     e = y[k] - phi @ coef
-    return float(e @ e) / k.size, coef
+    return float(e @ e) / k.size, np.asarray(coef, dtype=float)
 
 
 def arx_delay(u: NDArray[np.float64], y: NDArray[np.float64], n: int, max_delay: int) -> tuple[int, list[float]]:
@@ -227,7 +227,7 @@ def _roots_with_std(coefficients: NDArray[np.float64], cov: NDArray[np.float64],
     the leading 1 when ``monic``), whose covariance is ``cov``.
     """
     c = np.asarray(coefficients, float)
-    roots = np.roots(c)
+    roots = np.roots(c).astype(complex)
     if roots.size == 0:
         return roots, np.zeros(0), np.zeros(0)
     dc = np.polyder(c)
@@ -327,7 +327,7 @@ class ValveFit:
         g = np.zeros(self.theta.size)
         g[m - 1] = 1.0 / self.denominator[-1]
         g[-1] = -self.numerator_bar_per_v[-1] / self.denominator[-1] ** 2
-        return float(np.sqrt(max(g @ self.cov @ g, 0.0)))
+        return float(np.sqrt(max(float(g @ self.cov @ g), 0.0)))
 
     def frequency_response(self, frequency_hz: NDArray[np.float64], sampled_model: bool = True,
                            ) -> tuple[NDArray[np.complex128], NDArray[np.float64], NDArray[np.float64]]:
@@ -524,7 +524,7 @@ def _covariance(u: NDArray[np.float64], y: NDArray[np.float64], period: float, n
     _, ad = sampled(num, den, period)
     q, _ = np.linalg.qr(free_responses(ad, n).T)
     Jp = J - q @ (q.T @ J)
-    return s2 * np.linalg.pinv(Jp.T @ Jp)
+    return np.asarray(s2 * np.linalg.pinv(Jp.T @ Jp), dtype=float)
 
 
 def _fit(u: NDArray[np.float64], y: NDArray[np.float64], period: float, n_poles: int, n_zeros: int,
