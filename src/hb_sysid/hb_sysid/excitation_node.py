@@ -42,7 +42,7 @@ EXCITATION_PARAMETERS = (
     ParamSpec("prbs_order", _PRBS.order, "PRBS register length n: the sequence repeats after 2^n - 1 bits",
               low=2, high=24),
     ParamSpec("start", 0.0, "time before which the offset is held", "s", low=0.0, high=1.0e6),
-    ParamSpec("valves", [1, 2, 3, 4], "valves (1..4) that get the signal", low=1, high=4),
+    ParamSpec("valves", (1, 2, 3, 4), "valves (1..4) that get the signal", low=1, high=4),
 )
 
 
