@@ -14,7 +14,7 @@ from pathlib import Path
 
 from hb_bag.recorder_node import RECORDER_PARAMETERS
 from hb_bag.replay_node import REPLAY_PARAMETERS
-from hb_common.param_spec import SHARED_PARAMETERS, markdown_table
+from hb_common.param_spec import REALTIME_PARAMETERS, SHARED_PARAMETERS, markdown_table
 from hb_controller.config import CONTROLLER_PARAMETERS
 from hb_plant.config import PLANT_PARAMETERS
 from hb_plant.hardware_config import CALIBRATION_PARAMETERS, HARDWARE_PLANT_PARAMETERS, RIG_EMULATOR_PARAMETERS
@@ -27,7 +27,9 @@ TABLES = {"sim_plant": PLANT_PARAMETERS, "sfc_controller": CONTROLLER_PARAMETERS
           "bag_replay": REPLAY_PARAMETERS, "valve_excitation": EXCITATION_PARAMETERS}
 """Every node's full parameter set (what it declares), by node name."""
 GROUPS = {"shared": (SHARED_PARAMETERS, "every rig node (set once under `/**` in `rig.yaml`)"),
-          "calibration": (CALIBRATION_PARAMETERS, "`hardware_plant` and `rig_emulator` (`hardware.yaml`)")}
+          "calibration": (CALIBRATION_PARAMETERS, "`hardware_plant` and `rig_emulator` (`hardware.yaml`)"),
+          "realtime": (REALTIME_PARAMETERS, "every rig node: scheduling of its real-time threads and the garbage "
+                                            "collector after start-up (`hb_common.realtime`, docs/realtime.md)")}
 DOC = Path(__file__).resolve().parent.parent / "docs" / "parameters.md"
 
 INTRO = """\

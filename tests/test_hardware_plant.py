@@ -14,6 +14,7 @@ back with mcap-ros2-support, shows the shaft re-centred as with the simulated pl
 
 from __future__ import annotations
 
+import os
 import socket
 import time
 from pathlib import Path
@@ -335,11 +336,16 @@ def test_step_load_is_recentred_through_the_hardware_plant_and_emulator(tmp_path
     target would see the loop run away. Paced, every sample is answered before the next
     step, and the run shows what the graph computes through the hardware path. The
     timeouts are widened past this machine's stalls (up to about 0.1 s seen), so that a
-    stall slows the run down instead of tripping a watchdog."""
+    stall slows the run down instead of tripping a watchdog, and so is the age at which the
+    controller and the driver drop an input as stale (in real time, 5 periods)."""
     files, _, _ = hardware_files(tmp_path, link_timeout=2.0, command_timeout=2.0)
     pace = tmp_path / "pace.yaml"
-    sections = {"rig_emulator": {"pacing": "answer", "command_timeout": 1.0}, "valve_driver": {"watchdog_timeout": 2.0},
-                **VELOCITY_SOURCES[velocity]}
+    # paced, a sample is worth answering however late: the stale limit goes past the stalls too
+    patient = {"max_sample_age_periods": 1000.0}
+    sections = {"rig_emulator": {"pacing": "answer", "command_timeout": 1.0},
+                "valve_driver": {"watchdog_timeout": 2.0, **patient}, "sfc_controller": dict(patient)}
+    for node, values in VELOCITY_SOURCES[velocity].items():
+        sections[node] = {**sections.get(node, {}), **values}
     pace.write_text(yaml.safe_dump({node: {"ros__parameters": values} for node, values in sections.items()}))
     with RigGraph(tmp_path / "run", [*files, pace], plant_parameters={"duration": DURATION},
                   timing_mode="realtime", plant="hardware", timeout=120.0) as graph:
@@ -377,6 +383,72 @@ def test_step_load_is_recentred_through_the_hardware_plant_and_emulator(tmp_path
     slope = np.diff(d[:, 0])
     moving = np.abs(slope) > 1e-10
     assert np.mean(np.sign(v[1:][moving, 0]) == np.sign(slope[moving])) > 0.9
+
+
+def _fifo_permitted() -> bool:
+    """Whether this process may give itself SCHED_FIFO (root, CAP_SYS_NICE or an rtprio limit)."""
+    try:
+        before = os.sched_getscheduler(0), os.sched_getparam(0)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+        os.sched_setscheduler(0, before[0], before[1])
+        return True
+    except OSError:
+        return False
+
+
+REAL_TIME_PREFIX = ["chrt", "-f", "50"] if _fifo_permitted() else []
+"""The deployment docs/realtime.md recommends: every thread of the host's process (and of the emulated
+target's) at SCHED_FIFO 50, so the shared machine's other jobs cannot hold the 1 kHz loop up. Where that
+is not permitted the run goes without (and may then miss periods; the nodes' own thread_priority fallback
+is tested in test_realtime.py)."""
+
+
+def test_step_load_is_held_against_the_free_running_target(tmp_path):
+    """The swap against a real target's timing: the emulator samples every millisecond whether
+    the host has answered or not (``pacing: realtime``, its default), and the host side runs
+    composed (hardware_plant, controller and valve driver in one rig_container process), both
+    under ``chrt -f 50`` where permitted (``REAL_TIME_PREFIX``): the recommended deployment. A
+    command acts from the sample after it arrives: one sample of delay, which the default design
+    (pole placement on the bearing, closed-loop spectral radius 0.974 with that delay) tolerates;
+    the LQR designs do not. Asserted: the shaft is held and re-centred, the target applied the
+    host's voltages throughout, and the recorder (another process) sees the composed nodes' topics.
+    No timing figure is asserted (bench/realtime_loop.py measures them)."""
+    files, _, _ = hardware_files(tmp_path)
+    with RigGraph(tmp_path / "run", files, plant_parameters={"duration": DURATION}, timing_mode="realtime",
+                  plant="hardware", composed=True, timeout=120.0, prefix=REAL_TIME_PREFIX) as graph:
+        assert [p.name for p in graph.processes] == ["rig_emulator", "rig_container"]
+        graph.start()
+        result = graph.wait_complete(round(DURATION * 1e3))
+        monitor = graph.monitor
+        target = dict(monitor.status["/rig_emulator"])
+        host = dict(monitor.status["/hardware_plant"])
+    print(f"free-running swap: target {target}; host {host}")
+    assert target["pacing"] == "realtime"
+    msgs = read_bag(result.bag)
+    state, load = msgs["/bearing/state"], msgs["/bearing/load"]
+    assert len(state) > 1000 and len(load) > 1000 and len(msgs["/bearing/recess_pressure"]) > 1000
+
+    def ns(m) -> int:
+        return m.header.stamp.sec * 10**9 + m.header.stamp.nanosec
+    # the 100 N step is in the bag; its window by stamps (the host publishes only the newest sample
+    # after a stall, and the recorder, at normal priority, may fall behind the real-time processes)
+    loaded = [ns(m) for m in load if m.magnitude > 50.0]
+    assert loaded and all(m.magnitude == 100.0 for m in load if m.magnitude > 50.0)
+    assert 0.3e9 < loaded[-1] - loaded[0] < 0.7e9
+    t = np.array([ns(m) for m in state])
+    d = np.array([list(m.displacement) for m in state])
+    ecc = np.hypot(d[:, 0], d[:, 1])
+    # the target applied the host's voltages throughout (a stall of this shared machine past the target's
+    # 20 ms watchdog gives a safe sample now and then: handled, not asserted against)
+    assert int(target["armed_commands"]) > 500 and int(host["link_losses"]) == 0
+    peak = ecc[(t >= loaded[0]) & (t <= loaded[-1])].max()
+    # the load moved the shaft and the loop held it. Bound: 1.5 um, not the paced test's 1 um: with one
+    # sample of delay the default design's in-process peak is already 0.46 um (0.131 without delay), and
+    # on this shared machine a late answer (two samples of delay) now and then raises it (0.47 to 0.81 um
+    # under chrt, once 1.08 um without). Delay-tolerant designs (issue 13) are to bring it back under 1 um.
+    assert 1e-8 < peak < 1.5e-6, peak
+    assert ecc[-100:].max() < 0.05e-6     # and re-centred it
+    print(f"free-running swap: peak eccentricity {peak * 1e6:.3f} um, {len(state)} samples")
 
 
 def test_activation_is_refused_with_an_unpinned_target(tmp_path):

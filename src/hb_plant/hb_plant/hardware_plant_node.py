@@ -32,6 +32,7 @@ from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCou
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
 from hb_common.readiness import ReadinessService
+from hb_common.realtime import NO_AFFINITY, apply_thread_settings, requested
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
@@ -66,7 +67,7 @@ class HardwarePlant(LifecycleNode):
         self.pub_pressure = self.create_publisher(RecessPressure, topics.RECESS_PRESSURE, qos.RIG_DATA)
         self.pub_load = self.create_publisher(BearingLoad, topics.LOAD, qos.RIG_DATA)
         self.sub_voltage = self.create_subscription(ValveVoltage, topics.VOLTAGE_COMMAND, self.on_voltage,
-                                                    qos.RIG_DATA)
+                                                    qos.CONTROL_INPUT)     # always real time: the newest
         self.create_timer(0.005, self.act_on_link_loss, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.diagnostics = DiagnosticsPublisher(self, self.report)
         self.readiness = ReadinessService(self, self.ready)
@@ -192,6 +193,9 @@ class HardwarePlant(LifecycleNode):
         """
         endpoint, session = self.endpoint, self.session
         assert endpoint is not None
+        priority, cpus = requested(self.p)
+        if priority or cpus != NO_AFFINITY:
+            self.diagnostics.thread_settings.append(apply_thread_settings("io", priority, cpus))
         last_send = 0
         timeout = self.period_ns / 1e9
         while not self._stop.is_set():
@@ -264,7 +268,8 @@ class HardwarePlant(LifecycleNode):
             **{f"commands_refused_{k}": n for k, n in s.refused.items()},
             "fault": self.fault or "-", "commands_heard": self.commands_heard, **self.dropped.values("voltage"),
             # only the latency part: the host runs no cycle of its own, the target sets the pace
-            **{k: v for k, v in self.timing.summary().items() if k.startswith("latency") or k == "answered"}}
+            **{k: v for k, v in self.timing.summary().items()
+               if k.startswith("latency") or k in ("answered", "late_answers")}}
         if self.fault:
             return ERROR, self.fault + "; safe voltages; activate again once the link is back", values
         if state == "unconfigured":
