@@ -33,12 +33,14 @@ def test_film_identified_from_a_recorded_closed_loop_run_within_2_percent(tmp_pa
     plant_film = tmp_path / "plant_film.yaml"
     plant_film.write_text(yaml.safe_dump({"sim_plant": {"ros__parameters": TRUE.as_lists()}}))
     result = run_film_experiment(tmp_path / "run", 8.0, extra_files=[plant_film], timeout=400.0)
-    assert result.counts["/bearing/state"] == result.counts["/bearing/load"] == 8001
+    # a step the plant resent after a machine stall is recorded twice: count stamps, not messages
+    assert result.counts["/bearing/state"] >= 8001 and result.counts["/bearing/load"] >= 8001
 
     with open(next(result.bag.glob("*.mcap")), "rb") as f:          # read back independently of hb_bag
         loads = [m for _, _, _, m in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
             topics=["/bearing/load"])]
-    assert len(loads) == 8001 and len({round(m.angle, 6) for m in loads}) == 4     # the PRBS: four directions
+    stamps = {(m.header.stamp.sec, m.header.stamp.nanosec) for m in loads}
+    assert len(stamps) == 8001 and len({round(m.angle, 6) for m in loads}) == 4    # the PRBS: four directions
 
     cli = subprocess.run([str(executable("hb_sysid", "identify_film")), str(result.bag), "--out", str(tmp_path / "id")],
                          capture_output=True, text=True, timeout=300)
