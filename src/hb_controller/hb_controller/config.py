@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Mapping
 
 import numpy as np
-from hb_common.param_spec import REALTIME_PARAMETERS, SHARED_PARAMETERS, STALE_PARAMETER, ParamSpec
-from hb_common.rig_parameters import valve_from_parameters
-from hb_model.bearing import BearingParameters, bearing_model
+from hb_common.param_spec import (FILM_PARAMETERS, REALTIME_PARAMETERS, SHARED_PARAMETERS, STALE_PARAMETER,
+                                  ParamSpec)
+from hb_common.rig_parameters import bearing_from_parameters, valve_from_parameters
+from hb_model.bearing import bearing_model
 from hb_model.uncertainty import DESIGN_FILMS, design_film
 from numpy.typing import NDArray
 
@@ -28,7 +29,10 @@ from hb_controller.estimator import STATE_SOURCES, NoiseSpec, kalman_gain
 
 _LQR, _NOISE = LqrWeights(), NoiseSpec()
 
-CONTROLLER_PARAMETERS = SHARED_PARAMETERS + (
+FILM_FROM_PARAMETERS = "parameters"
+"""design_film value: design on film_stiffness / film_damping (an identified film)."""
+
+CONTROLLER_PARAMETERS = SHARED_PARAMETERS + FILM_PARAMETERS + (
     ParamSpec("design_method", "lqr", "how the gain is designed (discrete, at control_period)",
               choices=DESIGN_METHODS, read_only=False),
     ParamSpec("design_model", "bearing",
@@ -40,9 +44,10 @@ CONTROLLER_PARAMETERS = SHARED_PARAMETERS + (
               "one it acts on (1: the real rig's, and the plants' default; 0: the idealised loop)", "samples",
               low=0, high=MAX_DELAY),
     ParamSpec("design_film", "isotropic_soft",
-              "film of the design model: paper (derived from the paper's poles, principal axes at 45 deg) or "
+              "film of the design model: paper (derived from the paper's poles, principal axes at 45 deg), "
               "isotropic_soft (the soft principal axis in every direction: a gain that does not depend on "
-              "where the real film's axes lie)", choices=DESIGN_FILMS),
+              "where the real film's axes lie) or parameters (film_stiffness / film_damping, e.g. an "
+              "identified film)", choices=(*DESIGN_FILMS, "parameters")),
     ParamSpec("state_source", "measured",
               "measured: the bearing state of /bearing/state (needs its velocity); estimated: a Kalman "
               "filter on the measured displacements only", choices=STATE_SOURCES),
@@ -94,8 +99,10 @@ def design_from_parameters(p: Mapping[str, Any]) -> ControllerDesign:
     Raises:
         ParameterError: a request the design refuses; the message names the parameter.
     """
-    bearing = bearing_model(BearingParameters(supply_pressure=p["supply_pressure"],
-                                              film=design_film(p["design_film"])))
+    table = bearing_from_parameters(p)
+    if p["design_film"] != FILM_FROM_PARAMETERS:
+        table = replace(table, film=design_film(p["design_film"]))
+    bearing = bearing_model(table)
     valve = valve_from_parameters(p)
     model = design_model(p["design_model"], bearing, valve, p["control_period"], p["design_delay"])
     spec = DesignSpec(method=p["design_method"], poles=tuple(p["poles"]),

@@ -10,10 +10,9 @@ from __future__ import annotations
 
 from typing import Any, Callable, Mapping
 
-from hb_common.param_spec import REALTIME_PARAMETERS, SHARED_PARAMETERS, ParamSpec
+from hb_common.param_spec import FILM_PARAMETERS, REALTIME_PARAMETERS, SHARED_PARAMETERS, ParamSpec
 import numpy as np
-from hb_common.rig_parameters import parameter_names, valve_from_parameters
-from hb_model.bearing import PAPER_FILM, BearingParameters, FilmCoefficients
+from hb_common.rig_parameters import bearing_from_parameters, parameter_names, valve_from_parameters
 from hb_model.errors import ParameterError
 from hb_model.load_profiles import LOAD_PROFILES, LoadProfile, LoadSettings, StepLoad, make_load_profile
 from hb_model.units import deg_to_rad, rpm_to_rad_per_s
@@ -25,7 +24,7 @@ from hb_plant.simulator import N_RECESSES, BearingSimulator, SensorNoise
 TIMING_MODES = ("lockstep", "realtime")
 _STEP = StepLoad()
 
-PLANT_PARAMETERS = SHARED_PARAMETERS + (
+PLANT_PARAMETERS = SHARED_PARAMETERS + FILM_PARAMETERS + (
     ParamSpec("timing_mode", "lockstep",
               "lockstep: own /clock and advance step k only when the voltage for step k has arrived; "
               "realtime: integrate on a steady 1/T loop holding the latest voltages", choices=TIMING_MODES),
@@ -44,13 +43,15 @@ PLANT_PARAMETERS = SHARED_PARAMETERS + (
               "came back (covers a link not yet matched at start-up; receivers answer repeats from cache)",
               "s", low=0.01, high=60.0),
     ParamSpec("load_profile", "step", "external load profile", choices=tuple(LOAD_PROFILES)),
-    ParamSpec("load_magnitude", _STEP.magnitude, "load magnitude W", "N", low=0.0, high=1.0e5),
+    ParamSpec("load_magnitude", _STEP.magnitude, "load magnitude W ('prbs': of each component)", "N",
+              low=0.0, high=1.0e5),
     ParamSpec("load_angle_deg", 35.0, "load angle theta from +x (converted to rad at start-up)", "deg",
               low=-360.0, high=360.0),
     ParamSpec("load_start", _STEP.start, "time the load is applied", "s", low=0.0, high=1.0e6),
     ParamSpec("load_duration", _STEP.duration, "how long the load is applied", "s", low=0.0, high=1.0e6),
     ParamSpec("load_frequency", 10.0,
-              "'rotating': rotation frequency of the load; 'milling': tooth-passing frequency (teeth x rev/s)",
+              "'rotating': rotation frequency of the load; 'milling': tooth-passing frequency (teeth x rev/s); "
+              "'prbs': bit rate of the two PRBS force components (+-load_magnitude each)",
               "Hz", low=0.0, high=1.0e4),
     ParamSpec("load_duty_cycle", 0.3, "'milling': fraction of each tooth period during which the tooth cuts",
               low=0.01, high=1.0),
@@ -73,13 +74,6 @@ PLANT_PARAMETERS = SHARED_PARAMETERS + (
               "and pacing answer (rig_emulator); 1 is the real rig's (the command arrives after its sample and "
               "acts from the next), 0 the idealised loop; in real time a command always acts from the first "
               "sample after it arrives", "samples", low=0, high=MAX_COMMAND_DELAY),
-    ParamSpec("film_stiffness", (PAPER_FILM.K_xx, PAPER_FILM.K_xy, PAPER_FILM.K_yx, PAPER_FILM.K_yy),
-              "oil-film stiffness [K_xx, K_xy, K_yx, K_yy] of the simulated rig (default: the film derived from the "
-              "paper's open-loop poles; the robustness study writes others)", "N/m",
-              low=-1.0e12, high=1.0e12, length=4),
-    ParamSpec("film_damping", (PAPER_FILM.C_xx, PAPER_FILM.C_xy, PAPER_FILM.C_yx, PAPER_FILM.C_yy),
-              "oil-film damping [C_xx, C_xy, C_yx, C_yy] of the simulated rig", "N s/m",
-              low=-1.0e12, high=1.0e12, length=4),
     ParamSpec("valve_gain_scale", (1.0,) * N_RECESSES,
               "DC gain of each real valve (recess 1..4) relative to the valve model", "",
               low=0.01, high=100.0, length=N_RECESSES),
@@ -120,9 +114,7 @@ def simulator_from_parameters(p: Mapping[str, Any],
     Raises:
         ParameterError: a value the model refuses (e.g. a bias outside [0, P_s]).
     """
-    k, c = p["film_stiffness"], p["film_damping"]
-    film = FilmCoefficients(K_xx=k[0], K_xy=k[1], K_yx=k[2], K_yy=k[3], C_xx=c[0], C_xy=c[1], C_yx=c[2], C_yy=c[3])
-    bearing = BearingParameters(supply_pressure=p["supply_pressure"], film=film)
+    bearing = bearing_from_parameters(p)
     valve = valve_from_parameters(p)
     with parameter_names(p, {"speed": "shaft_speed_rpm"}):     # the core works in rad/s
         load = make_load_profile(p["load_profile"], LoadSettings(
