@@ -356,7 +356,9 @@ def test_step_load_is_recentred_through_the_hardware_plant_and_emulator(tmp_path
     print(f"swap: target figures {target}; host figures {host}")
     msgs = read_bag(result.bag)
     state, load = msgs["/bearing/state"], msgs["/bearing/load"]
-    assert len(state) > 1000 and len(load) == len(state)
+    # one load per state, but for the run's last samples: the recording stops when the run ends,
+    # which may fall between the plant's publishes of one sample (load, then state, then pressures)
+    assert len(state) > 1000 and abs(len(load) - len(state)) <= 10, (len(load), len(state))
     # stamps: host receive time on the wall clock, increasing
     assert np.all(np.diff(stamps(state)) > 0)
     d = np.array([list(m.displacement) for m in state])
