@@ -28,6 +28,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from hb_common import messages, qos, topics
 from hb_experiments.graph_run import RigGraph
 from hb_experiments.processes import NodeProcess, ros_args
+from hb_plant.io_link import free_udp_ports
 from hb_msgs.msg import ShaftState, ValveVoltage
 from hb_plant.io_layout import RawMeasurement, encode_measurement
 from lifecycle_msgs.msg import Transition
@@ -49,15 +50,6 @@ SAFE_BOUND_MS = LINK_TIMEOUT * 1e3 + 80.0
 of detection + 1 of sending, plus scheduling; bench/hardware_link.py measured link_timeout
 + 1.5..4 ms (README); the test allows 80 ms of scheduling on this shared, loaded machine."""
 
-
-def free_udp_ports(n: int) -> list[int]:
-    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
-    for s in socks:
-        s.bind(("127.0.0.1", 0))
-    ports = [s.getsockname()[1] for s in socks]
-    for s in socks:
-        s.close()
-    return ports
 
 
 def hardware_files(tmp_path: Path, **plant: object) -> tuple[list[Path], int, int]:

@@ -27,6 +27,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from hb_bringup.config_files import config_dir
 from hb_common import messages, qos, topics
 from hb_experiments.processes import NodeProcess, ros_args
+from hb_plant.io_link import free_udp_ports
 from hb_msgs.msg import BearingLoad, ShaftState, ValveVoltage
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
@@ -169,15 +170,10 @@ class DocTarget:
         self.sock.close()
 
 
-def free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
 
 def test_hardware_plant_speaks_the_documented_protocol(tmp_path, probe):
     hw = yaml.safe_load((config_dir() / "hardware.yaml").read_text())["hardware_plant"]["ros__parameters"]
-    target, host_port = DocTarget(), free_port()
+    target, host_port = DocTarget(), free_udp_ports(1)[0]
     overrides = tmp_path / "link.yaml"
     overrides.write_text(yaml.safe_dump({"hardware_plant": {"ros__parameters": {
         "local_port": host_port, "target_port": target.port, "target_source_port": target.port,
@@ -275,7 +271,7 @@ def test_hardware_plant_speaks_the_documented_authenticated_layout(tmp_path, pro
     key_file.write_text("00112233445566778899aabbccddeeff" * 2 + "\n")
     key_file.chmod(0o600)
     key = bytes.fromhex(key_file.read_text().strip())
-    target, host_port = DocTarget(key), free_port()
+    target, host_port = DocTarget(key), free_udp_ports(1)[0]
     overrides = tmp_path / "link.yaml"
     overrides.write_text(yaml.safe_dump({"hardware_plant": {"ros__parameters": {
         "local_port": host_port, "target_port": target.port, "target_source_port": target.port,

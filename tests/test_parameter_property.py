@@ -12,7 +12,6 @@ exactly the values the accepted sets gave it.
 from __future__ import annotations
 
 import math
-import socket
 import time
 
 import pytest
@@ -22,6 +21,7 @@ from hb_bringup.config_files import config_dir, step_load_files
 from hb_common.param_files import node_parameters
 from hb_controller.config import CONTROLLER_PARAMETERS
 from hb_experiments.processes import NodeProcess, ros_args
+from hb_plant.io_link import free_udp_ports
 from hb_plant.config import PLANT_PARAMETERS
 from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS, RIG_EMULATOR_PARAMETERS
 from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS
@@ -81,7 +81,7 @@ def rig(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("params")
     files = [*step_load_files(), config_dir() / "hardware.yaml"]
     extra = tmp / "extra.yaml"
-    host_port, target_port = _free_ports(2)
+    host_port, target_port = free_udp_ports(2)
     extra.write_text(yaml.safe_dump({
         "sim_plant": {"ros__parameters": {"wait_for_start": True}},
         "bag_recorder": {"ros__parameters": {"output": str(tmp / "bag")}},
@@ -114,15 +114,6 @@ def _wait_for_parameter_services(procs: dict[str, NodeProcess], timeout: float =
         node.destroy_node()
         rclpy.shutdown(context=context)
 
-
-def _free_ports(n: int) -> list[int]:
-    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
-    for s in socks:
-        s.bind(("127.0.0.1", 0))
-    ports = [s.getsockname()[1] for s in socks]
-    for s in socks:
-        s.close()
-    return ports
 
 
 def _same(a, b) -> bool:

@@ -8,7 +8,6 @@ one signal, as ``ros2 launch`` forwards a single Ctrl-C or a service manager sto
 from __future__ import annotations
 
 import signal
-import socket
 
 import pytest
 import yaml
@@ -16,6 +15,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from hb_bringup.config_files import config_dir
 from hb_common import qos, topics
 from hb_experiments.processes import NodeProcess, ros_args
+from hb_plant.io_link import free_udp_ports
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
 
@@ -25,19 +25,10 @@ NODES = [("hb_plant", "sim_plant"), ("hb_controller", "sfc_controller"), ("hb_va
          ("hb_plant", "rig_emulator"), ("hb_plant", "hardware_plant"), ("hb_bag", "bag_recorder")]
 
 
-def _free_ports(n: int) -> list[int]:
-    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
-    for s in socks:
-        s.bind(("127.0.0.1", 0))
-    ports = [s.getsockname()[1] for s in socks]
-    for s in socks:
-        s.close()
-    return ports
-
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_one_signal_ends_every_rig_process_with_status_0(tmp_path, probe, sig):
-    host_port, target_port = _free_ports(2)
+    host_port, target_port = free_udp_ports(2)
     extra = tmp_path / "run.yaml"
     extra.write_text(yaml.safe_dump({
         "sim_plant": {"ros__parameters": {"timing_mode": "realtime", "load_profile": "step"}},

@@ -160,6 +160,18 @@ class LinkMonitor:
         return None if self.last_ns is None else now_ns - self.last_ns
 
 
+def free_udp_ports(n: int, host: str = "127.0.0.1") -> list[int]:
+    """``n`` distinct UDP ports free on ``host`` now (for emulated rigs and tests side by side)."""
+    socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(n)]
+    try:
+        for s in socks:
+            s.bind((host, 0))
+        return [int(s.getsockname()[1]) for s in socks]
+    finally:
+        for s in socks:
+            s.close()
+
+
 class UdpEndpoint:
     """A bound UDP socket with a receive timeout.
 
