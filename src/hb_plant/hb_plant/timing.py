@@ -68,22 +68,27 @@ class CycleTimer:
         now = time.monotonic_ns()
         if now < self.next_deadline_ns:
             time.sleep((self.next_deadline_ns - now) / 1e9)
-        elif now - self.next_deadline_ns >= self.period_ns:
-            skipped = (now - self.next_deadline_ns) // self.period_ns
-            self.missed_deadlines += int(skipped)
-            self.next_deadline_ns += int(skipped) * self.period_ns
-        self.next_deadline_ns += self.period_ns
-        self.cycles += 1
+        else:
+            self._skip_missed(now)
+        self._next_cycle()
 
     def tick(self) -> None:
         """A cycle paced from outside (an executor timer): count it, and the deadlines it missed."""
         now = time.monotonic_ns()
         if not self.cycles:
             self.next_deadline_ns = now
-        elif now - self.next_deadline_ns >= self.period_ns:
+        else:
+            self._skip_missed(now)
+        self._next_cycle()
+
+    def _skip_missed(self, now: int) -> None:
+        """Count the whole periods ``now`` is past the deadline as missed, and skip the schedule past them."""
+        if now - self.next_deadline_ns >= self.period_ns:
             skipped = (now - self.next_deadline_ns) // self.period_ns
             self.missed_deadlines += int(skipped)
             self.next_deadline_ns += int(skipped) * self.period_ns
+
+    def _next_cycle(self) -> None:
         self.next_deadline_ns += self.period_ns
         self.cycles += 1
 
