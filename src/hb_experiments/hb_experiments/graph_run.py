@@ -95,17 +95,24 @@ TRANSITION_GOALS = {Transition.TRANSITION_CONFIGURE: State.PRIMARY_STATE_INACTIV
 class Readiness:
     """Asks every node's ``~/ready`` (std_srvs/Trigger) until each has answered success once."""
 
+    REASK_AFTER = 1.0
+    """Seconds after which an unanswered request is dropped and asked again: a reply can be
+    lost when the request is sent while the server's reply writer is still discovering us
+    (``service_is_ready`` only says the request side matched)."""
+
     def __init__(self, monitor: Node, nodes: Sequence[str]) -> None:
         self.clients = {n: monitor.create_client(Trigger, f"{n}/{READY_SERVICE}") for n in nodes}
-        self.pending: dict[str, Any] = {}
+        self.pending: dict[str, tuple[Any, float]] = {}
         self.waiting_for: dict[str, str] = dict.fromkeys(nodes, "no answer yet")
+        self.reasked = 0
 
     def all_ready(self) -> bool:
         """One round: collect answers, ask again whoever is not ready; True once all have said ready."""
+        now = time.monotonic()
         for name, client in self.clients.items():
             if name not in self.waiting_for:
                 continue
-            future = self.pending.get(name)
+            future, asked_at = self.pending.get(name, (None, now))
             if future is not None and future.done():
                 del self.pending[name]
                 answer = future.result()
@@ -113,8 +120,12 @@ class Readiness:
                     del self.waiting_for[name]
                     continue
                 self.waiting_for[name] = answer.message
+            elif future is not None and now - asked_at > self.REASK_AFTER:
+                client.remove_pending_request(future)
+                del self.pending[name]
+                self.reasked += 1
             if name not in self.pending and client.service_is_ready():
-                self.pending[name] = client.call_async(Trigger.Request())
+                self.pending[name] = (client.call_async(Trigger.Request()), now)
         return not self.waiting_for
 
     def reset(self) -> None:
@@ -308,8 +319,23 @@ class RigGraph:
             self.spin_until(plant.all_ready, "waiting for the hardware plant to forward commands (~/ready)")
         service = f"/{self.driver}/start"
         self.spin_until(self.monitor.start_client.service_is_ready, f"waiting for the {service} service")
-        future = self.monitor.start_client.call_async(Trigger.Request())
-        self.spin_until(future.done, f"calling {service}")
+        self.call_idempotent(self.monitor.start_client, Trigger.Request(), f"calling {service}")
+
+    def call_idempotent(self, client: Any, request: Any, what: str) -> Any:
+        """Call a service whose request may safely be repeated, asking again each
+        ``Readiness.REASK_AFTER`` s while unanswered (a reply lost during discovery); returns the response."""
+        calls = [(client.call_async(request), time.monotonic())]
+
+        def answered() -> bool:
+            future, asked_at = calls[-1]
+            if future.done():
+                return True
+            if time.monotonic() - asked_at > Readiness.REASK_AFTER:
+                client.remove_pending_request(future)
+                calls.append((client.call_async(request), time.monotonic()))
+            return False
+        self.spin_until(answered, what)
+        return calls[-1][0].result()
 
     def wait_complete(self, steps: int) -> RunResult:
         """Wait until the plant has done ``steps`` steps and (lockstep) every message of them is in."""
