@@ -5,8 +5,9 @@
   recorded pressure commands and voltages to 1e-9;
 - the recorded load, exported by ``export_load``, drives the simulated plant through
   the same run;
-- the open-loop identification experiment (``valve_excitation`` + plant, PRBS, noisy
-  pressure sensor) recovers Eq. 12 within 2 %, its bag carries the experiment, and the
+- the open-loop identification experiment (``valve_excitation`` + plant with the rig's one
+  sample of command delay, PRBS, noisy pressure sensor) estimates that delay and recovers
+  Eq. 12 within 2 %, its bag carries the experiment, and the
   ``report`` and ``identify_valve`` commands work on it or refuse clearly.
 """
 
@@ -64,12 +65,17 @@ def test_a_recorded_load_drives_the_simulated_plant_through_the_same_run(step_ru
     assert np.abs(again["/bearing/state"].values - state).max() <= 1e-9 * np.abs(state).max()
 
 
-def test_prbs_identification_experiment_recovers_eq12_within_2_percent(tmp_path):
+def test_prbs_identification_experiment_estimates_the_delay_and_recovers_eq12_within_2_percent(tmp_path):
     excitation = {"signal": "prbs", "offset": 3.0, "amplitude": 1.0, "prbs_order": 12}
     result = run_identification(tmp_path, excitation, 8.0, pressure_noise=500.0, timeout=400.0)
-    assert result.counts["/valve/voltage_command"] == result.counts["/bearing/recess_pressure"] == 8001
-    ident = identify(valve_data(read_series(result.bag)))
-    assert ident.accepted and ident.fit.delay.samples == 0, ident.reasons
+    series = read_series(result.bag)
+    # a step the plant resent after a machine stall is recorded twice: count stamps, not messages
+    assert all(np.unique(series[t].stamp).size == 8001 for t in ("/valve/voltage_command", "/bearing/recess_pressure"))
+    assert result.plant_status.get("command_delay") == "1"          # the rig's own, from the parameter files
+    ident = identify(valve_data(series))
+    # the plant's command delay is what the fit finds beyond the hold, and the data rule out every other
+    assert ident.accepted and ident.fit.delay.samples == 1, (ident.reasons, ident.fit.delay)
+    assert list(ident.fit.delay.confidence_set) == [1], ident.fit.delay
     fit = ident.fit
     got = np.array([*fit.numerator_bar_per_v, *fit.denominator[1:]])
     want = np.array([*PAPER_NUMERATOR_BAR_PER_V, *PAPER_DENOMINATOR[1:]])

@@ -5,6 +5,9 @@ processes, every topic recorded to ``runs/<timestamp>/bag`` with the experiment'
 parameters in the bag's metadata), then fits G(s) to it as ``identify_valve`` does
 (same options, same exit status) and writes figure11.png, bode.png, residuals.png,
 identification.json and, for an accepted model, identified_valve.yaml beside the bag.
+The plant keeps its command delay (the rig's one sample: a voltage answering the sample of
+t_k acts from t_k+1), so the bag holds the delay the rig would show and the fit estimates
+it (``delay``: samples beyond the hold; ``--command-delay`` sets the plant's).
 ``--signal sine`` is the paper's experiment (0.25 Hz, 1 V); ``chirp`` (two sweeps of
 half the duration: the second validates) and ``prbs`` are the broadband ones.
 """
@@ -35,13 +38,17 @@ DEFAULT_PRESSURE_NOISE = 2000.0
 
 def run_identification(out: Path, excitation: dict[str, object], duration: float, *,
                        pressure_noise: float = DEFAULT_PRESSURE_NOISE, extra_files: list[Path] | None = None,
-                       timeout: float = 600.0) -> RunResult:
-    """Record one open-loop run of ``duration`` s with the ``valve_excitation`` parameters ``excitation``."""
+                       command_delay: int | None = None, timeout: float = 600.0) -> RunResult:
+    """Record one open-loop run of ``duration`` s with the ``valve_excitation`` parameters ``excitation``.
+
+    ``command_delay``: the plant's (samples); None keeps the parameter files' (the rig's 1), which the
+    fit then finds as a delay of that many samples beyond the hold.
+    """
     out.mkdir(parents=True, exist_ok=True)
     files = step_load_files() + list(extra_files or [])
-    # command_delay 0: the fit (hb_sysid.valve_fit) takes u_k as acting from t_k; the host-to-target
-    # transport delay the plant models by default is not the valve's, and the fit does not model it yet
-    plant = {"duration": duration, "load_profile": "none", "noise_pressure_std": pressure_noise, "command_delay": 0}
+    plant: dict[str, object] = {"duration": duration, "load_profile": "none", "noise_pressure_std": pressure_noise}
+    if command_delay is not None:
+        plant["command_delay"] = command_delay
     exc_file = out / "excitation.yaml"
     exc_file.write_text(yaml.safe_dump({"valve_excitation": {"ros__parameters": excitation}}))
     steps = round(duration / 1e-3)
@@ -61,6 +68,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--amplitude", type=float, default=1.0, help="amplitude (V)")
     parser.add_argument("--pressure-noise", type=float, default=DEFAULT_PRESSURE_NOISE,
                         help="simulated pressure sensor noise, standard deviation (Pa)")
+    parser.add_argument("--command-delay", type=int,
+                        help="the sim plant's command delay (samples, default: the parameter files', the rig's 1)")
     parser.add_argument("--runs-dir", type=Path, default=Path("runs"))
     parser.add_argument("--params-file", type=Path, action="append", default=[],
                         help="extra parameter file(s) after the defaults (e.g. another valve model)")
@@ -74,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     print(f"valve identification: {args.signal}, {args.duration:g} s, output in {out}", flush=True)
     try:
         result = run_identification(out, excitation, args.duration, pressure_noise=args.pressure_noise,
-                                    extra_files=args.params_file)
+                                    extra_files=args.params_file, command_delay=args.command_delay)
         ident = identify_bag(result.bag, out, args, title=args.signal)
     except (RunFailed, BagError, IdentificationError) as err:
         print(f"valve identification: FAILED: {err}", file=sys.stderr)

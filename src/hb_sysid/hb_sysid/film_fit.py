@@ -7,13 +7,26 @@ interval [t_k, t_k+1] is exactly
     m (v_k+1 - v_k) - beta A_e I_P,k + T w_k = -K I_x,k - C (x_k+1 - x_k),
 
 linear in the eight coefficients (the load is held over the interval, as the rig holds
-it). The integrals come from the samples: I_x by the Hermite rule T (x_k + x_k+1)/2 +
-T^2 (v_k - v_k+1)/12 (displacement and velocity are both measured; error O(T^5)); I_P by
-the trapezoid of the measured pressures plus the intersample correction of the valve
-model driven by the recorded voltages (the exact ZOH integral of the modelled pressure
-minus the trapezoid of its samples): the valve's fast pole bends the pressure inside a
-sample, the correction carries that bend, the measurements carry the level. Without
-recorded voltages the correction is left out (and the fit is biased by the bend).
+it). The integrals come from the samples. I_x by the quintic Hermite rule
+T (x_k + x_k+1)/2 + T^2 (v_k - v_k+1)/10 + T^3 (a_k + a_k+1)/120 (displacement and velocity
+are measured, the accelerations a come from the equation itself with the current estimate:
+the fit is iterated to its fixed point, from the cubic rule T (x_k + x_k+1)/2 +
+T^2 (v_k - v_k+1)/12; error O(T^7)). The quintic rule follows the fast inertial mode (near
+-3,400 rad/s) that a load step excites, so the intervals just after a step stay in the
+fit: with the load feedforward on (the default controller) they are where the record
+says most about K against C, because the feedforward cancels the load's effect on the
+motion one sample after it acts. I_P by the trapezoid of the measured pressures plus the
+intersample correction of the valve model driven by the recorded voltages (the exact ZOH
+integral of the modelled pressure minus the trapezoid of its samples): the valve's fast
+pole bends the pressure inside a sample, the correction carries that bend, the
+measurements carry the level. Without recorded voltages the correction is left out (and
+the fit is biased by the bend).
+
+**Command delay.** The voltage recorded at t_k answers the sample of t_k and acts over
+[t_k+d, t_k+d+1) (the rig's d = 1: the command arrives after its sample;
+``hb_plant.command_delay``). The bend is computed with the voltages as they act: given
+(``command_delay``) or estimated, the integer d in 0..``MAX_COMMAND_DELAY_SEARCH`` whose
+fit leaves the smallest equation error (reported with every candidate's).
 
 **Closed loop, consistently.** The controller feeds the noisy measurements back, so the
 pressures, displacements and velocities in the regression are all correlated with the
@@ -29,7 +42,7 @@ equation error is a moving average (differences of white noise).
 Output: the eight coefficients with standard errors, the open-loop poles they imply
 (with standard errors of their real and imaginary parts, by first-order propagation), the
 soft principal axis (stiffness and damping with standard errors: what sets the unstable
-pole, a small difference of large coefficients), the fit of the
+pole, a small difference of large coefficients), the command delay, the fit of the
 integrated equation on validation data, and ``film_stiffness`` / ``film_damping`` for
 the plant and the controller's design model (``FILM_PARAMETERS``).
 """
@@ -50,6 +63,10 @@ from scipy.signal import cont2discrete, lfilter
 from hb_sysid.valve_fit import IdentificationError, fit_percent
 
 NAMES = ("K_xx", "K_xy", "K_yx", "K_yy", "C_xx", "C_xy", "C_yx", "C_yy")
+MAX_COMMAND_DELAY_SEARCH = 3
+"""Largest command delay (samples) the fit tries when it estimates the delay."""
+FIXED_POINT_PASSES = 8
+"""Most passes of the quintic rule's fixed point (it converges in 3-4: the T^3 term is small)."""
 
 
 @dataclass(frozen=True)
@@ -64,7 +81,7 @@ class FilmData:
     load: NDArray[np.float64]
     """(N, 2) w = W [cos theta, sin theta] (N), held over each interval"""
     voltage: NDArray[np.float64] | None
-    """(N, 4) valve voltages (V) held over each interval, or None"""
+    """(N, 4) valve voltages (V) as commanded at each sample (they act ``command_delay`` samples later), or None"""
 
     @property
     def period(self) -> float:
@@ -75,8 +92,18 @@ class FilmData:
                         None if self.voltage is None else self.voltage[begin:end])
 
 
+def acting_voltage(voltage: NDArray[np.float64], command_delay: int) -> NDArray[np.float64]:
+    """(N, 4) the voltage held over each interval: the one commanded ``command_delay`` samples earlier
+    (before the record, the first one: the record starts at rest)."""
+    if command_delay == 0:
+        return voltage
+    return np.vstack([np.repeat(voltage[:1], command_delay, axis=0), voltage[:voltage.shape[0] - command_delay]])
+
+
 def pressure_bend(voltage: NDArray[np.float64], valve: ValveModel, period: float) -> NDArray[np.float64]:
     """(N-1, 4) exact interval integral of the modelled pressure minus its trapezoid (Pa s), per valve.
+
+    ``voltage``: held over each interval (``acting_voltage``).
 
     The model's pressure P = G u (u held) sampled is lfilter(ZOH G); its integral Q = G/s u
     sampled likewise; the interval integral is Q_k+1 - Q_k. Deviations from the first
@@ -105,23 +132,29 @@ class Regression:
 
 
 def regression(data: FilmData, bearing: BearingParameters = BearingParameters(),
-               valve: ValveModel | None = ValveModel()) -> Regression:
+               valve: ValveModel | None = ValveModel(), *, command_delay: int = 0,
+               film: FilmCoefficients | None = None) -> Regression:
+    """The integrated equation's rows: I_x by the cubic Hermite rule, or by the quintic one with the
+    accelerations of ``film`` (the fixed point's current estimate); the bend with the voltages
+    acting ``command_delay`` samples after they are recorded."""
     T = data.period
     s = data.state
-    x, vx, y, vy = s[:, 0], s[:, 1], s[:, 2], s[:, 3]
-
-    def hermite(pos: NDArray[np.float64], vel: NDArray[np.float64]) -> NDArray[np.float64]:
-        return T * (pos[:-1] + pos[1:]) / 2.0 + T * T * (vel[:-1] - vel[1:]) / 12.0
-
+    X, V = s[:, [0, 2]], s[:, [1, 3]]
     dp = np.column_stack([data.pressure[:, 2] - data.pressure[:, 0], data.pressure[:, 3] - data.pressure[:, 1]])
+    w = data.load[:-1]
+    if film is None:
+        i_x = T * (X[:-1] + X[1:]) / 2.0 + T * T * (V[:-1] - V[1:]) / 12.0
+    else:
+        force = bearing.force_per_pressure * dp - X @ film.stiffness.T - V @ film.damping.T
+        accel_sum = (force[:-1] + force[1:] - 2.0 * w) / bearing.mass       # a_k + a_k+1, w held over the interval
+        i_x = T * (X[:-1] + X[1:]) / 2.0 + T * T * (V[:-1] - V[1:]) / 10.0 + T ** 3 * accel_sum / 120.0
     i_p = T * (dp[:-1] + dp[1:]) / 2.0
     if data.voltage is not None and valve is not None:
-        bend = pressure_bend(data.voltage, valve, T)
+        bend = pressure_bend(acting_voltage(data.voltage, command_delay), valve, T)
         i_p = i_p + np.column_stack([bend[:, 2] - bend[:, 0], bend[:, 3] - bend[:, 1]])
-    dv = np.column_stack([np.diff(vx), np.diff(vy)])
-    w = data.load[:-1]
+    dv = np.diff(V, axis=0)
     target = bearing.mass * dv - bearing.force_per_pressure * i_p + T * w
-    regressors = np.column_stack([hermite(x, vx), hermite(y, vy), np.diff(x), np.diff(y)])
+    regressors = np.column_stack([i_x, np.diff(X, axis=0)])
     return Regression(target, regressors, w)
 
 
@@ -150,6 +183,12 @@ class FilmFit:
     lags: int
     fit_time_s: float
     bearing: BearingParameters
+    command_delay: int = 0
+    """samples between a recorded voltage and the interval it acts over"""
+    command_delay_search: tuple[tuple[int, float], ...] = ()
+    """(d, equation error's rms over both rows) of every delay tried; empty when the delay was given"""
+    passes: int = 1
+    """passes of the quintic rule's fixed point"""
 
     @property
     def theta(self) -> NDArray[np.float64]:
@@ -220,7 +259,12 @@ class FilmFit:
                 "open_loop_poles_std_real": [float(v) for v in p_re],
                 "open_loop_poles_std_imag": [float(v) for v in p_im], "soft_axis": self.soft_axis(),
                 "fit_percent_estimation": list(self.fit_percent_estimation), "samples": self.samples,
-                "instrument_lags": self.lags, "fit_time_s": self.fit_time_s}
+                "instrument_lags": self.lags, "fit_time_s": self.fit_time_s,
+                "command_delay_samples": self.command_delay,
+                "command_delay_estimated": bool(self.command_delay_search),
+                "command_delay_search": [{"delay_samples": d, "equation_error_rms": e}
+                                         for d, e in self.command_delay_search],
+                "fixed_point_passes": self.passes}
 
 
 def settled_rows(load: NDArray[np.float64], after: int) -> NDArray[np.bool_]:
@@ -235,7 +279,8 @@ def settled_rows(load: NDArray[np.float64], after: int) -> NDArray[np.bool_]:
 
 
 def fit_film(data: FilmData, *, bearing: BearingParameters = BearingParameters(),
-             valve: ValveModel | None = ValveModel(), lags: int = 20, settle: int = 3) -> FilmFit:
+             valve: ValveModel | None = ValveModel(), lags: int = 20, settle: int = 0,
+             command_delay: int | None = None) -> FilmFit:
     """Two-stage least squares of the integrated equation of motion with load instruments.
 
     Args:
@@ -243,9 +288,16 @@ def fit_film(data: FilmData, *, bearing: BearingParameters = BearingParameters()
         bearing: mass, effective area, pressure ratio (Table 1; the film in it is ignored).
         valve: the valve model for the pressures' intersample bend (None: trapezoid only).
         lags: instrument lags 0..lags of each load component.
+        settle: leave out the intervals fewer than ``settle`` samples after a load change (0: keep
+            them; the quintic rule follows the transient, and with load feedforward they carry the
+            information).
+        command_delay: samples between a recorded voltage and the interval it acts over (the rig's: 1);
+            None: estimated, 0..MAX_COMMAND_DELAY_SEARCH (only the bend depends on it; without
+            voltages or valve model it is 0).
 
     Raises:
-        IdentificationError: too few samples, no load variation on an axis, non-finite data.
+        IdentificationError: too few samples, no load variation on an axis, non-finite data, a delay
+            out of range.
     """
     began = time.perf_counter()
     n = data.t.size
@@ -258,37 +310,85 @@ def fit_film(data: FilmData, *, bearing: BearingParameters = BearingParameters()
         if np.ptp(data.load[:, c]) == 0.0:
             raise IdentificationError(f"the load does not vary along {axis}: nothing identifies the film "
                                       "(record with load_profile: prbs)")
-    reg = regression(data, bearing, valve)
-    keep = settled_rows(reg.load, settle)
-    Z = instruments(reg.load, lags)[keep]
+    uses_voltage = data.voltage is not None and valve is not None
+    if command_delay is not None and not 0 <= command_delay <= n // 2:
+        raise IdentificationError(f"command delay {command_delay} samples is outside [0, {n // 2}]")
+    keep = settled_rows(data.load[:-1], settle)
+    Z = instruments(data.load[:-1], lags)[keep]
+    first_stage = np.linalg.pinv(Z)                 # the projection on the instruments, shared by every pass
+    if command_delay is not None or not uses_voltage:
+        candidates = [command_delay or 0]
+    else:
+        candidates = list(range(MAX_COMMAND_DELAY_SEARCH + 1))
+    best: tuple[float, int, _Pass, int] | None = None
+    search = []
+    for d in candidates:
+        film: FilmCoefficients | None = None
+        result = None
+        passes = 0
+        for passes in range(1, FIXED_POINT_PASSES + 1):
+            result = _two_stage(regression(data, bearing, valve, command_delay=d, film=film), keep, Z, first_stage)
+            change = np.inf if film is None else np.max(np.abs(result.theta - _theta(film)) / np.abs(result.theta))
+            try:
+                film = FilmCoefficients.of(result.theta[:4], result.theta[4:])
+            except ParameterError as err:
+                if len(candidates) == 1:
+                    raise IdentificationError(f"the fit is not a usable film: {err}") from err
+                film = None
+                break
+            if change < 1e-8:
+                break
+        assert result is not None
+        rms = float(np.sqrt(np.mean(np.concatenate(result.errors) ** 2)))
+        search.append((d, rms))
+        if film is not None and (best is None or rms < best[0]):
+            best = (rms, d, result, passes)
+    if best is None:
+        raise IdentificationError("the fit is not a usable film at any command delay "
+                                  f"0..{MAX_COMMAND_DELAY_SEARCH}")
+    _, d, result, passes = best
+    return FilmFit(FilmCoefficients.of(result.theta[:4], result.theta[4:]),
+                   tuple(tuple(map(float, r)) for r in result.covariance), result.fits, n, lags,
+                   time.perf_counter() - began, bearing, command_delay=d,
+                   command_delay_search=tuple(search) if len(candidates) > 1 else (), passes=passes)
+
+
+def _theta(film: FilmCoefficients) -> NDArray[np.float64]:
+    return np.concatenate([film.stiffness.ravel(), film.damping.ravel()])
+
+
+@dataclass(frozen=True)
+class _Pass:
+    theta: NDArray[np.float64]
+    covariance: NDArray[np.float64]
+    errors: tuple[NDArray[np.float64], NDArray[np.float64]]
+    fits: tuple[float, float]
+
+
+def _two_stage(reg: Regression, keep: NDArray[np.bool_], Z: NDArray[np.float64],
+               first_stage: NDArray[np.float64]) -> _Pass:
+    """One 2SLS pass on the kept rows: theta in NAMES order, its HAC covariance, residuals, fits."""
     target = reg.target[keep]
     # first stage: the regressors (and the intercept) projected on the instruments
     phi = np.column_stack([reg.regressors, np.ones(reg.target.shape[0])])[keep]
-    coef, *_ = np.linalg.lstsq(Z, phi, rcond=None)
-    phi_hat = Z @ coef
+    phi_hat = Z @ (first_stage @ phi)
     theta = np.zeros(8)
-    blocks = []
+    errors = []
     fits = []
     for row in range(2):                       # x rows: K_x., C_x.; y rows: K_y., C_y.
         b, *_ = np.linalg.lstsq(phi_hat, target[:, row], rcond=None)
-        e = target[:, row] - phi @ b
-        blocks.append((b, e))
+        errors.append(target[:, row] - phi @ b)
         fits.append(fit_percent(target[:, row], phi @ b))
         theta[[2 * row, 2 * row + 1]] = -b[[0, 1]]
         theta[[4 + 2 * row, 4 + 2 * row + 1]] = -b[[2, 3]]
-    cov = _hac_covariance(phi_hat, [e for _, e in blocks], max_lag=2)
+    cov = _hac_covariance(phi_hat, errors, max_lag=2)
     # map the regression's (row, [Kx, Ky, Cx, Cy, 1]) to NAMES (signs flip, so variances do not)
     index = {(0, 0): 0, (0, 1): 1, (1, 0): 2, (1, 1): 3, (0, 2): 4, (0, 3): 5, (1, 2): 6, (1, 3): 7}
     full = np.zeros((8, 8))
     for (r1, c1), i in index.items():
         for (r2, c2), j in index.items():
             full[i, j] = cov[r1 * 5 + c1, r2 * 5 + c2]
-    try:
-        film = FilmCoefficients.of(theta[:4], theta[4:])
-    except ParameterError as err:
-        raise IdentificationError(f"the fit is not a usable film: {err}") from err
-    return FilmFit(film, tuple(tuple(map(float, r)) for r in full), (fits[0], fits[1]), n, lags,
-                   time.perf_counter() - began, bearing)
+    return _Pass(theta, full, (errors[0], errors[1]), (fits[0], fits[1]))
 
 
 def _hac_covariance(phi_hat: NDArray[np.float64], errors: list[NDArray[np.float64]],
@@ -311,7 +411,7 @@ def validation_fit(fit: FilmFit, data: FilmData, valve: ValveModel | None = Valv
 
     The intercepts are refitted (the operating point may differ); the coefficients are not.
     """
-    reg = regression(data, fit.bearing, valve)
+    reg = regression(data, fit.bearing, valve, command_delay=fit.command_delay, film=fit.film)
     K, C = fit.film.stiffness, fit.film.damping
     out = []
     for row in range(2):

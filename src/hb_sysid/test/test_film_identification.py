@@ -56,10 +56,37 @@ def test_noise_free_the_soft_axis_and_every_pole_come_out_exactly():
     data = _record(4.0, noise_displacement_std=0.0, noise_velocity_std=0.0, noise_pressure_std=0.0)
     fit = fit_film(data)
     truth = np.concatenate([TRUE.stiffness.ravel(), TRUE.damping.ravel()])
-    assert np.all(np.abs(fit.theta - truth) / truth < 5e-3)
+    assert fit.command_delay == 1                       # the rig's: each voltage acts from the next sample
+    assert np.all(np.abs(fit.theta - truth) / truth < 1e-3)
     poles, _, _ = fit.open_loop_poles()
     true_poles = bearing_model(BearingParameters(film=TRUE)).open_loop_poles
     assert np.allclose(poles, true_poles, rtol=5e-3, atol=0.02), (poles, true_poles)
+
+
+@pytest.mark.parametrize("delay", [0, 2])
+def test_the_command_delay_is_estimated_and_a_wrong_one_biases_the_fit(delay):
+    """The plant's command delay (1 on the rig) decides how the recorded voltages bend the pressures."""
+    data = _record(4.0, command_delay=delay)
+    fit = fit_film(data)
+    assert fit.command_delay == delay
+    errors = dict(fit.command_delay_search)
+    assert sorted(errors) == [0, 1, 2, 3] and all(errors[d] > 1.5 * errors[delay] for d in errors if d != delay)
+    truth = np.concatenate([TRUE.stiffness.ravel(), TRUE.damping.ravel()])
+    assert np.all(np.abs(fit.theta - truth) < 4 * fit.std), (fit.theta - truth) / fit.std
+    wrong = fit_film(data, command_delay=1)
+    assert not wrong.command_delay_search and wrong.command_delay == 1
+    assert np.max(np.abs(wrong.theta - truth) / wrong.std) > 4.0
+
+
+def test_dropping_the_intervals_after_load_changes_biases_the_fit_under_load_feedforward():
+    """Why the quintic rule: the default controller's load feedforward cancels the load one sample after
+    it acts, so the intervals right after a load change carry the information about K against C;
+    dropping them (what a cubic rule, which cannot follow the fast transient, needs) leaves a fit far off."""
+    data = _record(4.0, noise_displacement_std=0.0, noise_velocity_std=0.0, noise_pressure_std=0.0)
+    truth = np.concatenate([TRUE.stiffness.ravel(), TRUE.damping.ravel()])
+    kept = fit_film(data)
+    dropped = fit_film(data, settle=3)
+    assert np.max(np.abs(dropped.theta - truth) / truth) > 5 * np.max(np.abs(kept.theta - truth) / truth)
 
 
 def test_least_squares_without_instruments_would_be_biased_by_the_closed_loop_noise():
@@ -68,7 +95,7 @@ def test_least_squares_without_instruments_would_be_biased_by_the_closed_loop_no
     truth = np.concatenate([TRUE.stiffness.ravel(), TRUE.damping.ravel()])
     iv = fit_film(data)
     from hb_sysid.film_fit import regression
-    reg = regression(data)
+    reg = regression(data, command_delay=iv.command_delay, film=iv.film)     # the same rows, the same rule
     phi = np.column_stack([reg.regressors, np.ones(reg.target.shape[0])])
     ols = -np.linalg.lstsq(phi, reg.target[:, 0], rcond=None)[0][[0, 1, 2, 3]]
     ols_err = np.abs(ols - truth[[0, 1, 4, 5]]) / truth[[0, 1, 4, 5]]
