@@ -28,7 +28,7 @@ import numpy as np
 from hb_analysis.reference import run_in_process
 from hb_bringup.config_files import step_load_files
 from hb_common.param_files import node_parameters
-from hb_controller.config import CONTROLLER_PARAMETERS, design_from_parameters
+from hb_controller.config import CONTROLLER_PARAMETERS, FILM_FROM_PARAMETERS, design_from_parameters
 from hb_model.bearing import BearingParameters, FilmCoefficients, bearing_model
 from hb_plant.config import PLANT_PARAMETERS
 from hb_sysid.film_fit import NAMES, FilmData
@@ -65,13 +65,21 @@ def main() -> None:
     print("soft axis:", {k: round(v, 2) for k, v in fit.soft_axis().items()}, "(truth: 135 deg, -2000 N/m, 800 N s/m)")
     print(f"fit of the integrated equation, validation: x {ident.validation_fit[0]:.2f} %, "
           f"y {ident.validation_fit[1]:.2f} %")
+    print(f"command delay: {fit.command_delay} samples (estimated; equation error rms per delay "
+          f"{ {d: round(e, 5) for d, e in fit.command_delay_search} }); fixed-point passes {fit.passes}")
+    began = time.perf_counter()
+    baseline = np.linalg.lstsq(np.column_stack([data.state, np.ones(data.t.size)]), data.pressure, rcond=None)
+    print(f"baseline in the same run: one least-squares solve of the record's pressures on its states "
+          f"({baseline[0].shape[0]} regressors) {time.perf_counter() - began:.3f} s; load average "
+          f"{os.getloadavg()[0]:.2f}")
 
     files = step_load_files()
     steps = round(node_parameters(files, "sim_plant", PLANT_PARAMETERS)["duration"] / 1e-3)
     runs = {}
-    for label, film in (("designed on the true film", TRUE), ("default design (paper film)", None),
+    for label, film in (("designed on the true film", TRUE), ("default design", None),
                         ("redesigned on the identified film", fit.film)):
-        controller = film.as_lists() if film is not None else {}
+        # what identified_film.yaml gives the controller: the film, and design_film: parameters
+        controller = {**film.as_lists(), "design_film": FILM_FROM_PARAMETERS} if film is not None else {}
         design = design_from_parameters(node_parameters(files, "sfc_controller", CONTROLLER_PARAMETERS, **controller))
         r = run_in_process(files, steps, controller=controller, **TRUE.as_lists())
         ecc = np.hypot(r.true_state[:, 0], r.true_state[:, 2])

@@ -315,7 +315,7 @@ def fit_film(data: FilmData, *, bearing: BearingParameters = BearingParameters()
         raise IdentificationError(f"command delay {command_delay} samples is outside [0, {n // 2}]")
     keep = settled_rows(data.load[:-1], settle)
     Z = instruments(data.load[:-1], lags)[keep]
-    first_stage = np.linalg.pinv(Z)                 # the projection on the instruments, shared by every pass
+    first_stage = np.asarray(np.linalg.pinv(Z), dtype=np.float64)   # projection on the instruments, every pass
     if command_delay is not None or not uses_voltage:
         candidates = [command_delay or 0]
     else:
@@ -326,7 +326,8 @@ def fit_film(data: FilmData, *, bearing: BearingParameters = BearingParameters()
         film: FilmCoefficients | None = None
         result = None
         passes = 0
-        for passes in range(1, FIXED_POINT_PASSES + 1):
+        while passes < FIXED_POINT_PASSES:
+            passes += 1
             result = _two_stage(regression(data, bearing, valve, command_delay=d, film=film), keep, Z, first_stage)
             change = np.inf if film is None else np.max(np.abs(result.theta - _theta(film)) / np.abs(result.theta))
             try:

@@ -52,12 +52,14 @@ class FilmIdentification:
 
 def identify_film(data: FilmData, *, valve: ValveModel = ValveModel(),
                   bearing: BearingParameters = BearingParameters(),
-                  validation_fraction: float = DEFAULT_VALIDATION_FRACTION, lags: int = 20) -> FilmIdentification:
-    """Fit on the first part of the record, validate on the rest."""
+                  validation_fraction: float = DEFAULT_VALIDATION_FRACTION, lags: int = 20,
+                  command_delay: int | None = None) -> FilmIdentification:
+    """Fit on the first part of the record, validate on the rest (``command_delay``: None estimates it)."""
     if not 0.0 < validation_fraction <= 0.9:
         raise IdentificationError(f"validation fraction must be in (0, 0.9], got {validation_fraction}")
     cut = round(data.t.size * (1.0 - validation_fraction))
-    fit = fit_film(data.part(0, cut), bearing=bearing, valve=valve if data.voltage is not None else None, lags=lags)
+    fit = fit_film(data.part(0, cut), bearing=bearing, valve=valve if data.voltage is not None else None, lags=lags,
+                   command_delay=command_delay)
     val = validation_fit(fit, data.part(cut, data.t.size), valve if data.voltage is not None else None)
     return FilmIdentification(fit, val, f"the last {100 * validation_fraction:g} % of the record", cut)
 

@@ -5,10 +5,11 @@ load, which must vary along both axes (``load_profile: prbs``: the film experime
 recorded voltages let the fit correct the pressures' bend inside a sample with the valve
 model (``--valve-params``: the rig's YAML, e.g. identify_valve's). Fits on the first
 70 % (two-stage least squares with load instruments, ``hb_sysid.film_fit``), validates
-on the rest, prints the eight coefficients with standard errors and the open-loop poles
-they imply, and writes into ``--out`` (default: beside the bag) ``identified_film.yaml``
-(``film_stiffness``, ``film_damping`` under ``/**``: give it after rig.yaml to sim_plant,
-sfc_controller and design_tool) and ``film_identification.json``.
+on the rest, prints the eight coefficients with standard errors, the open-loop poles
+they imply and the command delay (estimated unless ``--command-delay``), and writes into
+``--out`` (default: beside the bag) ``identified_film.yaml`` (``film_stiffness``,
+``film_damping`` under ``/**``: give it after rig.yaml to sim_plant, sfc_controller and
+design_tool) and ``film_identification.json``.
 Exit status: 0 done, 1 unusable bag or data.
 """
 
@@ -54,6 +55,9 @@ def describe(ident: FilmIdentification) -> str:
     lines.append(f"fit of the integrated equation: x {fit.fit_percent_estimation[0]:.2f} %, "
                  f"y {fit.fit_percent_estimation[1]:.2f} % (estimation, {ident.estimation_samples} samples); "
                  f"x {ident.validation_fit[0]:.2f} %, y {ident.validation_fit[1]:.2f} % on {ident.validation_source}")
+    search = ", ".join(f"d={d}: {e:.3g}" for d, e in fit.command_delay_search)
+    lines.append(f"command delay: {fit.command_delay} samples (voltage to the interval it acts over), "
+                 + (f"estimated; equation error rms {search}" if search else "given"))
     lines.append(f"fit time {fit.fit_time_s:.2f} s; unstable open-loop poles: "
                  f"{int(np.sum(poles.real > 0))}")
     return "\n".join(lines)
@@ -76,11 +80,14 @@ def main(argv: list[str] | None = None) -> int:
                         help="YAML with valve_numerator/valve_denominator under /** (default Eq. 12)")
     parser.add_argument("--validation-fraction", type=float, default=DEFAULT_VALIDATION_FRACTION)
     parser.add_argument("--lags", type=int, default=20, help="instrument lags of each load component (default 20)")
+    parser.add_argument("--command-delay", type=int,
+                        help="samples from a recorded voltage to the interval it acts over (default: estimated, 0..3)")
     args = parser.parse_args(argv)
     out = args.out or args.bag.resolve().parent
     try:
         ident = identify_film(film_data(read_series(args.bag)), valve=valve_of(args.valve_params),
-                              validation_fraction=args.validation_fraction, lags=args.lags)
+                              validation_fraction=args.validation_fraction, lags=args.lags,
+                              command_delay=args.command_delay)
     except (BagError, IdentificationError, OSError) as err:
         print(f"identify_film: {err}", file=sys.stderr)
         return 1

@@ -135,6 +135,8 @@ def response(numerator: NDArray[np.float64], denominator: NDArray[np.float64], u
     if not (np.all(np.isfinite(forced)) and np.all(np.isfinite(basis))):
         raise IdentificationError("the model's response is not finite (an unstable trial)")
     gram = basis @ basis.T                      # normal equations of the n-row basis, equilibrated
+    if not np.all(np.isfinite(gram)):           # a finite but growing free response overflows its square
+        raise IdentificationError("the model's response is not finite (an unstable trial)")
     scale = np.sqrt(np.diag(gram))
     scale[scale == 0.0] = 1.0
     initial, *_ = np.linalg.lstsq(gram / np.outer(scale, scale), (basis @ (target - forced)) / scale, rcond=1e-12)
