@@ -32,8 +32,7 @@ import tempfile
 import time
 from pathlib import Path
 
-import yaml
-from hb_bringup.config_files import config_dir, step_load_files
+from hb_bringup.config_files import hardware_files, step_load_files
 from hb_common import topics
 from hb_experiments.graph_run import RigGraph
 
@@ -68,19 +67,7 @@ def sim_graph(duration: float, composed: bool, prefix: list[str]) -> dict[str, f
 
 def hardware_path(duration: float, prefix: list[str]) -> tuple[dict[str, float], dict[str, str]]:
     with tempfile.TemporaryDirectory() as tmp:
-        ports = Path(tmp) / "ports.yaml"    # ports of their own: another run's target may be on the defaults
-        import socket
-        socks = [socket.socket(socket.AF_INET, socket.SOCK_DGRAM) for _ in range(2)]
-        for s in socks:
-            s.bind(("127.0.0.1", 0))
-        host_port, target_port = (s.getsockname()[1] for s in socks)
-        for s in socks:
-            s.close()
-        ports.write_text(yaml.safe_dump({
-            "hardware_plant": {"ros__parameters": {"local_port": host_port, "target_port": target_port,
-                                                   "target_source_port": target_port}},
-            "rig_emulator": {"ros__parameters": {"host_port": host_port, "local_port": target_port}}}))
-        files = [config_dir() / "rig.yaml", config_dir() / "hardware.yaml", ports]
+        files = hardware_files(Path(tmp))     # ports of their own: another run's target may be on the defaults
         with RigGraph(Path(tmp) / "run", files, plant_parameters={"duration": duration}, record=False,
                       timing_mode="realtime", plant="hardware", composed=True, prefix=prefix,
                       timeout=duration + 120.0) as graph:

@@ -14,7 +14,6 @@ back with mcap-ros2-support, shows the shaft re-centred as with the simulated pl
 
 from __future__ import annotations
 
-import os
 import socket
 import time
 from pathlib import Path
@@ -27,7 +26,7 @@ from ament_index_python.packages import get_package_share_directory
 from diagnostic_msgs.msg import DiagnosticArray
 from hb_common import messages, qos, topics
 from hb_experiments.graph_run import RigGraph
-from hb_experiments.processes import NodeProcess, ros_args
+from hb_experiments.processes import NodeProcess, real_time_prefix, ros_args
 from hb_plant.io_link import free_udp_ports
 from hb_msgs.msg import ShaftState, ValveVoltage
 from hb_plant.io_layout import RawMeasurement, encode_measurement
@@ -381,22 +380,9 @@ def test_step_load_is_recentred_through_the_hardware_plant_and_emulator(tmp_path
     assert np.mean(np.sign(v[1:][moving, 0]) == np.sign(slope[moving])) > 0.9
 
 
-def _fifo_permitted() -> bool:
-    """Whether this process may give itself SCHED_FIFO (root, CAP_SYS_NICE or an rtprio limit)."""
-    try:
-        before = os.sched_getscheduler(0), os.sched_getparam(0)
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
-        os.sched_setscheduler(0, before[0], before[1])
-        return True
-    except OSError:
-        return False
-
-
-REAL_TIME_PREFIX = ["chrt", "-f", "50"] if _fifo_permitted() else []
-"""The deployment docs/realtime.md recommends: every thread of the host's process (and of the emulated
-target's) at SCHED_FIFO 50, so the shared machine's other jobs cannot hold the 1 kHz loop up. Where that
-is not permitted the run goes without (and may then miss periods; the nodes' own thread_priority fallback
-is tested in test_realtime.py)."""
+REAL_TIME_PREFIX = real_time_prefix()
+"""Every thread of the host's process (and of the emulated target's) at SCHED_FIFO 50 where permitted, so
+the shared machine's other jobs cannot hold the 1 kHz loop up; the nodes' own fallback is tested in test_realtime.py."""
 
 
 def test_step_load_is_held_against_the_free_running_target(tmp_path):

@@ -13,6 +13,7 @@
   <exec_depend>hb_valve_driver</exec_depend>
   <exec_depend>hb_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
+  <exec_depend>python3-yaml</exec_depend>
   <exec_depend>launch</exec_depend>
   <exec_depend>launch_ros</exec_depend>
   <exec_depend>lifecycle_msgs</exec_depend>

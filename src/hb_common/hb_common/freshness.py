@@ -18,6 +18,11 @@ from __future__ import annotations
 from hb_common.latency import LatencyStats
 
 
+SILENCE_REPORT_NS = 250_000_000
+"""An input stream that stopped for this long (after it had started) is reported as silent: with
+diagnostics every 0.5 s, a dead publisher is on /diagnostics within 0.75 s."""
+
+
 class InputFreshness:
     """Age check and gap count of one stamped input stream.
 
@@ -53,6 +58,14 @@ class InputFreshness:
             self.stale += 1
             return False
         return True
+
+    def silence_ns(self, now_ns: int) -> int | None:
+        """How long the newest input is old when that is past ``SILENCE_REPORT_NS`` (the stream stopped),
+        else None. None too before the first input and in lockstep (simulated time waits for the input)."""
+        if not self.enabled or self._last_stamp_ns is None:
+            return None
+        silent = now_ns - self._last_stamp_ns
+        return silent if silent > SILENCE_REPORT_NS else None
 
     def out_of_order(self) -> bool:
         """An input older than one already answered arrived (another writer, a resend): in real time it is

@@ -137,6 +137,9 @@ class SfcController(Node):
                       self.sub_applied.get_publisher_count()), "samples_held_safe": self.held,
                   "links_matched": self.links_matched(), **self.dropped.values("input"),
                   **self.freshness.values("state", self.get_clock().now().nanoseconds)}
+        silence = self.freshness.silence_ns(self.get_clock().now().nanoseconds)
+        if silence is not None:
+            return WARN, f"no state for {silence / 1e9:.2f} s: is the plant running?", values
         if self.dropped.total:
             return WARN, f"{self.dropped.total} invalid input messages dropped", values
         return OK, "running", values

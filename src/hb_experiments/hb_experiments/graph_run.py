@@ -10,6 +10,7 @@ recorder holds every message of it. Any node that dies is named with its last ou
 from __future__ import annotations
 
 import os
+import signal
 import sys
 import time
 from dataclasses import dataclass, field
@@ -231,6 +232,8 @@ class RigGraph:
             self.processes.append(NodeProcess(*CONTAINER, ["--nodes", ",".join(together), *ros_args(self.params_files)],
                                               log_path=logs / f"{CONTAINER[1]}.log", env=env, prefix=list(prefix)))
         self.composed = composed
+        self.down: set[str] = set()
+        """executables stopped on purpose (``signal``): not checked for being alive, not stopped on exit"""
         self.context: rclpy.context.Context | None = None
         self.recorder: BagRecorder | None = None
 
@@ -269,6 +272,8 @@ class RigGraph:
         while not done():
             self.executor.spin_once(timeout_sec=0.02)
             for proc in self.processes:
+                if proc.name in self.down:
+                    continue
                 try:
                     proc.check_alive()
                 except NodeFailed as err:
@@ -277,6 +282,37 @@ class RigGraph:
                 waiting = getattr(getattr(self, "ready", None), "waiting_for", {})
                 raise RunFailed(f"{what}: not done within {self.timeout:g} s; not ready: {waiting}; "
                                 f"node status: {self.monitor.status}")
+
+    def node_process(self, name: str) -> NodeProcess:
+        """The process running executable ``name`` (one process per node: not for ``composed``)."""
+        for proc in self.processes:
+            if proc.name == name:
+                return proc
+        raise KeyError(f"no process of its own runs {name!r}: {[p.name for p in self.processes]}")
+
+    def signal(self, name: str, signum: int) -> int:
+        """Send ``signum`` to node ``name``'s process (a fault); returns the steady-clock time (ns) it was sent.
+        After SIGKILL the process is expected down until ``restart``."""
+        proc = self.node_process(name)
+        assert proc.process is not None
+        if signum == signal.SIGKILL:
+            self.down.add(name)
+        sent = time.monotonic_ns()
+        proc.process.send_signal(signum)
+        if signum == signal.SIGKILL:
+            proc.process.wait()
+        return sent
+
+    def restart(self, name: str) -> int:
+        """Start node ``name`` again, as it was started (its log: ``logs/<name>-restarted.log``); returns when (ns)."""
+        old = self.node_process(name)
+        new = NodeProcess(old.package, old.name, old.args, log_path=self.out_dir / "logs" / f"{name}-restarted.log",
+                          env=old.env, prefix=old.prefix)
+        self.processes[self.processes.index(old)] = new
+        started = time.monotonic_ns()
+        new.start()
+        self.down.discard(name)
+        return started
 
     def transition_hardware_plant(self, transition: int, what: str) -> None:
         """Ask /hardware_plant for a lifecycle transition (lifecycle_msgs/Transition id); RunFailed if refused.
@@ -364,7 +400,7 @@ class RigGraph:
             if proc.process is not None:
                 try:
                     code = proc.stop()
-                    if code not in (0, -2):
+                    if code not in (0, -2) and proc.name not in self.down:
                         failures.append(f"node {proc.label} ended with status {code}:\n{proc.output_tail()}")
                 except NodeFailed as err:
                     failures.append(str(err))

@@ -18,6 +18,23 @@ from typing import IO, Sequence
 from ament_index_python.packages import get_package_prefix
 
 
+def fifo_permitted() -> bool:
+    """Whether this process may give itself SCHED_FIFO (root, CAP_SYS_NICE or an rtprio limit)."""
+    try:
+        before = os.sched_getscheduler(0), os.sched_getparam(0)
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))
+        os.sched_setscheduler(0, before[0], before[1])
+        return True
+    except OSError:
+        return False
+
+
+def real_time_prefix() -> list[str]:
+    """``chrt -f 50`` where SCHED_FIFO is permitted, else nothing: the deployment docs/realtime.md
+    recommends (every thread of a node process, the middleware's too, at SCHED_FIFO 50)."""
+    return ["chrt", "-f", "50"] if fifo_permitted() else []
+
+
 class NodeFailed(RuntimeError):
     """A node process ended when it should not have, or would not stop."""
 

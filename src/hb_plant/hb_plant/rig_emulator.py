@@ -130,6 +130,54 @@ class TargetFigures:
     """arrival of the first unarmed command after the fault began"""
 
 
+class OutputWatch:
+    """When the valves last went to safe voltages and when back to the host's (steady clock, ns).
+
+    The target's view of a fault: whatever failed upstream (a dead controller, driver or
+    host, a lost link), what counts is the voltage applied each cycle. It is safe when it is
+    within ``tolerance`` of the safe voltage, whoever chose it (the target's own watchdog, the
+    hardware plant going safe, the valve driver's watchdog).
+    """
+
+    HANDOVER_CYCLES = 50
+    """cycles after the host takes the valves back over which ``handover_step`` is taken"""
+
+    def __init__(self, safe_voltage: NDArray[np.float64], tolerance: float = 1e-6) -> None:
+        self.safe_voltage = safe_voltage
+        self.tolerance = tolerance
+        self.safe: bool | None = None
+        self.safe_since_ns: int | None = None
+        """first cycle of the current (or last) run of safe cycles"""
+        self.host_since_ns: int | None = None
+        """first cycle of the current (or last) run of host-chosen voltages"""
+        self.safe_episodes = 0
+        self.handover_step = 0.0
+        """largest change of a valve's voltage between two cycles in the first ``HANDOVER_CYCLES`` after
+        the host last took over from safe voltages (V): the bump a resumed controller gives"""
+        self._since_handover = self.HANDOVER_CYCLES
+        self._last: NDArray[np.float64] | None = None
+
+    def applied(self, voltage: NDArray[np.float64], now_ns: int) -> None:
+        safe = bool(np.all(np.abs(voltage - self.safe_voltage) <= self.tolerance))
+        if safe != self.safe:
+            if safe:
+                self.safe_since_ns = now_ns
+                self.safe_episodes += 1
+            else:
+                self.host_since_ns = now_ns
+                self.handover_step, self._since_handover = 0.0, 0
+            self.safe = safe
+        if self._last is not None and self._since_handover < self.HANDOVER_CYCLES:
+            self.handover_step = max(self.handover_step, float(np.max(np.abs(voltage - self._last))))
+            self._since_handover += 1
+        self._last = voltage.copy()
+
+    def values(self) -> dict[str, object]:
+        return {"output_safe": bool(self.safe), "safe_since_ns": self.safe_since_ns or 0,
+                "host_since_ns": self.host_since_ns or 0, "safe_episodes": self.safe_episodes,
+                "handover_voltage_step": self.handover_step}
+
+
 class RigEmulator:
     """The emulated I/O target. ``run`` in a thread; ``stop`` ends it.
 
@@ -167,6 +215,7 @@ class RigEmulator:
         self.timer = CycleTimer(self.period_ns)
         self.figures = TargetFigures()
         self.safe_voltage = np.full(4, sim.bias_voltage)
+        self.output = OutputWatch(self.safe_voltage)
         self.start_step: int | None = None
         self.complete = False
         self._held = self.safe_voltage.copy()
@@ -297,7 +346,10 @@ class RigEmulator:
                 self._wait_for_cycle()
                 now = time.monotonic_ns()
                 if not first and not self.complete:
-                    self.sim.step(self._voltage_for_step(now))
+                    voltage = self._voltage_for_step(now)
+                    self.sim.step(voltage)
+                    with self._lock:
+                        self.output.applied(voltage, now)
                 first = False
                 data = encode_measurement(self._raw_sample(), self.key)
                 with self._lock:
@@ -343,7 +395,7 @@ class RigEmulator:
                 "host_heard": f.commands > 0, "applying_host_voltages": self._held_armed,
                 "started": self.start_step is not None, "complete": self.complete,
                 "command_delay": self.sim.command_delay,
-                "step": self.sim.step_index}
+                "step": self.sim.step_index, **self.output.values()}
             # measurement out -> the command computed from it back (bounded: LatencyStats)
             values.update(self.timer.latency.summary(f.cycles, time.monotonic_ns()))
             if f.fault_began_ns is not None and f.first_safe_after_fault_ns is not None:

@@ -1,0 +1,244 @@
+"""Faults in real time: a rig node killed or frozen mid-run, and what the valves got.
+
+The rig is the hardware path in real time, one process per node (so one can fail alone):
+rig_emulator (the free-running I/O target), hardware_plant, sfc_controller and valve_driver,
+with the runner's recorder, at no load. Not under load: safe voltages (the bias pressure in every
+recess) lift the shaft but cannot hold a load. The paper's film has a soft diagonal (-189 N/m,
+540 N s/m, the +0.3 rad/s open-loop pole), along which a load pushes the uncontrolled shaft at
+about F / c (17 N of a 100 N load at 35 deg: 3 cm/s) until it touches down. Holding a load
+needs the loop; what a fault must give is outputs that lift the shaft and do not drive it.
+
+Each case signals one node's process (SIGKILL, or SIGSTOP then SIGCONT), then measures on
+the target (``rig_emulator``'s ``OutputWatch``: what voltages it applied each cycle, on the
+steady clock shared with this process) the time from the signal to the first cycle of safe
+voltages, and reads on /diagnostics what the other nodes said. A killed controller or driver
+is started again, a frozen one continued, and the run goes on until the host has the valves
+back; the bump at the hand-over is the largest voltage step of the target's first 50 cycles
+after it. The bag is read back afterwards: nothing recorded before the fault lost, nothing
+non-finite published.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import statistics
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Sequence
+
+import numpy as np
+import yaml
+from hb_bag.bag import COMMAND, LOAD, PRESSURE, STATE, VOLTAGE, read_series
+
+from hb_experiments.graph_run import RigGraph, RunFailed
+
+WATCHDOG_TIMEOUT = 0.05
+"""valve_driver ``watchdog_timeout`` and hardware_plant ``command_timeout``, as shipped (s)"""
+TARGET_TIMEOUT = 0.02
+"""rig_emulator ``command_timeout`` (the target's own watchdog), as shipped (s)"""
+LINK_TIMEOUT = 0.05
+"""hardware_plant ``link_timeout`` in these runs (s; shipped: 0.02)"""
+SCHEDULING_MARGIN = 0.025
+"""Allowance for the processes being scheduled late on a shared 2-core machine (s): all run at
+SCHED_FIFO 50, where the other jobs rarely hold one up more than a few ms; 25 ms is 25 periods."""
+
+
+@dataclass(frozen=True)
+class FaultCase:
+    """One fault: ``signum`` sent to ``victim``'s process."""
+
+    name: str
+    victim: str
+    signum: int
+    bound_s: float
+    """signal -> first safe cycle at the target, at most (s)"""
+    why_bound: str
+    observers: tuple[tuple[str, str], ...]
+    """(node, text its /diagnostics message must contain after the fault)"""
+    freeze_s: float = 0.0
+    """SIGSTOP only: SIGCONT after this long"""
+    restart: bool = False
+    """SIGKILL only: start the victim again once the outputs are safe"""
+
+
+FAULT_CASES = (
+    FaultCase("controller killed", "sfc_controller", signal.SIGKILL,
+              WATCHDOG_TIMEOUT * 1.5 + SCHEDULING_MARGIN,
+              "watchdog_timeout + its check period (timeout / 2) + margin; the hardware plant's command_timeout "
+              "(the same 50 ms, checked every sample) may act first",
+              (("/valve_driver", "watchdog"),), restart=True),
+    FaultCase("valve driver killed", "valve_driver", signal.SIGKILL,
+              WATCHDOG_TIMEOUT + 0.001 + SCHEDULING_MARGIN,
+              "the hardware plant's command_timeout + one period of detection + margin",
+              (("/hardware_plant", "stale command"),), restart=True),
+    FaultCase("controller frozen 200 ms", "sfc_controller", signal.SIGSTOP,
+              WATCHDOG_TIMEOUT * 1.5 + SCHEDULING_MARGIN,
+              "as the controller killed: its silence is the same to the driver",
+              (("/valve_driver", "watchdog"),), freeze_s=0.2),
+    FaultCase("hardware plant killed", "hardware_plant", signal.SIGKILL,
+              TARGET_TIMEOUT + 0.001 + SCHEDULING_MARGIN,
+              "the target's own command_timeout (20 ms) + one period + margin: it covers a dead host",
+              (("/sfc_controller", "no state for"), ("/valve_driver", "watchdog"))),
+)
+"""The faults of issue 11, in the order a test or benchmark runs them."""
+
+SILENCE_REPORT_BOUND_S = 1.0
+"""a node reports what it lost on /diagnostics within this long (s)"""
+
+
+@dataclass
+class FaultResult:
+    case: FaultCase
+    to_safe_s: float
+    """signal -> first cycle of safe voltages at the target (s)"""
+    reported: dict[str, tuple[float, str]]
+    """observer -> (signal -> its first /diagnostics report saying so (s), the message)"""
+    resumed_s: float | None = None
+    """restart / SIGCONT -> the host's voltages applied again at the target (s); None: no resume"""
+    handover_step_v: float | None = None
+    """largest voltage step of the target's first 50 cycles after the host took over again (V)"""
+    stale_answers_after: int = 0
+    """armed commands the target got answering samples older than its timeout, fault to end"""
+    recorded_before: dict[str, int] = field(default_factory=dict)
+    """messages the recorder had of each topic when the fault was injected"""
+    in_bag: dict[str, int] = field(default_factory=dict)
+    non_finite: int = 0
+    """published rig messages with a non-finite value, read back from the bag"""
+    fault_wall_ns: int = 0
+    """system time of the signal (the rig's stamps in real time are system time)"""
+    peak_before_m: float = 0.0
+    """largest shaft eccentricity in the second before the fault"""
+    peak_after_m: float = 0.0
+    """largest shaft eccentricity from the fault to the end of the run"""
+    final_eccentricity_m: float = 0.0
+    """largest eccentricity of the run's last 100 samples"""
+
+
+def fault_files(out_dir: Path) -> list[Path]:
+    """The run's parameter files: hardware path on free ports, no load, the design the free-running
+    swap test uses (pole placement on the paper's film, one sample of delay: the largest delay margin on the
+    nominal plant, which the emulator is; docs/robustness.md)."""
+    from hb_bringup.config_files import hardware_files    # hb_bringup is the top of the graph
+    # link_timeout 50 ms, not the shipped 20 ms: on a shared machine a process is now and then held up
+    # past 20 ms, a (correctly handled) link loss that would end the run before its fault
+    files = hardware_files(out_dir, plant={"link_timeout": LINK_TIMEOUT},
+                           emulator={"duration": 0.0, "load_profile": "none"})
+    design = out_dir / "design.yaml"
+    design.write_text(yaml.safe_dump({"sfc_controller": {"ros__parameters": {
+        "design_method": "pole_placement", "design_film": "paper", "design_delay": 1}}}))
+    return [*files, design]
+
+
+RUNNER_PRIORITY = 40
+"""SCHED_FIFO priority of the runner (recorder, monitor) when the nodes run under ``chrt -f 50``: below
+the loop, above everything else. At normal priority four real-time node processes on two cores starve
+it: its service calls and the recorder fall seconds behind."""
+
+
+def run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str] = (), timeout: float = 120.0) -> FaultResult:
+    """Run the rig, inject ``case``, measure. Raises RunFailed when something does not happen in time
+    (the outputs never safe, a report never made, control never resumed).
+
+    With a real-time ``prefix`` the calling thread (and the middleware threads it starts) runs at
+    SCHED_FIFO ``RUNNER_PRIORITY`` for the run.
+    """
+    before = os.sched_getscheduler(0), os.sched_getparam(0)
+    if prefix:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(RUNNER_PRIORITY))
+    try:
+        return _run_fault(out_dir, case, prefix, timeout)
+    finally:
+        os.sched_setscheduler(0, *before)
+
+
+def _run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str], timeout: float) -> FaultResult:
+    with RigGraph(out_dir / "run", fault_files(out_dir), timing_mode="realtime", plant="hardware",
+                  prefix=prefix, timeout=timeout) as graph:
+        monitor = graph.monitor
+        target = "/rig_emulator"
+
+        def fresh(node: str) -> dict[str, str]:
+            """The next /diagnostics report of ``node`` from now on."""
+            monitor.status.pop(node, None)
+            graph.spin_until(lambda: node in monitor.status, f"a report of {node}")
+            return monitor.status[node]
+
+        def target_int(key: str) -> int:
+            return int(monitor.status[target][key])
+        graph.start()
+        # the host has had the valves for a while
+        graph.spin_until(lambda: fresh(target)["output_safe"] == "False" and target_int("step") > 600,
+                         "the host driving the loaded rig")
+        stale_before = target_int("stale_answers")
+        recorder = graph.recorder
+        assert recorder is not None
+        recorded_before = dict(recorder.counts)
+        for node, _ in case.observers:     # forget reports from before the fault
+            monitor.status.pop(node, None)
+        wall = time.time_ns()
+        sent = graph.signal(case.victim, case.signum)
+        reported: dict[str, tuple[float, str]] = {}
+
+        def observed() -> bool:
+            for node, text in case.observers:
+                s = monitor.status.get(node)
+                if node not in reported and s is not None and text in s["message"]:
+                    reported[node] = ((time.monotonic_ns() - sent) / 1e9, s["message"])
+            return len(reported) == len(case.observers)
+        resume_ns: int | None = None
+        if case.signum == signal.SIGSTOP:
+            graph.spin_until(lambda: time.monotonic_ns() - sent >= case.freeze_s * 1e9, "the freeze")
+            resume_ns = graph.signal(case.victim, signal.SIGCONT)
+        graph.spin_until(lambda: observed() or time.monotonic_ns() - sent > SILENCE_REPORT_BOUND_S * 2e9,
+                         f"the reports of {[n for n, _ in case.observers]}")
+        graph.spin_until(lambda: int(fresh(target)["safe_since_ns"]) >= sent, "the target's safe voltages")
+        to_safe = (target_int("safe_since_ns") - sent) / 1e9
+        if case.restart:
+            resume_ns = graph.restart(case.victim)
+        result = FaultResult(case, to_safe, reported, recorded_before=recorded_before, fault_wall_ns=wall)
+        if resume_ns is not None:
+            graph.spin_until(lambda: (fresh(target)["output_safe"] == "False"
+                                      and target_int("host_since_ns") > resume_ns), "the host taking over again")
+            result.resumed_s = (target_int("host_since_ns") - resume_ns) / 1e9
+            # the hand-over figure covers 50 cycles; then 0.5 s more to see the shaft settle
+            settle_from = target_int("step")
+            graph.spin_until(lambda: int(fresh(target)["step"]) > settle_from + 500, "settling")
+            result.handover_step_v = float(monitor.status[target]["handover_voltage_step"])
+        else:
+            later = target_int("step") + 300
+            graph.spin_until(lambda: int(fresh(target)["step"]) > later, "the run going on")
+        result.stale_answers_after = target_int("stale_answers") - stale_before
+        final_counts = dict(recorder.counts)
+    bag = read_series(out_dir / "run" / "bag")
+    result.in_bag = {t: len(bag[t].stamp) for t in (STATE, PRESSURE, LOAD, COMMAND, VOLTAGE) if t in bag}
+    finite = [np.isfinite(bag[t].values).all(axis=1) for t in (PRESSURE, LOAD, COMMAND, VOLTAGE) if t in bag]
+    finite.append(np.isfinite(bag[STATE].values[:, [0, 2]]).all(axis=1))
+    result.non_finite = int(sum((~f).sum() for f in finite))
+    ecc = np.hypot(bag[STATE].values[:, 0], bag[STATE].values[:, 2])
+    t = bag[STATE].stamp - wall / 1e9
+    result.peak_before_m = float(ecc[(t >= -1.0) & (t < 0.0)].max(initial=0.0))
+    result.peak_after_m = float(ecc[t >= 0.0].max(initial=0.0))     # none when the plant died
+    result.final_eccentricity_m = float(ecc[-100:].max())
+    missing = {t: n for t, n in final_counts.items() if t in result.in_bag and result.in_bag[t] < n}
+    if missing:
+        raise RunFailed(f"the bag holds fewer messages than the recorder received: {missing} vs {result.in_bag}")
+    return result
+
+
+def summarise(results: Sequence[FaultResult]) -> list[str]:
+    """Markdown rows: case, bound, signal -> safe min / median / max (ms), reports, resume, hand-over step."""
+    rows = ["| fault | bound (ms) | to safe: min / median / max (ms) | /diagnostics said (s after the fault) | "
+            "resumed after (ms) | hand-over step (V) | stale commands applied |", "|---|---|---|---|---|---|---|"]
+    for case in dict.fromkeys(r.case for r in results):
+        mine = [r for r in results if r.case == case]
+        safe = sorted(1e3 * r.to_safe_s for r in mine)
+        said = "; ".join(f"{node}: '{msg}' ({max(r.reported[node][0] for r in mine if node in r.reported):.2f})"
+                         for node, msg in mine[0].reported.items())
+        resumed = [1e3 * r.resumed_s for r in mine if r.resumed_s is not None]
+        steps = [r.handover_step_v for r in mine if r.handover_step_v is not None]
+        rows.append(f"| {case.name} | {1e3 * case.bound_s:.0f} | {safe[0]:.1f} / {statistics.median(safe):.1f} / "
+                    f"{safe[-1]:.1f} | {said} | {f'{max(resumed):.0f}' if resumed else '-'} | "
+                    f"{f'{max(steps):.3f}' if steps else '-'} | {sum(r.stale_answers_after for r in mine)} |")
+    return rows

@@ -1,0 +1,49 @@
+"""Faults in real time (issue 11): a rig node killed or frozen mid-run, over DDS, real processes.
+
+The hardware path (free-running emulated target, hardware_plant, controller, valve driver, one
+process each; the runner's recorder and monitor in this process) runs; ``hb_experiments.fault_run``
+signals one node and measures on the target when the valves got safe voltages. Each case
+asserts: safe within its bound (the configured timeouts plus the margin that module gives
+and justifies), the other nodes said so on /diagnostics within a second, the host took the
+valves back where the node came back (without a bump after a freeze), no stale command
+reached the valves, nothing recorded before the fault lost, nothing non-finite published.
+``bench/fault_bounds.py`` repeats them and prints min / median / max and the shaft's figures.
+
+Normal priority here, and no shaft figure asserted: four Python node processes closing
+1 kHz on a shared 2-core machine miss periods (docs/realtime.md; the recommended deployment
+is composed under SCHED_FIFO, where one node cannot die alone), and under ``chrt -f 50`` the
+four starve this runner. What is asserted is the safety path, which must hold whatever the
+timing.
+"""
+
+from __future__ import annotations
+
+import pytest
+from hb_experiments.fault_run import FAULT_CASES, SILENCE_REPORT_BOUND_S, run_fault
+
+pytestmark = pytest.mark.graph     # starts node processes over DDS
+
+HANDOVER_STEP_BOUND_V = 0.5
+"""Frozen controller: largest voltage step between two cycles in the first 50 after the host takes the valves
+back. The controller resumes from the state it froze in (integrators held, not wound up: it ran no cycle)
+and the driver's filters restart from the first new command, so the hand-over is the state feedback on a
+shaft that moved a fraction of a micrometre: seen 0.004 V. A wound-up integrator steps by volts."""
+
+
+@pytest.mark.parametrize("case", FAULT_CASES, ids=[c.name.replace(" ", "_") for c in FAULT_CASES])
+def test_fault_in_real_time_gives_safe_valves_in_time_and_loses_nothing(tmp_path, case):
+    r = run_fault(tmp_path, case)
+    print(f"{case.name}: to safe {r.to_safe_s * 1e3:.1f} ms (bound {case.bound_s * 1e3:.0f} ms), reported "
+          f"{r.reported}, resumed {r.resumed_s}, hand-over step {r.handover_step_v} V, eccentricity before / after "
+          f"/ final {r.peak_before_m * 1e6:.3f} / {r.peak_after_m * 1e6:.3f} / {r.final_eccentricity_m * 1e6:.3f} um, "
+          f"bag {r.in_bag}")
+    assert 0.0 <= r.to_safe_s <= case.bound_s, (r.to_safe_s, case.why_bound)
+    for node, _ in case.observers:
+        assert node in r.reported and r.reported[node][0] <= SILENCE_REPORT_BOUND_S, r.reported
+    assert r.stale_answers_after == 0
+    assert r.non_finite == 0
+    assert all(r.in_bag[t] >= r.recorded_before.get(t, 0) for t in r.in_bag), (r.recorded_before, r.in_bag)
+    if case.restart or case.freeze_s:
+        assert r.resumed_s is not None      # the host has the valves again
+    if case.freeze_s:
+        assert r.handover_step_v is not None and r.handover_step_v < HANDOVER_STEP_BOUND_V
