@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import sys
 import time
+from pathlib import Path
 
 import pytest
 import rclpy
@@ -12,6 +14,10 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 from hb_experiments.graph_run import run_graph
 from hb_bringup.config_files import step_load_files
+
+# importlib import mode puts no test directory on sys.path: the tests' shared helper modules
+# (mcap_reading, the two-hosts runner) are imported from here
+sys.path.insert(0, str(Path(__file__).parent))
 
 STEPS = 1000
 """The paper's 1 s step-load experiment at 1 kHz."""

@@ -26,13 +26,12 @@ from ament_index_python.packages import get_package_share_directory
 from diagnostic_msgs.msg import DiagnosticArray
 from hb_common import messages, qos, topics
 from hb_experiments.graph_run import RigGraph
+from mcap_reading import mcap_messages
 from hb_experiments.processes import NodeProcess, real_time_prefix, ros_args
 from hb_plant.io_link import free_udp_ports
 from hb_msgs.msg import ShaftState, ValveVoltage
 from hb_plant.io_layout import RawMeasurement, encode_measurement
 from lifecycle_msgs.msg import Transition
-from mcap.reader import make_reader
-from mcap_ros2.decoder import DecoderFactory
 from lifecycle_msgs.srv import ChangeState
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
@@ -273,15 +272,6 @@ def test_non_finite_stale_and_foreign_input_never_reach_the_target(tmp_path):
 DURATION = 1.0
 
 
-def read_bag(bag: Path) -> dict[str, list]:
-    by_topic: dict[str, list] = {}
-    (mcap_file,) = sorted(bag.glob("*.mcap"))
-    with open(mcap_file, "rb") as f:
-        for _, channel, _, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
-            by_topic.setdefault(channel.topic, []).append(msg)
-    return by_topic
-
-
 def stamps(msgs) -> np.ndarray:
     """header stamps (s)"""
     return np.array([m.header.stamp.sec + m.header.stamp.nanosec * 1e-9 for m in msgs])
@@ -345,7 +335,7 @@ def test_step_load_is_recentred_through_the_hardware_plant_and_emulator(tmp_path
         target = dict(graph.monitor.status["/rig_emulator"])
         host = dict(graph.monitor.status["/hardware_plant"])
     print(f"swap: target figures {target}; host figures {host}")
-    msgs = read_bag(result.bag)
+    msgs = mcap_messages(result.bag)
     state, load = msgs["/bearing/state"], msgs["/bearing/load"]
     # one load per state, but for the run's last samples: the recording stops when the run ends,
     # which may fall between the plant's publishes of one sample (load, then state, then pressures)
@@ -413,7 +403,7 @@ def test_step_load_is_held_against_the_free_running_target(tmp_path):
         host = dict(monitor.status["/hardware_plant"])
     print(f"free-running swap: target {target}; host {host}")
     assert target["pacing"] == "realtime"
-    msgs = read_bag(result.bag)
+    msgs = mcap_messages(result.bag)
     state, load = msgs["/bearing/state"], msgs["/bearing/load"]
     assert len(state) > 1000 and len(load) > 1000 and len(msgs["/bearing/recess_pressure"]) > 1000
 

@@ -18,23 +18,13 @@ import yaml
 from hb_common import qos, topics
 from hb_msgs.msg import RecessPressure, ShaftState
 from hb_experiments.graph_run import RigGraph
+from mcap_reading import mcap_messages
 from hb_bringup.config_files import step_load_files
-from mcap.reader import make_reader
-from mcap_ros2.decoder import DecoderFactory
 
 pytestmark = pytest.mark.graph     # starts node processes over DDS
 
 DURATION = 1.0
 RIG = (topics.STATE, topics.RECESS_PRESSURE, topics.LOAD, topics.PRESSURE_COMMAND, topics.VOLTAGE_COMMAND)
-
-
-def _bag(bag: Path) -> dict[str, list]:
-    by_topic: dict[str, list] = {}
-    (mcap_file,) = sorted(bag.glob("*.mcap"))
-    with open(mcap_file, "rb") as f:
-        for _, channel, _, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
-            by_topic.setdefault(channel.topic, []).append(msg)
-    return by_topic
 
 
 def _stamp(m) -> int:
@@ -65,7 +55,7 @@ def test_composed_realtime_run_holds_the_shaft_and_records_every_message(tmp_pat
         plant = dict(monitor.status["/sim_plant"])
         controller = dict(monitor.status["/sfc_controller"])
         driver = dict(monitor.status["/valve_driver"])
-    msgs = _bag(graph.recorder.path)
+    msgs = mcap_messages(graph.recorder.path)
     n = round(DURATION * 1e3) + 1
     assert len(msgs["/bearing/state"]) == len(msgs["/bearing/load"]) == len(msgs["/bearing/recess_pressure"]) == n
     assert len(msgs["/controller/pressure_command"]) == int(controller["commands"]) > n // 2

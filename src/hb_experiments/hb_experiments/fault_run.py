@@ -26,7 +26,7 @@ import statistics
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Mapping, Sequence
 
 import numpy as np
 import yaml
@@ -51,6 +51,7 @@ class FaultCase:
 
     name: str
     victim: str
+    """the node whose process gets ``signum``; empty: the network link is pulled instead (``link_down_s``)"""
     signum: int
     bound_s: float
     """signal -> first safe cycle at the target, at most (s)"""
@@ -61,6 +62,8 @@ class FaultCase:
     """SIGSTOP only: SIGCONT after this long"""
     restart: bool = False
     """SIGKILL only: start the victim again once the outputs are safe"""
+    link_down_s: float = 0.0
+    """no victim: the link between the two hosts is down this long (``run_fault``'s ``set_link``)"""
 
 
 FAULT_CASES = (
@@ -83,6 +86,12 @@ FAULT_CASES = (
               (("/sfc_controller", "no state for"), ("/valve_driver", "watchdog"))),
 )
 """The faults of issue 11, in the order a test or benchmark runs them."""
+
+LINK_PULLED = FaultCase("link between the hosts down 300 ms", "", 0, WATCHDOG_TIMEOUT + 0.001 + SCHEDULING_MARGIN,
+                        "the hardware plant's command_timeout + one period + margin (it is on the plant's host)",
+                        (("/valve_driver", "watchdog"),), link_down_s=0.3)
+"""Two hosts: the plant computer (I/O target, hardware_plant) and the control computer (controller, valve
+driver, runner) lose each other for 300 ms."""
 
 SILENCE_REPORT_BOUND_S = 1.0
 """a node reports what it lost on /diagnostics within this long (s)"""
@@ -137,25 +146,30 @@ the loop, above everything else. At normal priority four real-time node processe
 it: its service calls and the recorder fall seconds behind."""
 
 
-def run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str] = (), timeout: float = 120.0) -> FaultResult:
+def run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str] = (), timeout: float = 120.0, *,
+              node_prefix: Mapping[str, Sequence[str]] | None = None,
+              set_link: Callable[[bool], None] | None = None) -> FaultResult:
     """Run the rig, inject ``case``, measure. Raises RunFailed when something does not happen in time
     (the outputs never safe, a report never made, control never resumed).
 
     With a real-time ``prefix`` the calling thread (and the middleware threads it starts) runs at
-    SCHED_FIFO ``RUNNER_PRIORITY`` for the run.
+    SCHED_FIFO ``RUNNER_PRIORITY`` for the run. ``node_prefix``: as RigGraph's (nodes on another host);
+    ``set_link(up)``: takes the link between the hosts down and up (``LINK_PULLED``).
     """
     before = os.sched_getscheduler(0), os.sched_getparam(0)
     if prefix:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(RUNNER_PRIORITY))
     try:
-        return _run_fault(out_dir, case, prefix, timeout)
+        return _run_fault(out_dir, case, prefix, timeout, node_prefix, set_link)
     finally:
         os.sched_setscheduler(0, *before)
 
 
-def _run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str], timeout: float) -> FaultResult:
+def _run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str], timeout: float,
+               node_prefix: Mapping[str, Sequence[str]] | None, set_link: Callable[[bool], None] | None
+               ) -> FaultResult:
     with RigGraph(out_dir / "run", fault_files(out_dir), timing_mode="realtime", plant="hardware",
-                  prefix=prefix, timeout=timeout) as graph:
+                  prefix=prefix, timeout=timeout, node_prefix=node_prefix) as graph:
         monitor = graph.monitor
         target = "/rig_emulator"
 
@@ -178,7 +192,12 @@ def _run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str], timeout: f
         for node, _ in case.observers:     # forget reports from before the fault
             monitor.status.pop(node, None)
         wall = time.time_ns()
-        sent = graph.signal(case.victim, case.signum)
+        if case.victim:
+            sent = graph.signal(case.victim, case.signum)
+        else:
+            assert set_link is not None, f"{case.name}: run_fault needs set_link"
+            sent = time.monotonic_ns()
+            set_link(False)
         reported: dict[str, tuple[float, str]] = {}
 
         def observed() -> bool:
@@ -188,9 +207,15 @@ def _run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str], timeout: f
                     reported[node] = ((time.monotonic_ns() - sent) / 1e9, s["message"])
             return len(reported) == len(case.observers)
         resume_ns: int | None = None
-        if case.signum == signal.SIGSTOP:
-            graph.spin_until(lambda: time.monotonic_ns() - sent >= case.freeze_s * 1e9, "the freeze")
-            resume_ns = graph.signal(case.victim, signal.SIGCONT)
+        if case.freeze_s or case.link_down_s:
+            graph.spin_until(lambda: time.monotonic_ns() - sent >= (case.freeze_s or case.link_down_s) * 1e9,
+                             "the fault's duration")
+            if case.victim:
+                resume_ns = graph.signal(case.victim, signal.SIGCONT)
+            else:
+                assert set_link is not None
+                resume_ns = time.monotonic_ns()
+                set_link(True)
         graph.spin_until(lambda: observed() or time.monotonic_ns() - sent > SILENCE_REPORT_BOUND_S * 2e9,
                          f"the reports of {[n for n, _ in case.observers]}")
         graph.spin_until(lambda: int(fresh(target)["safe_since_ns"]) >= sent, "the target's safe voltages")

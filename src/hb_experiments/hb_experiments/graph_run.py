@@ -15,7 +15,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import rclpy
 import yaml
@@ -179,6 +179,8 @@ class RigGraph:
             parameters and services are the same either way.
         prefix: command put before every node process (launch_ros's ``prefix``, e.g. ``["chrt", "-f", "50"]``:
             every thread of the process, the middleware's too, at SCHED_FIFO 50).
+        node_prefix: a command put before ``prefix`` for the nodes named (one process each), e.g.
+            ``{"sim_plant": ["ip", "netns", "exec", "plant_host"]}``: that node on another (network) host.
     """
 
     def __init__(self, out_dir: Path, params_files: Sequence[Path], *,
@@ -187,7 +189,8 @@ class RigGraph:
                  env: dict[str, str] | None = None, nodes: Sequence[tuple[str, str]] | None = None,
                  record_topics: Sequence[str] | None = None,
                  experiment: dict[str, object] | None = None, driver: str | None = None,
-                 plant: str = "sim", composed: bool = False, prefix: Sequence[str] = ()) -> None:
+                 plant: str = "sim", composed: bool = False, prefix: Sequence[str] = (),
+                 node_prefix: Mapping[str, Sequence[str]] | None = None) -> None:
         if plant not in ("sim", "hardware") or (plant == "hardware" and timing_mode != "realtime"):
             raise ValueError(f"plant {plant!r} with timing_mode {timing_mode!r}: allowed 'sim', or 'hardware' "
                              f"in 'realtime'")
@@ -225,8 +228,9 @@ class RigGraph:
             (out_dir / "experiment.yaml").write_text(yaml.safe_dump(experiment, sort_keys=False))
         env = env or dict(os.environ)
         separate = [(pkg, exe) for pkg, exe in self.nodes if not composed or exe in OWN_PROCESS]
+        node_prefix = node_prefix or {}
         self.processes = [NodeProcess(pkg, exe, ros_args(self.params_files), log_path=logs / f"{exe}.log", env=env,
-                                      prefix=list(prefix)) for pkg, exe in separate]
+                                      prefix=[*node_prefix.get(exe, ()), *prefix]) for pkg, exe in separate]
         together = [exe for pkg, exe in self.nodes if (pkg, exe) not in separate]
         if together:
             self.processes.append(NodeProcess(*CONTAINER, ["--nodes", ",".join(together), *ros_args(self.params_files)],
