@@ -5,8 +5,8 @@
 Starts the rig with RigGraph from here (controller, valve driver and the runner's recorder on this
 host); the plant's nodes get ``ip netns exec PLANT_NAMESPACE`` before their command: the plant
 computer. ``lockstep``: the step experiment, sim_plant on the plant host; ``link``: the hardware
-path in real time (rig_emulator and hardware_plant on the plant host) with the link between the
-hosts (PLANT_INTERFACE) down for 300 ms. Prints one JSON line: what the test checks.
+path in real time (rig_emulator and hardware_plant on the plant host, controller and valve driver
+composed on this one) with the link between the hosts (PLANT_INTERFACE) down for 300 ms. Prints one JSON line: what the test checks.
 """
 
 from __future__ import annotations
@@ -36,8 +36,10 @@ def main() -> None:
 
     def set_link(up: bool) -> None:
         subprocess.run(["ip", "-n", plant_ns, "link", "set", plant_if, "up" if up else "down"], check=True)
-    r = run_fault(out, LINK_PULLED, node_prefix={"rig_emulator": on_plant_host, "hardware_plant": on_plant_host},
-                  set_link=set_link)
+    # the control host runs controller and valve driver composed (the recommended deployment: one
+    # process closes 1 kHz, four separate ones on two cores do not, docs/realtime.md)
+    r = run_fault(out, LINK_PULLED, composed=True,
+                  node_prefix={"rig_emulator": on_plant_host, "hardware_plant": on_plant_host}, set_link=set_link)
     fields = dataclasses.asdict(r)
     fields["case"] = r.case.name
     print(json.dumps(fields))

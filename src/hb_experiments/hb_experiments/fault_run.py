@@ -147,29 +147,30 @@ it: its service calls and the recorder fall seconds behind."""
 
 
 def run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str] = (), timeout: float = 120.0, *,
-              node_prefix: Mapping[str, Sequence[str]] | None = None,
+              composed: bool = False, node_prefix: Mapping[str, Sequence[str]] | None = None,
               set_link: Callable[[bool], None] | None = None) -> FaultResult:
     """Run the rig, inject ``case``, measure. Raises RunFailed when something does not happen in time
     (the outputs never safe, a report never made, control never resumed).
 
     With a real-time ``prefix`` the calling thread (and the middleware threads it starts) runs at
     SCHED_FIFO ``RUNNER_PRIORITY`` for the run. ``node_prefix``: as RigGraph's (nodes on another host);
-    ``set_link(up)``: takes the link between the hosts down and up (``LINK_PULLED``).
+    ``set_link(up)``: takes the link between the hosts down and up (``LINK_PULLED``); ``composed``: the nodes
+    without a ``node_prefix`` in one rig_container (a victim cannot then be signalled alone).
     """
     before = os.sched_getscheduler(0), os.sched_getparam(0)
     if prefix:
         os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(RUNNER_PRIORITY))
     try:
-        return _run_fault(out_dir, case, prefix, timeout, node_prefix, set_link)
+        return _run_fault(out_dir, case, prefix, timeout, composed, node_prefix, set_link)
     finally:
         os.sched_setscheduler(0, *before)
 
 
-def _run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str], timeout: float,
+def _run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str], timeout: float, composed: bool,
                node_prefix: Mapping[str, Sequence[str]] | None, set_link: Callable[[bool], None] | None
                ) -> FaultResult:
     with RigGraph(out_dir / "run", fault_files(out_dir), timing_mode="realtime", plant="hardware",
-                  prefix=prefix, timeout=timeout, node_prefix=node_prefix) as graph:
+                  prefix=prefix, timeout=timeout, composed=composed, node_prefix=node_prefix) as graph:
         monitor = graph.monitor
         target = "/rig_emulator"
 

@@ -179,8 +179,9 @@ class RigGraph:
             parameters and services are the same either way.
         prefix: command put before every node process (launch_ros's ``prefix``, e.g. ``["chrt", "-f", "50"]``:
             every thread of the process, the middleware's too, at SCHED_FIFO 50).
-        node_prefix: a command put before ``prefix`` for the nodes named (one process each), e.g.
-            ``{"sim_plant": ["ip", "netns", "exec", "plant_host"]}``: that node on another (network) host.
+        node_prefix: a command put before ``prefix`` for the nodes named, which keep a process of their own
+            when composed, e.g. ``{"sim_plant": ["ip", "netns", "exec", "plant_host"]}``: that node on another
+            (network) host.
     """
 
     def __init__(self, out_dir: Path, params_files: Sequence[Path], *,
@@ -227,8 +228,9 @@ class RigGraph:
         if experiment is not None:
             (out_dir / "experiment.yaml").write_text(yaml.safe_dump(experiment, sort_keys=False))
         env = env or dict(os.environ)
-        separate = [(pkg, exe) for pkg, exe in self.nodes if not composed or exe in OWN_PROCESS]
         node_prefix = node_prefix or {}
+        separate = [(pkg, exe) for pkg, exe in self.nodes
+                    if not composed or exe in OWN_PROCESS or exe in node_prefix]
         self.processes = [NodeProcess(pkg, exe, ros_args(self.params_files), log_path=logs / f"{exe}.log", env=env,
                                       prefix=[*node_prefix.get(exe, ()), *prefix]) for pkg, exe in separate]
         together = [exe for pkg, exe in self.nodes if (pkg, exe) not in separate]
