@@ -6,7 +6,8 @@ Starts the rig with RigGraph from here (controller, valve driver and the runner'
 host); the plant's nodes get ``ip netns exec PLANT_NAMESPACE`` before their command: the plant
 computer. ``lockstep``: the step experiment, sim_plant on the plant host; ``link``: the hardware
 path in real time (rig_emulator and hardware_plant on the plant host, controller and valve driver
-composed on this one) with the link between the hosts (PLANT_INTERFACE) down for 300 ms. Prints one JSON line: what the test checks.
+composed on this one) with the link between the hosts (PLANT_INTERFACE) down for 300 ms.
+Prints one JSON line: what the test checks.
 """
 
 from __future__ import annotations
