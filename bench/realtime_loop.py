@@ -34,7 +34,7 @@ from pathlib import Path
 
 from hb_bringup.config_files import hardware_files, step_load_files
 from hb_common import topics
-from hb_experiments.graph_run import RigGraph
+from hb_experiments.graph_run import RUNNER_PRIORITY, RigGraph
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "support"))
 from ring_baseline import run_ring  # bench/ is no package: support/ on the path
@@ -91,7 +91,8 @@ def soak(minutes: float, prefix: list[str]) -> None:
     duration = minutes * 60.0
     with tempfile.TemporaryDirectory() as tmp:
         with RigGraph(Path(tmp), step_load_files(), plant_parameters={"duration": duration}, record=True,
-                      timing_mode="realtime", timeout=duration + 300.0, composed=True, prefix=prefix) as graph:
+                      timing_mode="realtime", timeout=duration + 300.0, composed=True, prefix=prefix,
+                      runner_priority=RUNNER_PRIORITY if prefix else 0) as graph:
             (container,) = [p for p in graph.processes if p.name == "rig_container"]
             pid = container.process.pid
             if prefix:      # chrt execs the node: same pid
@@ -111,7 +112,8 @@ def soak(minutes: float, prefix: list[str]) -> None:
             plant = _plant_figures(monitor.status["/sim_plant"])
             commands = int(monitor.value("/sfc_controller", "commands"))
             lost = (plant["cycles"] - recorder.counts.get(state, 0)) + (commands - recorder.counts.get(cmd, 0))
-    print(f"| soak, composed + recorder, {minutes:g} min | {plant['p50_us']:.0f} | {plant['p99_us']:.0f} | "
+    print(f"| soak, composed + recorder (runner at FIFO {RUNNER_PRIORITY}), {minutes:g} min | "
+          f"{plant['p50_us']:.0f} | {plant['p99_us']:.0f} | "
           f"{plant['max_us']:.0f} | {100 * plant['on_time']:.2f} | {plant['missed']} | {os.getloadavg()[0]:.2f} |")
     print(f"soak: {lost} messages lost in the bag (states and commands published vs recorded; target 0); "
           f"container RSS {rss_1} kB at minute 1, {rss_end} kB at the end: {100 * (rss_end / rss_1 - 1):+.1f} % "

@@ -23,18 +23,20 @@ from hb_experiments.fault_run import FAULT_CASES, SILENCE_REPORT_BOUND_S, run_fa
 
 pytestmark = pytest.mark.graph     # starts node processes over DDS
 
-HANDOVER_STEP_BOUND_V = 0.5
-"""Frozen controller: largest voltage step between two cycles in the first 50 after the host takes the valves
-back. The controller resumes from the state it froze in (integrators held, not wound up: it ran no cycle)
-and the driver's filters restart from the first new command, so the hand-over is the state feedback on a
-shaft that moved a fraction of a micrometre: seen 0.004 V. A wound-up integrator steps by volts."""
+HANDOVER_MARGIN_V = 0.05
+"""Frozen controller, no bump: the largest voltage step between two cycles over the first 50 after the host
+takes the valves back is at most the largest the running loop made before the fault, plus this. The
+controller resumes from the state it froze in (it ran no cycle: nothing wound up) and the driver's filters
+restart from the first new command, so the hand-over is the state feedback on a shaft that moved a
+fraction of a micrometre (seen 0.004 V on a held shaft). A wound-up integrator steps by volts."""
 
 
 @pytest.mark.parametrize("case", FAULT_CASES, ids=[c.name.replace(" ", "_") for c in FAULT_CASES])
 def test_fault_in_real_time_gives_safe_valves_in_time_and_loses_nothing(tmp_path, case):
     r = run_fault(tmp_path, case)
     print(f"{case.name}: to safe {r.to_safe_s * 1e3:.1f} ms (bound {case.bound_s * 1e3:.0f} ms), reported "
-          f"{r.reported}, resumed {r.resumed_s}, hand-over step {r.handover_step_v} V, eccentricity before / after "
+          f"{r.reported}, resumed {r.resumed_s}, hand-over step {r.handover_step_v} V (running {r.running_step_v} V), "
+          f"eccentricity before / after "
           f"/ final {r.peak_before_m * 1e6:.3f} / {r.peak_after_m * 1e6:.3f} / {r.final_eccentricity_m * 1e6:.3f} um, "
           f"bag {r.in_bag}")
     assert 0.0 <= r.to_safe_s <= case.bound_s, (r.to_safe_s, case.why_bound)
@@ -46,4 +48,5 @@ def test_fault_in_real_time_gives_safe_valves_in_time_and_loses_nothing(tmp_path
     if case.restart or case.freeze_s:
         assert r.resumed_s is not None      # the host has the valves again
     if case.freeze_s:
-        assert r.handover_step_v is not None and r.handover_step_v < HANDOVER_STEP_BOUND_V
+        assert r.handover_step_v is not None and r.running_step_v is not None
+        assert r.handover_step_v <= r.running_step_v + HANDOVER_MARGIN_V, (r.handover_step_v, r.running_step_v)

@@ -20,7 +20,6 @@ non-finite published.
 
 from __future__ import annotations
 
-import os
 import signal
 import statistics
 import time
@@ -32,7 +31,7 @@ import numpy as np
 import yaml
 from hb_bag.bag import COMMAND, LOAD, PRESSURE, STATE, VOLTAGE, read_series
 
-from hb_experiments.graph_run import RigGraph, RunFailed
+from hb_experiments.graph_run import RUNNER_PRIORITY, RigGraph, RunFailed
 
 WATCHDOG_TIMEOUT = 0.05
 """valve_driver ``watchdog_timeout`` and hardware_plant ``command_timeout``, as shipped (s)"""
@@ -108,6 +107,8 @@ class FaultResult:
     """restart / SIGCONT -> the host's voltages applied again at the target (s); None: no resume"""
     handover_step_v: float | None = None
     """largest voltage step of the target's first 50 cycles after the host took over again (V)"""
+    running_step_v: float | None = None
+    """largest voltage step between two cycles while the host drove the valves before the fault (V)"""
     stale_answers_after: int = 0
     """armed commands the target got answering samples older than its timeout, fault to end"""
     recorded_before: dict[str, int] = field(default_factory=dict)
@@ -140,37 +141,26 @@ def fault_files(out_dir: Path) -> list[Path]:
     return [*files, design]
 
 
-RUNNER_PRIORITY = 40
-"""SCHED_FIFO priority of the runner (recorder, monitor) when the nodes run under ``chrt -f 50``: below
-the loop, above everything else. At normal priority four real-time node processes on two cores starve
-it: its service calls and the recorder fall seconds behind."""
-
-
 def run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str] = (), timeout: float = 120.0, *,
               composed: bool = False, node_prefix: Mapping[str, Sequence[str]] | None = None,
               set_link: Callable[[bool], None] | None = None) -> FaultResult:
     """Run the rig, inject ``case``, measure. Raises RunFailed when something does not happen in time
     (the outputs never safe, a report never made, control never resumed).
 
-    With a real-time ``prefix`` the calling thread (and the middleware threads it starts) runs at
-    SCHED_FIFO ``RUNNER_PRIORITY`` for the run. ``node_prefix``: as RigGraph's (nodes on another host);
+    With a real-time ``prefix`` the runner runs at SCHED_FIFO ``graph_run.RUNNER_PRIORITY``.
+    ``node_prefix``: as RigGraph's (nodes on another host);
     ``set_link(up)``: takes the link between the hosts down and up (``LINK_PULLED``); ``composed``: the nodes
     without a ``node_prefix`` in one rig_container (a victim cannot then be signalled alone).
     """
-    before = os.sched_getscheduler(0), os.sched_getparam(0)
-    if prefix:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(RUNNER_PRIORITY))
-    try:
-        return _run_fault(out_dir, case, prefix, timeout, composed, node_prefix, set_link)
-    finally:
-        os.sched_setscheduler(0, *before)
+    return _run_fault(out_dir, case, prefix, timeout, composed, node_prefix, set_link)
 
 
 def _run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str], timeout: float, composed: bool,
                node_prefix: Mapping[str, Sequence[str]] | None, set_link: Callable[[bool], None] | None
                ) -> FaultResult:
     with RigGraph(out_dir / "run", fault_files(out_dir), timing_mode="realtime", plant="hardware",
-                  prefix=prefix, timeout=timeout, composed=composed, node_prefix=node_prefix) as graph:
+                  prefix=prefix, timeout=timeout, composed=composed, node_prefix=node_prefix,
+                  runner_priority=RUNNER_PRIORITY if prefix else 0) as graph:
         monitor = graph.monitor
         target = "/rig_emulator"
 
@@ -232,6 +222,7 @@ def _run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str], timeout: f
             settle_from = target_int("step")
             graph.spin_until(lambda: int(fresh(target)["step"]) > settle_from + 500, "settling")
             result.handover_step_v = float(monitor.status[target]["handover_voltage_step"])
+            result.running_step_v = float(monitor.status[target]["host_voltage_step"])
         else:
             later = target_int("step") + 300
             graph.spin_until(lambda: int(fresh(target)["step"]) > later, "the run going on")
@@ -256,7 +247,8 @@ def _run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str], timeout: f
 def summarise(results: Sequence[FaultResult]) -> list[str]:
     """Markdown rows: case, bound, signal -> safe min / median / max (ms), reports, resume, hand-over step."""
     rows = ["| fault | bound (ms) | to safe: min / median / max (ms) | /diagnostics said (s after the fault) | "
-            "resumed after (ms) | hand-over step (V) | stale commands applied |", "|---|---|---|---|---|---|---|"]
+            "resumed after (ms) | hand-over step, max (running loop's) (V) | stale commands applied | "
+            "peak eccentricity before / after, max (um) |", "|---|---|---|---|---|---|---|---|"]
     for case in dict.fromkeys(r.case for r in results):
         mine = [r for r in results if r.case == case]
         safe = sorted(1e3 * r.to_safe_s for r in mine)
@@ -264,7 +256,11 @@ def summarise(results: Sequence[FaultResult]) -> list[str]:
                          for node, msg in mine[0].reported.items())
         resumed = [1e3 * r.resumed_s for r in mine if r.resumed_s is not None]
         steps = [r.handover_step_v for r in mine if r.handover_step_v is not None]
+        running = [r.running_step_v for r in mine if r.running_step_v is not None]
+        ecc = [(r.peak_before_m * 1e6, r.peak_after_m * 1e6) for r in mine]
         rows.append(f"| {case.name} | {1e3 * case.bound_s:.0f} | {safe[0]:.1f} / {statistics.median(safe):.1f} / "
                     f"{safe[-1]:.1f} | {said} | {f'{max(resumed):.0f}' if resumed else '-'} | "
-                    f"{f'{max(steps):.3f}' if steps else '-'} | {sum(r.stale_answers_after for r in mine)} |")
+                    f"{f'{max(steps):.3f} ({max(running):.3f})' if steps else '-'} | "
+                    f"{sum(r.stale_answers_after for r in mine)} | {max(e[0] for e in ecc):.3g} / "
+                    f"{max(e[1] for e in ecc):.3g} |")
     return rows

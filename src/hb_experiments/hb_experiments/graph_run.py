@@ -46,6 +46,12 @@ OWN_PROCESS = ("rig_emulator",)
 """Nodes that keep their own process when composed: the emulated I/O target is the other machine."""
 
 
+RUNNER_PRIORITY = 40
+"""SCHED_FIFO priority for the runner (recorder, monitor) beside nodes under ``chrt -f 50``: below the loop,
+above everything else. At normal priority real-time node processes on two cores starve it: its service
+calls and the recorder fall seconds behind (the soak lost messages, the fault runs timed out)."""
+
+
 class RunFailed(RuntimeError):
     """The experiment could not be completed; the message says which part failed and why."""
 
@@ -182,6 +188,8 @@ class RigGraph:
         node_prefix: a command put before ``prefix`` for the nodes named, which keep a process of their own
             when composed, e.g. ``{"sim_plant": ["ip", "netns", "exec", "plant_host"]}``: that node on another
             (network) host.
+        runner_priority: SCHED_FIFO priority of the calling thread, and of the middleware threads the runner
+            starts, for the run (0: as it is); e.g. ``RUNNER_PRIORITY`` beside a real-time ``prefix``.
     """
 
     def __init__(self, out_dir: Path, params_files: Sequence[Path], *,
@@ -191,7 +199,7 @@ class RigGraph:
                  record_topics: Sequence[str] | None = None,
                  experiment: dict[str, object] | None = None, driver: str | None = None,
                  plant: str = "sim", composed: bool = False, prefix: Sequence[str] = (),
-                 node_prefix: Mapping[str, Sequence[str]] | None = None) -> None:
+                 node_prefix: Mapping[str, Sequence[str]] | None = None, runner_priority: int = 0) -> None:
         if plant not in ("sim", "hardware") or (plant == "hardware" and timing_mode != "realtime"):
             raise ValueError(f"plant {plant!r} with timing_mode {timing_mode!r}: allowed 'sim', or 'hardware' "
                              f"in 'realtime'")
@@ -238,12 +246,17 @@ class RigGraph:
             self.processes.append(NodeProcess(*CONTAINER, ["--nodes", ",".join(together), *ros_args(self.params_files)],
                                               log_path=logs / f"{CONTAINER[1]}.log", env=env, prefix=list(prefix)))
         self.composed = composed
+        self.runner_priority = runner_priority
+        self._scheduling: tuple[int, Any] | None = None
         self.down: set[str] = set()
         """executables stopped on purpose (``signal``): not checked for being alive, not stopped on exit"""
         self.context: rclpy.context.Context | None = None
         self.recorder: BagRecorder | None = None
 
     def __enter__(self) -> RigGraph:
+        if self.runner_priority:        # before the context: the middleware's threads inherit it
+            self._scheduling = os.sched_getscheduler(0), os.sched_getparam(0)
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.runner_priority))
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.executor = make_executor(self.context)
@@ -417,6 +430,8 @@ class RigGraph:
         self.monitor.destroy_node()
         self.executor.shutdown()
         rclpy.shutdown(context=self.context)
+        if self._scheduling is not None:
+            os.sched_setscheduler(0, *self._scheduling)
         if failures and exc[0] is None:
             raise RunFailed("; ".join(failures))
 

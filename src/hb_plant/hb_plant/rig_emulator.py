@@ -155,6 +155,10 @@ class OutputWatch:
         """largest change of a valve's voltage between two cycles in the first ``HANDOVER_CYCLES`` after
         the host last took over from safe voltages (V): the bump a resumed controller gives"""
         self._since_handover = self.HANDOVER_CYCLES
+        self.host_step = 0.0
+        """largest step between two cycles while the host drove the valves, in the host's run before the
+        last safe episode (V): the loop's own activity, against which a hand-over step is a bump or not"""
+        self._host_step_now = 0.0
         self._last: NDArray[np.float64] | None = None
 
     def applied(self, voltage: NDArray[np.float64], now_ns: int) -> None:
@@ -163,19 +167,24 @@ class OutputWatch:
             if safe:
                 self.safe_since_ns = now_ns
                 self.safe_episodes += 1
+                self.host_step, self._host_step_now = self._host_step_now, 0.0
             else:
                 self.host_since_ns = now_ns
                 self.handover_step, self._since_handover = 0.0, 0
             self.safe = safe
-        if self._last is not None and self._since_handover < self.HANDOVER_CYCLES:
-            self.handover_step = max(self.handover_step, float(np.max(np.abs(voltage - self._last))))
-            self._since_handover += 1
+        if self._last is not None:
+            step = float(np.max(np.abs(voltage - self._last)))
+            if not safe:
+                self._host_step_now = max(self._host_step_now, step)
+            if self._since_handover < self.HANDOVER_CYCLES:
+                self.handover_step = max(self.handover_step, step)
+                self._since_handover += 1
         self._last = voltage.copy()
 
     def values(self) -> dict[str, object]:
         return {"output_safe": bool(self.safe), "safe_since_ns": self.safe_since_ns or 0,
                 "host_since_ns": self.host_since_ns or 0, "safe_episodes": self.safe_episodes,
-                "handover_voltage_step": self.handover_step}
+                "handover_voltage_step": self.handover_step, "host_voltage_step": self.host_step}
 
 
 class RigEmulator:
