@@ -10,11 +10,12 @@ recorder holds every message of it. Any node that dies is named with its last ou
 from __future__ import annotations
 
 import os
+import signal
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import rclpy
 import yaml
@@ -43,6 +44,12 @@ CONTAINER = ("hb_bringup", "rig_container")
 
 OWN_PROCESS = ("rig_emulator",)
 """Nodes that keep their own process when composed: the emulated I/O target is the other machine."""
+
+
+RUNNER_PRIORITY = 40
+"""SCHED_FIFO priority for the runner (recorder, monitor) beside nodes under ``chrt -f 50``: below the loop,
+above everything else. At normal priority real-time node processes on two cores starve it: its service
+calls and the recorder fall seconds behind (the soak lost messages, the fault runs timed out)."""
 
 
 class RunFailed(RuntimeError):
@@ -178,6 +185,11 @@ class RigGraph:
             parameters and services are the same either way.
         prefix: command put before every node process (launch_ros's ``prefix``, e.g. ``["chrt", "-f", "50"]``:
             every thread of the process, the middleware's too, at SCHED_FIFO 50).
+        node_prefix: a command put before ``prefix`` for the nodes named, which keep a process of their own
+            when composed, e.g. ``{"sim_plant": ["ip", "netns", "exec", "plant_host"]}``: that node on another
+            (network) host.
+        runner_priority: SCHED_FIFO priority of the calling thread, and of the middleware threads the runner
+            starts, for the run (0: as it is); e.g. ``RUNNER_PRIORITY`` beside a real-time ``prefix``.
     """
 
     def __init__(self, out_dir: Path, params_files: Sequence[Path], *,
@@ -186,7 +198,8 @@ class RigGraph:
                  env: dict[str, str] | None = None, nodes: Sequence[tuple[str, str]] | None = None,
                  record_topics: Sequence[str] | None = None,
                  experiment: dict[str, object] | None = None, driver: str | None = None,
-                 plant: str = "sim", composed: bool = False, prefix: Sequence[str] = ()) -> None:
+                 plant: str = "sim", composed: bool = False, prefix: Sequence[str] = (),
+                 node_prefix: Mapping[str, Sequence[str]] | None = None, runner_priority: int = 0) -> None:
         if plant not in ("sim", "hardware") or (plant == "hardware" and timing_mode != "realtime"):
             raise ValueError(f"plant {plant!r} with timing_mode {timing_mode!r}: allowed 'sim', or 'hardware' "
                              f"in 'realtime'")
@@ -223,18 +236,27 @@ class RigGraph:
         if experiment is not None:
             (out_dir / "experiment.yaml").write_text(yaml.safe_dump(experiment, sort_keys=False))
         env = env or dict(os.environ)
-        separate = [(pkg, exe) for pkg, exe in self.nodes if not composed or exe in OWN_PROCESS]
+        node_prefix = node_prefix or {}
+        separate = [(pkg, exe) for pkg, exe in self.nodes
+                    if not composed or exe in OWN_PROCESS or exe in node_prefix]
         self.processes = [NodeProcess(pkg, exe, ros_args(self.params_files), log_path=logs / f"{exe}.log", env=env,
-                                      prefix=list(prefix)) for pkg, exe in separate]
+                                      prefix=[*node_prefix.get(exe, ()), *prefix]) for pkg, exe in separate]
         together = [exe for pkg, exe in self.nodes if (pkg, exe) not in separate]
         if together:
             self.processes.append(NodeProcess(*CONTAINER, ["--nodes", ",".join(together), *ros_args(self.params_files)],
                                               log_path=logs / f"{CONTAINER[1]}.log", env=env, prefix=list(prefix)))
         self.composed = composed
+        self.runner_priority = runner_priority
+        self._scheduling: tuple[int, Any] | None = None
+        self.down: set[str] = set()
+        """executables stopped on purpose (``signal``): not checked for being alive, not stopped on exit"""
         self.context: rclpy.context.Context | None = None
         self.recorder: BagRecorder | None = None
 
     def __enter__(self) -> RigGraph:
+        if self.runner_priority:        # before the context: the middleware's threads inherit it
+            self._scheduling = os.sched_getscheduler(0), os.sched_getparam(0)
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.runner_priority))
         self.context = rclpy.Context()
         rclpy.init(context=self.context)
         self.executor = make_executor(self.context)
@@ -269,6 +291,8 @@ class RigGraph:
         while not done():
             self.executor.spin_once(timeout_sec=0.02)
             for proc in self.processes:
+                if proc.name in self.down:
+                    continue
                 try:
                     proc.check_alive()
                 except NodeFailed as err:
@@ -277,6 +301,37 @@ class RigGraph:
                 waiting = getattr(getattr(self, "ready", None), "waiting_for", {})
                 raise RunFailed(f"{what}: not done within {self.timeout:g} s; not ready: {waiting}; "
                                 f"node status: {self.monitor.status}")
+
+    def node_process(self, name: str) -> NodeProcess:
+        """The process running executable ``name`` (one process per node: not for ``composed``)."""
+        for proc in self.processes:
+            if proc.name == name:
+                return proc
+        raise KeyError(f"no process of its own runs {name!r}: {[p.name for p in self.processes]}")
+
+    def signal(self, name: str, signum: int) -> int:
+        """Send ``signum`` to node ``name``'s process (a fault); returns the steady-clock time (ns) it was sent.
+        After SIGKILL the process is expected down until ``restart``."""
+        proc = self.node_process(name)
+        assert proc.process is not None
+        if signum == signal.SIGKILL:
+            self.down.add(name)
+        sent = time.monotonic_ns()
+        proc.process.send_signal(signum)
+        if signum == signal.SIGKILL:
+            proc.process.wait()
+        return sent
+
+    def restart(self, name: str) -> int:
+        """Start node ``name`` again, as it was started (its log: ``logs/<name>-restarted.log``); returns when (ns)."""
+        old = self.node_process(name)
+        new = NodeProcess(old.package, old.name, old.args, log_path=self.out_dir / "logs" / f"{name}-restarted.log",
+                          env=old.env, prefix=old.prefix)
+        self.processes[self.processes.index(old)] = new
+        started = time.monotonic_ns()
+        new.start()
+        self.down.discard(name)
+        return started
 
     def transition_hardware_plant(self, transition: int, what: str) -> None:
         """Ask /hardware_plant for a lifecycle transition (lifecycle_msgs/Transition id); RunFailed if refused.
@@ -364,7 +419,7 @@ class RigGraph:
             if proc.process is not None:
                 try:
                     code = proc.stop()
-                    if code not in (0, -2):
+                    if code not in (0, -2) and proc.name not in self.down:
                         failures.append(f"node {proc.label} ended with status {code}:\n{proc.output_tail()}")
                 except NodeFailed as err:
                     failures.append(str(err))
@@ -375,6 +430,8 @@ class RigGraph:
         self.monitor.destroy_node()
         self.executor.shutdown()
         rclpy.shutdown(context=self.context)
+        if self._scheduling is not None:
+            os.sched_setscheduler(0, *self._scheduling)
         if failures and exc[0] is None:
             raise RunFailed("; ".join(failures))
 
