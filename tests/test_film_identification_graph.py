@@ -15,14 +15,13 @@ import subprocess
 import numpy as np
 import pytest
 import yaml
-from mcap.reader import make_reader
-from mcap_ros2.decoder import DecoderFactory
 from hb_common.param_spec import FILM_PARAMETERS, check_all, defaults
 from hb_controller.config import CONTROLLER_PARAMETERS, design_from_parameters
 from hb_experiments.film_experiment import run_film_experiment
 from hb_experiments.processes import executable
 from hb_model.bearing import FilmCoefficients
 from hb_plant.config import PLANT_PARAMETERS, simulator_from_parameters
+from mcap_reading import mcap_messages
 
 pytestmark = pytest.mark.graph
 
@@ -36,9 +35,7 @@ def test_film_identified_from_a_recorded_closed_loop_run_within_2_percent(tmp_pa
     # a step the plant resent after a machine stall is recorded twice: count stamps, not messages
     assert result.counts["/bearing/state"] >= 8001 and result.counts["/bearing/load"] >= 8001
 
-    with open(next(result.bag.glob("*.mcap")), "rb") as f:          # read back independently of hb_bag
-        loads = [m for _, _, _, m in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
-            topics=["/bearing/load"])]
+    loads = mcap_messages(result.bag)["/bearing/load"]                # read back independently of hb_bag
     stamps = {(m.header.stamp.sec, m.header.stamp.nanosec) for m in loads}
     assert len(stamps) == 8001 and len({round(m.angle, 6) for m in loads}) == 4    # the PRBS: four directions
 
