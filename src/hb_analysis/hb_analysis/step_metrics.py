@@ -11,6 +11,10 @@ from numpy.typing import NDArray
 
 from hb_bag.bag import COMMAND, LOAD, PRESSURE, STATE, VOLTAGE, Series, unique_by_stamp
 
+SETTLING_BAND = 1.0e-6
+"""The settling band on the eccentricity |delta| (m): the paper's 1 um."""
+
+
 def settling_time(t: NDArray[np.float64], error: NDArray[np.float64], t_event: float, t_end: float,
                   band: float) -> float | None:
     """Time after ``t_event`` from which ``error`` stays within ``band`` until ``t_end`` (s).
@@ -29,7 +33,7 @@ def settling_time(t: NDArray[np.float64], error: NDArray[np.float64], t_event: f
 
 
 def step_metrics(series: dict[str, Series], *, load_start: float, load_duration: float,
-                 band: float = 1.0e-6, supply_pressure: float | None = None) -> dict[str, Any]:
+                 band: float = SETTLING_BAND, supply_pressure: float | None = None) -> dict[str, Any]:
     """Peak displacement, settling times, peak pressures and voltages of a step-load run.
 
     Args:
