@@ -14,6 +14,7 @@
   <exec_depend>hb_plant</exec_depend>
   <exec_depend>hb_controller</exec_depend>
   <exec_depend>hb_valve_driver</exec_depend>
+  <exec_depend>hb_console</exec_depend>
   <exec_depend>hb_bringup</exec_depend>
   <exec_depend>hb_bag</exec_depend>
   <exec_depend>hb_sysid</exec_depend>

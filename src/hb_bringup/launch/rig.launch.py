@@ -6,6 +6,7 @@
     ros2 launch hb_bringup rig.launch.py plant:=hardware                  # I/O target driver + rig emulator
     ros2 launch hb_bringup rig.launch.py plant:=hardware emulator:=false   # the real rig
     ros2 launch hb_bringup rig.launch.py composed:=true timing_mode:=realtime   # one process, one executor
+    ros2 launch hb_bringup rig.launch.py console:=true     # plus the Foxglove console on ws://localhost:8765
 
 In lockstep the plant owns /clock and the other nodes run on simulated time.
 With plant:=hardware everything runs on wall time (real time); the hardware plant is
@@ -58,8 +59,24 @@ def _hardware_nodes(context, params_file):
     ]
 
 
+def _console(context, params_file):
+    """console:=true: the Foxglove console (docs/console.md) beside the graph, in its own process."""
+    if LaunchConfiguration("console").perform(context) != "true":
+        return []
+    hardware = LaunchConfiguration("plant").perform(context) == "hardware"
+    lockstep = not hardware and LaunchConfiguration("timing_mode").perform(context) == "lockstep"
+    start = "/rig_emulator/start" if hardware else "/sim_plant/start"
+    return [Node(package="hb_console", executable="foxglove_server", name="hb_console", output="screen",
+                 parameters=[params_file, {"use_sim_time": lockstep, "start_service": start,
+                                           "port": int(LaunchConfiguration("console_port").perform(context))}])]
+
+
 def _nodes(context):
     params_file = LaunchConfiguration("params_file").perform(context)
+    return _rig_nodes(context, params_file) + _console(context, params_file)
+
+
+def _rig_nodes(context, params_file):
     if LaunchConfiguration("plant").perform(context) == "hardware":
         return _hardware_nodes(context, params_file)
     mode = LaunchConfiguration("timing_mode").perform(context)
@@ -93,5 +110,8 @@ def generate_launch_description():
                               description="true: the rig nodes in one process, one executor (rig_container)"),
         DeclareLaunchArgument("hardware_params_file", default_value=hardware_params,
                               description="plant:=hardware: link and calibration YAML (after params_file)"),
+        DeclareLaunchArgument("console", default_value="false", choices=["true", "false"],
+                              description="true: also start the Foxglove console (hb_console foxglove_server)"),
+        DeclareLaunchArgument("console_port", default_value="8765", description="console:=true: its TCP port"),
         OpaqueFunction(function=_nodes),
     ])

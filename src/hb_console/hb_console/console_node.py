@@ -27,10 +27,12 @@ from hb_common.messages import TOPIC_TYPES, type_name
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
 from hb_common.readiness import ReadinessService
+from hb_model.errors import ParameterError
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.msg import Parameter as RosParameter
 from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Bool
@@ -44,6 +46,9 @@ from hb_console.services import ACTIONS, CONSOLE_NODE, CONSOLE_SERVICES, STATE_A
 
 LIVE_VIEW = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
 """The console's reader of rig data: best effort, so no rig writer ever waits for it or resends to it."""
+
+SUBSCRIPTION_CHECK_PERIOD = 0.05
+"""s between the executor thread's looks at what the clients subscribe to."""
 
 _TRIGGER_SCHEMA = {"type": "object", "title": "std_srvs/srv/Trigger_Request", "properties": {}}
 _RESPONSE_SCHEMA = {"type": "object", "title": "std_srvs/srv/Trigger_Response",
@@ -70,8 +75,12 @@ class FoxgloveConsole(Node):
         self.actions: Counter[str] = Counter()
         self._lock = threading.Lock()
         self._wanted: Counter[str] = Counter()
-        self._subscriptions: dict[str, Any] = {}
-        self._reconcile = self.create_guard_condition(self._update_subscriptions)
+        self._live: dict[str, Any] = {}
+        # the server's threads only note what clients want; a steady 20 Hz timer of the executor thread
+        # subscribes (rclpy's EventsExecutor has no guard conditions; nothing is ever created off its thread)
+        self._changed = threading.Event()
+        self.create_timer(SUBSCRIPTION_CHECK_PERIOD, self._update_subscriptions,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._types: dict[str, int] = {}
         # channels: one per rig topic, in this node's namespace
         self.topics: dict[str, tuple[type, QoSProfile]] = {
@@ -95,10 +104,13 @@ class FoxgloveConsole(Node):
         services = [Service(name, schema=ServiceSchema(f"hbrig/{key}", request=_json_schema(_TRIGGER_SCHEMA),
                                                        response=_json_schema(_RESPONSE_SCHEMA)),
                             handler=self._action_handler(key)) for key, name in CONSOLE_SERVICES.items()]
-        self.server = foxglove.start_server(
-            name="hbrig", host=self.p.host, port=self.p.port, server_listener=self,
-            capabilities=[Capability.Parameters, Capability.Services], supported_encodings=["json"],
-            services=services, message_backlog_size=self.p.queue_capacity)
+        try:
+            self.server = foxglove.start_server(
+                name="hbrig", host=self.p.host, port=self.p.port, server_listener=self,
+                capabilities=[Capability.Parameters, Capability.Services], supported_encodings=["json"],
+                services=services, message_backlog_size=self.p.queue_capacity)
+        except RuntimeError as err:     # the address is taken or cannot be bound
+            raise ParameterError("port", self.p.port, f"a free TCP port on {self.p.host} ({err})") from err
         self.port = self.server.port
         self._sender = threading.Thread(target=self._send_loop, name="console-sender", daemon=True)
         self._sender.start()
@@ -112,25 +124,28 @@ class FoxgloveConsole(Node):
         if topic is not None:
             with self._lock:
                 self._wanted[topic] += 1
-            self._reconcile.trigger()
+            self._changed.set()
 
     def on_unsubscribe(self, client: Client, channel: ChannelView) -> None:
         topic = self._by_channel_id.get(channel.id)
         if topic is not None:
             with self._lock:
                 self._wanted[topic] = max(0, self._wanted[topic] - 1)
-            self._reconcile.trigger()
+            self._changed.set()
 
     def _update_subscriptions(self) -> None:
         """Executor thread: subscribe to the topics some client wants, drop the others."""
+        if not self._changed.is_set():
+            return
+        self._changed.clear()
         with self._lock:
             wanted = {t for t, n in self._wanted.items() if n > 0}
-        for topic in wanted - set(self._subscriptions):
+        for topic in wanted - set(self._live):
             cls, profile = self.topics[topic]
-            self._subscriptions[topic] = self.create_subscription(cls, topic, self._forwarder(topic), profile,
+            self._live[topic] = self.create_subscription(cls, topic, self._forwarder(topic), profile,
                                                                   raw=True)
-        for topic in set(self._subscriptions) - wanted:
-            self.destroy_subscription(self._subscriptions.pop(topic))
+        for topic in set(self._live) - wanted:
+            self.destroy_subscription(self._live.pop(topic))
 
     def _forwarder(self, topic: str) -> Callable[[bytes], None]:
         channel, limiter, queue = self.channels[topic], self.limiter, self.queue
@@ -277,7 +292,7 @@ class FoxgloveConsole(Node):
     # --- health --------------------------------------------------------------------------------------------
     def report(self) -> StatusReport:
         values: dict[str, object] = {
-            "url": f"ws://{self.p.host}:{self.port}", "subscribed_topics": ",".join(sorted(self._subscriptions)) or "-",
+            "url": f"ws://{self.p.host}:{self.port}", "subscribed_topics": ",".join(sorted(self._live)) or "-",
             "messages_sent": self.sent, "messages_rate_limited": sum(self.limiter.limited.values()),
             "queue_dropped": self.queue.dropped, "queue_length": len(self.queue),
             "parameter_refusals": self.parameter_refusals, "last_parameter_refusal": self.last_refusal,
@@ -288,8 +303,10 @@ class FoxgloveConsole(Node):
 
     def destroy_node(self) -> None:
         self.queue.close()
-        self._sender.join(timeout=1.0)
-        self.server.stop()
+        if hasattr(self, "_sender"):
+            self._sender.join(timeout=1.0)
+        if hasattr(self, "server"):
+            self.server.stop()
         super().destroy_node()
 
 

@@ -41,6 +41,9 @@ HARDWARE_PLANT_NODES = (("hb_plant", "rig_emulator"), ("hb_plant", "hardware_pla
 CONTAINER = ("hb_bringup", "rig_container")
 """composed=True: the rig nodes in one process (``ros2 run hb_bringup rig_container --nodes ...``)."""
 
+CONSOLE = ("hb_console", "foxglove_server")
+"""console=True: the Foxglove console (node ``/hb_console``) in its own process beside the graph."""
+
 OWN_PROCESS = ("rig_emulator",)
 """Nodes that keep their own process when composed: the emulated I/O target is the other machine."""
 
@@ -178,6 +181,8 @@ class RigGraph:
             parameters and services are the same either way.
         prefix: command put before every node process (launch_ros's ``prefix``, e.g. ``["chrt", "-f", "50"]``:
             every thread of the process, the middleware's too, at SCHED_FIFO 50).
+        console: also start the Foxglove console (``hb_console``, its own process, never prefixed) on
+            ``console_port`` of localhost; its start_run action calls the driver's ``~/start``.
     """
 
     def __init__(self, out_dir: Path, params_files: Sequence[Path], *,
@@ -186,7 +191,8 @@ class RigGraph:
                  env: dict[str, str] | None = None, nodes: Sequence[tuple[str, str]] | None = None,
                  record_topics: Sequence[str] | None = None,
                  experiment: dict[str, object] | None = None, driver: str | None = None,
-                 plant: str = "sim", composed: bool = False, prefix: Sequence[str] = ()) -> None:
+                 plant: str = "sim", composed: bool = False, prefix: Sequence[str] = (),
+                 console: bool = False, console_port: int = 8765) -> None:
         if plant not in ("sim", "hardware") or (plant == "hardware" and timing_mode != "realtime"):
             raise ValueError(f"plant {plant!r} with timing_mode {timing_mode!r}: allowed 'sim', or 'hardware' "
                              f"in 'realtime'")
@@ -218,6 +224,9 @@ class RigGraph:
                if exe != self.plant_node}}
         if self.driver != self.plant_node:
             sections[self.driver] = {"ros__parameters": {"wait_for_start": True}}
+        if console:
+            sections["hb_console"] = {"ros__parameters": {"use_sim_time": sim_time, "port": console_port,
+                                                          "start_service": f"/{self.driver}/start"}}
         overrides.write_text(yaml.safe_dump(sections))
         self.params_files = [*params_files, overrides]
         if experiment is not None:
@@ -230,6 +239,10 @@ class RigGraph:
         if together:
             self.processes.append(NodeProcess(*CONTAINER, ["--nodes", ",".join(together), *ros_args(self.params_files)],
                                               log_path=logs / f"{CONTAINER[1]}.log", env=env, prefix=list(prefix)))
+        if console:
+            self.processes.append(NodeProcess(*CONSOLE, ros_args(self.params_files), log_path=logs / "hb_console.log",
+                                              env=env))
+        self.ready_nodes = [f"/{exe}" for _, exe in self.nodes] + (["/hb_console"] if console else [])
         self.composed = composed
         self.context: rclpy.context.Context | None = None
         self.recorder: BagRecorder | None = None
@@ -256,7 +269,7 @@ class RigGraph:
                 proc.start()
             if self.plant == "hardware":    # link open, sensors published, outputs safe
                 self.transition_hardware_plant(Transition.TRANSITION_CONFIGURE, "configuring /hardware_plant")
-            self.ready = self.monitor.readiness([f"/{exe}" for _, exe in self.nodes])
+            self.ready = self.monitor.readiness(self.ready_nodes)
             self.spin_until(lambda: self.ready.all_ready() and (self.recorder is None or self.recorder.links_matched()),
                             "waiting for every node to be ready (~/ready)")
         except BaseException:
@@ -383,7 +396,8 @@ def run_graph(out_dir: Path, params_files: Sequence[Path], steps: int, *,
               plant_parameters: dict[str, object] | None = None, record: bool = True,
               timeout: float = 120.0, env: dict[str, str] | None = None,
               experiment: dict[str, object] | None = None, composed: bool = False,
-              timing_mode: str = "lockstep", prefix: Sequence[str] = ()) -> RunResult:
+              timing_mode: str = "lockstep", prefix: Sequence[str] = (), console: bool = False,
+              console_port: int = 8765) -> RunResult:
     """Run the rig graph for ``steps`` steps (the plant's ``duration`` must match): lockstep, or in real time
     (``timing_mode="realtime"``; ``RunResult.plant_status`` then holds the plant's timing figures).
 
@@ -392,6 +406,6 @@ def run_graph(out_dir: Path, params_files: Sequence[Path], steps: int, *,
     """
     with RigGraph(out_dir, params_files, plant_parameters=plant_parameters, record=record,
                   timeout=timeout, env=env, experiment=experiment, composed=composed, timing_mode=timing_mode,
-                  prefix=prefix) as graph:
+                  prefix=prefix, console=console, console_port=console_port) as graph:
         graph.start()
         return graph.wait_complete(steps)

@@ -1,0 +1,267 @@
+"""The Foxglove console beside the running rig graph, seen from a real WebSocket client.
+
+The client speaks the Foxglove WebSocket protocol itself (the ``websockets`` package; the
+SDK 0.30 server offers the subprotocol ``foxglove.sdk.v1``, the v1 protocol's messages under
+the SDK's name): it sees the advertised channels and schemas, subscribes, decodes the CDR with
+mcap-ros2-support from the advertised ``ros2msg`` schema alone, sets parameters and calls the
+operator's services. The lockstep run is recorded (by the runner, not the console) and the
+console's messages are compared with the bag; the hardware plant is armed and disarmed
+through the console against the emulator.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import socket
+import struct
+import threading
+from collections import defaultdict
+from pathlib import Path
+from typing import Any, Callable
+
+import numpy as np
+import pytest
+import yaml
+from ament_index_python.packages import get_package_share_directory
+from hb_analysis.reference import run_in_process
+from hb_bringup.config_files import step_load_files
+from hb_console.layout import rig_topic_types
+from hb_console.services import CONSOLE_SERVICES
+from hb_controller.config import CONTROLLER_PARAMETERS
+from hb_experiments.graph_run import RigGraph
+from hb_plant.io_link import free_udp_ports
+from mcap.reader import make_reader
+from mcap_ros2._dynamic import generate_dynamic
+from mcap_ros2.decoder import DecoderFactory
+from websockets.sync.client import connect
+
+pytestmark = pytest.mark.graph     # starts node processes over DDS
+
+SUBPROTOCOL = "foxglove.sdk.v1"
+STEPS = 1000
+WAIT = 60.0
+
+
+def free_tcp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])
+
+
+class FoxgloveClient:
+    """The client side of the Foxglove WebSocket protocol, reading in a thread of its own."""
+
+    def __init__(self, port: int) -> None:
+        self._connection = connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL], open_timeout=WAIT)
+        self.ws = self._connection.__enter__()
+        self.changed = threading.Condition()
+        self.server_info: dict[str, Any] = {}
+        self.channels: dict[str, dict[str, Any]] = {}
+        self.services: dict[str, dict[str, Any]] = {}
+        self.statuses: list[dict[str, Any]] = []
+        self.parameter_values: dict[str, list[dict[str, Any]]] = {}
+        self.messages: dict[int, list[tuple[int, bytes]]] = defaultdict(list)
+        self.responses: dict[int, dict[str, Any]] = {}
+        self._next = 0
+        self._reader = threading.Thread(target=self._read, daemon=True)
+        self._reader.start()
+
+    def _read(self) -> None:
+        try:
+            while True:
+                frame = self.ws.recv()
+                with self.changed:
+                    if isinstance(frame, str):
+                        self._text(json.loads(frame))
+                    else:
+                        self._binary(frame)
+                    self.changed.notify_all()
+        except Exception:       # the connection closed under the reader: the test decides what that means
+            pass
+
+    def _text(self, msg: dict[str, Any]) -> None:
+        op = msg["op"]
+        if op == "serverInfo":
+            self.server_info = msg
+        elif op == "advertise":
+            self.channels.update({c["topic"]: c for c in msg["channels"]})
+        elif op == "advertiseServices":
+            self.services.update({s["name"]: s for s in msg["services"]})
+        elif op == "status":
+            self.statuses.append(msg)
+        elif op == "parameterValues":
+            self.parameter_values[msg.get("id", "")] = msg["parameters"]
+        elif op == "serviceCallFailure":
+            self.responses[msg["callId"]] = {"failure": msg["message"]}
+
+    def _binary(self, frame: bytes) -> None:
+        if frame[0] == 1:       # message data: subscription id, receive time (ns), payload
+            sub, stamp = struct.unpack_from("<IQ", frame, 1)
+            self.messages[sub].append((stamp, bytes(frame[13:])))
+        elif frame[0] == 3:     # service call response: service id, call id, encoding, payload
+            _, call, n = struct.unpack_from("<III", frame, 1)
+            self.responses[call] = json.loads(frame[13 + n:])
+
+    def wait_for(self, done: Callable[[], bool], what: str, spin: Callable[[Callable[[], bool], str], None]) -> None:
+        """Until ``done()``, spinning the runner's graph meanwhile (``RigGraph.spin_until``)."""
+        def check() -> bool:
+            with self.changed:
+                return done()
+        spin(check, what)
+
+    def _id(self) -> int:
+        self._next += 1
+        return self._next
+
+    def subscribe(self, topic: str) -> int:
+        sub = self._id()
+        self.ws.send(json.dumps({"op": "subscribe", "subscriptions": [
+            {"id": sub, "channelId": self.channels[topic]["id"]}]}))
+        return sub
+
+    def set_parameters(self, values: dict[str, Any], request: str) -> None:
+        self.ws.send(json.dumps({"op": "setParameters", "id": request,
+                                 "parameters": [{"name": k, "value": v} for k, v in values.items()]}))
+
+    def call(self, service: str) -> int:
+        call = self._id()
+        encoding = b"json"
+        self.ws.send(struct.pack("<BIII", 2, self.services[service]["id"], call, len(encoding)) + encoding + b"{}")
+        return call
+
+    def close(self) -> None:
+        self._connection.__exit__(None, None, None)
+        self._reader.join(5.0)
+
+
+def _decode(channel: dict[str, Any], payload: bytes) -> Any:
+    return generate_dynamic(channel["schemaName"], channel["schema"])[channel["schemaName"]](payload)
+
+
+def _bag_messages(bag: Path, topic: str) -> list[Any]:
+    (mcap,) = bag.glob("*.mcap")
+    with mcap.open("rb") as f:
+        return [m for _, _, _, m in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
+            topics=[topic])]
+
+
+def _default(name: str) -> float:
+    return next(float(s.default) for s in CONTROLLER_PARAMETERS if s.name == name)
+
+
+def test_console_serves_the_lockstep_graph_its_parameters_and_its_start(tmp_path):
+    port = free_tcp_port()
+    weight = 4.0 * _default("lqr_displacement_weight")
+    with RigGraph(tmp_path / "run", step_load_files(), console=True, console_port=port, timeout=240.0) as graph:
+        client = FoxgloveClient(port)
+        try:
+            spin = graph.spin_until
+            client.wait_for(lambda: set(rig_topic_types()) <= set(client.channels) and
+                            set(CONSOLE_SERVICES.values()) <= set(client.services), "advertised channels", spin)
+            assert {"parameters", "services"} <= set(client.server_info["capabilities"])
+            state = client.channels["/bearing/state"]
+            assert (state["encoding"], state["schemaName"], state["schemaEncoding"]) == (
+                "cdr", "hb_msgs/msg/ShaftState", "ros2msg")
+            msg_file = Path(get_package_share_directory("hb_msgs"), "msg", "ShaftState.msg").read_text()
+            assert state["schema"].startswith(msg_file.rstrip("\n")) and "MSG: std_msgs/Header" in state["schema"]
+            sub = client.subscribe("/bearing/state")
+
+            # a refused set comes back with the node's own reason; the value stays
+            client.set_parameters({"/sfc_controller.lqr_pressure_weight": -1.0}, "refused")
+            client.wait_for(lambda: "refused" in client.parameter_values and client.statuses, "the refusal", spin)
+            refusal = client.statuses[-1]
+            assert refusal["level"] == 2 and "lqr_pressure_weight" in refusal["message"]
+            assert "out of range" in refusal["message"] and "1e+30" in refusal["message"], refusal  # rclpy's reason
+            (kept,) = client.parameter_values["refused"]
+            assert kept["name"] == "/sfc_controller.lqr_pressure_weight" and kept["value"] == _default(
+                "lqr_pressure_weight")
+            # an accepted set (a whole number: the app sends it as an integer) redesigns the gain
+            client.set_parameters({"/sfc_controller.lqr_displacement_weight": int(weight)}, "accepted")
+            client.wait_for(lambda: "accepted" in client.parameter_values, "the accepted set", spin)
+            assert client.parameter_values["accepted"][0]["value"] == weight
+            spin(lambda: graph.monitor.value("/sfc_controller", "redesigns") == "1", "the controller's redesign")
+
+            # the operator starts the run through the console: the plant's own ~/start
+            call = client.call(CONSOLE_SERVICES["start_run"])
+            client.wait_for(lambda: call in client.responses, "start_run's answer", spin)
+            assert client.responses[call]["success"] is True, client.responses[call]
+            result = graph.wait_complete(STEPS)
+            client.wait_for(lambda: len(client.messages[sub]) >= 5, "state messages from the console", spin)
+        finally:
+            client.close()
+
+    # every message the console sent is the recorded one of its stamp, decoded from the advertised schema
+    recorded = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in _bag_messages(result.bag, "/bearing/state")}
+    received = client.messages[sub]
+    for _, payload in received:
+        got = _decode(state, payload)
+        assert all(math.isfinite(v) for v in [*got.displacement, *got.velocity])
+        want = recorded[(got.header.stamp.sec, got.header.stamp.nanosec)]
+        assert list(got.displacement) == list(want.displacement) and list(got.velocity) == list(want.velocity)
+    # decimated: never two messages of the topic within 1/100 s (the default rate limit)
+    stamps = np.array([t for t, _ in received])
+    assert np.diff(stamps).min() >= 10_000_000, np.diff(stamps).min()
+    print(f"console: {len(received)} of {result.counts.get('/bearing/state')} state messages sent")
+
+    # the loop with the console beside it is the in-process loop with the new weight, to 1e-9
+    command = np.array([list(m.pressure) for m in _bag_messages(result.bag, "/controller/pressure_command")])
+    ref = run_in_process(step_load_files(), STEPS, controller={"lqr_displacement_weight": weight})
+    default = run_in_process(step_load_files(), STEPS)
+    scale = np.abs(ref.pressure_command).max()
+    assert np.abs(command - ref.pressure_command).max() <= 1e-9 * scale
+    swing = np.abs(default.pressure_command - default.pressure_command[0]).max()     # the load's response
+    assert np.abs(ref.pressure_command - default.pressure_command).max() > 0.1 * swing
+
+
+def _hardware_files(tmp_path: Path) -> list[Path]:
+    share = Path(get_package_share_directory("hb_bringup")) / "config"
+    host_port, target_port = free_udp_ports(2)
+    ports = tmp_path / "ports.yaml"
+    ports.write_text(yaml.safe_dump({
+        "hardware_plant": {"ros__parameters": {"local_port": host_port, "target_port": target_port,
+                                               "target_source_port": target_port, "link_timeout": 2.0}},
+        "rig_emulator": {"ros__parameters": {"host_port": host_port, "local_port": target_port}}}))
+    return [share / "rig.yaml", share / "hardware.yaml", ports]
+
+
+def test_console_arms_the_hardware_plant_only_through_its_lifecycle(tmp_path):
+    port = free_tcp_port()
+    with RigGraph(tmp_path / "run", _hardware_files(tmp_path), plant="hardware", timing_mode="realtime",
+                  console=True, console_port=port, record=False, timeout=120.0) as graph:
+        client = FoxgloveClient(port)
+        try:
+            spin = graph.spin_until
+            client.wait_for(lambda: "/rig/outputs_applied" in client.channels and
+                            set(CONSOLE_SERVICES.values()) <= set(client.services), "advertised channels", spin)
+            applied = client.channels["/rig/outputs_applied"]
+            sub = client.subscribe("/rig/outputs_applied")
+
+            def armed() -> bool | None:
+                got = client.messages[sub]
+                return bool(_decode(applied, got[-1][1]).data) if got else None
+
+            def act(action: str) -> dict[str, Any]:
+                call = client.call(CONSOLE_SERVICES[action])
+                client.wait_for(lambda: call in client.responses, f"{action}'s answer", spin)
+                return client.responses[call]
+
+            client.wait_for(lambda: armed() is False, "the configured plant's safe outputs", spin)
+            answer = act("stop")
+            assert answer["success"] is True and "already safe" in answer["message"], answer
+            answer = act("activate")
+            assert answer["success"] is True and answer["message"].endswith("now active"), answer
+            client.wait_for(lambda: armed() is True, "the armed outputs", spin)
+            again = act("activate")     # the lifecycle has no activate from active: refused, nothing changes
+            assert again["success"] is False and "refused" in again["message"], again
+            answer = act("deactivate")
+            assert answer["success"] is True and answer["message"].endswith("now inactive"), answer
+            client.wait_for(lambda: armed() is False, "the safe outputs after deactivate", spin)
+            assert act("activate")["success"] is True
+            client.wait_for(lambda: armed() is True, "armed again", spin)
+            assert act("stop")["success"] is True
+            client.wait_for(lambda: armed() is False, "safe after stop", spin)
+            states = [bool(_decode(applied, p).data) for _, p in client.messages[sub]]
+            assert states[0] is False and states.count(True) >= 2
+        finally:
+            client.close()
