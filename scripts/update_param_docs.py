@@ -15,6 +15,7 @@ from pathlib import Path
 from hb_bag.recorder_node import RECORDER_PARAMETERS
 from hb_bag.replay_node import REPLAY_PARAMETERS
 from hb_common.param_spec import REALTIME_PARAMETERS, SHARED_PARAMETERS, markdown_table
+from hb_console.config import CONSOLE_PARAMETERS
 from hb_controller.config import CONTROLLER_PARAMETERS
 from hb_plant.config import PLANT_PARAMETERS
 from hb_plant.hardware_config import CALIBRATION_PARAMETERS, HARDWARE_PLANT_PARAMETERS, RIG_EMULATOR_PARAMETERS
@@ -24,7 +25,8 @@ from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS
 TABLES = {"sim_plant": PLANT_PARAMETERS, "sfc_controller": CONTROLLER_PARAMETERS,
           "valve_driver": VALVE_DRIVER_PARAMETERS, "hardware_plant": HARDWARE_PLANT_PARAMETERS,
           "rig_emulator": RIG_EMULATOR_PARAMETERS, "bag_recorder": RECORDER_PARAMETERS,
-          "bag_replay": REPLAY_PARAMETERS, "valve_excitation": EXCITATION_PARAMETERS}
+          "bag_replay": REPLAY_PARAMETERS, "valve_excitation": EXCITATION_PARAMETERS,
+          "hb_console": CONSOLE_PARAMETERS}
 """Every node's full parameter set (what it declares), by node name."""
 GROUPS = {"shared": (SHARED_PARAMETERS, "every rig node (set once under `/**` in `rig.yaml`)"),
           "calibration": (CALIBRATION_PARAMETERS, "`hardware_plant` and `rig_emulator` (`hardware.yaml`)"),

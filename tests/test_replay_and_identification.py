@@ -92,8 +92,9 @@ def test_report_of_a_closed_loop_bag_is_figure7_and_step_metrics(step_run, tmp_p
                          capture_output=True, text=True, timeout=120)
     assert out.returncode == 0, out.stderr
     metrics = json.loads((tmp_path / "metrics.json").read_text())
-    assert metrics["kind"] == "closed_loop" and metrics["plots"] == ["figure7.png"]
-    assert (tmp_path / "figure7.png").stat().st_size > 10_000
+    assert metrics["kind"] == "closed_loop" and metrics["plots"] == ["figure7.png", "orbit.png"]
+    assert (tmp_path / "figure7.png").stat().st_size > 10_000 and (tmp_path / "orbit.png").stat().st_size > 10_000
+    assert metrics["excitation_frequency_hz"] is None         # a step load: no spectrum
     assert 0.0 < metrics["peak_eccentricity_m"] < 1e-6
     assert metrics["message_counts"]["/bearing/state"] == STEPS + 1
 

@@ -3,7 +3,9 @@
 The kind of experiment comes from the bag's metadata (``custom_data["hbrig.experiment"]``,
 written by the experiment runners) or, for a bag recorded otherwise, from its topics:
 a closed-loop bag (pressure commands present) gets the paper's Figure 7
-(``figure7.png``) and step metrics, an open-loop valve bag (voltages and pressures, no
+(``figure7.png``) and step metrics, the shaft orbit (``orbit.png``) and, when the recorded
+load is periodic (rotating, unbalance, milling), the displacement spectrum with the
+excitation frequency marked (``spectrum.png``); an open-loop valve bag (voltages and pressures, no
 commands) gets the identification: Figure 11, the Bode plot, the fitted model. Both
 write ``metrics.json``.
 """
@@ -19,6 +21,7 @@ from typing import Any
 import numpy as np
 import yaml
 
+from hb_analysis.orbit import excitation_frequency, plot_orbit, plot_spectrum
 from hb_analysis.step_metrics import plot_step_run, step_metrics, write_metrics
 from hb_bag.bag import COMMAND, LOAD, PRESSURE, VOLTAGE, BagError, Series, read_series, unique_by_stamp
 from hb_sysid.valve_fit import IdentificationError
@@ -75,7 +78,13 @@ def report(bag: Path, out: Path) -> dict[str, Any]:
         start, duration = load_window(series)
         metrics = step_metrics(series, load_start=start, load_duration=duration)
         plot_step_run(series, out / "figure7.png", title=kind)
-        plots = ["figure7.png"]
+        plot_orbit(series, out / "orbit.png", title=kind)
+        plots = ["figure7.png", "orbit.png"]
+        frequency = excitation_frequency(series)
+        metrics["excitation_frequency_hz"] = frequency
+        if frequency is not None:
+            metrics.update(plot_spectrum(series, frequency, out / "spectrum.png", title=kind))
+            plots.append("spectrum.png")
     metrics = {"kind": kind, "bag": str(bag), "plots": plots, "experiment": experiment, **metrics}
     write_metrics(metrics, out / "metrics.json")
     return metrics
