@@ -11,14 +11,9 @@ through the console against the emulator.
 
 from __future__ import annotations
 
-import json
 import math
-import socket
-import struct
-import threading
-from collections import defaultdict
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
 
 import numpy as np
 import pytest
@@ -26,117 +21,19 @@ import yaml
 from ament_index_python.packages import get_package_share_directory
 from hb_analysis.reference import run_in_process
 from hb_bringup.config_files import step_load_files
+from hb_console.client import FoxgloveClient, decode, free_tcp_port
 from hb_console.layout import rig_topic_types
 from hb_console.services import CONSOLE_SERVICES
 from hb_controller.config import CONTROLLER_PARAMETERS
 from hb_experiments.graph_run import RigGraph
 from hb_plant.io_link import free_udp_ports
 from mcap.reader import make_reader
-from mcap_ros2._dynamic import generate_dynamic
 from mcap_ros2.decoder import DecoderFactory
-from websockets.sync.client import connect
 
 pytestmark = pytest.mark.graph     # starts node processes over DDS
 
-SUBPROTOCOL = "foxglove.sdk.v1"
 STEPS = 1000
 WAIT = 60.0
-
-
-def free_tcp_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_STREAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-class FoxgloveClient:
-    """The client side of the Foxglove WebSocket protocol, reading in a thread of its own."""
-
-    def __init__(self, port: int) -> None:
-        self._connection = connect(f"ws://127.0.0.1:{port}", subprotocols=[SUBPROTOCOL], open_timeout=WAIT)
-        self.ws = self._connection.__enter__()
-        self.changed = threading.Condition()
-        self.server_info: dict[str, Any] = {}
-        self.channels: dict[str, dict[str, Any]] = {}
-        self.services: dict[str, dict[str, Any]] = {}
-        self.statuses: list[dict[str, Any]] = []
-        self.parameter_values: dict[str, list[dict[str, Any]]] = {}
-        self.messages: dict[int, list[tuple[int, bytes]]] = defaultdict(list)
-        self.responses: dict[int, dict[str, Any]] = {}
-        self._next = 0
-        self._reader = threading.Thread(target=self._read, daemon=True)
-        self._reader.start()
-
-    def _read(self) -> None:
-        try:
-            while True:
-                frame = self.ws.recv()
-                with self.changed:
-                    if isinstance(frame, str):
-                        self._text(json.loads(frame))
-                    else:
-                        self._binary(frame)
-                    self.changed.notify_all()
-        except Exception:       # the connection closed under the reader: the test decides what that means
-            pass
-
-    def _text(self, msg: dict[str, Any]) -> None:
-        op = msg["op"]
-        if op == "serverInfo":
-            self.server_info = msg
-        elif op == "advertise":
-            self.channels.update({c["topic"]: c for c in msg["channels"]})
-        elif op == "advertiseServices":
-            self.services.update({s["name"]: s for s in msg["services"]})
-        elif op == "status":
-            self.statuses.append(msg)
-        elif op == "parameterValues":
-            self.parameter_values[msg.get("id", "")] = msg["parameters"]
-        elif op == "serviceCallFailure":
-            self.responses[msg["callId"]] = {"failure": msg["message"]}
-
-    def _binary(self, frame: bytes) -> None:
-        if frame[0] == 1:       # message data: subscription id, receive time (ns), payload
-            sub, stamp = struct.unpack_from("<IQ", frame, 1)
-            self.messages[sub].append((stamp, bytes(frame[13:])))
-        elif frame[0] == 3:     # service call response: service id, call id, encoding, payload
-            _, call, n = struct.unpack_from("<III", frame, 1)
-            self.responses[call] = json.loads(frame[13 + n:])
-
-    def wait_for(self, done: Callable[[], bool], what: str, spin: Callable[[Callable[[], bool], str], None]) -> None:
-        """Until ``done()``, spinning the runner's graph meanwhile (``RigGraph.spin_until``)."""
-        def check() -> bool:
-            with self.changed:
-                return done()
-        spin(check, what)
-
-    def _id(self) -> int:
-        self._next += 1
-        return self._next
-
-    def subscribe(self, topic: str) -> int:
-        sub = self._id()
-        self.ws.send(json.dumps({"op": "subscribe", "subscriptions": [
-            {"id": sub, "channelId": self.channels[topic]["id"]}]}))
-        return sub
-
-    def set_parameters(self, values: dict[str, Any], request: str) -> None:
-        self.ws.send(json.dumps({"op": "setParameters", "id": request,
-                                 "parameters": [{"name": k, "value": v} for k, v in values.items()]}))
-
-    def call(self, service: str) -> int:
-        call = self._id()
-        encoding = b"json"
-        self.ws.send(struct.pack("<BIII", 2, self.services[service]["id"], call, len(encoding)) + encoding + b"{}")
-        return call
-
-    def close(self) -> None:
-        self._connection.__exit__(None, None, None)
-        self._reader.join(5.0)
-
-
-def _decode(channel: dict[str, Any], payload: bytes) -> Any:
-    return generate_dynamic(channel["schemaName"], channel["schema"])[channel["schemaName"]](payload)
 
 
 def _bag_messages(bag: Path, topic: str) -> list[Any]:
@@ -154,7 +51,7 @@ def test_console_serves_the_lockstep_graph_its_parameters_and_its_start(tmp_path
     port = free_tcp_port()
     weight = 4.0 * _default("lqr_displacement_weight")
     with RigGraph(tmp_path / "run", step_load_files(), console=True, console_port=port, timeout=240.0) as graph:
-        client = FoxgloveClient(port)
+        client = FoxgloveClient(port, timeout=WAIT)
         try:
             spin = graph.spin_until
             client.wait_for(lambda: set(rig_topic_types()) <= set(client.channels) and
@@ -195,7 +92,7 @@ def test_console_serves_the_lockstep_graph_its_parameters_and_its_start(tmp_path
     recorded = {(m.header.stamp.sec, m.header.stamp.nanosec): m for m in _bag_messages(result.bag, "/bearing/state")}
     received = client.messages[sub]
     for _, payload in received:
-        got = _decode(state, payload)
+        got = decode(state, payload)
         assert all(math.isfinite(v) for v in [*got.displacement, *got.velocity])
         want = recorded[(got.header.stamp.sec, got.header.stamp.nanosec)]
         assert list(got.displacement) == list(want.displacement) and list(got.velocity) == list(want.velocity)
@@ -229,7 +126,7 @@ def test_console_arms_the_hardware_plant_only_through_its_lifecycle(tmp_path):
     port = free_tcp_port()
     with RigGraph(tmp_path / "run", _hardware_files(tmp_path), plant="hardware", timing_mode="realtime",
                   console=True, console_port=port, record=False, timeout=120.0) as graph:
-        client = FoxgloveClient(port)
+        client = FoxgloveClient(port, timeout=WAIT)
         try:
             spin = graph.spin_until
             client.wait_for(lambda: "/rig/outputs_applied" in client.channels and
@@ -239,7 +136,7 @@ def test_console_arms_the_hardware_plant_only_through_its_lifecycle(tmp_path):
 
             def armed() -> bool | None:
                 got = client.messages[sub]
-                return bool(_decode(applied, got[-1][1]).data) if got else None
+                return bool(decode(applied, got[-1][1]).data) if got else None
 
             def act(action: str) -> dict[str, Any]:
                 call = client.call(CONSOLE_SERVICES[action])
@@ -261,7 +158,7 @@ def test_console_arms_the_hardware_plant_only_through_its_lifecycle(tmp_path):
             client.wait_for(lambda: armed() is True, "armed again", spin)
             assert act("stop")["success"] is True
             client.wait_for(lambda: armed() is False, "safe after stop", spin)
-            states = [bool(_decode(applied, p).data) for _, p in client.messages[sub]]
+            states = [bool(decode(applied, p).data) for _, p in client.messages[sub]]
             assert states[0] is False and states.count(True) >= 2
         finally:
             client.close()

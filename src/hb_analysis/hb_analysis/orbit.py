@@ -34,7 +34,9 @@ def amplitude_spectrum(t: NDArray[np.float64], y: NDArray[np.float64]) -> tuple[
     dt = float(np.median(np.diff(t)))
     window = np.hanning(n)
     spectrum = np.fft.rfft((y - y.mean()) * window)
-    return np.fft.rfftfreq(n, dt), 2.0 * np.abs(spectrum) / window.sum()
+    amplitude: NDArray[np.float64] = 2.0 * np.abs(spectrum) / window.sum()
+    frequency = np.fft.rfftfreq(n, dt).astype(np.float64)
+    return frequency, amplitude
 
 
 def _load_on(series: dict[str, Series]) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:

@@ -171,10 +171,10 @@ def rig_layout() -> dict[str, Any]:
 _TOKEN = re.compile(r'\.([A-Za-z_]\w*)|\[(-?\d+|:)\]|\{([A-Za-z_]\w*)==("[^"]*"|[^}]*)\}')
 
 
-def _message_class(type_name_: str) -> type:
+def _message_class(type_name_: str) -> Any:
     parts = type_name_.split("/")
     pkg, name = parts[0], parts[-1]
-    return getattr(importlib.import_module(f"{pkg}.msg"), name)  # type: ignore[no-any-return]
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
 
 
 def _element(field_type: str) -> tuple[str, bool]:
