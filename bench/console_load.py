@@ -113,7 +113,8 @@ def main(argv: list[str] | None = None) -> int:
     for key in ("p99_us", "on_time"):
         without = np.median([f[key] for f in rows[False]])
         with_ = np.median([f[key] for f in rows[True]])
-        print(f"median {key}: without {without:.4g}, with {with_:.4g} ({100 * (with_ / without - 1):+.1f} %)")
+        change = f" ({100 * (with_ / without - 1):+.1f} %)" if without > 0 else ""
+        print(f"median {key}: without {without:.4g}, with {with_:.4g}{change}")
     plain, t_plain = lockstep_commands(False)
     served, t_served = lockstep_commands(True)
     diff = float(np.abs(plain - served).max()) if plain.shape == served.shape else float("inf")
