@@ -14,8 +14,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from hb_analysis.step_metrics import SETTLING_BAND
 from hb_bag.bag import LOAD, STATE, Series, unique_by_stamp
+from hb_model.bearing import SETTLING_BAND
 
 PERIODIC_SHARE = 0.3
 """Fraction of the load force's fluctuation (power, mean removed) one spectral line (with its two

@@ -10,9 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hb_bag.bag import COMMAND, LOAD, PRESSURE, STATE, VOLTAGE, Series, unique_by_stamp
-
-SETTLING_BAND = 1.0e-6
-"""The settling band on the eccentricity |delta| (m): the paper's 1 um."""
+from hb_model.bearing import SETTLING_BAND
 
 
 def settling_time(t: NDArray[np.float64], error: NDArray[np.float64], t_event: float, t_end: float,

@@ -19,8 +19,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterator, Mapping
 
-from hb_analysis.step_metrics import SETTLING_BAND
 from hb_common import topics
+from hb_model.bearing import SETTLING_BAND
 from hb_common.messages import TOPIC_TYPES, type_name
 
 from hb_console.services import CONSOLE_SERVICES

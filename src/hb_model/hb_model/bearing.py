@@ -31,6 +31,9 @@ PRESSURE_RATIO = 0.5
 SUPPLY_PRESSURE = bar_to_pa(30.0)
 """P_s, supply pressure (Pa), Table 1."""
 
+SETTLING_BAND = 1.0e-6
+"""The band on the eccentricity |delta| (m) the paper holds the shaft within: 1 um (settling, the orbit's band)."""
+
 
 @dataclass(frozen=True)
 class FilmCoefficients:
