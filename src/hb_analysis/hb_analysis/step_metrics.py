@@ -10,6 +10,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hb_bag.bag import COMMAND, LOAD, PRESSURE, STATE, VOLTAGE, Series, unique_by_stamp
+from hb_model.bearing import SETTLING_BAND
+
 
 def settling_time(t: NDArray[np.float64], error: NDArray[np.float64], t_event: float, t_end: float,
                   band: float) -> float | None:
@@ -29,7 +31,7 @@ def settling_time(t: NDArray[np.float64], error: NDArray[np.float64], t_event: f
 
 
 def step_metrics(series: dict[str, Series], *, load_start: float, load_duration: float,
-                 band: float = 1.0e-6, supply_pressure: float | None = None) -> dict[str, Any]:
+                 band: float = SETTLING_BAND, supply_pressure: float | None = None) -> dict[str, Any]:
     """Peak displacement, settling times, peak pressures and voltages of a step-load run.
 
     Args:
