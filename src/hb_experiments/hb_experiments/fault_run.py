@@ -9,9 +9,10 @@ about F / c (17 N of a 100 N load at 35 deg: 3 cm/s) until it touches down. Hold
 needs the loop; what a fault must give is outputs that lift the shaft and do not drive it.
 
 Each case signals one node's process (SIGKILL, or SIGSTOP then SIGCONT), then measures on
-the target (``rig_emulator``'s ``OutputWatch``: what voltages it applied each cycle, on the
-steady clock shared with this process) the time from the signal to the first cycle of safe
-voltages, and reads on /diagnostics what the other nodes said. A killed controller or driver
+the target (``rig_emulator``'s ``OutputWatch``: when the voltages it applied went safe and
+back, on the steady clock shared with this process, from its ``~/output_history``) the time
+from the signal until the valves were safe for good (``time_to_safe``), and reads on
+/diagnostics what the other nodes said. A killed controller or driver
 is started again, a frozen one continued, and the run goes on until the host has the valves
 back; the bump at the hand-over is the largest voltage step of the target's first 50 cycles
 after it. The bag is read back afterwards: nothing recorded before the fault lost, nothing
@@ -20,6 +21,7 @@ non-finite published.
 
 from __future__ import annotations
 
+import json
 import signal
 import statistics
 import time
@@ -29,6 +31,7 @@ from typing import Callable, Mapping, Sequence
 
 import numpy as np
 import yaml
+from std_srvs.srv import Trigger
 from hb_bag.bag import COMMAND, LOAD, PRESSURE, STATE, VOLTAGE, read_series
 
 from hb_experiments.graph_run import RUNNER_PRIORITY, RigGraph, RunFailed
@@ -37,8 +40,11 @@ WATCHDOG_TIMEOUT = 0.05
 """valve_driver ``watchdog_timeout`` and hardware_plant ``command_timeout``, as shipped (s)"""
 TARGET_TIMEOUT = 0.02
 """rig_emulator ``command_timeout`` (the target's own watchdog), as shipped (s)"""
-LINK_TIMEOUT = 0.05
-"""hardware_plant ``link_timeout`` in these runs (s; shipped: 0.02)"""
+LINK_TIMEOUT = 0.2
+"""hardware_plant ``link_timeout`` in these runs (s; shipped: 0.02). Restarting a Python node (imports, the
+design) takes a core for 2 to 3 s, and on two cores it holds the hardware plant's receive thread up past
+50 ms now and then: a link loss, which deactivates the plant and is handled as such (tests/test_hardware_plant.py),
+but would end these runs before their figures. The link loss path is not what they measure."""
 SCHEDULING_MARGIN = 0.025
 """Allowance for the processes being scheduled late on a shared 2-core machine (s): all run at
 SCHED_FIFO 50, where the other jobs rarely hold one up more than a few ms; 25 ms is 25 periods."""
@@ -103,6 +109,9 @@ class FaultResult:
     """signal -> first cycle of safe voltages at the target (s)"""
     reported: dict[str, tuple[float, str]]
     """observer -> (signal -> its first /diagnostics report saying so (s), the message)"""
+    safe_episodes_during: int = 0
+    """times the valves went safe between the fault and the resume (1: once, for good; more: the loop
+    flapped between safe and host voltages while the fault's timeouts ran)"""
     resumed_s: float | None = None
     """restart / SIGCONT -> the host's voltages applied again at the target (s); None: no resume"""
     handover_step_v: float | None = None
@@ -126,13 +135,26 @@ class FaultResult:
     """largest eccentricity of the run's last 100 samples"""
 
 
+def time_to_safe(transitions: Sequence[tuple[int, bool]], fault_ns: int, until_ns: int) -> tuple[float | None, int]:
+    """(s from ``fault_ns`` until the valves went safe for good, safe episodes begun in between).
+
+    ``transitions``: (ns, safe) of each change of the target's output, oldest first. "For good": the
+    safe episode in progress at ``until_ns`` (the resume, or the end of the watch); it may have begun
+    before the fault (0 s: the valves were safe when it came). None: not safe at ``until_ns``.
+    """
+    before = [(t, safe) for t, safe in transitions if t <= until_ns]
+    if not before or not before[-1][1]:
+        return None, 0
+    began = before[-1][0]
+    episodes = sum(1 for t, safe in before if safe and t >= fault_ns)
+    return max(0, began - fault_ns) / 1e9, episodes
+
+
 def fault_files(out_dir: Path) -> list[Path]:
     """The run's parameter files: hardware path on free ports, no load, the design the free-running
     swap test uses (pole placement on the paper's film, one sample of delay: the largest delay margin on the
     nominal plant, which the emulator is; docs/robustness.md)."""
     from hb_bringup.config_files import hardware_files    # hb_bringup is the top of the graph
-    # link_timeout 50 ms, not the shipped 20 ms: on a shared machine a process is now and then held up
-    # past 20 ms, a (correctly handled) link loss that would end the run before its fault
     files = hardware_files(out_dir, plant={"link_timeout": LINK_TIMEOUT},
                            emulator={"duration": 0.0, "load_profile": "none"})
     design = out_dir / "design.yaml"
@@ -163,6 +185,7 @@ def _run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str], timeout: f
                   runner_priority=RUNNER_PRIORITY if prefix else 0) as graph:
         monitor = graph.monitor
         target = "/rig_emulator"
+        history_client = monitor.create_client(Trigger, f"{target}/output_history")
 
         def fresh(node: str) -> dict[str, str]:
             """The next /diagnostics report of ``node`` from now on."""
@@ -209,11 +232,17 @@ def _run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str], timeout: f
                 set_link(True)
         graph.spin_until(lambda: observed() or time.monotonic_ns() - sent > SILENCE_REPORT_BOUND_S * 2e9,
                          f"the reports of {[n for n, _ in case.observers]}")
-        graph.spin_until(lambda: int(fresh(target)["safe_since_ns"]) >= sent, "the target's safe voltages")
-        to_safe = (target_int("safe_since_ns") - sent) / 1e9
+        until = resume_ns if resume_ns is not None else time.monotonic_ns()
+        history = json.loads(graph.call_idempotent(history_client, Trigger.Request(),
+                                                   "reading the target's output history").message)
+        to_safe, flaps = time_to_safe([(int(t), bool(safe)) for t, safe in history], sent, until)
+        if to_safe is None:
+            raise RunFailed(f"{case.name}: the valves were not safe {(until - sent) / 1e9:.3f} s after the fault; "
+                            f"target: {monitor.status.get(target)}")
         if case.restart:
             resume_ns = graph.restart(case.victim)
-        result = FaultResult(case, to_safe, reported, recorded_before=recorded_before, fault_wall_ns=wall)
+        result = FaultResult(case, to_safe, reported, recorded_before=recorded_before, fault_wall_ns=wall,
+                             safe_episodes_during=flaps)
         if resume_ns is not None:
             graph.spin_until(lambda: (fresh(target)["output_safe"] == "False"
                                       and target_int("host_since_ns") > resume_ns), "the host taking over again")

@@ -18,6 +18,7 @@ from __future__ import annotations
 import heapq
 import threading
 import time
+from collections import deque
 from dataclasses import dataclass
 from typing import Any, Mapping
 
@@ -139,6 +140,8 @@ class OutputWatch:
     hardware plant going safe, the valve driver's watchdog).
     """
 
+    HISTORY = 2000
+    """changes kept in ``transitions`` (2 s of a loop flapping every cycle between safe and not)"""
     HANDOVER_CYCLES = 50
     """cycles after the host takes the valves back over which ``handover_step`` is taken"""
 
@@ -159,11 +162,14 @@ class OutputWatch:
         """largest step between two cycles while the host drove the valves, in the host's run before the
         last safe episode (V): the loop's own activity, against which a hand-over step is a bump or not"""
         self._host_step_now = 0.0
+        self.transitions: deque[tuple[int, bool]] = deque(maxlen=self.HISTORY)
+        """(steady-clock ns, safe) of each change, the newest ``HISTORY``"""
         self._last: NDArray[np.float64] | None = None
 
     def applied(self, voltage: NDArray[np.float64], now_ns: int) -> None:
         safe = bool(np.all(np.abs(voltage - self.safe_voltage) <= self.tolerance))
         if safe != self.safe:
+            self.transitions.append((now_ns, safe))
             if safe:
                 self.safe_since_ns = now_ns
                 self.safe_episodes += 1
@@ -245,6 +251,11 @@ class RigEmulator:
         self.unanswered_cycles = 0
 
     # -- control from outside -------------------------------------------------------
+    def output_history(self) -> list[tuple[int, bool]]:
+        """``OutputWatch.transitions``, oldest first: when the valves went safe and back (steady clock, ns)."""
+        with self._lock:
+            return list(self.output.transitions)
+
     def start_experiment(self) -> None:
         """Start the load profile's clock now (the ~/start service)."""
         with self._lock:

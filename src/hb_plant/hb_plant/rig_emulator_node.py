@@ -2,7 +2,8 @@
 
 Runs ``rig_emulator.RigEmulator`` (the simulated rig of ``sim_plant`` behind the
 target's datagram interface, steady 1/T loop) and gives it ROS parameters, a
-``~/start`` service (starts the load profile's clock) and /diagnostics with the loop
+``~/start`` service (starts the load profile's clock), ``~/output_history`` (when the
+applied voltages went safe and back, for fault runs) and /diagnostics with the loop
 figures the target measures. It publishes no rig topics: the hardware plant does.
 Faults are chosen at run time: ``ros2 param set /rig_emulator fault stop`` (none,
 drop, delay, duplicate, corrupt, stop, stuck; ``fault_probability``, ``fault_delay``,
@@ -11,6 +12,7 @@ drop, delay, duplicate, corrupt, stop, stuck; ``fault_probability``, ``fault_del
 
 from __future__ import annotations
 
+import json
 import threading
 from typing import Any
 
@@ -34,6 +36,7 @@ class RigEmulatorNode(Node):
         self.emulator = emulator_from_parameters(self.p)
         self.emulator.set_fault(self._fault_settings(self.p))
         self.create_service(Trigger, "~/start", self.on_start)
+        self.create_service(Trigger, "~/output_history", self.on_output_history)
         if not self.p.wait_for_start:
             self.emulator.start_experiment()
         self._loop = threading.Thread(target=self.run_target, name="target_loop", daemon=True)
@@ -60,6 +63,13 @@ class RigEmulatorNode(Node):
         self.p = new
         self.emulator.set_fault(self._fault_settings(new))
         self.get_logger().info(f"fault now '{new.fault}'")
+
+    def on_output_history(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
+        """When the applied voltages went safe and back, as JSON [[steady-clock ns, safe], ...] (the newest
+        2,000 changes): what a fault run times its bounds against."""
+        response.success = True
+        response.message = json.dumps(self.emulator.output_history())
+        return response
 
     def on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         response.success = True
