@@ -15,7 +15,7 @@ from typing import Sequence
 import numpy as np
 import yaml
 
-from hb_bag.bag import COMMAND, STATE, VOLTAGE, Series, read_series
+from hb_bag.bag import COMMAND, STATE, VOLTAGE, Series, read_series, unique_by_stamp
 from hb_analysis.cases import CASES, DESIGNS, Case, Design
 from hb_experiments.graph_run import run_graph
 from hb_analysis.reference import LoopRecord, run_in_process
@@ -54,7 +54,7 @@ def cross_check(out_dir: Path, files: Sequence[Path], design: Design, case: Case
     ref = run_in_process(all_files, steps, controller=design.controller, valve_driver=design.valve_driver, **plant)
     diff = {}
     for topic, want in ((STATE, ref.state[:, [0, 2]]), (COMMAND, ref.pressure_command), (VOLTAGE, ref.voltage)):
-        got = series[topic].values
+        got = unique_by_stamp(series[topic]).values     # a step resent after a stall is recorded twice
         got = got[:, [0, 2]] if topic == STATE else got
         diff[topic] = (float(np.abs(got - want).max() / np.abs(want).max()) if got.shape == want.shape
                        else float("inf"))
