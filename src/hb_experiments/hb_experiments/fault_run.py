@@ -276,13 +276,13 @@ def _run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str], timeout: f
 def summarise(results: Sequence[FaultResult]) -> list[str]:
     """Markdown rows: case, bound, signal -> safe min / median / max (ms), reports, resume, hand-over step."""
     rows = ["| fault | bound (ms) | to safe: min / median / max (ms) | /diagnostics said (s after the fault) | "
-            "resumed after (ms) | hand-over step, max (running loop's) (V) | stale commands applied | "
+            "resumed after (ms) | hand-over step, max (running loop's) (V) | stale commands at the target | "
             "peak eccentricity before / after, max (um) |", "|---|---|---|---|---|---|---|---|"]
     for case in dict.fromkeys(r.case for r in results):
         mine = [r for r in results if r.case == case]
         safe = sorted(1e3 * r.to_safe_s for r in mine)
         said = "; ".join(f"{node}: '{msg}' ({max(r.reported[node][0] for r in mine if node in r.reported):.2f})"
-                         for node, msg in mine[0].reported.items())
+                         for node, (_, msg) in mine[0].reported.items())
         resumed = [1e3 * r.resumed_s for r in mine if r.resumed_s is not None]
         steps = [r.handover_step_v for r in mine if r.handover_step_v is not None]
         running = [r.running_step_v for r in mine if r.running_step_v is not None]
