@@ -1,10 +1,11 @@
 """The Foxglove console beside the 1 kHz loop: the loop's real-time figures with and without it.
 
-    python bench/console_load.py [--duration 30] [--repeats 2]   (after `source scripts/env.sh`)
+    python bench/console_load.py [--duration 30] [--repeats 2] [--deployed]   (after `source scripts/env.sh`)
 
 Rows, one after the other on this machine, alternating so that a change of the machine's load
 falls on both: the real-time rig graph (sim_plant, sfc_controller, valve_driver as three
-processes) for ``--duration`` s at 1 kHz, without the console; and with the console and a
+processes, or with ``--deployed`` composed under ``chrt -f 50``, the recommended deployment, the
+console at normal priority beside it) for ``--duration`` s at 1 kHz, without the console; and with the console and a
 WebSocket client connected and subscribed to every channel. For each: the plant's latency from
 the state publish to the answering voltage (p50/p99/max), the share of cycles answered within
 the period, missed deadlines, the 1-minute load average at the end; with the console also its
@@ -28,6 +29,7 @@ import numpy as np
 from hb_bag.bag import COMMAND, read_series
 from hb_bringup.config_files import step_load_files
 from hb_console.client import FoxgloveClient, free_tcp_port
+from hb_experiments.processes import real_time_prefix
 from hb_experiments.graph_run import RigGraph
 
 TICKS = os.sysconf("SC_CLK_TCK")
@@ -46,12 +48,15 @@ def _subscribe_all(graph: RigGraph, port: int) -> FoxgloveClient:
     return client
 
 
-def realtime_row(duration: float, console: bool) -> dict[str, Any]:
+def realtime_row(duration: float, console: bool, deployed: bool = False) -> dict[str, Any]:
+    """One real-time row; ``deployed``: the rig composed under ``chrt -f 50`` (the recommended deployment),
+    the console at normal priority beside it, as ``RigGraph`` starts it."""
     port = free_tcp_port()
     with tempfile.TemporaryDirectory() as tmp:
         with RigGraph(Path(tmp), step_load_files(), plant_parameters={"duration": duration}, record=False,
                       timing_mode="realtime", timeout=duration + 120.0, console=console,
-                      console_port=port) as graph:
+                      console_port=port, composed=deployed,
+                      prefix=real_time_prefix() if deployed else ()) as graph:
             client = _subscribe_all(graph, port) if console else None
             proc = next((p for p in graph.processes if p.name == "foxglove_server"), None)
             pid = proc.process.pid if proc is not None and proc.process is not None else None
@@ -95,15 +100,18 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=30.0, help="s at 1 kHz per real-time row")
     parser.add_argument("--repeats", type=int, default=2, help="pairs of rows (without, with)")
+    parser.add_argument("--deployed", action="store_true",
+                        help="the rig composed under chrt -f 50 (the recommended deployment) instead of 3 processes")
     args = parser.parse_args(argv)
-    print(f"console_load: {args.duration:g} s per row, 1-min load average at start {os.getloadavg()[0]:.2f}")
+    rig = "composed, chrt -f 50" if args.deployed else "3 processes"
+    print(f"console_load: {args.duration:g} s per row, rig {rig}, 1-min load average at start {os.getloadavg()[0]:.2f}")
     print("| row | p50 us | p99 us | max us | on time % | missed | load avg | console CPU % | client msgs | "
           "rate-limited | dropped |")
     print("|---|---|---|---|---|---|---|---|---|---|---|")
     rows: dict[bool, list[dict[str, Any]]] = {False: [], True: []}
     for i in range(args.repeats):
         for console in (False, True):
-            f = realtime_row(args.duration, console)
+            f = realtime_row(args.duration, console, args.deployed)
             rows[console].append(f)
             extra = (f"{100 * f['cpu']:.1f} | {f['received']} | {f['limited']} | {f['dropped']}" if console
                      else "- | - | - | -")
