@@ -23,9 +23,13 @@ def test_already_safe_at_the_fault_counts_zero_and_not_safe_at_the_resume_is_non
 
 def test_output_watch_records_changes_and_the_hand_over_step():
     safe = np.full(4, 3.0)
-    watch = OutputWatch(safe)
-    for k, v in enumerate([safe, safe + 0.1, safe + 0.3, safe, safe, safe + 0.05]):
-        watch.applied(v, k * MS)
+    watch = OutputWatch()
+    # the host's commands (armed) against the target's own safe voltages; a host command equal to the
+    # safe voltage (a loop at rest) is still the host's
+    cycles = [(safe, False), (safe + 0.1, True), (safe + 0.3, True), (safe, False), (safe, False),
+              (safe + 0.05, True), (safe, True)]
+    for k, (v, armed) in enumerate(cycles):
+        watch.applied(v, armed, k * MS)
     assert list(watch.transitions) == [(0, True), (MS, False), (3 * MS, True), (5 * MS, False)]
     assert watch.safe_episodes == 2 and watch.safe_since_ns == 3 * MS and watch.host_since_ns == 5 * MS
     # the host's run before the last safe episode stepped by 0.2 V at most (the step into safe voltages is

@@ -135,9 +135,11 @@ class OutputWatch:
     """When the valves last went to safe voltages and when back to the host's (steady clock, ns).
 
     The target's view of a fault: whatever failed upstream (a dead controller, driver or
-    host, a lost link), what counts is the voltage applied each cycle. It is safe when it is
-    within ``tolerance`` of the safe voltage, whoever chose it (the target's own watchdog, the
-    hardware plant going safe, the valve driver's watchdog).
+    host, a lost link), what counts is what the target applies each cycle: the host's armed
+    command, or its own safe voltages (no armed command, a stale one, its watchdog). Not the
+    voltage's value: a loop resting at zero load commands the safe voltages to the microvolt.
+    A driver's watchdog voltages forwarded armed count as the host's (the figure is then the
+    later of the two).
     """
 
     HISTORY = 2000
@@ -145,9 +147,7 @@ class OutputWatch:
     HANDOVER_CYCLES = 50
     """cycles after the host takes the valves back over which ``handover_step`` is taken"""
 
-    def __init__(self, safe_voltage: NDArray[np.float64], tolerance: float = 1e-6) -> None:
-        self.safe_voltage = safe_voltage
-        self.tolerance = tolerance
+    def __init__(self) -> None:
         self.safe: bool | None = None
         self.safe_since_ns: int | None = None
         """first cycle of the current (or last) run of safe cycles"""
@@ -166,8 +166,9 @@ class OutputWatch:
         """(steady-clock ns, safe) of each change, the newest ``HISTORY``"""
         self._last: NDArray[np.float64] | None = None
 
-    def applied(self, voltage: NDArray[np.float64], now_ns: int) -> None:
-        safe = bool(np.all(np.abs(voltage - self.safe_voltage) <= self.tolerance))
+    def applied(self, voltage: NDArray[np.float64], host_armed: bool, now_ns: int) -> None:
+        """The cycle at ``now_ns`` applied ``voltage``: the host's armed command or (not ``host_armed``) safe."""
+        safe = not host_armed
         if safe != self.safe:
             self.transitions.append((now_ns, safe))
             if safe:
@@ -230,7 +231,7 @@ class RigEmulator:
         self.timer = CycleTimer(self.period_ns)
         self.figures = TargetFigures()
         self.safe_voltage = np.full(4, sim.bias_voltage)
-        self.output = OutputWatch(self.safe_voltage)
+        self.output = OutputWatch()
         self.start_step: int | None = None
         self.complete = False
         self._held = self.safe_voltage.copy()
@@ -369,7 +370,7 @@ class RigEmulator:
                     voltage = self._voltage_for_step(now)
                     self.sim.step(voltage)
                     with self._lock:
-                        self.output.applied(voltage, now)
+                        self.output.applied(voltage, self._held_armed, now)
                 first = False
                 data = encode_measurement(self._raw_sample(), self.key)
                 with self._lock:
