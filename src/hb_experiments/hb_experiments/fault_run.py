@@ -33,6 +33,7 @@ import numpy as np
 import yaml
 from std_srvs.srv import Trigger
 from hb_bag.bag import COMMAND, LOAD, PRESSURE, STATE, VOLTAGE, read_series
+from hb_bringup.config_files import hardware_files
 
 from hb_experiments.graph_run import RUNNER_PRIORITY, RigGraph, RunFailed
 
@@ -154,7 +155,6 @@ def fault_files(out_dir: Path) -> list[Path]:
     """The run's parameter files: hardware path on free ports, no load, the design the free-running
     swap test uses (pole placement on the paper's film, one sample of delay: the largest delay margin on the
     nominal plant, which the emulator is; docs/robustness.md)."""
-    from hb_bringup.config_files import hardware_files    # hb_bringup is the top of the graph
     files = hardware_files(out_dir, plant={"link_timeout": LINK_TIMEOUT},
                            emulator={"duration": 0.0, "load_profile": "none"})
     design = out_dir / "design.yaml"
