@@ -16,6 +16,7 @@ from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedE
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
+from hb_common import in_process
 from hb_common.realtime import apply_thread_settings, freeze_garbage_collector, requested
 
 
@@ -89,6 +90,8 @@ def run_nodes(make_nodes: Sequence[Callable[[], Node]], args: list[str] | None =
 
 
 def _spin_nodes(make_nodes: Sequence[Callable[[], Node]], args: list[str] | None, stop: threading.Event) -> int:
+    if len(make_nodes) > 1 and os.environ.get("HB_IN_PROCESS", "on") != "off":
+        in_process.enable()     # composed: the control path between these nodes is handed over in process
     with rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO):
         nodes: list[Node] = []
         try:
@@ -126,6 +129,7 @@ def _spin_nodes(make_nodes: Sequence[Callable[[], Node]], args: list[str] | None
             pass
         finally:
             executor.shutdown()
+            in_process.LINKS.clear()    # a node's own thread (the hardware plant's I/O) may still publish
             for node in reversed(nodes):
                 node.destroy_node()
     return 0

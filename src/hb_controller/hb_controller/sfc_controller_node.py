@@ -7,6 +7,7 @@ control law live in ``design`` and ``control_law``.
 
 from __future__ import annotations
 
+import threading
 from typing import Any
 
 import numpy as np
@@ -14,6 +15,7 @@ from hb_common import messages, qos, topics
 from hb_common.applied_output import AppliedOutput
 from hb_common.diagnostics import OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.freshness import InputFreshness
+from hb_common.in_process import LINKS
 from hb_common.node_main import run_node
 from hb_common.param_spec import ParamSnapshot
 from hb_common.params import declare_parameters
@@ -49,10 +51,14 @@ class SfcController(Node):
         self.freshness = InputFreshness(period_ns, round(self.p.max_sample_age_periods * period_ns),
                                         enabled=not lockstep)
         control_input = qos.control_input(lockstep)
+        self._lock = threading.RLock()
+        """In a composed process the state may come in the hardware plant's I/O thread (in_process)"""
 
-        self.pub_command = self.create_publisher(RecessPressure, topics.PRESSURE_COMMAND, qos.RIG_DATA)
-        self.sub_state = self.create_subscription(ShaftState, topics.STATE, self.on_state, control_input)
-        self.sub_load = (self.create_subscription(BearingLoad, topics.LOAD, self.on_load, control_input)
+        self.pub_command = LINKS.publisher(self, RecessPressure, topics.PRESSURE_COMMAND, qos.RIG_DATA)
+        self.sub_state = LINKS.subscription(self, ShaftState, topics.STATE, self.on_state, control_input,
+                                            linked=not lockstep)
+        self.sub_load = (LINKS.subscription(self, BearingLoad, topics.LOAD, self.on_load, control_input,
+                                            linked=not lockstep)
                          if self.p.load_feedforward else None)
         self.outputs = AppliedOutput()
         self.sub_applied = self.create_subscription(Bool, topics.OUTPUTS_APPLIED,
@@ -83,12 +89,17 @@ class SfcController(Node):
         else:
             d = design_from_parameters(new)
         self._candidate = None
-        self.law.retune(d.gains, d.estimator_gain)
-        self.p = new
+        with self._lock:
+            self.law.retune(d.gains, d.estimator_gain)
+            self.p = new
         self.redesigns += 1
         self.log_design()
 
     def on_state(self, msg: ShaftState) -> None:
+        with self._lock:
+            self._on_state(msg)
+
+    def _on_state(self, msg: ShaftState) -> None:
         x, why = messages.state_from_msg(msg, require_velocity=self.needs_velocity)
         if x is None:
             self.dropped.drop(why)
@@ -115,8 +126,9 @@ class SfcController(Node):
             self.dropped.drop(why)
             return
         stamp_ns = messages.stamp_to_ns(msg.header.stamp)
-        if stamp_ns > self.replies.last_stamp_ns and (pair := self.pairer.add_load(stamp_ns, load)) is not None:
-            self.compute(stamp_ns, *pair)
+        with self._lock:
+            if stamp_ns > self.replies.last_stamp_ns and (pair := self.pairer.add_load(stamp_ns, load)) is not None:
+                self.compute(stamp_ns, *pair)
 
     def compute(self, stamp_ns: int, x: NDArray[np.float64], load: tuple[float, float] | None) -> None:
         applied = self.outputs.applied(self.sub_applied.get_publisher_count())

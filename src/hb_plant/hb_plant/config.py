@@ -107,9 +107,10 @@ def real_valves(p: Mapping[str, Any], valve: ValveModel) -> list[ValveModel]:
     return [perturbed_valve(valve, gains[i], tuple(poles[i * order:(i + 1) * order])) for i in range(N_RECESSES)]
 
 
-def simulator_from_parameters(p: Mapping[str, Any],
-                              wrap_load: Callable[[LoadProfile], LoadProfile] | None = None) -> BearingSimulator:
-    """Build the simulator the plant parameters ``p`` describe (``wrap_load`` wraps the load profile).
+def simulator_from_parameters(p: Mapping[str, Any], wrap_load: Callable[[LoadProfile], LoadProfile] | None = None,
+                              command_delay: int | None = None) -> BearingSimulator:
+    """Build the simulator the plant parameters ``p`` describe (``wrap_load`` wraps the load profile;
+    ``command_delay`` overrides ``effective_command_delay(p)``).
 
     Raises:
         ParameterError: a value the model refuses (e.g. a bias outside [0, P_s]).
@@ -128,7 +129,7 @@ def simulator_from_parameters(p: Mapping[str, Any],
                         pressure=p["noise_pressure_std"], seed=p["noise_seed"])
     return BearingSimulator(p["control_period"], p["bias_pressure"], bearing=bearing, valve=valve,
                             load=load, noise=noise, valves=real_valves(p, valve),
-                            command_delay=effective_command_delay(p))
+                            command_delay=effective_command_delay(p) if command_delay is None else command_delay)
 
 
 def step_count(p: Mapping[str, Any]) -> int:

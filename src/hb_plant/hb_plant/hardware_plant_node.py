@@ -29,6 +29,7 @@ import time
 
 from hb_common import messages, qos, topics
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
+from hb_common.in_process import LINKS
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
 from hb_common.readiness import ReadinessService
@@ -64,11 +65,12 @@ class HardwarePlant(LifecycleNode):
         self._send_lock = threading.Lock()
         self._deactivate_requested = False
         self._lifecycle_state = "unconfigured"
-        self.pub_state = self.create_publisher(ShaftState, topics.STATE, qos.RIG_DATA)
-        self.pub_pressure = self.create_publisher(RecessPressure, topics.RECESS_PRESSURE, qos.RIG_DATA)
-        self.pub_load = self.create_publisher(BearingLoad, topics.LOAD, qos.RIG_DATA)
-        self.sub_voltage = self.create_subscription(ValveVoltage, topics.VOLTAGE_COMMAND, self.on_voltage,
-                                                    qos.CONTROL_INPUT)     # always real time: the newest
+        self.pub_state = LINKS.publisher(self, ShaftState, topics.STATE, qos.RIG_DATA)
+        self.pub_pressure = LINKS.publisher(self, RecessPressure, topics.RECESS_PRESSURE, qos.RIG_DATA)
+        self.pub_load = LINKS.publisher(self, BearingLoad, topics.LOAD, qos.RIG_DATA)
+        # always real time: the newest; composed, the chain runs in the I/O thread that published the sample
+        self.sub_voltage = LINKS.subscription(self, ValveVoltage, topics.VOLTAGE_COMMAND, self.on_voltage,
+                                              qos.CONTROL_INPUT)
         self.pub_applied = self.create_publisher(Bool, topics.OUTPUTS_APPLIED, qos.LATCHED)
         self.pub_applied.publish(Bool(data=False))
         self.create_timer(0.005, self.act_on_link_loss, clock=Clock(clock_type=ClockType.STEADY_TIME))

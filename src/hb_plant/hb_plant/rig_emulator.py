@@ -245,6 +245,9 @@ class RigEmulator:
         self._pending: list[tuple[int, int, bytes]] = []
         self._last_intact_ns = 0
         self.pacing_answer = pacing == "answer"
+        self.command_delay = sim.command_delay + (not self.pacing_answer)
+        """samples from the sample a command answers to the first it acts on: with pacing realtime the loop
+        order adds one (sample and send at the deadline, then step with the voltages latched then)"""
         self._answered = threading.Event()
         self._answered.set()
         self._awaited = -1
@@ -366,29 +369,16 @@ class RigEmulator:
             while not self._stop.is_set():
                 self._wait_for_cycle()
                 now = time.monotonic_ns()
-                if not first and not self.complete:
+                if self.pacing_answer:      # the answer to the last sample is in: step with it, then sample
+                    if not first and not self.complete:
+                        self._apply(self._voltage_for_step(now), now)
+                    self._sample_and_send(now)
+                else:   # a real target: sample and send at the deadline, then the latched voltages act
                     voltage = self._voltage_for_step(now)
-                    self.sim.step(voltage)
-                    with self._lock:
-                        self.output.applied(voltage, self._held_armed, now)
+                    self._sample_and_send(now)
+                    if not self.complete:
+                        self._apply(voltage, now)
                 first = False
-                data = encode_measurement(self._raw_sample(), self.key)
-                with self._lock:
-                    out = self.faults.transform(data, now)
-                    spoiled = not (len(out) == 1 and out[0] == (now, data))
-                    if not spoiled:
-                        self._last_intact_ns = now
-                    elif self.figures.fault_began_ns is None and self._held_armed:
-                        self.figures.fault_began_ns = self._last_intact_ns   # timed only from armed outputs
-                    self._sent_ns[self._sequence] = now
-                    if len(self._sent_ns) > 1000:
-                        self._sent_ns.pop(next(iter(self._sent_ns)))
-                    self._awaited = self._sequence
-                    self._answered.clear()
-                for when, d in out:
-                    heapq.heappush(self._pending, (when, self._sequence, d))
-                self._send_due(now)
-                self._sequence = (self._sequence + 1) % 2**32
                 self.figures.cycles = self.timer.cycles
                 self.figures.missed_deadlines = self.timer.missed_deadlines
                 if (self.steps and self.start_step is not None
@@ -398,6 +388,31 @@ class RigEmulator:
             self._stop.set()
             receiver.join(timeout=1.0)
             self.endpoint.close()
+
+    def _apply(self, voltage: NDArray[np.float64], now: int) -> None:
+        """The voltages act over the next period: step the rig (with pacing realtime, from this sample on)."""
+        self.sim.step(voltage)
+        with self._lock:
+            self.output.applied(voltage, self._held_armed, now)
+
+    def _sample_and_send(self, now: int) -> None:
+        data = encode_measurement(self._raw_sample(), self.key)
+        with self._lock:
+            out = self.faults.transform(data, now)
+            spoiled = not (len(out) == 1 and out[0] == (now, data))
+            if not spoiled:
+                self._last_intact_ns = now
+            elif self.figures.fault_began_ns is None and self._held_armed:
+                self.figures.fault_began_ns = self._last_intact_ns   # timed only from armed outputs
+            self._sent_ns[self._sequence] = time.monotonic_ns()     # latency counts from the datagram out
+            if len(self._sent_ns) > 1000:
+                self._sent_ns.pop(next(iter(self._sent_ns)))
+            self._awaited = self._sequence
+            self._answered.clear()
+        for when, d in out:
+            heapq.heappush(self._pending, (when, self._sequence, d))
+        self._send_due(now)
+        self._sequence = (self._sequence + 1) % 2**32
 
     def summary(self) -> dict[str, object]:
         """The target's figures for /diagnostics (latencies in us)."""
@@ -415,7 +430,7 @@ class RigEmulator:
                 "fault": self.faults.settings.kind, "faults_injected": self.faults.injected,
                 "host_heard": f.commands > 0, "applying_host_voltages": self._held_armed,
                 "started": self.start_step is not None, "complete": self.complete,
-                "command_delay": self.sim.command_delay,
+                "command_delay": self.command_delay,
                 "step": self.sim.step_index, **self.output.values()}
             # measurement out -> the command computed from it back (bounded: LatencyStats)
             values.update(self.timer.latency.summary(f.cycles, time.monotonic_ns()))
@@ -436,7 +451,8 @@ def emulator_from_parameters(p: Mapping[str, Any], *, local: Address | None = No
     def start_later(profile: LoadProfile) -> StartedLoad:
         started.append(StartedLoad(profile))
         return started[0]
-    sim = simulator_from_parameters(p, wrap_load=start_later)
+    # pacing realtime: the loop order is the one sample of delay (RigEmulator.command_delay), the simulator adds none
+    sim = simulator_from_parameters(p, wrap_load=start_later, command_delay=0 if p["pacing"] == "realtime" else None)
     return RigEmulator(sim, started[0], calibration_from_parameters(p),
                        local=local or (p["local_address"], p["local_port"]),
                        host=host or (p["host_address"], p["host_port"]),

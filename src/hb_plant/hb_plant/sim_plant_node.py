@@ -13,6 +13,7 @@ import time
 import numpy as np
 from hb_common import messages, qos, topics
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
+from hb_common.in_process import LINKS
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
 from hb_common.readiness import ReadinessService, links_ready
@@ -41,11 +42,11 @@ class SimPlant(Node):
         self.dropped = DropCounter()
         self.ignored_voltages = 0
 
-        self.pub_state = self.create_publisher(ShaftState, topics.STATE, qos.RIG_DATA)
-        self.pub_pressure = self.create_publisher(RecessPressure, topics.RECESS_PRESSURE, qos.RIG_DATA)
-        self.pub_load = self.create_publisher(BearingLoad, topics.LOAD, qos.RIG_DATA)
-        self.sub_voltage = self.create_subscription(ValveVoltage, topics.VOLTAGE_COMMAND, self.on_voltage,
-                                                    qos.control_input(self.lockstep))
+        self.pub_state = LINKS.publisher(self, ShaftState, topics.STATE, qos.RIG_DATA)
+        self.pub_pressure = LINKS.publisher(self, RecessPressure, topics.RECESS_PRESSURE, qos.RIG_DATA)
+        self.pub_load = LINKS.publisher(self, BearingLoad, topics.LOAD, qos.RIG_DATA)
+        self.sub_voltage = LINKS.subscription(self, ValveVoltage, topics.VOLTAGE_COMMAND, self.on_voltage,
+                                              qos.control_input(self.lockstep), linked=not self.lockstep)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.start_requested = not self.p.wait_for_start
         self._start_event = threading.Event()

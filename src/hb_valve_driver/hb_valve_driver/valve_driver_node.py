@@ -10,12 +10,14 @@ the driver's whole life, its "stale command" is the watchdog trip.
 
 from __future__ import annotations
 
+import threading
 from typing import Any
 
 from hb_common import messages, qos, topics
 from hb_common.applied_output import AppliedOutput
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.freshness import InputFreshness
+from hb_common.in_process import LINKS
 from hb_common.node_main import run_node
 from hb_common.output_gate import OutputGate
 from hb_common.param_spec import ParamSnapshot
@@ -51,9 +53,11 @@ class ValveDriver(Node):
         self.freshness = InputFreshness(period_ns, round(self.p.max_sample_age_periods * period_ns),
                                         enabled=not lockstep)
 
-        self.pub_voltage = self.create_publisher(ValveVoltage, topics.VOLTAGE_COMMAND, qos.RIG_DATA)
-        self.sub_command = self.create_subscription(RecessPressure, topics.PRESSURE_COMMAND, self.on_command,
-                                                    qos.control_input(lockstep))
+        self._lock = threading.RLock()
+        """In a composed process commands may come in the hardware plant's I/O thread (in_process)"""
+        self.pub_voltage = LINKS.publisher(self, ValveVoltage, topics.VOLTAGE_COMMAND, qos.RIG_DATA)
+        self.sub_command = LINKS.subscription(self, RecessPressure, topics.PRESSURE_COMMAND, self.on_command,
+                                              qos.control_input(lockstep), linked=not lockstep)
         self.outputs = AppliedOutput()
         self.sub_applied = self.create_subscription(Bool, topics.OUTPUTS_APPLIED,
                                                     lambda m: self.outputs.report(m.data), qos.LATCHED)
@@ -70,7 +74,8 @@ class ValveDriver(Node):
 
     def apply_parameters(self, new: ParamSnapshot, changed: dict[str, Any]) -> None:
         """Post-set: a new watchdog_timeout takes effect at once, in the gate and in the check period."""
-        self.p = new
+        with self._lock:
+            self.p = new
         if "watchdog_timeout" in changed:
             self.gate.command_timeout_ns = self.timeout_ns(new)
             self._watchdog.timer_period_ns = self.timeout_ns(new) // 2
@@ -78,6 +83,10 @@ class ValveDriver(Node):
             self.get_logger().info(f"watchdog_timeout now {new.watchdog_timeout:g} s")
 
     def on_command(self, msg: RecessPressure) -> None:
+        with self._lock:
+            self._on_command(msg)
+
+    def _on_command(self, msg: RecessPressure) -> None:
         pressure, why = messages.pressure_from_msg(msg)
         if pressure is None:
             self.dropped.drop(why)
@@ -107,6 +116,10 @@ class ValveDriver(Node):
         self.pub_voltage.publish(reply)
 
     def check_watchdog(self) -> None:
+        with self._lock:
+            self._check_watchdog()
+
+    def _check_watchdog(self) -> None:
         now_ns = self.get_clock().now().nanoseconds
         if not self._started:                   # the timeout counts from start-up (the first check)
             self._started = True

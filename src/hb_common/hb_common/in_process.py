@@ -1,0 +1,149 @@
+"""In-process links: the control path of a composed process without a DDS hop per message.
+
+rclcpp's component container has intra-process communication; rclpy has none. This is
+its counterpart for the rig's control path. In a process that runs several rig nodes
+(``rig_container``, ``enable()`` is called before the nodes are built), a message
+published on a linked topic is
+
+1. handed to every linked subscription of that topic in this process at once, in the
+   publishing thread (a plain function call: no serialisation, no executor wake-up);
+2. published over DDS as always, so every other process (recorder, monitor,
+   ``ros2 topic echo``) sees exactly the same topic.
+
+Each linked subscription still subscribes over DDS, so a publisher in another process is
+heard as before (a second host, a test injecting messages). The DDS copy of a message
+that was already handed over in process is recognised by its header stamp and dropped
+unconverted (``copies_dropped``): the subscription reads raw CDR and decodes only the
+stamp for that check.
+
+In one-node processes (``ros2 run``) nothing is linked: the helpers return plain rclpy
+publishers and subscriptions. Only real time is linked (``linked=False`` in lockstep): a
+lockstep chain handed over in process would recurse from one step into the next without
+ever returning to the executor.
+
+Threads: the handed-over callback runs in the publisher's thread (the executor thread for
+the simulated plant's cycle, the I/O thread for the hardware plant), so a node whose
+linked callback shares state with its other callbacks guards both with its own lock.
+"""
+
+from __future__ import annotations
+
+import struct
+from collections import deque
+from typing import Any, Callable, Generic
+
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rclpy.qos import QoSProfile
+from rclpy.serialization import deserialize_message
+from rclpy.subscription import Subscription
+from rclpy.type_support import MsgT
+
+COPY_WINDOW = 16
+"""Stamps handed over in process that a subscription remembers to recognise their DDS copies. In real time
+the DDS reader keeps only the newest sample (depth 1), so its copy lags by a cycle or two at most."""
+
+_CDR_STAMP = {0: struct.Struct(">iI"), 1: struct.Struct("<iI")}
+"""std_msgs/Header's stamp (int32 sec, uint32 nanosec) right after the 4-byte CDR encapsulation header,
+whose second byte says the byte order (0 big-, 1 little-endian)."""
+
+
+def cdr_header_stamp_ns(raw: bytes) -> int | None:
+    """The header stamp of a serialised message that starts with a std_msgs/Header (all rig messages do)."""
+    layout = _CDR_STAMP.get(raw[1]) if len(raw) >= 12 else None
+    if layout is None:
+        return None
+    sec, nanosec = layout.unpack_from(raw, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+class LinkedSubscription(Generic[MsgT]):
+    """A DDS subscription whose in-process publishers hand their messages over directly."""
+
+    def __init__(self, node: Node, msg_type: type[MsgT], topic: str, callback: Callable[[MsgT], None],
+                 qos: QoSProfile) -> None:
+        self.msg_type = msg_type
+        self.callback = callback
+        self.handed_over = 0
+        self.copies_dropped = 0
+        self._stamps: deque[int] = deque(maxlen=COPY_WINDOW)
+        self.subscription: Subscription[Any] = node.create_subscription(msg_type, topic, self._from_dds, qos,
+                                                                         raw=True)
+        self.topic_name = self.subscription.topic_name
+
+    def expect(self, stamp_ns: int) -> None:
+        """Note a stamp about to be handed over (before its DDS copy can be taken in another thread)."""
+        self._stamps.append(stamp_ns)
+
+    def hand_over(self, msg: MsgT) -> None:
+        self.handed_over += 1
+        self.callback(msg)
+
+    def _from_dds(self, raw: bytes) -> None:
+        if cdr_header_stamp_ns(raw) in self._stamps:
+            self.copies_dropped += 1
+            return
+        self.callback(deserialize_message(raw, self.msg_type))
+
+    def get_publisher_count(self) -> int:
+        return self.subscription.get_publisher_count()
+
+
+class LinkedPublisher(Generic[MsgT]):
+    """A DDS publisher that first hands each message to the linked subscriptions of this process."""
+
+    def __init__(self, links: InProcessLinks, publisher: Publisher[MsgT]) -> None:
+        self.publisher = publisher
+        self.topic_name = publisher.topic_name
+        self._links = links
+
+    def publish(self, msg: Any) -> None:
+        local = self._links.subscribers(self.topic_name)
+        if local:
+            stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            for sub in local:
+                sub.expect(stamp_ns)
+            for sub in local:
+                sub.hand_over(msg)
+        self.publisher.publish(msg)
+
+    def get_subscription_count(self) -> int:
+        return self.publisher.get_subscription_count()
+
+
+class InProcessLinks:
+    """The linked subscriptions of this process, by resolved topic name."""
+
+    def __init__(self) -> None:
+        self.enabled = False
+        self._subscribers: dict[str, list[LinkedSubscription[Any]]] = {}
+
+    def subscribers(self, topic_name: str) -> list[LinkedSubscription[Any]]:
+        return self._subscribers.get(topic_name, [])
+
+    def publisher(self, node: Node, msg_type: type[MsgT], topic: str, qos: QoSProfile) -> Any:
+        """A publisher of a message with a header: linked while the links are enabled, else a plain one."""
+        publisher = node.create_publisher(msg_type, topic, qos)
+        return LinkedPublisher(self, publisher) if self.enabled else publisher
+
+    def subscription(self, node: Node, msg_type: type[MsgT], topic: str, callback: Callable[[MsgT], None],
+                     qos: QoSProfile, linked: bool = True) -> Any:
+        """A subscription: linked while the links are enabled and ``linked`` (real time), else a plain one."""
+        if not (self.enabled and linked):
+            return node.create_subscription(msg_type, topic, callback, qos)
+        sub: LinkedSubscription[MsgT] = LinkedSubscription(node, msg_type, topic, callback, qos)
+        self._subscribers.setdefault(sub.topic_name, []).append(sub)
+        return sub
+
+    def clear(self) -> None:
+        """Hand nothing over any more (before the nodes are destroyed: a thread of one node may still publish)."""
+        self._subscribers.clear()
+
+
+LINKS = InProcessLinks()
+"""This process's links (one per process, like rclcpp's intra-process manager per context)."""
+
+
+def enable() -> None:
+    """Link the control path of the nodes built after this call (the composed container)."""
+    LINKS.enabled = True

@@ -1,0 +1,79 @@
+"""In-process links (hb_common.in_process) with real rclpy nodes in one process, over real DDS."""
+
+import time
+
+import pytest
+import rclpy
+from hb_common import messages
+from hb_common.in_process import InProcessLinks, LinkedPublisher, LinkedSubscription, cdr_header_stamp_ns
+from hb_common.node_main import make_executor
+from hb_msgs.msg import RecessPressure
+from rclpy.node import Node
+from rclpy.qos import QoSProfile
+from rclpy.serialization import serialize_message
+
+QOS = QoSProfile(depth=10)
+
+
+def test_the_stamp_is_read_from_cdr_in_either_byte_order():
+    raw = serialize_message(messages.pressure_msg(12_345_678_901, [1.0, 2.0, 3.0, 4.0]))
+    assert cdr_header_stamp_ns(raw) == 12_345_678_901
+    big = bytes([0, 0, 0, 0]) + (12).to_bytes(4, "big") + (345_678_901).to_bytes(4, "big")
+    assert cdr_header_stamp_ns(big) == 12_345_678_901
+    assert cdr_header_stamp_ns(b"\x00\x07" + bytes(10)) is None and cdr_header_stamp_ns(b"\x00\x01") is None
+
+
+@pytest.fixture
+def context():
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx)
+    yield ctx
+    ctx.try_shutdown()
+
+
+def _spin_until(executor, condition, what: str, timeout: float = 10.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not condition():
+        assert time.monotonic() < deadline, f"timed out waiting for {what}"
+        executor.spin_once(timeout_sec=0.05)
+
+
+def test_a_linked_message_is_handed_over_at_once_and_its_dds_copy_dropped(context):
+    links = InProcessLinks()
+    links.enabled = True
+    plant, driver, outsider = (Node(n, context=context) for n in ("plant", "driver", "outsider"))
+    got: list[int] = []
+    sub = links.subscription(driver, RecessPressure, "/cmd", lambda m: got.append(messages.stamp_to_ns(m.header.stamp)),
+                             QOS)
+    pub = links.publisher(plant, RecessPressure, "/cmd", QOS)
+    other = outsider.create_publisher(RecessPressure, "/cmd", QOS)      # not linked: like another process
+    assert isinstance(sub, LinkedSubscription) and isinstance(pub, LinkedPublisher)
+    executor = make_executor(context)
+    for node in (plant, driver, outsider):
+        executor.add_node(node)
+    _spin_until(executor, lambda: sub.get_publisher_count() == 2 and pub.get_subscription_count() == 1, "matching")
+
+    pub.publish(messages.pressure_msg(1_000, [1.0] * 4))
+    assert got == [1_000]                       # in the publishing call, before any spin
+    _spin_until(executor, lambda: sub.copies_dropped == 1, "the DDS copy of the linked message")
+    other.publish(messages.pressure_msg(2_000, [2.0] * 4))
+    _spin_until(executor, lambda: len(got) == 2, "the outsider's message over DDS")
+    assert got == [1_000, 2_000] and sub.handed_over == 1 and sub.copies_dropped == 1
+
+    links.clear()
+    pub.publish(messages.pressure_msg(3_000, [3.0] * 4))     # unlinked now: over DDS only, and once
+    _spin_until(executor, lambda: len(got) == 3, "the message over DDS after clear()")
+    assert got == [1_000, 2_000, 3_000] and sub.handed_over == 1
+    executor.shutdown()
+    for node in (plant, driver, outsider):
+        node.destroy_node()
+
+
+def test_disabled_or_lockstep_links_are_plain_rclpy_endpoints(context):
+    node = Node("plain", context=context)
+    links = InProcessLinks()
+    assert not isinstance(links.publisher(node, RecessPressure, "/a", QOS), LinkedPublisher)
+    links.enabled = True
+    assert not isinstance(links.subscription(node, RecessPressure, "/a", print, QOS, linked=False),
+                          LinkedSubscription)
+    node.destroy_node()
