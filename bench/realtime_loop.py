@@ -148,7 +148,8 @@ def main() -> None:
         target, host = hardware_path(args.duration, RT)
         _row("hardware path composed vs free-running rig_emulator, chrt -f 50 (target side)", target)
         print(f"hardware path, host side (sample received -> valve command for it): p50 {host['latency_p50_us']} us, "
-              f"p99 {host['latency_p99_us']} us, max {host['latency_max_us']} us; "
+              f"p99 {host['latency_p99_us']} us, max {host['latency_max_us']} us; datagram arrival -> read by the "
+              f"I/O thread: p50 {host.get('receive_delay_p50_us')} us, p99 {host.get('receive_delay_p99_us')} us; "
               f"{host.get('samples_superseded')} samples superseded")
     if args.soak_minutes:
         soak(args.soak_minutes, RT)

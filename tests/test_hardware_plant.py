@@ -420,6 +420,8 @@ def test_step_load_is_held_against_the_free_running_target(tmp_path):
     # the target applied the host's voltages throughout (a stall of this shared machine past the target's
     # 20 ms watchdog gives a safe sample now and then: handled, not asserted against)
     assert int(target["armed_commands"]) > 500 and int(host["link_losses"]) == 0
+    # composed: the I/O thread runs the chain in process (hb_common.in_process), the DDS copies are dropped
+    assert int(host["voltage_in_process"]) > 500
     peak = ecc[(t >= loaded[0]) & (t <= loaded[-1])].max()
     # the load moved the shaft and the loop held it. Bound: the step specification the default is
     # designed to (docs/robustness.md: peak <= 10 um): in process the default peaks at 0.54 / 0.80 /

@@ -66,6 +66,12 @@ def test_composed_realtime_run_holds_the_shaft_and_records_every_message(tmp_pat
     for status, prefix in ((controller, "state"), (driver, "command")):
         for key in ("stale_dropped", "skipped", "age_worst_last_second_us"):
             assert f"{prefix}_{key}" in status, (prefix, key)
+    # composed, the control path was handed over in process (hb_common.in_process), each message once: the
+    # DDS copies dropped, never answered twice (the commands counted equal the states answered, recorded above)
+    for status, prefix in ((plant, "voltage"), (controller, "state"), (driver, "command")):
+        assert int(status[f"{prefix}_in_process"]) > n // 2, (prefix, status)
+        assert int(status[f"{prefix}_dds_copies_dropped"]) <= int(status[f"{prefix}_in_process"])
+    assert int(controller["repeats"]) == 0 and int(driver["repeats"]) == 0
     # every command answers a state the plant published, every voltage a command (stamps carried through)
     states = {_stamp(m) for m in msgs["/bearing/state"]}
     commands = {_stamp(m) for m in msgs["/controller/pressure_command"]}

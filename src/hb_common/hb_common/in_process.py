@@ -140,6 +140,15 @@ class InProcessLinks:
         self._subscribers.clear()
 
 
+def link_values(prefix: str, subscription: object) -> dict[str, int]:
+    """/diagnostics values of a linked subscription (none for a plain one): how many messages came in process,
+    how many DDS copies of them were dropped."""
+    if not isinstance(subscription, LinkedSubscription):
+        return {}
+    return {f"{prefix}_in_process": subscription.handed_over,
+            f"{prefix}_dds_copies_dropped": subscription.copies_dropped}
+
+
 LINKS = InProcessLinks()
 """This process's links (one per process, like rclcpp's intra-process manager per context)."""
 

@@ -15,7 +15,7 @@ from hb_common import messages, qos, topics
 from hb_common.applied_output import AppliedOutput
 from hb_common.diagnostics import OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.freshness import InputFreshness
-from hb_common.in_process import LINKS
+from hb_common.in_process import LINKS, link_values
 from hb_common.node_main import run_node
 from hb_common.param_spec import ParamSnapshot
 from hb_common.params import declare_parameters
@@ -149,7 +149,8 @@ class SfcController(Node):
                   "redesigns": self.redesigns, "outputs_applied": self.outputs.applied(
                       self.sub_applied.get_publisher_count()), "samples_held_safe": self.held,
                   "links_matched": self.links_matched(), **self.dropped.values("input"),
-                  **self.freshness.values("state", self.get_clock().now().nanoseconds)}
+                  **self.freshness.values("state", self.get_clock().now().nanoseconds),
+                  **link_values("state", self.sub_state)}
         silence = self.freshness.silence_ns(self.get_clock().now().nanoseconds)
         if silence is not None:
             return WARN, f"no state for {silence / 1e9:.2f} s: is the plant running?", values

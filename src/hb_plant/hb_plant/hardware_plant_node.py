@@ -29,7 +29,8 @@ import time
 
 from hb_common import messages, qos, topics
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
-from hb_common.in_process import LINKS
+from hb_common.in_process import LINKS, link_values
+from hb_common.latency import LatencyStats
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
 from hb_common.readiness import ReadinessService
@@ -55,6 +56,8 @@ class HardwarePlant(LifecycleNode):
         self.period_ns = round(self.p.control_period * 1e9)
         self.dropped = DropCounter()
         self.timing = CycleTimer(self.period_ns)
+        self.receive_delay = LatencyStats(self.period_ns)
+        """a sample's datagram arriving (the kernel's stamp) -> the I/O thread reading it"""
         self.fault = ""
         self.superseded = 0
         self.commands_heard = 0
@@ -206,16 +209,19 @@ class HardwarePlant(LifecycleNode):
             self.diagnostics.thread_settings.append(apply_thread_settings("io", priority, cpus))
         last_send = 0
         timeout = self.period_ns / 1e9
+        endpoint.stamp_arrivals()
         while not self._stop.is_set():
-            got = endpoint.receive(timeout)
+            got = endpoint.receive_stamped(timeout)
             now = time.monotonic_ns()
             newest = None
             while got is not None:
-                sample = session.on_datagram(*got, now)
+                data, source, arrived = got
+                sample = session.on_datagram(data, source, now)
                 if sample is not None:
                     self.superseded += newest is not None
                     newest = sample
-                got = endpoint.receive(0.0)
+                    self.receive_delay.add(now - arrived, now)
+                got = endpoint.receive_stamped(0.0)
             if newest is not None:
                 try:
                     self.publish_sample(newest, now)
@@ -276,9 +282,12 @@ class HardwarePlant(LifecycleNode):
             "armed": s.gate.armed, "safe_reason": s.safe_reason or "-", "clamped_commands": s.gate.clamped,
             **{f"commands_refused_{k}": n for k, n in s.refused.items()},
             "fault": self.fault or "-", "commands_heard": self.commands_heard, **self.dropped.values("voltage"),
+            **link_values("voltage", self.sub_voltage),
             # only the latency part: the host runs no cycle of its own, the target sets the pace
             **{k: v for k, v in self.timing.summary().items()
-               if k.startswith("latency") or k in ("answered", "late_answers")}}
+               if k.startswith("latency") or k in ("answered", "late_answers")},
+            **{k.replace("latency", "receive_delay"): v for k, v in self.receive_delay.summary(f.accepted, now).items()
+               if k.startswith("latency")}}
         if self.fault:
             return ERROR, self.fault + "; safe voltages; activate again once the link is back", values
         if state == "unconfigured":

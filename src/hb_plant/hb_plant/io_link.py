@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import secrets
 import socket
+import struct
+import time
 from collections import Counter
 from dataclasses import dataclass, field
 from typing import Callable, Generic, TypeVar
@@ -20,6 +22,10 @@ from hb_plant.io_layout import AuthenticationError, LayoutError, sequence_gap, s
 
 Address = tuple[str, int]
 T = TypeVar("T")
+
+SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)
+"""Linux: the kernel stamps each datagram on arrival (struct timespec, CLOCK_REALTIME); Python names no constant."""
+_TIMESPEC = struct.Struct("@qq")
 
 
 def new_nonce() -> int:
@@ -206,6 +212,31 @@ class UdpEndpoint:
         except OSError:
             return None     # ICMP port unreachable from an earlier send, on Linux
         return data, source
+
+    def stamp_arrivals(self) -> bool:
+        """Have the kernel stamp every datagram as it arrives (``receive_stamped``); False where refused."""
+        try:
+            self.sock.setsockopt(socket.SOL_SOCKET, SO_TIMESTAMPNS, 1)
+        except OSError:
+            return False
+        return True
+
+    def receive_stamped(self, timeout: float) -> tuple[bytes, Address, int] | None:
+        """``receive``, with the datagram's arrival on the monotonic clock (ns): the kernel's stamp
+        (``stamp_arrivals``) or, without one, the time it was read."""
+        self.sock.settimeout(timeout if timeout > 0 else 0.0)
+        try:
+            data, ancillary, _, source = self.sock.recvmsg(2048, socket.CMSG_SPACE(_TIMESPEC.size))
+        except (socket.timeout, BlockingIOError, OSError):
+            return None
+        now = time.monotonic_ns()
+        for level, kind, payload in ancillary:
+            if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS and len(payload) >= _TIMESPEC.size:
+                sec, nsec = _TIMESPEC.unpack_from(payload)
+                arrived = sec * 1_000_000_000 + nsec - (time.time_ns() - now)
+                if 0 <= now - arrived < 1_000_000_000:     # a stamp from before the stamping began: not one
+                    return data, source, arrived
+        return data, source, now
 
     def close(self) -> None:
         self.sock.close()

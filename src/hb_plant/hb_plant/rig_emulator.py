@@ -3,11 +3,14 @@
 ``RigEmulator`` plays the real-time I/O target on loopback: a steady-clock 1/T loop
 steps the same ``BearingSimulator`` as ``sim_plant``, sends each sample as a
 measurement datagram (raw units: the calibration inverted) and applies the latest
-valve voltages the host sent. A receive thread timestamps every command datagram as
-it arrives, which gives the loop's figures as the target sees them: latency from a
-measurement leaving to the command that answers it arriving, and the cycles whose
-command was not back in time. ``FaultInjector`` spoils the measurement stream on
-demand (drop, delay, duplicate, corrupt, stop, sensor stuck).
+valve voltages the host sent. One thread does it all, as on a target: at each deadline
+it takes the command datagrams that arrived while it slept, each with the kernel's
+arrival stamp, latches the newest, samples and sends, then steps the rig. The arrival
+stamps give the loop's figures as the target sees them (latency from a measurement
+leaving to the command that answers it arriving, and the cycles whose command was not
+back in time) without a second Python thread waiting for the interpreter lock.
+``FaultInjector`` spoils the measurement stream on demand (drop, delay, duplicate,
+corrupt, stop, sensor stuck).
 
 Like a real target it has its own watchdog: without an accepted, armed command for
 ``command_timeout`` it applies its safe voltages.
@@ -120,6 +123,8 @@ class TargetFigures:
     """cycles whose applied command did not answer the previous sample (host not back in time)"""
     commands: int = 0
     armed_commands: int = 0
+    first_armed_cycle: int | None = None
+    """the cycle the first armed command arrived in: the host's loop runs from then on"""
     watchdog_trips: int = 0
     stale_answers: int = 0
     """armed commands answering a sample more than the watchdog timeout old, applied as disarmed"""
@@ -248,8 +253,7 @@ class RigEmulator:
         self.command_delay = sim.command_delay + (not self.pacing_answer)
         """samples from the sample a command answers to the first it acts on: with pacing realtime the loop
         order adds one (sample and send at the deadline, then step with the voltages latched then)"""
-        self._answered = threading.Event()
-        self._answered.set()
+        self._answered = True
         self._awaited = -1
         self._last_cycle_ns = 0
         self.unanswered_cycles = 0
@@ -276,43 +280,48 @@ class RigEmulator:
     def stop(self) -> None:
         self._stop.set()
 
-    # -- receive thread -------------------------------------------------------------
-    def receive_loop(self) -> None:
-        while not self._stop.is_set():
-            got = self.endpoint.receive(0.05)
-            if got is None:
-                continue
-            now = time.monotonic_ns()
-            with self._lock:
-                silent = self._last_command_ns is None or now - self._last_command_ns > self.command_timeout_ns
-            if silent:
-                self.commands.restart()     # resynchronise: after the watchdog timeout any sequence is taken
-            command = self.commands.accept(*got)
-            if command is None:
-                continue
-            with self._lock:
-                f = self.figures
-                f.commands += 1
-                v = command.voltage
-                f.max_voltage, f.min_voltage = max(f.max_voltage, float(v.max())), min(f.min_voltage, float(v.min()))
-                sent = self._sent_ns.pop(command.answers, None)
-                if sent is not None and command.armed:
-                    self.timer.latency.add(now - sent, now)
-                if command.armed:
-                    f.armed_commands += 1
-                elif f.fault_began_ns is not None and f.first_safe_after_fault_ns is None:
-                    f.first_safe_after_fault_ns = now
-                behind = sequence_gap((self._sequence - 1) % 2**32, command.answers)
-                stale = command.armed and behind * self.period_ns > self.command_timeout_ns
-                f.stale_answers += stale
-                if command.armed and not stale and np.all(np.isfinite(v)):
-                    self._held, self._held_armed = v, True
-                else:
-                    self._held, self._held_armed = self.safe_voltage.copy(), False
-                self._held_answers = command.answers
-                self._last_command_ns = now
-                if command.answers == self._awaited:
-                    self._answered.set()
+    # -- commands ---------------------------------------------------------------------
+    def _take_commands(self, timeout: float) -> None:
+        """Every command datagram waiting in the socket (the first awaited up to ``timeout`` s)."""
+        got = self.endpoint.receive_stamped(timeout)
+        while got is not None:
+            self._on_command(*got)
+            got = self.endpoint.receive_stamped(0.0)
+
+    def _on_command(self, data: bytes, source: Address, now: int) -> None:
+        """One command datagram, ``now`` its arrival (monotonic ns)."""
+        with self._lock:
+            silent = self._last_command_ns is None or now - self._last_command_ns > self.command_timeout_ns
+        if silent:
+            self.commands.restart()     # resynchronise: after the watchdog timeout any sequence is taken
+        command = self.commands.accept(data, source)
+        if command is None:
+            return
+        with self._lock:
+            f = self.figures
+            f.commands += 1
+            v = command.voltage
+            f.max_voltage, f.min_voltage = max(f.max_voltage, float(v.max())), min(f.min_voltage, float(v.min()))
+            sent = self._sent_ns.pop(command.answers, None)
+            if sent is not None and command.armed:
+                self.timer.latency.add(now - sent, now)
+            if command.armed:
+                f.armed_commands += 1
+                if f.first_armed_cycle is None:
+                    f.first_armed_cycle = self.timer.cycles
+            elif f.fault_began_ns is not None and f.first_safe_after_fault_ns is None:
+                f.first_safe_after_fault_ns = now
+            behind = sequence_gap((self._sequence - 1) % 2**32, command.answers)
+            stale = command.armed and behind * self.period_ns > self.command_timeout_ns
+            f.stale_answers += stale
+            if command.armed and not stale and np.all(np.isfinite(v)):
+                self._held, self._held_armed = v, True
+            else:
+                self._held, self._held_armed = self.safe_voltage.copy(), False
+            self._held_answers = command.answers
+            self._last_command_ns = now
+            if command.answers == self._awaited:
+                self._answered = True
 
     # -- the 1/T loop ---------------------------------------------------------------
     def _voltage_for_step(self, now_ns: int) -> NDArray[np.float64]:
@@ -349,20 +358,25 @@ class RigEmulator:
             self.endpoint.send(data)
 
     def _wait_for_cycle(self) -> None:
+        """Until the next cycle is due; then every command that arrived meanwhile is taken."""
         if not self.pacing_answer:
             self.timer.wait_for_deadline()
+            self._take_commands(0.0)
             return
-        if not self._answered.wait(self.command_timeout_ns / 1e9):
+        give_up = time.monotonic_ns() + self.command_timeout_ns
+        while not self._answered and (left := give_up - time.monotonic_ns()) > 0:
+            self._take_commands(left / 1e9)
+        if not self._answered:
             self.unanswered_cycles += 1
         rest = self._last_cycle_ns + self.period_ns - time.monotonic_ns()
         if rest > 0:
             time.sleep(rest / 1e9)
+        self._take_commands(0.0)
         self._last_cycle_ns = time.monotonic_ns()
         self.timer.cycles += 1
 
     def run(self) -> None:
-        receiver = threading.Thread(target=self.receive_loop, name="target_rx", daemon=True)
-        receiver.start()
+        self.endpoint.stamp_arrivals()
         self.timer.start()
         first = True
         try:
@@ -386,7 +400,6 @@ class RigEmulator:
                     self.complete = True
         finally:
             self._stop.set()
-            receiver.join(timeout=1.0)
             self.endpoint.close()
 
     def _apply(self, voltage: NDArray[np.float64], now: int) -> None:
@@ -408,7 +421,7 @@ class RigEmulator:
             if len(self._sent_ns) > 1000:
                 self._sent_ns.pop(next(iter(self._sent_ns)))
             self._awaited = self._sequence
-            self._answered.clear()
+            self._answered = False
         for when, d in out:
             heapq.heappush(self._pending, (when, self._sequence, d))
         self._send_due(now)
@@ -432,8 +445,10 @@ class RigEmulator:
                 "started": self.start_step is not None, "complete": self.complete,
                 "command_delay": self.command_delay,
                 "step": self.sim.step_index, **self.output.values()}
-            # measurement out -> the command computed from it back (bounded: LatencyStats)
-            values.update(self.timer.latency.summary(f.cycles, time.monotonic_ns()))
+            # measurement out -> the command computed from it back (bounded: LatencyStats); the share on time
+            # counts the cycles since the host first drove the valves (before, nothing is there to answer)
+            armed_cycles = f.cycles - f.first_armed_cycle if f.first_armed_cycle is not None else f.cycles
+            values.update(self.timer.latency.summary(armed_cycles, time.monotonic_ns()))
             if f.fault_began_ns is not None and f.first_safe_after_fault_ns is not None:
                 values["fault_to_safe_ms"] = (f.first_safe_after_fault_ns - f.fault_began_ns) / 1e6
         return values

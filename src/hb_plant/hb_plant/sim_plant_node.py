@@ -13,7 +13,7 @@ import time
 import numpy as np
 from hb_common import messages, qos, topics
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
-from hb_common.in_process import LINKS
+from hb_common.in_process import LINKS, link_values
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
 from hb_common.readiness import ReadinessService, links_ready
@@ -199,7 +199,7 @@ class SimPlant(Node):
                                      "sim_time": f"{self.sim.time:.6f}", "complete": self.complete,
                                      "links_matched": self.links_matched(),
                                      "ignored_voltages": self.ignored_voltages, "command_delay": self.sim.command_delay,
-                                     **self.dropped.values("voltage")}
+                                     **self.dropped.values("voltage"), **link_values("voltage", self.sub_voltage)}
         level, message = OK, "running"
         if self.lockstep:
             values["retransmissions"] = self.retransmissions

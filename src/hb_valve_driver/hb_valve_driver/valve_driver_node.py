@@ -17,7 +17,7 @@ from hb_common import messages, qos, topics
 from hb_common.applied_output import AppliedOutput
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.freshness import InputFreshness
-from hb_common.in_process import LINKS
+from hb_common.in_process import LINKS, link_values
 from hb_common.node_main import run_node
 from hb_common.output_gate import OutputGate
 from hb_common.param_spec import ParamSnapshot
@@ -143,7 +143,8 @@ class ValveDriver(Node):
                   "watchdog_trips": self.watchdog_trips, "links_matched": self.links_matched(),
                   "outputs_applied": self.outputs.applied(self.sub_applied.get_publisher_count()),
                   **self.dropped.values("command"),
-                  **self.freshness.values("command", self.get_clock().now().nanoseconds)}
+                  **self.freshness.values("command", self.get_clock().now().nanoseconds),
+                  **link_values("command", self.sub_command)}
         if self.tripped:
             return ERROR, "watchdog: no valid pressure command, sending the safe voltage", values
         if self.dropped.total:
