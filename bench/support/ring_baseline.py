@@ -85,6 +85,7 @@ def _nodes(role: str, duration: float, out: Path | None):
 
     make = {"plant": [Plant], "relay1": [lambda: Relay(1)], "relay0": [lambda: Relay(0)],
             "all": [Plant, lambda: Relay(0), lambda: Relay(1)]}[role]
+    from rclpy.executors import ExternalShutdownException
     from rclpy.experimental import EventsExecutor
     with rclpy.init():
         nodes = [m() for m in make]
@@ -95,8 +96,8 @@ def _nodes(role: str, duration: float, out: Path | None):
         try:
             while rclpy.ok() and not (plant is not None and plant.done):
                 executor.spin_once(timeout_sec=0.1)
-        except KeyboardInterrupt:
-            pass
+        except (KeyboardInterrupt, ExternalShutdownException):
+            pass        # the runner stops the relays with SIGINT once the plant is done
         if plant is not None and out is not None:
             out.write_text(json.dumps(plant.result()))
         executor.shutdown()

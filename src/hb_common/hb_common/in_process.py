@@ -8,7 +8,7 @@ published on a linked topic is
 1. handed to every linked subscription of that topic in this process at once, in the
    publishing thread (a plain function call: no serialisation, no executor wake-up);
 2. published over DDS as always, so every other process (recorder, monitor,
-   ``ros2 topic echo``) sees exactly the same topic.
+   ``ros2 topic echo``) sees exactly the same messages.
 
 Each linked subscription still subscribes over DDS, so a publisher in another process is
 heard as before (a second host, a test injecting messages). The DDS copy of a message
@@ -98,6 +98,12 @@ class LinkedPublisher(Generic[MsgT]):
         self._links = links
 
     def publish(self, msg: Any) -> None:
+        """To the linked subscriptions first, then over DDS (their DDS copies expected before they can arrive).
+
+        Handing over first keeps the DDS publish, and the executor wake-up its in-process copy causes, off
+        the chain: measured, publishing first cost about 0.2 ms at the median of the composed loop. So a
+        recording receives the commands answering a state before that state (its stamps say which is which).
+        """
         local = self._links.subscribers(self.topic_name)
         if local:
             stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec

@@ -28,11 +28,11 @@ PLANT_PARAMETERS = SHARED_PARAMETERS + FILM_PARAMETERS + (
     ParamSpec("timing_mode", "lockstep",
               "lockstep: own /clock and advance step k only when the voltage for step k has arrived; "
               "realtime: integrate on a steady 1/T loop holding the latest voltages", choices=TIMING_MODES),
-    ParamSpec("realtime_loop", "executor",
-              "realtime: where the 1/T cycle runs. executor: a steady-clock timer of the executor, so the cycle "
-              "and every callback of the process's hot path run in one Python thread (no GIL hand-over; "
-              "composed, p50 0.18 ms and p99 0.4 ms lower than 'thread', docs/realtime.md); thread: a loop "
-              "thread of its own with absolute deadlines (time.sleep)", choices=("executor", "thread")),
+    ParamSpec("realtime_loop", "thread",
+              "realtime: where the 1/T cycle runs. thread: a loop thread of its own with absolute deadlines "
+              "(time.sleep); composed, the whole chain (controller, driver, back to the plant) runs in it, handed "
+              "over in process, and far fewer deadlines are missed than with 'executor' (docs/realtime.md); "
+              "executor: a steady-clock timer of the executor", choices=("executor", "thread")),
     ParamSpec("duration", 0.0, "simulated time after which the plant stops stepping (0: run until stopped)",
               "s", low=0.0, high=1.0e6),
     ParamSpec("wait_for_start", False,
