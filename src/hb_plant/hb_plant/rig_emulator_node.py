@@ -48,7 +48,7 @@ class RigEmulatorNode(Node):
                                f"{1.0 / self.p.control_period:g} Hz, fault '{self.p.fault}'")
 
     def run_target(self) -> None:
-        """The target's loop thread (its receive thread inherits the real-time settings)."""
+        """The target's loop thread: sends, receives and steps (the real-time settings apply to it)."""
         priority, cpus = requested(self.p)
         if priority or cpus != NO_AFFINITY:
             self.diagnostics.thread_settings.append(apply_thread_settings("target", priority, cpus))
