@@ -78,9 +78,21 @@ def _array(msgs, field: str) -> np.ndarray:
     return np.array([list(getattr(m, field)) for m in msgs])
 
 
+def _first_of_each_stamp(msgs) -> list:
+    """The messages once per stamp. A lockstep step stalled for lockstep_retry_period (a sample lost while
+    the hosts' readers match) is sent again, and the bag holds both copies: they must be the same message."""
+    first: dict[tuple[int, int], object] = {}
+    for m in msgs:
+        key = (m.header.stamp.sec, m.header.stamp.nanosec)
+        kept = first.setdefault(key, m)
+        assert repr(kept) == repr(m), f"two different messages stamped {key}"
+    return list(first.values())
+
+
 def test_lockstep_across_two_hosts_equals_the_in_process_loop(hosts, tmp_path):
     got = _run_control_host("lockstep", tmp_path / "run")
-    msgs = mcap_messages(Path(got["bag"]))
+    msgs = {t: _first_of_each_stamp(m) for t, m in mcap_messages(Path(got["bag"])).items()
+            if t in ("/bearing/state", "/controller/pressure_command", "/valve/voltage_command")}
     ref = run_in_process(step_load_files(), STEPS)
     d, v = _array(msgs["/bearing/state"], "displacement"), _array(msgs["/bearing/state"], "velocity")
     for name, have, want in (("state", np.column_stack([d[:, 0], v[:, 0], d[:, 1], v[:, 1]]), ref.state),
