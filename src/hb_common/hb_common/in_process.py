@@ -21,8 +21,9 @@ publishers and subscriptions. Only real time is linked (``linked=False`` in lock
 lockstep chain handed over in process would recurse from one step into the next without
 ever returning to the executor.
 
-Threads: the handed-over callback runs in the publisher's thread (the executor thread for
-the simulated plant's cycle, the I/O thread for the hardware plant), so a node whose
+Threads: the handed-over callback runs in the publisher's thread (the simulated plant's
+loop thread, or the executor thread with ``realtime_loop: executor``; the I/O thread for the
+hardware plant), so a node whose
 linked callback shares state with its other callbacks guards both with its own lock.
 """
 
@@ -32,6 +33,7 @@ import struct
 from collections import deque
 from typing import Any, Callable, Generic
 
+from hb_common.messages import NS_PER_S, stamp_to_ns
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import QoSProfile
@@ -54,7 +56,7 @@ def cdr_header_stamp_ns(raw: bytes) -> int | None:
     if layout is None:
         return None
     sec, nanosec = layout.unpack_from(raw, 4)
-    return sec * 1_000_000_000 + nanosec
+    return sec * NS_PER_S + nanosec
 
 
 class LinkedSubscription(Generic[MsgT]):
@@ -106,7 +108,7 @@ class LinkedPublisher(Generic[MsgT]):
         """
         local = self._links.subscribers(self.topic_name)
         if local:
-            stamp_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            stamp_ns = stamp_to_ns(msg.header.stamp)
             for sub in local:
                 sub.expect(stamp_ns)
             for sub in local:

@@ -204,14 +204,8 @@ class UdpEndpoint:
 
     def receive(self, timeout: float) -> tuple[bytes, Address] | None:
         """One datagram, or None after ``timeout`` seconds (0: do not wait)."""
-        self.sock.settimeout(timeout if timeout > 0 else 0.0)
-        try:
-            data, source = self.sock.recvfrom(2048)
-        except (socket.timeout, BlockingIOError):
-            return None
-        except OSError:
-            return None     # ICMP port unreachable from an earlier send, on Linux
-        return data, source
+        got = self.receive_stamped(timeout)
+        return None if got is None else (got[0], got[1])
 
     def stamp_arrivals(self) -> bool:
         """Have the kernel stamp every datagram as it arrives (``receive_stamped``); False where refused."""
@@ -227,8 +221,10 @@ class UdpEndpoint:
         self.sock.settimeout(timeout if timeout > 0 else 0.0)
         try:
             data, ancillary, _, source = self.sock.recvmsg(2048, socket.CMSG_SPACE(_TIMESPEC.size))
-        except (socket.timeout, BlockingIOError, OSError):
+        except (socket.timeout, BlockingIOError):
             return None
+        except OSError:
+            return None     # ICMP port unreachable from an earlier send, on Linux
         now = time.monotonic_ns()
         for level, kind, payload in ancillary:
             if level == socket.SOL_SOCKET and kind == SO_TIMESTAMPNS and len(payload) >= _TIMESPEC.size:
