@@ -5,7 +5,10 @@
 
 Prints steps/s of (a) the in-process loop of the same core objects, (b) the three node
 processes over DDS without and with the bag recorder, (c) the three nodes composed in one
-process (rig_container) without and with the recorder, the ratios and the load average.
+process (rig_container) without and with the recorder, the ratios and the load average;
+and, as the baseline in the same invocation, (d) the bare rclpy ring paced by its answers
+(bench/support/ring_baseline.py --pace answer): the rounds per second a three-hop Python
+ring with no project code closes here, in three processes and in one.
 Targets (issue 9): >= 2,000 steps/s three processes, >= 4,000 composed, >= 1,000 with the recorder.
 """
 
@@ -13,6 +16,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -21,11 +25,15 @@ from hb_experiments.graph_run import run_graph
 from hb_analysis.reference import run_in_process
 from hb_bringup.config_files import step_load_files
 
+sys.path.insert(0, str(Path(__file__).resolve().parent / "support"))
+from ring_baseline import run_ring  # bench/ is no package: support/ on the path
+
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=5000)
     parser.add_argument("--repeats", type=int, default=2)
+    parser.add_argument("--ring-duration", type=float, default=10.0, help="seconds of each bare-ring run")
     args = parser.parse_args()
     files, n = step_load_files(), args.steps
     plant = {"duration": n * 1e-3}
@@ -34,6 +42,11 @@ def main() -> None:
     run_in_process(files, n, duration=n * 1e-3)
     in_process = n / (time.perf_counter() - t0)
     print(f"in-process loop:            {in_process:8.0f} steps/s; load average {os.getloadavg()[0]:.2f}")
+    ring = {}
+    for mode, label in (("three", "bare ring, 3 processes:"), ("one", "bare ring, 1 process:")):
+        ring[mode] = run_ring(mode, args.ring_duration, pace="answer")["rounds_per_s"]
+        print(f"{label:27s} {ring[mode]:8.0f} rounds/s (paced by its answers); "
+              f"load average {os.getloadavg()[0]:.2f}", flush=True)
     with tempfile.TemporaryDirectory() as tmp:
         for composed, record, label, target in ((False, False, "3 processes, no recorder:", 2000),
                                                 (False, True, "3 processes + recorder:", 1000),
@@ -45,8 +58,10 @@ def main() -> None:
                               record=record, composed=composed)
                 rates.append(n / r.wall_time)
             best = max(rates)
+            baseline = ring["one" if composed else "three"]
             print(f"{label:27s} {best:8.0f} steps/s (best of {args.repeats}: "
                   f"{', '.join(f'{x:.0f}' for x in rates)}); graph / in-process = {best / in_process:.3f}; "
+                  f"graph / bare ring = {best / baseline:.2f}; "
                   f"target {target} steps/s: {'met' if best >= target else 'NOT met'}; "
                   f"load average {os.getloadavg()[0]:.2f}", flush=True)
 

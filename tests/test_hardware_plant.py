@@ -248,7 +248,9 @@ def test_non_finite_stale_and_foreign_input_never_reach_the_target(tmp_path):
         op.command = [12.0, -3.0, 4.0, 4.0]                    # out of range: clamped to [0, 10] V
         op.spin_until(lambda: op.target("applying_host_voltages") == "True", "for commands to resume")
         op.spin_until(lambda: float(op.target("command_voltage_max")) == 10.0, "for a clamped command")
-        assert float(op.target("command_voltage_min")) == 0.0 and int(op.plant("clamped_commands")) > 0
+        assert float(op.target("command_voltage_min")) == 0.0
+        # the plant's report may predate the target's: each node reports on its own 1 s tick
+        op.spin_until(lambda: int(op.plant("clamped_commands")) > 0, "for the plant to report the clamping")
         # stale: no more commands, safe after command_timeout, ERROR
         op.command = None
         op.spin_until(lambda: op.plant("safe_reason") == "stale command" and op.target(
@@ -337,9 +339,14 @@ def test_step_load_is_recentred_through_the_hardware_plant_and_emulator(tmp_path
     print(f"swap: target figures {target}; host figures {host}")
     msgs = mcap_messages(result.bag)
     state, load = msgs["/bearing/state"], msgs["/bearing/load"]
-    # one load per state, but for the run's last samples: the recording stops when the run ends,
-    # which may fall between the plant's publishes of one sample (load, then state, then pressures)
-    assert len(state) > 1000 and abs(len(load) - len(state)) <= 10, (len(load), len(state))
+    # one load per state, with the same stamp, but at the ends of the recording: its readers of the
+    # two topics match a few ms apart (the plant publishes from configure on), and it stops when the
+    # run ends, which may fall between the plant's publishes of one sample (load, then pressures, state)
+    state_ns, load_ns = ({messages.stamp_to_ns(m.header.stamp) for m in ms} for ms in (state, load))
+    both = state_ns & load_ns
+    assert len(both) > 1000
+    unpaired = {t for t in state_ns ^ load_ns if min(both) < t < max(both)}
+    assert not unpaired, (len(unpaired), len(load), len(state))
     # stamps: host receive time on the wall clock, increasing
     assert np.all(np.diff(stamps(state)) > 0)
     d = np.array([list(m.displacement) for m in state])

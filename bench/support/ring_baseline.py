@@ -8,6 +8,10 @@ latency of that cycle). Three ways: three processes, the same under ``chrt -f 50
 the three nodes in one process with one EventsExecutor. bench/realtime_loop.py runs these
 rows beside the project's graph in the same invocation; this file is also the node
 process (``--role``).
+
+``--pace answer`` is the lockstep counterpart: the plant sends the next message as soon as
+the previous one is back, so rounds per second is the most a three-hop Python ring closes
+here (bench/lockstep_throughput.py prints it beside the graph's steps per second).
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ TOPICS = ("ring/a", "ring/b", "ring/c")
 """plant -> a -> relay 1 -> b -> relay 2 -> c -> plant"""
 
 
-def _nodes(role: str, duration: float, out: Path | None):
+def _nodes(role: str, duration: float, out: Path | None, pace: str = "timer"):
     import rclpy
     from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
@@ -64,24 +68,39 @@ def _nodes(role: str, duration: float, out: Path | None):
                 if not self.links():
                     return
                 self.started, self.t0, self.next_ns = True, now, now
+                if pace == "answer":
+                    self.send(now)
+                    return
+            if pace == "answer":
+                if now - self.last_send_ns > 200_000_000:       # lost while the ring matched: send anew
+                    self.missed += 1
+                    self.send(now)
+                return
             if now - self.next_ns >= 1_000_000:
                 skipped = (now - self.next_ns) // 1_000_000
                 self.missed += skipped
                 self.next_ns += skipped * 1_000_000
             self.next_ns += 1_000_000
-            self.sent[self.k] = now
+            self.send(now)
+
+        def send(self, now: int) -> None:
+            self.sent[self.k] = self.last_send_ns = now
             self.pub.publish(Float64MultiArray(data=[float(self.k), 0.0, 0.0, 0.0]))
             self.k += 1
             if now - self.t0 >= duration * 1e9:
                 self.done = True
 
         def on_back(self, msg) -> None:
+            now = time.monotonic_ns()
             sent = self.sent.pop(int(msg.data[0]), None)
             if sent is not None:
-                self.latency.append(time.monotonic_ns() - sent)
+                self.latency.append(now - sent)
+            if pace == "answer" and not self.done:
+                self.send(now)
 
         def result(self) -> dict[str, object]:
-            return {"cycles": self.k, "missed_deadlines": int(self.missed), "latency_ns": self.latency}
+            return {"cycles": self.k, "missed_deadlines": int(self.missed), "latency_ns": self.latency,
+                    "wall_s": (time.monotonic_ns() - self.t0) / 1e9}
 
     make = {"plant": [Plant], "relay1": [lambda: Relay(1)], "relay0": [lambda: Relay(0)],
             "all": [Plant, lambda: Relay(0), lambda: Relay(1)]}[role]
@@ -112,11 +131,12 @@ def figures(result: dict, period_ns: int = 1_000_000) -> dict[str, float]:
             "missed": int(result["missed_deadlines"]), "cycles": cycles}
 
 
-def run_ring(mode: str, duration: float) -> dict[str, float]:
-    """One ring run: mode 'three' (three processes), 'three_rt' (the same, chrt -f 50), 'one' (one process)."""
+def run_ring(mode: str, duration: float, pace: str = "timer") -> dict[str, float]:
+    """One ring run: mode 'three' (three processes), 'three_rt' (the same, chrt -f 50), 'one' (one process);
+    pace 'timer' (1 kHz) or 'answer' (lockstep: the next message once the last is back; adds rounds_per_s)."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "ring.json"
-        me = [sys.executable, str(Path(__file__).resolve()), "--duration", str(duration)]
+        me = [sys.executable, str(Path(__file__).resolve()), "--duration", str(duration), "--pace", pace]
         prefix = ["chrt", "-f", "50"] if mode == "three_rt" else []
         roles = ["all"] if mode == "one" else ["relay1", "relay0", "plant"]
         procs = [subprocess.Popen([*prefix, *me, "--role", r, "--out", str(out)], stdin=subprocess.DEVNULL)
@@ -128,7 +148,11 @@ def run_ring(mode: str, duration: float) -> dict[str, float]:
                 if p.poll() is None:
                     p.send_signal(2)
                     p.wait(timeout=10)
-        return figures(json.loads(out.read_text()))
+        result = json.loads(out.read_text())
+        f = figures(result)
+        if pace == "answer":
+            f["rounds_per_s"] = len(result["latency_ns"]) / result["wall_s"]
+        return f
 
 
 def main() -> None:
@@ -136,9 +160,17 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=60.0, help="seconds of each ring run")
     parser.add_argument("--role", choices=("plant", "relay0", "relay1", "all"), help=argparse.SUPPRESS)
     parser.add_argument("--out", type=Path, help=argparse.SUPPRESS)
+    parser.add_argument("--pace", choices=("timer", "answer"), default="timer",
+                        help="timer: 1 kHz; answer: lockstep, the next message once the last is back")
     args, _ = parser.parse_known_args()
     if args.role:
-        _nodes(args.role, args.duration, args.out)
+        _nodes(args.role, args.duration, args.out, args.pace)
+        return
+    if args.pace == "answer":
+        for mode in ("three", "one"):
+            f = run_ring(mode, args.duration, "answer")
+            print(f"bare ring lockstep {mode:5s} load {os.getloadavg()[0]:.2f}: {f['rounds_per_s']:.0f} rounds/s, "
+                  f"round p50 {f['p50_us']:.0f} us, p99 {f['p99_us']:.0f} us")
         return
     for mode in ("three", "three_rt", "one"):
         f = run_ring(mode, args.duration)

@@ -18,7 +18,7 @@ from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, StatusR
 from hb_common.node_main import run_node
 from hb_common.param_spec import ParamSpec
 from hb_common.params import declare_parameters
-from hb_common.readiness import ReadinessService, links_ready
+from hb_common.readiness import ReadinessService, input_waits, links_ready, output_waits, waiting_for
 from hb_model.errors import ParameterError
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -75,7 +75,7 @@ class BagReplay(Node):
         self.create_timer(0.001 if not self.lockstep else 0.01, self.tick,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.diagnostics = DiagnosticsPublisher(self, self.report)
-        self.readiness = ReadinessService(self, links_ready(self.links_matched))
+        self.readiness = ReadinessService(self, links_ready(self.links_waiting))
         self.get_logger().info(f"bag_replay: {len(self.recording.steps)} steps of {names} from {p['bag']}, "
                                f"{p['mode']}")
 
@@ -84,11 +84,17 @@ class BagReplay(Node):
         self.start_requested = True
         return response
 
-    def links_matched(self) -> bool:
-        """Someone takes the replayed data (not every topic need have a subscriber) and, in lockstep, answers."""
+    def links_waiting(self) -> list[str]:
+        """Someone takes the replayed data (not every topic need have a subscriber), every reader known is
+        matched and, in lockstep, an answer is heard."""
         subscribed = any(pub.get_subscription_count() > 0 for t, pub in self.publishers_by_topic.items()
                          if t != topics.CLOCK)
-        return subscribed and (self.sub_answer is None or self.sub_answer.get_publisher_count() > 0)
+        return waiting_for(None if subscribed else "a reader of the replayed topics",
+                           *(output_waits(self, pub) for pub in self.publishers_by_topic.values()),
+                           input_waits(self.sub_answer) if self.sub_answer is not None else None)
+
+    def links_matched(self) -> bool:
+        return not self.links_waiting()
 
     def publish_step(self, k: int) -> None:
         for topic, cdr in self.recording.steps[k].messages:

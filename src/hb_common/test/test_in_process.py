@@ -1,9 +1,6 @@
 """In-process links (hb_common.in_process) with real rclpy nodes in one process, over real DDS."""
 
-import time
 
-import pytest
-import rclpy
 from hb_common import messages
 from hb_common.in_process import InProcessLinks, LinkedPublisher, LinkedSubscription, cdr_header_stamp_ns
 from hb_common.node_main import make_executor
@@ -23,22 +20,8 @@ def test_the_stamp_is_read_from_cdr_in_either_byte_order():
     assert cdr_header_stamp_ns(b"\x00\x07" + bytes(10)) is None and cdr_header_stamp_ns(b"\x00\x01") is None
 
 
-@pytest.fixture
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    ctx.try_shutdown()
 
-
-def _spin_until(executor, condition, what: str, timeout: float = 10.0) -> None:
-    deadline = time.monotonic() + timeout
-    while not condition():
-        assert time.monotonic() < deadline, f"timed out waiting for {what}"
-        executor.spin_once(timeout_sec=0.05)
-
-
-def test_a_linked_message_is_handed_over_at_once_and_its_dds_copy_dropped(context):
+def test_a_linked_message_is_handed_over_at_once_and_its_dds_copy_dropped(context, spin_until):
     links = InProcessLinks()
     links.enabled = True
     plant, driver, outsider = (Node(n, context=context) for n in ("plant", "driver", "outsider"))
@@ -51,25 +34,25 @@ def test_a_linked_message_is_handed_over_at_once_and_its_dds_copy_dropped(contex
     executor = make_executor(context)
     for node in (plant, driver, outsider):
         executor.add_node(node)
-    _spin_until(executor, lambda: sub.get_publisher_count() == 2 and pub.get_subscription_count() == 1, "matching")
+    spin_until(executor, lambda: sub.get_publisher_count() == 2 and pub.get_subscription_count() == 1, "matching")
 
     pub.publish(messages.pressure_msg(1_000, [1.0] * 4))
     assert got == [1_000]                       # in the publishing call, before any spin
-    _spin_until(executor, lambda: sub.copies_dropped == 1, "the DDS copy of the linked message")
+    spin_until(executor, lambda: sub.copies_dropped == 1, "the DDS copy of the linked message")
     other.publish(messages.pressure_msg(2_000, [2.0] * 4))
-    _spin_until(executor, lambda: len(got) == 2, "the outsider's message over DDS")
+    spin_until(executor, lambda: len(got) == 2, "the outsider's message over DDS")
     assert got == [1_000, 2_000] and sub.handed_over == 1 and sub.copies_dropped == 1
 
     links.clear()
     pub.publish(messages.pressure_msg(3_000, [3.0] * 4))     # unlinked now: over DDS only, and once
-    _spin_until(executor, lambda: len(got) == 3, "the message over DDS after clear()")
+    spin_until(executor, lambda: len(got) == 3, "the message over DDS after clear()")
     assert got == [1_000, 2_000, 3_000] and sub.handed_over == 1
     executor.shutdown()
     for node in (plant, driver, outsider):
         node.destroy_node()
 
 
-def test_disabled_or_lockstep_links_are_plain_rclpy_endpoints(context):
+def test_disabled_or_lockstep_links_are_plain_rclpy_endpoints(context, spin_until):
     node = Node("plain", context=context)
     links = InProcessLinks()
     assert not isinstance(links.publisher(node, RecessPressure, "/a", QOS), LinkedPublisher)

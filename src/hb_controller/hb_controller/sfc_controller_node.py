@@ -19,7 +19,7 @@ from hb_common.in_process import LINKS, link_values
 from hb_common.node_main import run_node
 from hb_common.param_spec import ParamSnapshot
 from hb_common.params import declare_parameters
-from hb_common.readiness import ReadinessService, links_ready
+from hb_common.readiness import ReadinessService, input_waits, links_ready, output_waits, waiting_for
 from hb_common.replies import ReplyCache, Verdict
 from hb_common.rig_parameters import film_summary, format_poles
 from hb_model.errors import ParameterError
@@ -65,7 +65,7 @@ class SfcController(Node):
                                                     lambda m: self.outputs.report(m.data), qos.LATCHED)
         self.held = 0
         self.diagnostics = DiagnosticsPublisher(self, self.report)
-        self.readiness = ReadinessService(self, links_ready(self.links_matched))
+        self.readiness = ReadinessService(self, links_ready(self.links_waiting))
         self.log_design()
 
     def log_design(self) -> None:
@@ -140,8 +140,11 @@ class SfcController(Node):
         self.replies.store(stamp_ns, reply)
         self.pub_command.publish(reply)
 
+    def links_waiting(self) -> list[str]:
+        return waiting_for(input_waits(self.sub_state), output_waits(self, self.pub_command, loop_peer=True))
+
     def links_matched(self) -> bool:
-        return self.sub_state.get_publisher_count() > 0 and self.pub_command.get_subscription_count() > 0
+        return not self.links_waiting()
 
     def report(self) -> StatusReport:
         values = {"commands": self.commands, "saturated_commands": self.saturations, "repeats": self.replies.repeats,

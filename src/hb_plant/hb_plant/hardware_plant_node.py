@@ -33,7 +33,7 @@ from hb_common.in_process import LINKS, link_values
 from hb_common.latency import LatencyStats
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
-from hb_common.readiness import ReadinessService
+from hb_common.readiness import ReadinessService, input_waits, output_waits, waiting_for
 from hb_common.realtime import NO_AFFINITY, apply_thread_settings, requested
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
 from rclpy.clock import Clock, ClockType
@@ -251,18 +251,23 @@ class HardwarePlant(LifecycleNode):
             self.trigger_deactivate()
 
     # -- health -------------------------------------------------------------------
-    def links_matched(self) -> bool:
-        """State has a subscriber and a valve command has arrived. A publisher in the graph
-        is not enough: the run would start with the outputs safe ('no command yet') while the
+    def links_waiting(self) -> list[str]:
+        """Every output matched, the state to the controller, and a valve command arrived. A publisher in
+        the graph is not enough: the run would start with the outputs safe ('no command yet') while the
         subscription is not yet matched on the wire, and the paced target would step on with
         the safe datagrams, open loop under the load (seen after a stall at start-up)."""
-        return (self.sub_voltage.get_publisher_count() > 0 and self.pub_state.get_subscription_count() > 0
-                and self.commands_heard > 0)
+        return waiting_for(input_waits(self.sub_voltage), output_waits(self, self.pub_state, loop_peer=True),
+                           output_waits(self, self.pub_load), output_waits(self, self.pub_pressure),
+                           None if self.commands_heard else "a valve command")
+
+    def links_matched(self) -> bool:
+        return not self.links_waiting()
 
     def ready(self) -> tuple[bool, str]:
         """~/ready: links matched and, when active, valve commands forwarded (not safe voltages)."""
-        if not self.links_matched():
-            return False, "waiting for the state subscriber and a valve command"
+        waiting = self.links_waiting()
+        if waiting:
+            return False, "waiting for " + "; ".join(waiting)
         if self.lifecycle_state == "active" and self.session.safe_reason:
             return False, f"active but holding safe voltages: {self.session.safe_reason}"
         return True, f"{self.lifecycle_state}, links matched"

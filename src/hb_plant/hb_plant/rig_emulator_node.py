@@ -20,7 +20,7 @@ from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, StatusR
 from hb_common.node_main import run_node
 from hb_common.param_spec import ParamSnapshot
 from hb_common.params import declare_parameters
-from hb_common.readiness import ReadinessService, links_ready
+from hb_common.readiness import ReadinessService, links_ready, waiting_for
 from hb_common.realtime import NO_AFFINITY, apply_thread_settings, requested
 from rclpy.node import Node
 from std_srvs.srv import Trigger
@@ -41,7 +41,7 @@ class RigEmulatorNode(Node):
             self.emulator.start_experiment()
         self._loop = threading.Thread(target=self.run_target, name="target_loop", daemon=True)
         self.diagnostics = DiagnosticsPublisher(self, self.report)
-        self.readiness = ReadinessService(self, links_ready(lambda: bool(self.emulator.summary()["host_heard"])))
+        self.readiness = ReadinessService(self, links_ready(self.links_waiting))
         self._loop.start()
         self.get_logger().info(f"rig_emulator: target on {self.p.local_address}:{self.p.local_port}, "
                                f"host {self.p.host_address}:{self.p.host_port}, "
@@ -76,6 +76,9 @@ class RigEmulatorNode(Node):
         response.message = "already started" if self.emulator.start_step is not None else "started"
         self.emulator.start_experiment()
         return response
+
+    def links_waiting(self) -> list[str]:
+        return waiting_for(None if self.emulator.summary()["host_heard"] else "a datagram from the host")
 
     def report(self) -> StatusReport:
         values = self.emulator.summary()

@@ -16,7 +16,7 @@ from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCou
 from hb_common.in_process import LINKS, link_values
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
-from hb_common.readiness import ReadinessService, links_ready
+from hb_common.readiness import ReadinessService, input_waits, links_ready, output_waits, waiting_for
 from hb_common.realtime import NO_AFFINITY, apply_thread_settings, requested
 from hb_common.rig_parameters import film_summary
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
@@ -72,7 +72,7 @@ class SimPlant(Node):
             else:
                 self._tick_timer = self.create_timer(self.p.control_period, self.realtime_tick, clock=steady)
         self.diagnostics = DiagnosticsPublisher(self, self.report)
-        self.readiness = ReadinessService(self, links_ready(self.links_matched))
+        self.readiness = ReadinessService(self, links_ready(self.links_waiting))
         if not self.lockstep and self.own_thread:
             self._loop.start()
         self.get_logger().info(f"sim_plant: {self.p.timing_mode} at {1.0 / self.p.control_period:g} Hz, "
@@ -90,8 +90,14 @@ class SimPlant(Node):
         self.pub_pressure.publish(messages.pressure_msg(stamp_ns, m.pressure))
 
     # -- lockstep -----------------------------------------------------------------
+    def links_waiting(self) -> list[str]:
+        """The voltages heard; every output matched to every reader known, the state to the controller."""
+        return waiting_for(input_waits(self.sub_voltage), output_waits(self, self.pub_state, loop_peer=True),
+                           output_waits(self, self.pub_load), output_waits(self, self.pub_pressure),
+                           output_waits(self, self.pub_clock) if self.lockstep else None)
+
     def links_matched(self) -> bool:
-        return self.sub_voltage.get_publisher_count() > 0 and self.pub_state.get_subscription_count() > 0
+        return not self.links_waiting()
 
     def on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         response.success = True

@@ -17,7 +17,7 @@ from hb_common.diagnostics import OK, WARN, DiagnosticsPublisher, DropCounter, S
 from hb_common.node_main import run_node
 from hb_common.param_spec import ParamSpec
 from hb_common.params import declare_parameters
-from hb_common.readiness import ReadinessService, links_ready
+from hb_common.readiness import ReadinessService, input_waits, links_ready, output_waits, waiting_for
 from hb_common.replies import ReplyCache, Verdict
 from hb_model.errors import ParameterError
 from hb_msgs.msg import ShaftState, ValveVoltage
@@ -66,7 +66,7 @@ class ValveExcitation(Node):
         self.pub_voltage = self.create_publisher(ValveVoltage, topics.VOLTAGE_COMMAND, qos.RIG_DATA)
         self.sub_state = self.create_subscription(ShaftState, topics.STATE, self.on_state, qos.RIG_DATA)
         self.diagnostics = DiagnosticsPublisher(self, self.report)
-        self.readiness = ReadinessService(self, links_ready(self.links_matched))
+        self.readiness = ReadinessService(self, links_ready(self.links_waiting))
         self.get_logger().info(f"valve_excitation: {self.excitation} on valves {valves}")
 
     def on_state(self, msg: ShaftState) -> None:
@@ -84,8 +84,11 @@ class ValveExcitation(Node):
         self.samples += 1
         self.pub_voltage.publish(reply)
 
+    def links_waiting(self) -> list[str]:
+        return waiting_for(input_waits(self.sub_state), output_waits(self, self.pub_voltage, loop_peer=True))
+
     def links_matched(self) -> bool:
-        return self.sub_state.get_publisher_count() > 0 and self.pub_voltage.get_subscription_count() > 0
+        return not self.links_waiting()
 
     def report(self) -> StatusReport:
         values = {"samples": self.samples, "repeats": self.replies.repeats, "links_matched": self.links_matched(),

@@ -22,7 +22,7 @@ from hb_common.node_main import run_node
 from hb_common.output_gate import OutputGate
 from hb_common.param_spec import ParamSnapshot
 from hb_common.params import declare_parameters
-from hb_common.readiness import ReadinessService, links_ready
+from hb_common.readiness import ReadinessService, input_waits, links_ready, output_waits, waiting_for
 from hb_common.replies import ReplyCache, Verdict
 from hb_common.rig_parameters import safe_voltage
 from hb_msgs.msg import RecessPressure, ValveVoltage
@@ -63,7 +63,7 @@ class ValveDriver(Node):
                                                     lambda m: self.outputs.report(m.data), qos.LATCHED)
         self._watchdog = self.create_timer(self.p.watchdog_timeout / 2.0, self.check_watchdog)
         self.diagnostics = DiagnosticsPublisher(self, self.report)
-        self.readiness = ReadinessService(self, links_ready(self.links_matched))
+        self.readiness = ReadinessService(self, links_ready(self.links_waiting))
         v_min, v_max = self.bank.voltage_limits
         self.get_logger().info(f"valve_driver: roll-off {self.p.rolloff_corner:g} rad/s, "
                                f"voltages [{v_min:g}, {v_max:g}] V, safe {self.safe_voltage[0]:.4f} V")
@@ -135,8 +135,11 @@ class ValveDriver(Node):
             self.diagnostics.publish()
         self.pub_voltage.publish(messages.voltage_msg(now_ns, voltage))
 
+    def links_waiting(self) -> list[str]:
+        return waiting_for(input_waits(self.sub_command), output_waits(self, self.pub_voltage, loop_peer=True))
+
     def links_matched(self) -> bool:
-        return self.sub_command.get_publisher_count() > 0 and self.pub_voltage.get_subscription_count() > 0
+        return not self.links_waiting()
 
     def report(self) -> StatusReport:
         values = {"commands": self.commands, "clamped_commands": self.clamped, "repeats": self.replies.repeats,
