@@ -29,9 +29,12 @@ linked callback shares state with its other callbacks guards both with its own l
 
 from __future__ import annotations
 
+import os
 import struct
+import threading
 from collections import deque
-from typing import Any, Callable, Generic
+from contextlib import contextmanager
+from typing import Any, Callable, Generic, Iterator
 
 from hb_common.messages import NS_PER_S, stamp_to_ns
 from rclpy.node import Node
@@ -113,7 +116,11 @@ class LinkedPublisher(Generic[MsgT]):
                 sub.expect(stamp_ns)
             for sub in local:
                 sub.hand_over(msg)
-        self.publisher.publish(msg)
+        deferred = self._links.deferred()
+        if deferred is not None:
+            deferred.append((self.publisher, msg))
+        else:
+            self.publisher.publish(msg)
 
     def get_subscription_count(self) -> int:
         return self.publisher.get_subscription_count()
@@ -125,6 +132,33 @@ class InProcessLinks:
     def __init__(self) -> None:
         self.enabled = False
         self._subscribers: dict[str, list[LinkedSubscription[Any]]] = {}
+        self._chain = threading.local()
+
+    @contextmanager
+    def chain(self) -> Iterator[None]:
+        """Run one cycle's chain: inside, linked publishers of this thread hand over at once and publish over
+        DDS when the chain is done, in the order they were called.
+
+        Each DDS publish costs 20 to 35 us and wakes the executor thread for its in-process copy, which then
+        takes the GIL whenever the chain lets go of it (a ``sendto``, a numpy call): measured in the hardware
+        plant's I/O thread, a ``sendto`` took 100 us on average. Deferred, the DDS side of the cycle follows
+        the valve command instead of delaying it. Nested chains publish with the outermost.
+        """
+        if getattr(self._chain, "queue", None) is not None or os.environ.get("HB_IN_PROCESS_DEFER") == "off":
+            yield
+            return
+        queue: list[tuple[Publisher[Any], Any]] = []
+        self._chain.queue = queue
+        try:
+            yield
+        finally:
+            self._chain.queue = None
+        for publisher, msg in queue:
+            publisher.publish(msg)
+
+    def deferred(self) -> list[tuple[Publisher[Any], Any]] | None:
+        """The DDS publishes this thread's chain still owes, or None outside a chain."""
+        return getattr(self._chain, "queue", None)
 
     def subscribers(self, topic_name: str) -> list[LinkedSubscription[Any]]:
         return self._subscribers.get(topic_name, [])

@@ -14,6 +14,7 @@ generation, so the collections the loop's short-lived objects trigger never walk
 
 from __future__ import annotations
 
+import ctypes
 import gc
 import os
 from dataclasses import dataclass, field
@@ -45,6 +46,18 @@ class ThreadSettings:
         cpus = ",".join(map(str, self.cpus)) if self.affinity_applied else "any"
         return {f"{self.thread}_scheduling": prio, f"{self.thread}_cpus": cpus,
                 f"{self.thread}_rt_fallback": "; ".join(self.problems) or "-"}
+
+
+_PR_SET_NAME = 15
+
+
+def name_this_thread(name: str) -> bool:
+    """Give the calling thread an operating-system name (at most 15 bytes), which ``top -H``, ``ps -L``
+    and ``perf sched`` show: Python's thread names stay inside Python. Best effort; False where refused."""
+    try:
+        return ctypes.CDLL(None, use_errno=True).prctl(_PR_SET_NAME, name.encode()[:15], 0, 0, 0) == 0
+    except (OSError, AttributeError):
+        return False
 
 
 def requested(p: Mapping[str, Any]) -> tuple[int, tuple[int, ...]]:

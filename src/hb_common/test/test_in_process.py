@@ -1,5 +1,6 @@
 """In-process links (hb_common.in_process) with real rclpy nodes in one process, over real DDS."""
 
+import threading
 
 from hb_common import messages
 from hb_common.in_process import InProcessLinks, LinkedPublisher, LinkedSubscription, cdr_header_stamp_ns
@@ -49,6 +50,43 @@ def test_a_linked_message_is_handed_over_at_once_and_its_dds_copy_dropped(contex
     assert got == [1_000, 2_000, 3_000] and sub.handed_over == 1
     executor.shutdown()
     for node in (plant, driver, outsider):
+        node.destroy_node()
+
+
+def test_in_a_chain_the_hand_over_is_at_once_and_the_dds_publish_follows_the_chain(context, spin_until):
+    links = InProcessLinks()
+    links.enabled = True
+    plant, driver, monitor = (Node(n, context=context) for n in ("plant", "driver", "monitor"))
+    got: list[int] = []
+    seen: list[int] = []
+    links.subscription(driver, RecessPressure, "/cmd", lambda m: got.append(messages.stamp_to_ns(m.header.stamp)),
+                       QOS)
+    pub = links.publisher(plant, RecessPressure, "/cmd", QOS)
+    monitor.create_subscription(RecessPressure, "/cmd", lambda m: seen.append(messages.stamp_to_ns(m.header.stamp)),
+                                QOS)
+    executor = make_executor(context)
+    for node in (plant, driver, monitor):
+        executor.add_node(node)
+    spin_until(executor, lambda: pub.get_subscription_count() == 2, "matching")
+
+    other_thread: list[object] = []
+    assert links.deferred() is None
+    with links.chain():
+        pub.publish(messages.pressure_msg(1_000, [1.0] * 4))
+        with links.chain():                     # nested: published with the outermost
+            pub.publish(messages.pressure_msg(2_000, [2.0] * 4))
+        assert got == [1_000, 2_000]            # handed over in the publishing calls
+        owed = links.deferred()
+        assert owed is not None and [messages.stamp_to_ns(m.header.stamp) for _, m in owed] == [1_000, 2_000]
+        thread = threading.Thread(target=lambda: other_thread.append(links.deferred()))
+        thread.start()
+        thread.join()
+    assert other_thread == [None]               # a chain is its thread's own
+    assert links.deferred() is None
+    spin_until(executor, lambda: len(seen) == 2, "the chain's DDS publishes")
+    assert seen == [1_000, 2_000]
+    executor.shutdown()
+    for node in (plant, driver, monitor):
         node.destroy_node()
 
 

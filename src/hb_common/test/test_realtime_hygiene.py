@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import os
+import threading
+from pathlib import Path
 
 import numpy as np
 import pytest
 from hb_common.freshness import InputFreshness
 from hb_common.latency import LatencyStats
-from hb_common.realtime import NO_AFFINITY, apply_thread_settings, requested
+from hb_common.realtime import NO_AFFINITY, apply_thread_settings, name_this_thread, requested
 
 T = 1_000_000   # 1 ms in ns
 
@@ -87,3 +89,16 @@ def test_nothing_asked_nothing_done():
     assert not r.fallback and not r.priority_applied and not r.affinity_applied
     assert requested({}) == (0, NO_AFFINITY)
     assert requested({"thread_priority": 80, "cpu_affinity": [1]}) == (80, (1,))
+
+
+def test_a_thread_named_shows_its_name_to_the_operating_system():
+    names: list[str] = []
+
+    def body() -> None:
+        assert name_this_thread("hb_io_and_more_than_15")
+        names.append(Path(f"/proc/self/task/{threading.get_native_id()}/comm").read_text().strip())
+
+    thread = threading.Thread(target=body)
+    thread.start()
+    thread.join()
+    assert names == ["hb_io_and_more_"]       # cut to the kernel's 15 bytes

@@ -34,7 +34,7 @@ from hb_common.latency import LatencyStats
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
 from hb_common.readiness import ReadinessService, input_waits, output_waits, waiting_for
-from hb_common.realtime import NO_AFFINITY, apply_thread_settings, requested
+from hb_common.realtime import NO_AFFINITY, apply_thread_settings, name_this_thread, requested
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
@@ -190,10 +190,11 @@ class HardwarePlant(LifecycleNode):
         stamp_ns = self.get_clock().now().nanoseconds
         self.timing.published(stamp_ns)
         self.session.note_published(stamp_ns, s.sequence, received_ns)
-        if self.p.load_cell:
-            self.pub_load.publish(messages.load_msg(stamp_ns, s.load))
-        self.pub_pressure.publish(messages.pressure_msg(stamp_ns, s.pressure))
-        self.pub_state.publish(messages.state_msg(stamp_ns, s.state, with_velocity=self.p.publish_velocity))
+        with LINKS.chain():             # composed: the DDS publishes follow the command datagram
+            if self.p.load_cell:
+                self.pub_load.publish(messages.load_msg(stamp_ns, s.load))
+            self.pub_pressure.publish(messages.pressure_msg(stamp_ns, s.pressure))
+            self.pub_state.publish(messages.state_msg(stamp_ns, s.state, with_velocity=self.p.publish_velocity))
 
     def io_loop(self) -> None:
         """Receive, publish the newest sample, keep safe outputs fed; on silence send safe datagrams once per period.
@@ -204,6 +205,7 @@ class HardwarePlant(LifecycleNode):
         """
         endpoint, session = self.endpoint, self.session
         assert endpoint is not None
+        name_this_thread("hb_io")
         priority, cpus = requested(self.p)
         if priority or cpus != NO_AFFINITY:
             self.diagnostics.thread_settings.append(apply_thread_settings("io", priority, cpus))

@@ -21,7 +21,7 @@ from hb_common.node_main import run_node
 from hb_common.param_spec import ParamSnapshot
 from hb_common.params import declare_parameters
 from hb_common.readiness import ReadinessService, links_ready, waiting_for
-from hb_common.realtime import NO_AFFINITY, apply_thread_settings, requested
+from hb_common.realtime import NO_AFFINITY, apply_thread_settings, name_this_thread, requested
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
@@ -49,6 +49,7 @@ class RigEmulatorNode(Node):
 
     def run_target(self) -> None:
         """The target's loop thread: sends, receives and steps (the real-time settings apply to it)."""
+        name_this_thread("hb_target")
         priority, cpus = requested(self.p)
         if priority or cpus != NO_AFFINITY:
             self.diagnostics.thread_settings.append(apply_thread_settings("target", priority, cpus))

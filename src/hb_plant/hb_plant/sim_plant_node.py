@@ -17,7 +17,7 @@ from hb_common.in_process import LINKS, link_values
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
 from hb_common.readiness import ReadinessService, input_waits, links_ready, output_waits, waiting_for
-from hb_common.realtime import NO_AFFINITY, apply_thread_settings, requested
+from hb_common.realtime import NO_AFFINITY, apply_thread_settings, name_this_thread, requested
 from hb_common.rig_parameters import film_summary
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
 from rclpy.clock import Clock, ClockType
@@ -159,7 +159,8 @@ class SimPlant(Node):
         stamp_ns = self.get_clock().now().nanoseconds
         self.cycle_timer.published(stamp_ns)
         try:
-            self.publish_measurement(self.sim.measure(), stamp_ns)
+            with LINKS.chain():         # composed: the DDS publishes follow the answered voltage
+                self.publish_measurement(self.sim.measure(), stamp_ns)
         except RuntimeError:            # rclpy's RCLError
             if self.context.ok():
                 raise
@@ -173,6 +174,7 @@ class SimPlant(Node):
     def realtime_loop(self) -> None:
         """realtime_loop 'thread': a steady 1/T loop with absolute deadlines in a thread of its own."""
         ct = self.cycle_timer
+        name_this_thread("hb_loop")
         priority, cpus = requested(self.p)
         if priority or cpus != NO_AFFINITY:
             self.diagnostics.thread_settings.append(apply_thread_settings("loop", priority, cpus))
