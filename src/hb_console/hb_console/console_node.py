@@ -149,10 +149,15 @@ class FoxgloveConsole(Node):
 
     def _forwarder(self, topic: str) -> Callable[[bytes], None]:
         channel, limiter, queue = self.channels[topic], self.limiter, self.queue
+        # one clock read per message: the log time is the admission instant on the wall clock (an offset
+        # fixed at start), so log times are spaced exactly as the limiter saw them (two reads of two clocks
+        # put two admitted messages 9.96 ms apart under a 100 Hz limit, once)
+        wall_offset_ns = time.time_ns() - time.monotonic_ns()
 
         def forward(data: bytes) -> None:
-            if limiter.admit(topic, time.monotonic_ns()):
-                queue.put((channel, data, time.time_ns()))
+            now_ns = time.monotonic_ns()
+            if limiter.admit(topic, now_ns):
+                queue.put((channel, data, now_ns + wall_offset_ns))
         return forward
 
     def _send_loop(self) -> None:

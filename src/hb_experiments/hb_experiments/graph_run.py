@@ -54,6 +54,9 @@ RUNNER_PRIORITY = 40
 above everything else. At normal priority real-time node processes on two cores starve it: its service
 calls and the recorder fall seconds behind (the soak lost messages, the fault runs timed out)."""
 
+RESTART_TRANSPORTS = ("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
+"""The environment of a restarted node: UDP only, no shared memory (``RigGraph.restart``)."""
+
 
 class RunFailed(RuntimeError):
     """The experiment could not be completed; the message says which part failed and why."""
@@ -336,10 +339,16 @@ class RigGraph:
         return sent
 
     def restart(self, name: str) -> int:
-        """Start node ``name`` again, as it was started (its log: ``logs/<name>-restarted.log``); returns when (ns)."""
+        """Start node ``name`` again, as it was started (its log: ``logs/<name>-restarted.log``); returns when (ns).
+
+        The restarted process talks over UDP only (``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``): Fast DDS's
+        shared-memory port of a killed process can leave the process that takes it over matched but deaf
+        (eProsima/Fast-DDS#5053, #5469; seen once here: a valve driver restarted after SIGKILL matched the
+        controller's commands and received none for 60 s)."""
         old = self.node_process(name)
+        env = {**(old.env if old.env is not None else os.environ), RESTART_TRANSPORTS[0]: RESTART_TRANSPORTS[1]}
         new = NodeProcess(old.package, old.name, old.args, log_path=self.out_dir / "logs" / f"{name}-restarted.log",
-                          env=old.env, prefix=old.prefix)
+                          env=env, prefix=old.prefix)
         self.processes[self.processes.index(old)] = new
         started = time.monotonic_ns()
         new.start()
