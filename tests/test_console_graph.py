@@ -17,16 +17,14 @@ from typing import Any
 
 import numpy as np
 import pytest
-import yaml
 from ament_index_python.packages import get_package_share_directory
 from hb_analysis.reference import run_in_process
-from hb_bringup.config_files import step_load_files
+from hb_bringup.config_files import hardware_files, step_load_files
 from hb_console.client import FoxgloveClient, decode, free_tcp_port
 from hb_console.layout import rig_topic_types
 from hb_console.services import CONSOLE_SERVICES
 from hb_controller.config import CONTROLLER_PARAMETERS
 from hb_experiments.graph_run import RigGraph
-from hb_plant.io_link import free_udp_ports
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
@@ -111,20 +109,12 @@ def test_console_serves_the_lockstep_graph_its_parameters_and_its_start(tmp_path
     assert np.abs(ref.pressure_command - default.pressure_command).max() > 0.01 * swing     # 1.5 kPa of 51
 
 
-def _hardware_files(tmp_path: Path) -> list[Path]:
-    share = Path(get_package_share_directory("hb_bringup")) / "config"
-    host_port, target_port = free_udp_ports(2)
-    ports = tmp_path / "ports.yaml"
-    ports.write_text(yaml.safe_dump({
-        "hardware_plant": {"ros__parameters": {"local_port": host_port, "target_port": target_port,
-                                               "target_source_port": target_port, "link_timeout": 2.0}},
-        "rig_emulator": {"ros__parameters": {"host_port": host_port, "local_port": target_port}}}))
-    return [share / "rig.yaml", share / "hardware.yaml", ports]
 
 
 def test_console_arms_the_hardware_plant_only_through_its_lifecycle(tmp_path):
     port = free_tcp_port()
-    with RigGraph(tmp_path / "run", _hardware_files(tmp_path), plant="hardware", timing_mode="realtime",
+    files = hardware_files(tmp_path, plant={"link_timeout": 2.0})
+    with RigGraph(tmp_path / "run", files, plant="hardware", timing_mode="realtime",
                   console=True, console_port=port, record=False, timeout=120.0) as graph:
         client = FoxgloveClient(port, timeout=WAIT)
         try:

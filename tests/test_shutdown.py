@@ -12,10 +12,9 @@ import signal
 import pytest
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
-from hb_bringup.config_files import config_dir
+from hb_bringup.config_files import hardware_files
 from hb_common import qos, topics
 from hb_experiments.processes import NodeProcess, ros_args
-from hb_plant.io_link import free_udp_ports
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
 
@@ -28,15 +27,11 @@ NODES = [("hb_plant", "sim_plant"), ("hb_controller", "sfc_controller"), ("hb_va
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_one_signal_ends_every_rig_process_with_status_0(tmp_path, probe, sig):
-    host_port, target_port = free_udp_ports(2)
     extra = tmp_path / "run.yaml"
     extra.write_text(yaml.safe_dump({
         "sim_plant": {"ros__parameters": {"timing_mode": "realtime", "load_profile": "step"}},
-        "bag_recorder": {"ros__parameters": {"output": str(tmp_path / "bag")}},
-        "hardware_plant": {"ros__parameters": {"local_port": host_port, "target_port": target_port,
-                                               "target_source_port": target_port}},
-        "rig_emulator": {"ros__parameters": {"host_port": host_port, "local_port": target_port}}}))
-    files = [config_dir() / "rig.yaml", config_dir() / "hardware.yaml", extra]
+        "bag_recorder": {"ros__parameters": {"output": str(tmp_path / "bag")}}}))
+    files = [*hardware_files(tmp_path), extra]        # rig.yaml, hardware.yaml, free ports; then this run's
     procs = [NodeProcess(pkg, exe, ros_args(files), log_path=tmp_path / f"{exe}.log").start() for pkg, exe in NODES]
     counts: dict[str, int] = {}
 
