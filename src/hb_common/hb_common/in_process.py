@@ -8,7 +8,9 @@ published on a linked topic is
 1. handed to every linked subscription of that topic in this process at once, in the
    publishing thread (a plain function call: no serialisation, no executor wake-up);
 2. published over DDS as always, so every other process (recorder, monitor,
-   ``ros2 topic echo``) sees exactly the same messages.
+   ``ros2 topic echo``) sees exactly the same messages; inside a cycle's ``LINKS.chain()``
+   (the plants' real-time cycles) that publish waits until the chain is done, so the DDS
+   side of a cycle follows the valve command instead of delaying it.
 
 Each linked subscription still subscribes over DDS, so a publisher in another process is
 heard as before (a second host, a test injecting messages). The DDS copy of a message

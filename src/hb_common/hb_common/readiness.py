@@ -88,4 +88,3 @@ def links_ready(links_waiting: Callable[[], list[str]]) -> Callable[[], tuple[bo
         waiting = links_waiting()
         return (False, "waiting for " + "; ".join(waiting)) if waiting else (True, "links matched")
     return ready
-
