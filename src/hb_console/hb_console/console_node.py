@@ -182,9 +182,12 @@ class FoxgloveConsole(Node):
         return future.result()
 
     # --- parameters ----------------------------------------------------------------------------------------
-    def _node_parameters(self, node: str, names: Sequence[str] | None) -> list[Parameter]:
+    def _node_parameters(self, node: str, names: Sequence[str] | None, wait: bool = False) -> list[Parameter]:
+        """The values of ``names`` (None: all) of ``node``. Without ``wait`` a node whose parameter service is
+        not (yet) discovered gives none at once (a listing must not stall on a node that is not running);
+        with it, the call waits ``service_timeout`` for the service, as a set must."""
         list_client, get_client, _ = self.param_clients[node]
-        if not get_client.service_is_ready():
+        if not (wait or get_client.service_is_ready()):
             return []
         if names is None:
             listed = self._call(list_client, ListParameters.Request())
@@ -229,8 +232,8 @@ class FoxgloveConsole(Node):
         values = {p.name: p.get_value() for p in parameters}
         for node, names in self._by_node(list(values)).items():
             unknown = [n for n in names if foxglove_name(node, n) not in self._types]
-            if unknown:
-                self._node_parameters(node, unknown)
+            if unknown:     # a set right after start-up: the node's service may not be discovered yet
+                self._node_parameters(node, unknown, wait=True)
             request, asked = SetParameters.Request(), []
             for name in names:
                 full = foxglove_name(node, name)
