@@ -135,6 +135,8 @@ class InProcessLinks:
         self.enabled = False
         self._subscribers: dict[str, list[LinkedSubscription[Any]]] = {}
         self._chain = threading.local()
+        self.defer = os.environ.get("HB_IN_PROCESS_DEFER", "on") != "off"
+        """Whether a chain defers its DDS publishes (``HB_IN_PROCESS_DEFER=off``: not, for comparison)."""
 
     @contextmanager
     def chain(self) -> Iterator[None]:
@@ -146,7 +148,7 @@ class InProcessLinks:
         plant's I/O thread, a ``sendto`` took 100 us on average. Deferred, the DDS side of the cycle follows
         the valve command instead of delaying it. Nested chains publish with the outermost.
         """
-        if getattr(self._chain, "queue", None) is not None or os.environ.get("HB_IN_PROCESS_DEFER") == "off":
+        if not self.defer or getattr(self._chain, "queue", None) is not None:
             yield
             return
         queue: list[tuple[Publisher[Any], Any]] = []

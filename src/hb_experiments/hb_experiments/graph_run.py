@@ -54,8 +54,8 @@ RUNNER_PRIORITY = 40
 above everything else. At normal priority real-time node processes on two cores starve it: its service
 calls and the recorder fall seconds behind (the soak lost messages, the fault runs timed out)."""
 
-RESTART_TRANSPORTS = ("FASTDDS_BUILTIN_TRANSPORTS", "UDPv4")
-"""The environment of a restarted node: UDP only, no shared memory (``RigGraph.restart``)."""
+RESTART_ENVIRONMENT = {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
+"""Added to the environment of a restarted node: UDP only, no shared memory (``RigGraph.restart``)."""
 
 
 class RunFailed(RuntimeError):
@@ -346,7 +346,7 @@ class RigGraph:
         (eProsima/Fast-DDS#5053, #5469; seen once here: a valve driver restarted after SIGKILL matched the
         controller's commands and received none for 60 s)."""
         old = self.node_process(name)
-        env = {**(old.env if old.env is not None else os.environ), RESTART_TRANSPORTS[0]: RESTART_TRANSPORTS[1]}
+        env = {**(old.env if old.env is not None else os.environ), **RESTART_ENVIRONMENT}
         new = NodeProcess(old.package, old.name, old.args, log_path=self.out_dir / "logs" / f"{name}-restarted.log",
                           env=env, prefix=old.prefix)
         self.processes[self.processes.index(old)] = new

@@ -33,7 +33,7 @@ from hb_common.in_process import LINKS, link_values
 from hb_common.latency import LatencyStats
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
-from hb_common.readiness import ReadinessService, input_waits, output_waits, waiting_for
+from hb_common.readiness import ReadinessService, input_waits, links_ready, output_waits, waiting_for
 from hb_common.realtime import NO_AFFINITY, apply_thread_settings, name_this_thread, requested
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
 from rclpy.clock import Clock, ClockType
@@ -267,9 +267,9 @@ class HardwarePlant(LifecycleNode):
 
     def ready(self) -> tuple[bool, str]:
         """~/ready: links matched and, when active, valve commands forwarded (not safe voltages)."""
-        waiting = self.links_waiting()
-        if waiting:
-            return False, "waiting for " + "; ".join(waiting)
+        linked, waiting = links_ready(self.links_waiting)()
+        if not linked:
+            return False, waiting
         if self.lifecycle_state == "active" and self.session.safe_reason:
             return False, f"active but holding safe voltages: {self.session.safe_reason}"
         return True, f"{self.lifecycle_state}, links matched"
