@@ -20,6 +20,9 @@ from mcap_ros2.decoder import DecoderFactory
 pytestmark = pytest.mark.graph     # starts node processes over DDS
 
 STEPS = 4000
+RECORDER = "small_disk_recorder"
+"""The test's recorder has a name of its own: the runner's recorder is /bag_recorder, and the monitor keys
+status by node name (waiting on /bag_recorder started the run before this recorder had subscribed)."""
 
 
 @pytest.fixture
@@ -46,24 +49,25 @@ def _mcap_messages(bag: Path) -> dict[str, list]:
 def test_a_full_disk_stops_the_recorder_cleanly_and_nothing_else(tmp_path, small_disk):
     plant = {"duration": STEPS * 1e-3}
     bag = small_disk / "bag"
-    recorder = NodeProcess("hb_bag", "bag_recorder", ros_args(parameters={"output": str(bag), "use_sim_time": True}),
-                           log_path=tmp_path / "recorder.log")
+    args = ros_args(parameters={"output": str(bag), "use_sim_time": True}) + ["-r", f"__node:={RECORDER}"]
+    recorder = NodeProcess("hb_bag", "bag_recorder", args, log_path=tmp_path / "recorder.log")
+    status = f"/{RECORDER}"
     with RigGraph(tmp_path / "run", step_load_files(), plant_parameters=plant) as graph:
         recorder.start()
         graph.processes.append(recorder)         # watched for failure while spinning
-        graph.spin_until(lambda: graph.monitor.value("/bag_recorder", "links_matched") == "True",
+        graph.spin_until(lambda: graph.monitor.value(status, "links_matched") == "True",
                          "the recorder matching")
         graph.start()
         result = graph.wait_complete(STEPS)
-        graph.spin_until(lambda: (graph.monitor.value("/bag_recorder", "message") or "").startswith(
-            "recording stopped") and int(graph.monitor.value("/bag_recorder", "dropped") or 0) > 0,
+        graph.spin_until(lambda: (graph.monitor.value(status, "message") or "").startswith(
+            "recording stopped") and int(graph.monitor.value(status, "dropped") or 0) > 0,
             "the recorder reporting the full disk and the messages it drops")
-        status = dict(graph.monitor.status["/bag_recorder"])
+        report = dict(graph.monitor.status[status])
     # the rest of the graph: the whole run, recorded by the runner on the big disk
     assert all(n == STEPS + 1 for t, n in result.counts.items() if t != "/diagnostics"), result.counts
     # the recorder: ERROR on /diagnostics and in its log, still running (stopped cleanly above: exit 0)
-    assert status["level"] == "2" and "disk full" in status["message"] and int(status["dropped"]) > 0
-    print(f"recorder status after the disk filled: {status['message']}; dropped {status['dropped']}")
+    assert report["level"] == "2" and "disk full" in report["message"] and int(report["dropped"]) > 0
+    print(f"recorder status after the disk filled: {report['message']}; dropped {report['dropped']}")
     log = (tmp_path / "recorder.log").read_text()
     assert "[ERROR]" in log and "recording stopped: disk full" in log and "FATAL" not in log
     # its bag: closed (metadata.yaml), readable by an independent reader, the run's start without a gap
