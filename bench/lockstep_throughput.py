@@ -8,7 +8,9 @@ processes over DDS without and with the bag recorder, (c) the three nodes compos
 process (rig_container) without and with the recorder, the ratios and the load average;
 and, as the baseline in the same invocation, (d) the bare rclpy ring paced by its answers
 (bench/support/ring_baseline.py --pace answer): the rounds per second a three-hop Python
-ring with no project code closes here, in three processes and in one.
+ring with no project code closes here, in three processes and in one; and (e) the composed
+rows with the in-process links off (``HB_IN_PROCESS=off``: each hop over DDS inside the
+process, the version before lockstep was linked).
 Targets (issue 9): >= 2,000 steps/s three processes, >= 4,000 composed, >= 1,000 with the recorder.
 """
 
@@ -48,14 +50,17 @@ def main() -> None:
         print(f"{label:27s} {ring[mode]:8.0f} rounds/s (paced by its answers); "
               f"load average {os.getloadavg()[0]:.2f}", flush=True)
     with tempfile.TemporaryDirectory() as tmp:
-        for composed, record, label, target in ((False, False, "3 processes, no recorder:", 2000),
-                                                (False, True, "3 processes + recorder:", 1000),
-                                                (True, False, "composed, no recorder:", 4000),
-                                                (True, True, "composed + recorder:", 1000)):
+        for composed, record, links, label, target in (
+                (False, False, "on", "3 processes, no recorder:", 2000),
+                (False, True, "on", "3 processes + recorder:", 1000),
+                (True, False, "on", "composed, no recorder:", 4000),
+                (True, True, "on", "composed + recorder:", 1000),
+                (True, False, "off", "composed, links off:", 4000),
+                (True, True, "off", "composed + rec, links off:", 1000)):
             rates = []
             for i in range(args.repeats):
-                r = run_graph(Path(tmp) / f"run{composed:d}{record:d}{i}", files, n, plant_parameters=plant,
-                              record=record, composed=composed)
+                r = run_graph(Path(tmp) / f"run{composed:d}{record:d}{links}{i}", files, n, plant_parameters=plant,
+                              record=record, composed=composed, env=dict(os.environ, HB_IN_PROCESS=links))
                 rates.append(n / r.wall_time)
             best = max(rates)
             baseline = ring["one" if composed else "three"]

@@ -34,6 +34,12 @@ def run(request):
 def test_composed_run_is_one_rig_process(composed_step_run, step_run):
     assert set(composed_step_run.node_logs) == {"rig_container"}
     assert set(step_run.node_logs) == {"sfc_controller", "valve_driver", "sim_plant"}
+    # composed, the lockstep chain is handed over in process (hb_common.in_process): every answer the plant
+    # stepped on came that way, and the DDS copy of each was dropped, not answered twice
+    status = composed_step_run.plant_status
+    assert int(status["voltage_in_process"]) == STEPS + 1, status
+    assert int(status["voltage_dds_copies_dropped"]) <= STEPS + 1 and status["retransmissions"] == "0", status
+    assert "voltage_in_process" not in step_run.plant_status
 
 
 @pytest.fixture(scope="module")

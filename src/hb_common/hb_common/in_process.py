@@ -19,9 +19,9 @@ unconverted (``copies_dropped``): the subscription reads raw CDR and decodes onl
 stamp for that check.
 
 In one-node processes (``ros2 run``) nothing is linked: the helpers return plain rclpy
-publishers and subscriptions. Only real time is linked (``linked=False`` in lockstep): a
-lockstep chain handed over in process would recurse from one step into the next without
-ever returning to the executor.
+publishers and subscriptions. Real time and lockstep are both linked; in lockstep the
+simulated plant starts the next step as an executor task once the chain has answered
+(``SimPlant._send``), so one step never runs inside the previous one.
 
 Threads: the handed-over callback runs in the publisher's thread (the simulated plant's
 loop thread, or the executor thread with ``realtime_loop: executor``; the I/O thread for the
@@ -46,9 +46,11 @@ from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
 from rclpy.type_support import MsgT
 
-COPY_WINDOW = 16
+COPY_WINDOW = 1024
 """Stamps handed over in process that a subscription remembers to recognise their DDS copies. In real time
-the DDS reader keeps only the newest sample (depth 1), so its copy lags by a cycle or two at most."""
+the DDS reader keeps only the newest sample (depth 1), so its copy lags by a cycle or two; in lockstep the
+reader keeps 1000 and the executor takes the copies between steps, so they lag little, but may lag more
+behind a slow callback (a parameter change redesigning the controller)."""
 
 _CDR_STAMP = {0: struct.Struct(">iI"), 1: struct.Struct("<iI")}
 """std_msgs/Header's stamp (int32 sec, uint32 nanosec) right after the 4-byte CDR encapsulation header,
@@ -73,14 +75,18 @@ class LinkedSubscription(Generic[MsgT]):
         self.callback = callback
         self.handed_over = 0
         self.copies_dropped = 0
-        self._stamps: deque[int] = deque(maxlen=COPY_WINDOW)
+        self._order: deque[int] = deque()
+        self._stamps: set[int] = set()
         self.subscription: Subscription[Any] = node.create_subscription(msg_type, topic, self._from_dds, qos,
                                                                          raw=True)
         self.topic_name = self.subscription.topic_name
 
     def expect(self, stamp_ns: int) -> None:
         """Note a stamp about to be handed over (before its DDS copy can be taken in another thread)."""
-        self._stamps.append(stamp_ns)
+        if len(self._order) >= COPY_WINDOW:
+            self._stamps.discard(self._order.popleft())
+        self._order.append(stamp_ns)
+        self._stamps.add(stamp_ns)
 
     def hand_over(self, msg: MsgT) -> None:
         self.handed_over += 1

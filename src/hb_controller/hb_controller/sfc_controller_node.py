@@ -55,10 +55,8 @@ class SfcController(Node):
         """In a composed process the state may come in the hardware plant's I/O thread (in_process)"""
 
         self.pub_command = LINKS.publisher(self, RecessPressure, topics.PRESSURE_COMMAND, qos.RIG_DATA)
-        self.sub_state = LINKS.subscription(self, ShaftState, topics.STATE, self.on_state, control_input,
-                                            linked=not lockstep)
-        self.sub_load = (LINKS.subscription(self, BearingLoad, topics.LOAD, self.on_load, control_input,
-                                            linked=not lockstep)
+        self.sub_state = LINKS.subscription(self, ShaftState, topics.STATE, self.on_state, control_input)
+        self.sub_load = (LINKS.subscription(self, BearingLoad, topics.LOAD, self.on_load, control_input)
                          if self.p.load_feedforward else None)
         self.outputs = AppliedOutput()
         self.sub_applied = self.create_subscription(Bool, topics.OUTPUTS_APPLIED,

@@ -46,7 +46,7 @@ class SimPlant(Node):
         self.pub_pressure = LINKS.publisher(self, RecessPressure, topics.RECESS_PRESSURE, qos.RIG_DATA)
         self.pub_load = LINKS.publisher(self, BearingLoad, topics.LOAD, qos.RIG_DATA)
         self.sub_voltage = LINKS.subscription(self, ValveVoltage, topics.VOLTAGE_COMMAND, self.on_voltage,
-                                              qos.control_input(self.lockstep), linked=not self.lockstep)
+                                              qos.control_input(self.lockstep))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.start_requested = not self.p.wait_for_start
         self._start_event = threading.Event()
@@ -58,6 +58,8 @@ class SimPlant(Node):
             self.started = False
             self.retransmissions = 0
             self._last_send_ns = 0
+            self._sending = False
+            self._answered_in_send = False
             self.create_timer(0.01, self.lockstep_watch, clock=steady)
         else:
             self.cycle_timer = CycleTimer(self.period_ns)
@@ -107,12 +109,29 @@ class SimPlant(Node):
         return response
 
     def lockstep_send(self) -> None:
+        """Send the current step's sample; the experiment is complete once the last one is out."""
+        step = self.gate.step
+        final = bool(self.n_steps) and step >= self.n_steps
+        self.complete = final       # before the send: composed, its answer comes back inside it
         self._measurement = self.sim.measure()
-        self.publish_measurement(self._measurement, self.gate.stamp_ns)
+        self._send(self._measurement)
+        if final:
+            self.get_logger().info(f"experiment complete after {step} steps")
+
+    def _send(self, m: Measurement) -> None:
+        """Publish one step's sample. Composed (in-process links), the answer comes back inside the publish:
+        the next step then starts from the executor (a task), not from inside this one, so the loop never
+        recurses and the executor's other work (diagnostics, services, the DDS copies) runs between steps."""
+        self._sending = True
+        try:
+            with LINKS.chain():     # composed: the DDS publishes follow the whole chain
+                self.publish_measurement(m, self.gate.stamp_ns)
+        finally:
+            self._sending = False
         self._last_send_ns = time.monotonic_ns()
-        if self.n_steps and self.gate.step >= self.n_steps:
-            self.complete = True
-            self.get_logger().info(f"experiment complete after {self.gate.step} steps")
+        if self._answered_in_send:
+            self._answered_in_send = False
+            self.executor.create_task(self.lockstep_send)
 
     def lockstep_watch(self) -> None:
         """Start once the links are matched (and start was asked for); resend a stalled step."""
@@ -124,8 +143,7 @@ class SimPlant(Node):
         stalled_ns = time.monotonic_ns() - self._last_send_ns
         if not self.complete and stalled_ns > self.p.lockstep_retry_period * 1e9:
             self.retransmissions += 1
-            self.publish_measurement(self._measurement, self.gate.stamp_ns)
-            self._last_send_ns = time.monotonic_ns()
+            self._send(self._measurement)
 
     # -- voltage input ------------------------------------------------------------
     def on_voltage(self, msg: ValveVoltage) -> None:
@@ -140,7 +158,10 @@ class SimPlant(Node):
                 return
             self.sim.step(v)
             self.gate.advance()
-            self.lockstep_send()
+            if self._sending:       # handed over in process during our own send: _send starts the next step
+                self._answered_in_send = True
+            else:
+                self.lockstep_send()
         else:
             with self._lock:
                 if stamp_ns < self._latest_answers_ns:      # overtaken by the answer to a newer state

@@ -57,7 +57,7 @@ class ValveDriver(Node):
         """In a composed process commands may come in the hardware plant's I/O thread (in_process)"""
         self.pub_voltage = LINKS.publisher(self, ValveVoltage, topics.VOLTAGE_COMMAND, qos.RIG_DATA)
         self.sub_command = LINKS.subscription(self, RecessPressure, topics.PRESSURE_COMMAND, self.on_command,
-                                              qos.control_input(lockstep), linked=not lockstep)
+                                              qos.control_input(lockstep))
         self.outputs = AppliedOutput()
         self.sub_applied = self.create_subscription(Bool, topics.OUTPUTS_APPLIED,
                                                     lambda m: self.outputs.report(m.data), qos.LATCHED)
