@@ -12,11 +12,12 @@ published on a linked topic is
    (the plants' real-time cycles) that publish waits until the chain is done, so the DDS
    side of a cycle follows the valve command instead of delaying it.
 
-Each linked subscription still subscribes over DDS, so a publisher in another process is
-heard as before (a second host, a test injecting messages). The DDS copy of a message
-that was already handed over in process is recognised by its header stamp and dropped
-unconverted (``copies_dropped``): the subscription reads raw CDR and decodes only the
-stamp for that check.
+A linked subscription also subscribes over DDS once its topic has a publisher outside the
+process, so that publisher is heard as before (a second host, a test injecting messages);
+while every publisher is linked it does not, and the process receives no copies of its own
+messages. Once subscribed, the DDS copy of a message that was already handed over in
+process is recognised by its header stamp and dropped unconverted (``copies_dropped``):
+the subscription reads raw CDR and decodes only the stamp for that check.
 
 In one-node processes (``ros2 run``) nothing is linked: the helpers return plain rclpy
 publishers and subscriptions. Real time and lockstep are both linked; in lockstep the
@@ -39,11 +40,13 @@ from contextlib import contextmanager
 from typing import Any, Callable, Generic, Iterator
 
 from hb_common.messages import NS_PER_S, stamp_to_ns
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import QoSProfile
 from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
+from rclpy.timer import Timer
 from rclpy.type_support import MsgT
 
 COPY_WINDOW = 1024
@@ -66,20 +69,51 @@ def cdr_header_stamp_ns(raw: bytes) -> int | None:
     return sec * NS_PER_S + nanosec
 
 
-class LinkedSubscription(Generic[MsgT]):
-    """A DDS subscription whose in-process publishers hand their messages over directly."""
+OUTSIDER_CHECK_PERIOD = 0.25
+"""Wall time between looks for a publisher of a linked topic outside the process (s)."""
 
-    def __init__(self, node: Node, msg_type: type[MsgT], topic: str, callback: Callable[[MsgT], None],
-                 qos: QoSProfile) -> None:
+
+class LinkedSubscription(Generic[MsgT]):
+    """A subscription whose in-process publishers hand their messages over directly.
+
+    It subscribes over DDS only once the topic has a publisher that is not linked in this process
+    (another process, a second host, a test injecting messages), looked for every
+    ``OUTSIDER_CHECK_PERIOD``: while every publisher is linked, a DDS subscription would only
+    receive copies of what was handed over, each one waking the executor and taking the
+    interpreter lock from the thread running the chain, every cycle. Once subscribed it stays so.
+    """
+
+    def __init__(self, links: InProcessLinks, node: Node, msg_type: type[MsgT], topic: str,
+                 callback: Callable[[MsgT], None], qos: QoSProfile) -> None:
         self.msg_type = msg_type
         self.callback = callback
         self.handed_over = 0
         self.copies_dropped = 0
         self._order: deque[int] = deque()
         self._stamps: set[int] = set()
-        self.subscription: Subscription[Any] = node.create_subscription(msg_type, topic, self._from_dds, qos,
-                                                                         raw=True)
-        self.topic_name = self.subscription.topic_name
+        self._links, self._node, self._qos = links, node, qos
+        self.topic_name = node.resolve_topic_name(topic)
+        self.subscription: Subscription[Any] | None = None
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._outsider_check: Timer | None = node.create_timer(OUTSIDER_CHECK_PERIOD, self.look_for_outsiders,
+                                                               clock=steady)
+        if links.dds_always:
+            self.subscribe_over_dds()
+
+    def look_for_outsiders(self) -> None:
+        """Subscribe over DDS once the graph knows a publisher of the topic that is not linked here."""
+        if self.subscription is None and self._node.count_publishers(self.topic_name) > self._links.publishers(
+                self.topic_name):
+            self.subscribe_over_dds()
+
+    def subscribe_over_dds(self) -> None:
+        if self.subscription is None:
+            self.subscription = self._node.create_subscription(self.msg_type, self.topic_name, self._from_dds,
+                                                               self._qos, raw=True)
+        if self._outsider_check is not None:
+            self._outsider_check.cancel()
+            self._node.destroy_timer(self._outsider_check)
+            self._outsider_check = None
 
     def expect(self, stamp_ns: int) -> None:
         """Note a stamp about to be handed over (before its DDS copy can be taken in another thread)."""
@@ -99,7 +133,10 @@ class LinkedSubscription(Generic[MsgT]):
         self.callback(deserialize_message(raw, self.msg_type))
 
     def get_publisher_count(self) -> int:
-        return self.subscription.get_publisher_count()
+        """Publishers heard: over DDS once subscribed; before, the linked ones of this process."""
+        if self.subscription is not None:
+            return self.subscription.get_publisher_count()
+        return self._links.publishers(self.topic_name)
 
 
 class LinkedPublisher(Generic[MsgT]):
@@ -133,6 +170,10 @@ class LinkedPublisher(Generic[MsgT]):
     def get_subscription_count(self) -> int:
         return self.publisher.get_subscription_count()
 
+    def linked_readers(self) -> int:
+        """The linked subscriptions of this topic in this process (handed over to, whatever DDS has matched)."""
+        return len(self._links.subscribers(self.topic_name))
+
 
 class InProcessLinks:
     """The linked subscriptions of this process, by resolved topic name."""
@@ -140,9 +181,13 @@ class InProcessLinks:
     def __init__(self) -> None:
         self.enabled = False
         self._subscribers: dict[str, list[LinkedSubscription[Any]]] = {}
+        self._publishers: dict[str, int] = {}
         self._chain = threading.local()
         self.defer = os.environ.get("HB_IN_PROCESS_DEFER", "on") != "off"
         """Whether a chain defers its DDS publishes (``HB_IN_PROCESS_DEFER=off``: not, for comparison)."""
+        self.dds_always = os.environ.get("HB_IN_PROCESS_DDS", "outsiders") == "always"
+        """Whether linked subscriptions subscribe over DDS from the start (``HB_IN_PROCESS_DDS=always``, for
+        comparison) instead of once a publisher outside the process appears."""
 
     @contextmanager
     def chain(self) -> Iterator[None]:
@@ -173,23 +218,31 @@ class InProcessLinks:
     def subscribers(self, topic_name: str) -> list[LinkedSubscription[Any]]:
         return self._subscribers.get(topic_name, [])
 
+    def publishers(self, topic_name: str) -> int:
+        """How many linked publishers of this process publish ``topic_name``."""
+        return self._publishers.get(topic_name, 0)
+
     def publisher(self, node: Node, msg_type: type[MsgT], topic: str, qos: QoSProfile) -> Any:
         """A publisher of a message with a header: linked while the links are enabled, else a plain one."""
         publisher = node.create_publisher(msg_type, topic, qos)
-        return LinkedPublisher(self, publisher) if self.enabled else publisher
+        if not self.enabled:
+            return publisher
+        self._publishers[publisher.topic_name] = self.publishers(publisher.topic_name) + 1
+        return LinkedPublisher(self, publisher)
 
     def subscription(self, node: Node, msg_type: type[MsgT], topic: str, callback: Callable[[MsgT], None],
                      qos: QoSProfile, linked: bool = True) -> Any:
         """A subscription: linked while the links are enabled and ``linked`` (real time), else a plain one."""
         if not (self.enabled and linked):
             return node.create_subscription(msg_type, topic, callback, qos)
-        sub: LinkedSubscription[MsgT] = LinkedSubscription(node, msg_type, topic, callback, qos)
+        sub: LinkedSubscription[MsgT] = LinkedSubscription(self, node, msg_type, topic, callback, qos)
         self._subscribers.setdefault(sub.topic_name, []).append(sub)
         return sub
 
     def clear(self) -> None:
         """Hand nothing over any more (before the nodes are destroyed: a thread of one node may still publish)."""
         self._subscribers.clear()
+        self._publishers.clear()
 
 
 def link_values(prefix: str, subscription: object) -> dict[str, int]:
@@ -198,6 +251,7 @@ def link_values(prefix: str, subscription: object) -> dict[str, int]:
     if not isinstance(subscription, LinkedSubscription):
         return {}
     return {f"{prefix}_in_process": subscription.handed_over,
+            f"{prefix}_dds_subscribed": subscription.subscription is not None,
             f"{prefix}_dds_copies_dropped": subscription.copies_dropped}
 
 

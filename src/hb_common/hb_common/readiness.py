@@ -50,13 +50,16 @@ def output_waits(node: Node, publisher: _Writer, *, loop_peer: bool = False) -> 
     writer's matched count must cover every reader this node's graph knows of. With ``loop_peer``, one of
     them must be the loop's next node (a node that itself writes a rig topic), not only a recorder or a
     monitor that happened to be discovered first: that was the lockstep start-up race (step 0 lost, one
-    0.5 s retransmission).
+    0.5 s retransmission). A linked publisher (``hb_common.in_process``) with linked readers has its loop
+    peer in this process.
     """
     readers = node.get_subscriptions_info_by_topic(publisher.topic_name)
     matched = publisher.get_subscription_count()
     if matched < len(readers):
         return f"{publisher.topic_name}: {matched} of {len(readers)} readers matched"
     if loop_peer:
+        if getattr(publisher, "linked_readers", lambda: 0)() > 0:
+            return None     # composed: the loop's next node is in this process, handed over to directly
         me = (node.get_namespace(), node.get_name())
         writers = _rig_writers(node) - {me}
         if not any((r.node_namespace, r.node_name) in writers for r in readers):

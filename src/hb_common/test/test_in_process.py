@@ -53,21 +53,52 @@ def test_a_linked_message_is_handed_over_at_once_and_its_dds_copy_dropped(contex
         node.destroy_node()
 
 
+def test_a_linked_subscription_subscribes_over_dds_only_once_an_outside_publisher_appears(context, spin_until):
+    links = InProcessLinks()
+    links.enabled = True
+    plant, driver = (Node(n, context=context) for n in ("plant", "driver"))
+    got: list[int] = []
+    sub = links.subscription(driver, RecessPressure, "/cmd", lambda m: got.append(messages.stamp_to_ns(m.header.stamp)),
+                             QOS)
+    pub = links.publisher(plant, RecessPressure, "/cmd", QOS)
+    executor = make_executor(context)
+    for node in (plant, driver):
+        executor.add_node(node)
+    spin_until(executor, lambda: driver.count_publishers("/cmd") == 1, "the graph knowing the linked publisher")
+    sub.look_for_outsiders()
+    assert sub.subscription is None and sub.get_publisher_count() == 1     # only linked publishers: no copies
+    pub.publish(messages.pressure_msg(1_000, [1.0] * 4))
+    assert got == [1_000] and sub.copies_dropped == 0
+
+    outsider = Node("outsider", context=context)
+    other = outsider.create_publisher(RecessPressure, "/cmd", QOS)
+    executor.add_node(outsider)
+    spin_until(executor, lambda: sub.subscription is not None and sub.get_publisher_count() == 2,
+               "the subscription over DDS, matched to both publishers")
+    other.publish(messages.pressure_msg(2_000, [2.0] * 4))
+    spin_until(executor, lambda: len(got) == 2, "the outsider's message over DDS")
+    assert got == [1_000, 2_000]
+    executor.shutdown()
+    for node in (plant, driver, outsider):
+        node.destroy_node()
+
+
 def test_in_a_chain_the_hand_over_is_at_once_and_the_dds_publish_follows_the_chain(context, spin_until):
     links = InProcessLinks()
     links.enabled = True
     plant, driver, monitor = (Node(n, context=context) for n in ("plant", "driver", "monitor"))
     got: list[int] = []
     seen: list[int] = []
-    links.subscription(driver, RecessPressure, "/cmd", lambda m: got.append(messages.stamp_to_ns(m.header.stamp)),
-                       QOS)
+    linked = links.subscription(driver, RecessPressure, "/cmd",
+                                lambda m: got.append(messages.stamp_to_ns(m.header.stamp)), QOS)
     pub = links.publisher(plant, RecessPressure, "/cmd", QOS)
     monitor.create_subscription(RecessPressure, "/cmd", lambda m: seen.append(messages.stamp_to_ns(m.header.stamp)),
                                 QOS)
     executor = make_executor(context)
     for node in (plant, driver, monitor):
         executor.add_node(node)
-    spin_until(executor, lambda: pub.get_subscription_count() == 2, "matching")
+    spin_until(executor, lambda: pub.get_subscription_count() == 1, "matching the monitor")
+    assert linked.subscription is None          # every publisher of the topic is linked
 
     other_thread: list[object] = []
     assert links.deferred() is None
