@@ -8,6 +8,7 @@ latency from a state publish to the voltage for that state reaching the plant, i
 
 from __future__ import annotations
 
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -51,6 +52,10 @@ class CycleTimer:
     missed_deadlines: int = 0
     _published_ns: dict[int, int] = field(default_factory=dict)
     latency: LatencyStats = field(init=False)
+    _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
+    """``published`` runs in the loop (or I/O) thread, ``answered`` in the executor's, ``summary`` in a timer's:
+    unguarded, dropping the oldest stamp while another thread popped one raised 'dictionary changed size during
+    iteration' in the loop thread and ended it (seen once in CI, three processes in real time)."""
 
     def __post_init__(self) -> None:
         require_range("period_ns", self.period_ns, 1.0, np.inf, high_open=True)
@@ -94,21 +99,25 @@ class CycleTimer:
 
     def published(self, stamp_ns: int) -> None:
         """Note the steady time at which the state stamped ``stamp_ns`` went out (the last 1000 are kept)."""
-        self._published_ns[stamp_ns] = time.monotonic_ns()
-        if len(self._published_ns) > 1000:
-            self._published_ns.pop(next(iter(self._published_ns)))
+        now = time.monotonic_ns()
+        with self._lock:
+            self._published_ns[stamp_ns] = now
+            if len(self._published_ns) > 1000:
+                self._published_ns.pop(next(iter(self._published_ns)))
 
     def answered(self, stamp_ns: int) -> int | None:
         """Record the latency of the voltage answering ``stamp_ns``; None if unknown."""
-        sent = self._published_ns.pop(stamp_ns, None)
-        if sent is None:
-            return None
-        now = time.monotonic_ns()
-        latency = now - sent
-        self.latency.add(latency, now)
+        with self._lock:
+            sent = self._published_ns.pop(stamp_ns, None)
+            if sent is None:
+                return None
+            now = time.monotonic_ns()
+            latency = now - sent
+            self.latency.add(latency, now)
         return latency
 
     def summary(self) -> dict[str, float]:
         """Cycles, missed deadlines and the latency figures (``LatencyStats.summary``)."""
-        return {"cycles": self.cycles, "missed_deadlines": self.missed_deadlines,
-                **self.latency.summary(self.cycles, time.monotonic_ns())}
+        with self._lock:
+            figures = self.latency.summary(self.cycles, time.monotonic_ns())
+        return {"cycles": self.cycles, "missed_deadlines": self.missed_deadlines, **figures}
