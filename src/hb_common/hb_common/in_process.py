@@ -94,11 +94,12 @@ class LinkedSubscription(Generic[MsgT]):
         self._links, self._node, self._qos = links, node, qos
         self.topic_name = node.resolve_topic_name(topic)
         self.subscription: Subscription[Any] | None = None
-        steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._outsider_check: Timer | None = node.create_timer(OUTSIDER_CHECK_PERIOD, self.look_for_outsiders,
-                                                               clock=steady)
+        self._outsider_check: Timer | None = None
         if links.dds_always:
             self.subscribe_over_dds()
+        else:
+            self._outsider_check = node.create_timer(OUTSIDER_CHECK_PERIOD, self.look_for_outsiders,
+                                                     clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def look_for_outsiders(self) -> None:
         """Subscribe over DDS once the graph knows a publisher of the topic that is not linked here."""
@@ -231,9 +232,9 @@ class InProcessLinks:
         return LinkedPublisher(self, publisher)
 
     def subscription(self, node: Node, msg_type: type[MsgT], topic: str, callback: Callable[[MsgT], None],
-                     qos: QoSProfile, linked: bool = True) -> Any:
-        """A subscription: linked while the links are enabled and ``linked`` (real time), else a plain one."""
-        if not (self.enabled and linked):
+                     qos: QoSProfile) -> Any:
+        """A subscription: linked while the links are enabled, else a plain one."""
+        if not self.enabled:
             return node.create_subscription(msg_type, topic, callback, qos)
         sub: LinkedSubscription[MsgT] = LinkedSubscription(self, node, msg_type, topic, callback, qos)
         self._subscribers.setdefault(sub.topic_name, []).append(sub)

@@ -121,11 +121,10 @@ def test_in_a_chain_the_hand_over_is_at_once_and_the_dds_publish_follows_the_cha
         node.destroy_node()
 
 
-def test_disabled_or_lockstep_links_are_plain_rclpy_endpoints(context, spin_until):
+def test_disabled_links_are_plain_rclpy_endpoints(context, spin_until):
     node = Node("plain", context=context)
     links = InProcessLinks()
     assert not isinstance(links.publisher(node, RecessPressure, "/a", QOS), LinkedPublisher)
-    links.enabled = True
-    assert not isinstance(links.subscription(node, RecessPressure, "/a", print, QOS, linked=False),
-                          LinkedSubscription)
+    assert not isinstance(links.subscription(node, RecessPressure, "/a", print, QOS), LinkedSubscription)
+    assert links.publishers("/a") == 0          # a plain publisher is not counted as linked
     node.destroy_node()

@@ -121,7 +121,8 @@ class SimPlant(Node):
     def _send(self, m: Measurement) -> None:
         """Publish one step's sample. Composed (in-process links), the answer comes back inside the publish:
         the next step then starts from the executor (a task), not from inside this one, so the loop never
-        recurses and the executor's other work (diagnostics, services, the DDS copies) runs between steps."""
+        recurses and the executor's other work (diagnostics, services, other processes' messages) runs between
+        steps."""
         self._sending = True
         try:
             with LINKS.chain():     # composed: the DDS publishes follow the whole chain
