@@ -43,6 +43,8 @@ TIMEOUT = 30.0
 LINK_TIMEOUT = 0.05
 """50 ms, not the shipped 20 ms: on this loaded shared machine a process is now and then
 stalled for more than 20 ms, which is a (correctly handled) link loss the test would trip on."""
+COMMAND_TIMEOUT = 0.05
+"""hardware_plant's command_timeout (the shipped value, set here too so that the bound below is the run's)"""
 SAFE_BOUND_MS = LINK_TIMEOUT * 1e3 + 80.0
 """Bound asserted on link loss -> first safe datagram at the target: link_timeout + 1 period
 of detection + 1 of sending, plus scheduling; bench/hardware_link.py measured link_timeout
@@ -58,7 +60,7 @@ def hardware_files(tmp_path: Path, **plant: object) -> tuple[list[Path], int, in
     run.write_text(yaml.safe_dump({
         "hardware_plant": {"ros__parameters": {"local_port": host_port, "target_port": target_port,
                                                "target_source_port": target_port, "link_timeout": LINK_TIMEOUT,
-                                               **plant}},
+                                               "command_timeout": COMMAND_TIMEOUT, **plant}},
         "rig_emulator": {"ros__parameters": {"host_port": host_port, "local_port": target_port}}}))
     return [share / "rig.yaml", share / "hardware.yaml", run], host_port, target_port
 
@@ -152,6 +154,23 @@ def stop(procs: list[NodeProcess]) -> list[int]:
     return [p.stop() for p in reversed(procs)]
 
 
+def assert_safe_not_before_a_timeout(op: Operator) -> float:
+    """The first safe datagram after the fault came no sooner than one of the host's timeouts allows, and
+    within the bound; returns its time from the last intact sample (ms).
+
+    The host goes safe ``link_timeout`` after the last sample it heard (the target's ``fault_to_safe_ms``
+    counts from that sample going out) or ``command_timeout`` after the sample its last forwarded command
+    answered (``last_answered_to_safe_ms``), whichever comes first. This test's operator answers every
+    5 ms, so that sample can be up to 5 periods older than the last: with both timeouts 50 ms, the
+    command timeout can fire up to 5 ms before the link timeout (seen: 49.56 ms)."""
+    first_safe_ms = float(op.target("fault_to_safe_ms"))
+    from_answered_ms = float(op.target("last_answered_to_safe_ms"))
+    assert first_safe_ms >= LINK_TIMEOUT * 1e3 or from_answered_ms >= COMMAND_TIMEOUT * 1e3, \
+        (first_safe_ms, from_answered_ms)
+    assert first_safe_ms <= SAFE_BOUND_MS
+    return first_safe_ms
+
+
 def armed_commands(op: Operator) -> int:
     op.fresh_status("/rig_emulator")
     return int(op.target("armed_commands"))
@@ -181,9 +200,8 @@ def test_outputs_are_safe_until_activated_and_link_loss_needs_a_new_activation(t
         op.spin_until(lambda: op.plant("lifecycle_state") == "inactive" and op.target("fault_to_safe_ms"),
                       "for the plant to give up the link")
         assert op.plant("fault").startswith("link lost") and op.status["/hardware_plant"]["level"] == 2
-        first_safe_ms = float(op.target("fault_to_safe_ms"))
+        first_safe_ms = assert_safe_not_before_a_timeout(op)
         print(f"link loss (stop) -> first safe datagram at the target: {first_safe_ms:.2f} ms")
-        assert LINK_TIMEOUT * 1e3 <= first_safe_ms <= SAFE_BOUND_MS
         # link back: still safe until activated again
         op.set_fault("none")
         op.spin_until(lambda: op.plant("link_up") == "True", "for the link to come back")
@@ -198,9 +216,8 @@ def test_outputs_are_safe_until_activated_and_link_loss_needs_a_new_activation(t
         op.set_fault("corrupt")
         op.spin_until(lambda: op.plant("lifecycle_state") == "inactive" and op.target("fault_to_safe_ms"),
                       "for corrupt datagrams to take the link down")
-        corrupt_ms = float(op.target("fault_to_safe_ms"))
+        corrupt_ms = assert_safe_not_before_a_timeout(op)
         print(f"corrupt datagrams -> first safe datagram at the target: {corrupt_ms:.2f} ms")
-        assert LINK_TIMEOUT * 1e3 <= corrupt_ms <= SAFE_BOUND_MS
         assert int(op.plant("rejected_bad_layout")) > 0
         op.set_fault("none")
         op.spin_until(lambda: op.plant("link_up") == "True", "for the link to come back")

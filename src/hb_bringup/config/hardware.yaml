@@ -15,6 +15,7 @@ hardware_plant:
     local_port: 50102                # host's UDP port for measurement datagrams
     link_timeout: 0.02               # s, silence = link lost -> safe voltages, deactivate
     command_timeout: 0.05            # s, stale valve command -> safe voltages
+    max_sample_age_periods: 5.0      # a command answering an older sample is not forwarded (it would act late)
     voltage_min: 0.0                 # V
     voltage_max: 10.0                # V
     load_cell: true

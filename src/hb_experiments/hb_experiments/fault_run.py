@@ -27,7 +27,7 @@ import statistics
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Callable, Mapping, Sequence
+from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
 import yaml
@@ -136,6 +136,20 @@ class FaultResult:
     """largest eccentricity of the run's last 100 samples"""
 
 
+def host_runs_around(runs: Sequence[Sequence[float]], fault_ns: int, resume_ns: int
+                     ) -> tuple[Sequence[float], Sequence[float] | None]:
+    """(the first run of host voltages begun after ``resume_ns``, the last begun before ``fault_ns`` or
+    None), from the target's ``host_runs`` ([since ns, hand-over step, largest step], oldest first).
+
+    The first after the resume, not the last: a loop that flaps later (a slow machine) would put
+    its own steps in the figure of the hand-over."""
+    after = [r for r in runs if r[0] > resume_ns]
+    before = [r for r in runs if r[0] < fault_ns]
+    if not after:
+        raise RunFailed(f"no run of host voltages after the resume in {len(runs)} runs")
+    return after[0], before[-1] if before else None
+
+
 def time_to_safe(transitions: Sequence[tuple[int, bool]], fault_ns: int, until_ns: int) -> tuple[float | None, int]:
     """(s from ``fault_ns`` until the valves went safe for good, safe episodes begun in between).
 
@@ -233,9 +247,11 @@ def _run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str], timeout: f
         graph.spin_until(lambda: observed() or time.monotonic_ns() - sent > SILENCE_REPORT_BOUND_S * 2e9,
                          f"the reports of {[n for n, _ in case.observers]}")
         until = resume_ns if resume_ns is not None else time.monotonic_ns()
-        history = json.loads(graph.call_idempotent(history_client, Trigger.Request(),
-                                                   "reading the target's output history").message)
-        to_safe, flaps = time_to_safe([(int(t), bool(safe)) for t, safe in history], sent, until)
+        def output_history() -> dict[str, list[Any]]:
+            return json.loads(graph.call_idempotent(history_client, Trigger.Request(),
+                                                    "reading the target's output history").message)
+        history = output_history()
+        to_safe, flaps = time_to_safe([(int(t), bool(safe)) for t, safe in history["transitions"]], sent, until)
         if to_safe is None:
             raise RunFailed(f"{case.name}: the valves were not safe {(until - sent) / 1e9:.3f} s after the fault; "
                             f"target: {monitor.status.get(target)}")
@@ -246,12 +262,13 @@ def _run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str], timeout: f
         if resume_ns is not None:
             graph.spin_until(lambda: (fresh(target)["output_safe"] == "False"
                                       and target_int("host_since_ns") > resume_ns), "the host taking over again")
-            result.resumed_s = (target_int("host_since_ns") - resume_ns) / 1e9
             # the hand-over figure covers 50 cycles; then 0.5 s more to see the shaft settle
             settle_from = target_int("step")
             graph.spin_until(lambda: int(fresh(target)["step"]) > settle_from + 500, "settling")
-            result.handover_step_v = float(monitor.status[target]["handover_voltage_step"])
-            result.running_step_v = float(monitor.status[target]["host_voltage_step"])
+            resumed, running = host_runs_around(output_history()["host_runs"], sent, resume_ns)
+            result.resumed_s = (resumed[0] - resume_ns) / 1e9
+            result.handover_step_v = resumed[1]
+            result.running_step_v = running[2] if running is not None else None
         else:
             later = target_int("step") + 300
             graph.spin_until(lambda: int(fresh(target)["step"]) > later, "the run going on")

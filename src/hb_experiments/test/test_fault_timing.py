@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import numpy as np
-from hb_experiments.fault_run import time_to_safe
+import pytest
+from hb_experiments.fault_run import host_runs_around, time_to_safe
+from hb_experiments.graph_run import RunFailed
 from hb_plant.rig_emulator import OutputWatch
 
 MS = 1_000_000
@@ -35,3 +37,14 @@ def test_output_watch_records_changes_and_the_hand_over_step():
     # the host's run before the last safe episode stepped by 0.2 V at most (the step into safe voltages is
     # not the host's); the last hand-over by 0.05 V
     assert np.isclose(watch.host_step, 0.2) and np.isclose(watch.handover_step, 0.05)
+    # each host run keeps its own figures: a later flapping loop does not overwrite the first hand-over
+    assert [r[0] for r in watch.host_runs] == [MS, 5 * MS]
+    assert np.allclose([r[1:] for r in watch.host_runs], [[0.3, 0.2], [0.05, 0.05]])
+    for k, v in enumerate([safe, safe + 2.0], start=len(cycles)):      # a big step, then safe, then back
+        watch.applied(v, k == len(cycles) + 1, k * MS)
+    resumed, running = host_runs_around(list(watch.host_runs), fault_ns=2 * MS, resume_ns=4 * MS)
+    assert resumed[0] == 5 * MS and np.isclose(resumed[1], 0.05)        # the first after the resume
+    assert running is not None and np.isclose(running[2], 0.2)           # the run the fault ended
+    assert np.isclose(list(watch.host_runs)[-1][1], 2.0)
+    with pytest.raises(RunFailed):
+        host_runs_around(list(watch.host_runs), fault_ns=2 * MS, resume_ns=100 * MS)

@@ -7,7 +7,8 @@ plays the I/O target) read the same values from the same YAML, so the two ends a
 from __future__ import annotations
 
 
-from hb_common.param_spec import REALTIME_PARAMETERS, SHARED_PARAMETERS, VOLTAGE_LIMIT_PARAMETERS, ParamSpec
+from hb_common.param_spec import (REALTIME_PARAMETERS, SHARED_PARAMETERS, STALE_PARAMETER, VOLTAGE_LIMIT_PARAMETERS,
+                                  ParamSpec)
 
 from hb_plant.config import PLANT_PARAMETERS
 
@@ -59,6 +60,7 @@ HARDWARE_PLANT_PARAMETERS = SHARED_PARAMETERS + (
     ParamSpec("command_timeout", 0.05,
               "while active, a valve command older than this (steady clock) is stale: safe voltages until a "
               "fresh one arrives", "s", low=1.0e-3, high=10.0),
+    STALE_PARAMETER,
     *VOLTAGE_LIMIT_PARAMETERS,
     ParamSpec("load_cell", True, "the rig has a load cell: publish /bearing/load from its channels"),
     ParamSpec("publish_velocity", True,

@@ -134,6 +134,11 @@ class TargetFigures:
     """when the last intact sample before the current fault's first spoiled one went out"""
     first_safe_after_fault_ns: int | None = None
     """arrival of the first unarmed command after the fault began"""
+    last_answered_sent_ns: int | None = None
+    """when the sample the last armed command answered went out"""
+    answered_sent_at_fault_ns: int | None = None
+    """``last_answered_sent_ns`` at the first unarmed command after the fault: the host's command timeout
+    runs from (just after) then, as its link timeout runs from ``fault_began_ns``"""
 
 
 class OutputWatch:
@@ -169,6 +174,10 @@ class OutputWatch:
         self._host_step_now = 0.0
         self.transitions: deque[tuple[int, bool]] = deque(maxlen=self.HISTORY)
         """(steady-clock ns, safe) of each change, the newest ``HISTORY``"""
+        self.host_runs: deque[list[float]] = deque(maxlen=self.HISTORY)
+        """[host_since_ns, handover step, largest step] of each run of host-chosen voltages, the newest
+        ``HISTORY``: a fault run takes the hand-over after the resume and the run the fault ended, not
+        the last ones (a loop that later flaps would replace them)"""
         self._last: NDArray[np.float64] | None = None
 
     def applied(self, voltage: NDArray[np.float64], host_armed: bool, now_ns: int) -> None:
@@ -183,14 +192,20 @@ class OutputWatch:
             else:
                 self.host_since_ns = now_ns
                 self.handover_step, self._since_handover = 0.0, 0
+                self.host_runs.append([now_ns, 0.0, 0.0])
             self.safe = safe
         if self._last is not None:
             step = float(np.max(np.abs(voltage - self._last)))
+            run = self.host_runs[-1] if self.host_runs else None
             if not safe:
                 self._host_step_now = max(self._host_step_now, step)
+                if run is not None:
+                    run[2] = max(run[2], step)
             if self._since_handover < self.HANDOVER_CYCLES:
                 self.handover_step = max(self.handover_step, step)
                 self._since_handover += 1
+                if run is not None:
+                    run[1] = max(run[1], step)
         self._last = voltage.copy()
 
     def values(self) -> dict[str, object]:
@@ -259,10 +274,12 @@ class RigEmulator:
         self.unanswered_cycles = 0
 
     # -- control from outside -------------------------------------------------------
-    def output_history(self) -> list[tuple[int, bool]]:
-        """``OutputWatch.transitions``, oldest first: when the valves went safe and back (steady clock, ns)."""
+    def output_history(self) -> dict[str, list[Any]]:
+        """``OutputWatch.transitions`` (when the valves went safe and back, steady clock, ns) and
+        ``OutputWatch.host_runs``, oldest first."""
         with self._lock:
-            return list(self.output.transitions)
+            return {"transitions": list(self.output.transitions),
+                    "host_runs": [list(r) for r in self.output.host_runs]}
 
     def start_experiment(self) -> None:
         """Start the load profile's clock now (the ~/start service)."""
@@ -276,6 +293,7 @@ class RigEmulator:
             self.faults.set(settings)
             self.figures.fault_began_ns = None
             self.figures.first_safe_after_fault_ns = None
+            self.figures.answered_sent_at_fault_ns = None
 
     def stop(self) -> None:
         self._stop.set()
@@ -305,12 +323,14 @@ class RigEmulator:
             sent = self._sent_ns.pop(command.answers, None)
             if sent is not None and command.armed:
                 self.timer.latency.add(now - sent, now)
+                f.last_answered_sent_ns = sent
             if command.armed:
                 f.armed_commands += 1
                 if f.first_armed_cycle is None:
                     f.first_armed_cycle = self.timer.cycles
             elif f.fault_began_ns is not None and f.first_safe_after_fault_ns is None:
                 f.first_safe_after_fault_ns = now
+                f.answered_sent_at_fault_ns = f.last_answered_sent_ns
             behind = sequence_gap((self._sequence - 1) % 2**32, command.answers)
             stale = command.armed and behind * self.period_ns > self.command_timeout_ns
             f.stale_answers += stale
@@ -451,6 +471,9 @@ class RigEmulator:
             values.update(self.timer.latency.summary(armed_cycles, time.monotonic_ns()))
             if f.fault_began_ns is not None and f.first_safe_after_fault_ns is not None:
                 values["fault_to_safe_ms"] = (f.first_safe_after_fault_ns - f.fault_began_ns) / 1e6
+                if f.answered_sent_at_fault_ns is not None:
+                    values["last_answered_to_safe_ms"] = (f.first_safe_after_fault_ns
+                                                          - f.answered_sent_at_fault_ns) / 1e6
         return values
 
 

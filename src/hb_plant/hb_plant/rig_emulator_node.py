@@ -66,8 +66,9 @@ class RigEmulatorNode(Node):
         self.get_logger().info(f"fault now '{new.fault}'")
 
     def on_output_history(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
-        """When the applied voltages went safe and back, as JSON [[steady-clock ns, safe], ...] (the newest
-        2,000 changes): what a fault run times its bounds against."""
+        """When the applied voltages went safe and back, as JSON {"transitions": [[steady-clock ns, safe], ...],
+        "host_runs": [[host since ns, hand-over step V, largest step V], ...]} (the newest 2,000 of each):
+        what a fault run times its bounds and measures the hand-over against."""
         response.success = True
         response.message = json.dumps(self.emulator.output_history())
         return response

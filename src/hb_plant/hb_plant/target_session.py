@@ -72,6 +72,8 @@ class TargetSession:
                                                      binding=self.binding,
                                                      nonces_of=lambda m: (m.sender_nonce, m.peer_nonce))
         self.link = LinkMonitor(round(p["link_timeout"] * 1e9))
+        self.max_sample_age_ns = round(p["max_sample_age_periods"] * p["control_period"] * 1e9)
+        """a command answering a sample received longer ago than this is not forwarded: it would act late"""
         self.last_sample: Sample | None = None
         self.safe_reason = "not armed"
         self.link_losses = 0
@@ -136,8 +138,10 @@ class TargetSession:
         An invalid command (None) goes to the gate at once (safe at once). A valid one is
         refused, and counted by reason, if no published sample has its stamp, if that sample
         is not newer than the one the last forwarded command answered (a queued or reordered
-        command), or if the sample is older than the command timeout. The gate's freshness
-        clock is the sample's receive time, so a command ages with the sample it answers.
+        command), or if the sample was received more than ``max_sample_age_periods`` ago (it
+        came through a stalled chain: forwarded it would act late, and the target would count
+        it stale). The gate's freshness clock is the sample's receive time, so a command ages
+        with the sample it answers: without a forwarded one for ``command_timeout``, safe.
 
         Returns:
             True if the gate took the command (the caller sends it while armed).
@@ -151,7 +155,7 @@ class TargetSession:
                 reason = "unknown_sample"
             elif self._last_answered is not None and not sequence_newer(sample[0], self._last_answered):
                 reason = "out_of_order"
-            elif now_ns - sample[1] > self.gate.command_timeout_ns:
+            elif now_ns - sample[1] > self.max_sample_age_ns:
                 reason = "stale_sample"
             else:
                 self._last_answered = sample[0]

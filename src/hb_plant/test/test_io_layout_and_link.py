@@ -207,11 +207,11 @@ def test_session_forwards_only_fresh_in_order_commands_answering_samples_after_a
     assert decode_command(session.command_datagram(3 * ms, s3)).armed
     assert not session.command(v, s2, 4 * ms)                      # overtaken by a newer one
     s4 = publish(4, 5 * ms)
-    assert not session.command(v, s4, 5 * ms + 50 * ms + 1)        # its sample is older than command_timeout
+    assert not session.command(v, s4, 5 * ms + 5 * ms + 1)         # sample received > 5 periods ago: would act late
     assert session.refused == {"unknown_sample": 1, "out_of_order": 2, "stale_sample": 1}
     # the gate ages a forwarded command with its sample: stale 50 ms after the sample, not after arrival
     s5 = publish(5, 60 * ms)
-    assert session.command(v, s5, 100 * ms)
+    assert session.command(v, s5, 65 * ms)                         # 5 periods old: still forwarded
     assert session.gate.output(100 * ms)[1] and session.gate.output(110 * ms + 1)[2] == "stale command"
 
 
