@@ -35,7 +35,8 @@ fraction of a micrometre (seen 0.004 V on a held shaft). A wound-up integrator s
 def test_fault_in_real_time_gives_safe_valves_in_time_and_loses_nothing(tmp_path, case):
     r = run_fault(tmp_path, case)
     print(f"{case.name}: to safe {r.to_safe_s * 1e3:.1f} ms (bound {case.bound_s * 1e3:.0f} ms), reported "
-          f"{r.reported}, resumed {r.resumed_s}, hand-over step {r.handover_step_v} V (running {r.running_step_v} V), "
+          f"{r.reported}, resumed {r.resumed_s} (deaf restarts {r.deaf_restarts}), "
+          f"hand-over step {r.handover_step_v} V (running {r.running_step_v} V), "
           f"eccentricity before / after "
           f"/ final {r.peak_before_m * 1e6:.3f} / {r.peak_after_m * 1e6:.3f} / {r.final_eccentricity_m * 1e6:.3f} um, "
           f"bag {r.in_bag}")

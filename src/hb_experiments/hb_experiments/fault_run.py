@@ -99,6 +99,11 @@ LINK_PULLED = FaultCase("link between the hosts down 300 ms", "", 0, WATCHDOG_TI
 """Two hosts: the plant computer (I/O target, hardware_plant) and the control computer (controller, valve
 driver, runner) lose each other for 300 ms."""
 
+DEAF_RESTART_S = 20.0
+"""a node restarted after SIGKILL that has received no input this long after its start (it starts and designs
+in 2 to 6 s here) is matched but deaf: the runner kills and starts it once more (``MAX_DEAF_RESTARTS``)"""
+MAX_DEAF_RESTARTS = 2
+
 SILENCE_REPORT_BOUND_S = 1.0
 """a node reports what it lost on /diagnostics within this long (s)"""
 
@@ -119,6 +124,8 @@ class FaultResult:
     """largest voltage step of the target's first 50 cycles after the host took over again (V)"""
     running_step_v: float | None = None
     """largest voltage step between two cycles while the host drove the valves before the fault (V)"""
+    deaf_restarts: int = 0
+    """restarts the runner made again because the restarted node heard nothing (Fast DDS, see RigGraph.restart)"""
     stale_answers_after: int = 0
     """armed commands the target got answering samples older than its timeout, fault to end"""
     recorded_before: dict[str, int] = field(default_factory=dict)
@@ -255,13 +262,25 @@ def _run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str], timeout: f
         if to_safe is None:
             raise RunFailed(f"{case.name}: the valves were not safe {(until - sent) / 1e9:.3f} s after the fault; "
                             f"target: {monitor.status.get(target)}")
-        if case.restart:
-            resume_ns = graph.restart(case.victim)
         result = FaultResult(case, to_safe, reported, recorded_before=recorded_before, fault_wall_ns=wall,
                              safe_episodes_during=flaps)
+
+        def host_back() -> bool:
+            return fresh(target)["output_safe"] == "False" and target_int("host_since_ns") > resume_ns
+        if case.restart:
+            resume_ns = graph.restart(case.victim)
+            # an operator's remedy for Fast DDS's matched-but-deaf restart (graph_run.RigGraph.restart):
+            # the restarted node heard no input at all in DEAF_RESTART_S, so it is started once more
+            while result.deaf_restarts < MAX_DEAF_RESTARTS:
+                given_up = time.monotonic() + DEAF_RESTART_S
+                graph.spin_until(lambda until=given_up: host_back() or time.monotonic() > until, "the restarted node")
+                if host_back() or fresh(f"/{case.victim}").get("commands") != "0":
+                    break
+                result.deaf_restarts += 1
+                graph.signal(case.victim, signal.SIGKILL)
+                resume_ns = graph.restart(case.victim)
         if resume_ns is not None:
-            graph.spin_until(lambda: (fresh(target)["output_safe"] == "False"
-                                      and target_int("host_since_ns") > resume_ns), "the host taking over again")
+            graph.spin_until(host_back, "the host taking over again")
             # the hand-over figure covers 50 cycles; then 0.5 s more to see the shaft settle
             settle_from = target_int("step")
             graph.spin_until(lambda: int(fresh(target)["step"]) > settle_from + 500, "settling")

@@ -266,6 +266,8 @@ class RigGraph:
         self._scheduling: tuple[int, Any] | None = None
         self.down: set[str] = set()
         """executables stopped on purpose (``signal``): not checked for being alive, not stopped on exit"""
+        self.restarts: dict[str, int] = {}
+        """node -> times ``restart`` started it"""
         self.context: rclpy.context.Context | None = None
         self.recorder: BagRecorder | None = None
 
@@ -344,11 +346,14 @@ class RigGraph:
         The restarted process talks over UDP only (``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``): Fast DDS's
         shared-memory port of a killed process can leave the process that takes it over matched but deaf
         (eProsima/Fast-DDS#5053, #5469; seen once here: a valve driver restarted after SIGKILL matched the
-        controller's commands and received none for 60 s)."""
+        controller's commands and received none for 60 s). Seen once since with UDPv4 too (a restarted valve
+        driver received no command for 100 s): ``fault_run`` then restarts it once more."""
         old = self.node_process(name)
         env = {**(old.env if old.env is not None else os.environ), **RESTART_ENVIRONMENT}
-        new = NodeProcess(old.package, old.name, old.args, log_path=self.out_dir / "logs" / f"{name}-restarted.log",
-                          env=env, prefix=old.prefix)
+        self.restarts[name] = self.restarts.get(name, 0) + 1
+        suffix = "" if self.restarts[name] == 1 else str(self.restarts[name])
+        new = NodeProcess(old.package, old.name, old.args,
+                          log_path=self.out_dir / "logs" / f"{name}-restarted{suffix}.log", env=env, prefix=old.prefix)
         self.processes[self.processes.index(old)] = new
         started = time.monotonic_ns()
         new.start()
