@@ -14,6 +14,11 @@ class LatencyStats:
     after a day; the last ``window`` answers (one second at 1 kHz by default) are kept in
     a ring buffer for the worst latency over the last second. Nothing grows per cycle.
 
+    The bins are also counted in blocks of ``BLOCK`` (``add`` counts both), so a percentile
+    sums the 41 block counts and one block, not all 40,001 bins: that sum took 0.5 ms of the
+    interpreter per percentile on a slow runner, twice per diagnostics report, with the
+    loop's timer lock held, and so made the plant's loop late twice a second.
+
     Args:
         period_ns: T (ns): an answer later than T is late.
         window: ring buffer length (answers).
@@ -21,11 +26,15 @@ class LatencyStats:
         range_ns: histogram range (ns); later answers count in the overflow bin (and in ``max_ns``).
     """
 
+    BLOCK = 1000
+    """bins per block of ``_block_counts``"""
+
     def __init__(self, period_ns: int, window: int = 1000, bin_ns: int = 5_000, range_ns: int = 200_000_000) -> None:
         require_range("period_ns", period_ns, 1.0, np.inf, high_open=True)
         self.period_ns = period_ns
         self.bin_ns = bin_ns
         self._hist = np.zeros(range_ns // bin_ns + 1, dtype=np.int64)
+        self._block_counts = np.zeros(-(-self._hist.size // self.BLOCK), dtype=np.int64)
         self._ring_at = np.zeros(window, dtype=np.int64)
         self._ring_latency = np.zeros(window, dtype=np.int64)
         self._ring_next = 0
@@ -41,7 +50,9 @@ class LatencyStats:
             self.late += 1
         if latency_ns > self.max_ns:
             self.max_ns = latency_ns
-        self._hist[min(max(latency_ns, 0) // self.bin_ns, self._hist.size - 1)] += 1
+        b = min(max(latency_ns, 0) // self.bin_ns, self._hist.size - 1)
+        self._hist[b] += 1
+        self._block_counts[b // self.BLOCK] += 1
         i = self._ring_next
         self._ring_at[i] = at_ns
         self._ring_latency[i] = latency_ns
@@ -52,7 +63,12 @@ class LatencyStats:
         """Upper edge of the histogram bin holding the ``q``-th percentile of the whole run (ns)."""
         if not self.count:
             return float("nan")
-        k = int(np.searchsorted(np.cumsum(self._hist), np.ceil(q / 100.0 * self.count)))
+        target = np.ceil(q / 100.0 * self.count)
+        blocks = np.cumsum(self._block_counts)
+        j = min(int(np.searchsorted(blocks, target)), blocks.size - 1)     # the block holding it
+        before = int(blocks[j - 1]) if j else 0
+        block = self._hist[j * self.BLOCK:(j + 1) * self.BLOCK]
+        k = j * self.BLOCK + int(np.searchsorted(np.cumsum(block), target - before))
         if k >= self._hist.size - 1:        # the overflow bin: all that is known is the max
             return float(self.max_ns)
         return float(min((k + 1) * self.bin_ns, self.max_ns))

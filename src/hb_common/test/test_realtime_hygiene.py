@@ -35,6 +35,22 @@ def test_latency_stats_stay_bounded_and_match_the_exact_percentiles():
     assert s["on_time_share"] == pytest.approx(1.0 - stats.late / lat.size)
 
 
+@pytest.mark.parametrize("seed", range(5))
+def test_latency_stats_percentile_by_blocks_equals_the_sum_over_every_bin(seed):
+    """The block sums give exactly the bin the plain cumulative sum over all bins gives."""
+    rng = np.random.default_rng(seed)
+    stats = LatencyStats(T)                          # 40,001 bins of 5 us: 41 blocks
+    lat = np.concatenate([rng.gamma(4.0, 100_000.0, 3000), rng.uniform(0, 3e8, 30)]).astype(np.int64)
+    for i, x in enumerate(rng.permutation(lat)):
+        stats.add(int(x), i)
+    for q in (0.1, 1, 50, 90, 99, 99.9, 100):
+        k = int(np.searchsorted(np.cumsum(stats._hist), np.ceil(q / 100.0 * stats.count)))
+        plain = float(stats.max_ns) if k >= stats._hist.size - 1 else float(min((k + 1) * stats.bin_ns,
+                                                                                  stats.max_ns))
+        assert stats.percentile_ns(q) == plain, q
+    assert stats._block_counts.sum() == stats.count
+
+
 def test_latency_stats_overflow_bin_keeps_the_max():
     stats = LatencyStats(T, bin_ns=1_000, range_ns=10_000)
     stats.add(5 * 10**9, 0)
