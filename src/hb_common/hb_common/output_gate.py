@@ -58,7 +58,7 @@ class OutputGate:
     def command(self, voltage: NDArray[np.float64] | None, now_ns: int) -> None:
         """A new command received at ``now_ns``; None (or any non-finite/wrong-length value) means invalid."""
         v = None if voltage is None else np.asarray(voltage, dtype=float)
-        valid = v is not None and v.shape == self.safe.shape and bool(np.all(np.isfinite(v)))
+        valid = v is not None and v.shape == self.safe.shape and bool(np.isfinite(v).all())
         with self._lock:
             if valid:
                 self._command, self._command_ns, self._invalid = v, now_ns, False

@@ -78,8 +78,8 @@ class StateFeedbackController:
         x_hat = self.estimator.correct(x)
         dp = -g.K_x @ x_hat - g.K_z @ self.z + g.K_w @ w if applied else np.zeros(2)
         p_raw = allocate(dp, self.bias_pressure)
-        p = np.clip(p_raw, 0.0, self.supply_pressure)
-        saturated = bool(np.any(p != p_raw))
+        p = p_raw.clip(0.0, self.supply_pressure)
+        saturated = bool((p != p_raw).any())
         if applied and not saturated:
             self.z = self.z + g.period * x[[0, 2]]
         self.estimator.predict(x_hat, differential(p), w)

@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 from hb_common import messages, qos, topics
 from hb_common.applied_output import AppliedOutput
+from hb_common.clock import ros_now_ns
 from hb_common.diagnostics import OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.freshness import InputFreshness
 from hb_common.in_process import LINKS, link_values
@@ -47,6 +48,7 @@ class SfcController(Node):
         self.saturations = 0
         self.replies: ReplyCache[RecessPressure] = ReplyCache()
         lockstep = bool(self.get_parameter("use_sim_time").value)
+        self.now_ns = ros_now_ns(self)
         period_ns = round(self.p.control_period * 1e9)
         self.freshness = InputFreshness(period_ns, round(self.p.max_sample_age_periods * period_ns),
                                         enabled=not lockstep)
@@ -111,7 +113,7 @@ class SfcController(Node):
             if not self.freshness.out_of_order():
                 self.dropped.drop(f"state stamp {stamp_ns} ns is older than the last one answered")
             return
-        if not self.freshness.fresh(stamp_ns, self.get_clock().now().nanoseconds):
+        if not self.freshness.fresh(stamp_ns, self.now_ns()):
             return      # real time: a newer state is out already; answering this one would be late
         if self.sub_load is None:
             self.compute(stamp_ns, x, None)

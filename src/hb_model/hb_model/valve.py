@@ -39,8 +39,8 @@ class VoltageRange(NamedTuple):
     def clip(self, voltage: NDArray[np.float64]) -> tuple[NDArray[np.float64], bool]:
         """``voltage`` clipped into the range, and whether any element was clipped."""
         v = np.asarray(voltage, dtype=float)
-        clipped = np.clip(v, self.low, self.high)
-        return clipped, bool(np.any(clipped != v))
+        clipped = v.clip(self.low, self.high)        # array methods: cheaper than np.clip / np.any per cycle
+        return clipped, bool((clipped != v).any())
 
 
 @dataclass(frozen=True)

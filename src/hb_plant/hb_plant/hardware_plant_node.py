@@ -28,6 +28,7 @@ import threading
 import time
 
 from hb_common import messages, qos, topics
+from hb_common.clock import ros_now_ns
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.in_process import LINKS, link_values
 from hb_common.latency import LatencyStats
@@ -54,6 +55,7 @@ class HardwarePlant(LifecycleNode):
         self.p = declare_parameters(self, HARDWARE_PLANT_PARAMETERS)
         self.session = TargetSession(self.p)        # refuses inconsistent parameters at start-up
         self.period_ns = round(self.p.control_period * 1e9)
+        self.now_ns = ros_now_ns(self)
         self.dropped = DropCounter()
         self.timing = CycleTimer(self.period_ns)
         self.receive_delay = LatencyStats(self.period_ns)
@@ -187,7 +189,7 @@ class HardwarePlant(LifecycleNode):
 
     # -- the I/O thread -----------------------------------------------------------------
     def publish_sample(self, s: Sample, received_ns: int) -> None:
-        stamp_ns = self.get_clock().now().nanoseconds
+        stamp_ns = self.now_ns()
         self.timing.published(stamp_ns)
         self.session.note_published(stamp_ns, s.sequence, received_ns)
         with LINKS.chain():             # composed: the DDS publishes follow the command datagram

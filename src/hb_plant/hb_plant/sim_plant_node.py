@@ -12,6 +12,7 @@ import time
 
 import numpy as np
 from hb_common import messages, qos, topics
+from hb_common.clock import ros_now_ns
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.in_process import LINKS, link_values
 from hb_common.node_main import run_node
@@ -38,6 +39,7 @@ class SimPlant(Node):
         self.period_ns = round(self.p.control_period * 1e9)
         self.n_steps = step_count(self.p)
         self.lockstep = self.p.timing_mode == "lockstep"
+        self.now_ns = ros_now_ns(self)
         self.complete = False
         self.dropped = DropCounter()
         self.ignored_voltages = 0
@@ -178,7 +180,7 @@ class SimPlant(Node):
             with self._lock:
                 v = self._latest_voltage
             self.sim.step(v)
-        stamp_ns = self.get_clock().now().nanoseconds
+        stamp_ns = self.now_ns()
         self.cycle_timer.published(stamp_ns)
         try:
             with LINKS.chain():         # composed: the DDS publishes follow the answered voltage

@@ -161,7 +161,7 @@ class BearingSimulator:
     @property
     def pressure(self) -> NDArray[np.float64]:
         """True recess pressures, clipped to [0, P_s] (Pa)."""
-        return np.clip(self._linear_pressure(), 0.0, self.supply_pressure)
+        return self._linear_pressure().clip(0.0, self.supply_pressure)
 
     def measure(self) -> Measurement:
         """The sensors' reading at t_k (noise added when configured)."""
@@ -179,11 +179,11 @@ class BearingSimulator:
             ParameterError: voltage not a finite 4-vector (the state is left unchanged).
         """
         v = np.asarray(voltage, dtype=float)
-        if v.shape != (N_RECESSES,) or not np.all(np.isfinite(v)):
+        if v.shape != (N_RECESSES,) or not np.isfinite(v).all():
             raise ParameterError("voltage", voltage, "a finite 4-vector (V)")
         W, theta = self._load.at(self.time)
         p_lin = self._linear_pressure()
-        excess = np.clip(p_lin, 0.0, self.supply_pressure) - p_lin
+        excess = p_lin.clip(0.0, self.supply_pressure) - p_lin
         self._xi = (self._Phi @ self._xi + self._Gamma_v @ self._delay.push(v)
                     + self._Gamma_w @ load_components(W, theta) + self._Gamma_e @ (excess + self._pressure_offset))
         self.step_index += 1

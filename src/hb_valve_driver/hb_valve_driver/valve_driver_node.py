@@ -15,6 +15,7 @@ from typing import Any
 
 from hb_common import messages, qos, topics
 from hb_common.applied_output import AppliedOutput
+from hb_common.clock import ros_now_ns
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.freshness import InputFreshness
 from hb_common.in_process import LINKS, link_values
@@ -49,6 +50,7 @@ class ValveDriver(Node):
         self._started = False
         self.replies: ReplyCache[ValveVoltage] = ReplyCache()
         lockstep = bool(self.get_parameter("use_sim_time").value)
+        self.now_ns = ros_now_ns(self)
         period_ns = round(self.p.control_period * 1e9)
         self.freshness = InputFreshness(period_ns, round(self.p.max_sample_age_periods * period_ns),
                                         enabled=not lockstep)
@@ -100,7 +102,7 @@ class ValveDriver(Node):
             if not self.freshness.out_of_order():
                 self.dropped.drop(f"command stamp {stamp_ns} ns is older than the last one answered")
             return
-        if not self.freshness.fresh(stamp_ns, self.get_clock().now().nanoseconds):
+        if not self.freshness.fresh(stamp_ns, self.now_ns()):
             return      # real time: answers a state the plant has sent a newer one after
         if self.tripped:
             self.bank.reset(pressure)   # resume from the new command, not from stale filter state
@@ -110,7 +112,7 @@ class ValveDriver(Node):
         voltage, clamped = self.bank.update(pressure, applied=applied)
         self.clamped += clamped
         self.commands += 1
-        self.gate.command(voltage, self.get_clock().now().nanoseconds)
+        self.gate.command(voltage, self.now_ns())
         reply = messages.voltage_msg(stamp_ns, voltage)
         self.replies.store(stamp_ns, reply)
         self.pub_voltage.publish(reply)
@@ -120,7 +122,7 @@ class ValveDriver(Node):
             self._check_watchdog()
 
     def _check_watchdog(self) -> None:
-        now_ns = self.get_clock().now().nanoseconds
+        now_ns = self.now_ns()
         if not self._started:                   # the timeout counts from start-up (the first check)
             self._started = True
             self.gate.command(self.safe_voltage, now_ns)
