@@ -337,8 +337,8 @@ def test_step_load_is_recentred_through_the_hardware_plant_and_emulator(tmp_path
     step, and the run shows what the graph computes through the hardware path. The
     timeouts are widened past this machine's stalls (up to about 0.1 s seen), so that a
     stall slows the run down instead of tripping a watchdog, and so is the age at which the
-    controller and the driver drop an input as stale (in real time, 5 periods)."""
-    files, _, _ = hardware_files(tmp_path, link_timeout=2.0, command_timeout=2.0)
+    controller, the driver and the hardware plant drop an input as stale (in real time, 5 periods)."""
+    files, _, _ = hardware_files(tmp_path, link_timeout=2.0, command_timeout=2.0, max_sample_age_periods=1000.0)
     pace = tmp_path / "pace.yaml"
     # paced, a sample is worth answering however late: the stale limit goes past the stalls too
     patient = {"max_sample_age_periods": 1000.0}

@@ -191,9 +191,13 @@ class InProcessLinks:
         comparison) instead of once a publisher outside the process appears."""
 
     @contextmanager
-    def chain(self) -> Iterator[None]:
+    def chain(self, owed: list[tuple[Publisher[Any], Any]] | None = None) -> Iterator[None]:
         """Run one cycle's chain: inside, linked publishers of this thread hand over at once and publish over
         DDS when the chain is done, in the order they were called.
+
+        With ``owed``, the DDS publishes are appended to it instead, for the caller to make with
+        ``publish_owed`` when it has time: the hardware plant's I/O thread makes them once no datagram
+        is waiting, so the next sample's command never waits behind this cycle's DDS side.
 
         Each DDS publish costs 20 to 35 us and wakes the executor thread for its in-process copy, which then
         takes the GIL whenever the chain lets go of it (a ``sendto``, a numpy call): measured in the hardware
@@ -203,14 +207,21 @@ class InProcessLinks:
         if not self.defer or getattr(self._chain, "queue", None) is not None:
             yield
             return
-        queue: list[tuple[Publisher[Any], Any]] = []
+        queue: list[tuple[Publisher[Any], Any]] = [] if owed is None else owed
         self._chain.queue = queue
         try:
             yield
         finally:
             self._chain.queue = None
-        for publisher, msg in queue:
+        if owed is None:
+            self.publish_owed(queue)
+
+    @staticmethod
+    def publish_owed(owed: list[tuple[Publisher[Any], Any]]) -> None:
+        """Make the DDS publishes ``chain(owed)`` held back, oldest first, and forget them."""
+        for publisher, msg in owed:
             publisher.publish(msg)
+        owed.clear()
 
     def deferred(self) -> list[tuple[Publisher[Any], Any]] | None:
         """The DDS publishes this thread's chain still owes, or None outside a chain."""

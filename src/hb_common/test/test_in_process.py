@@ -116,6 +116,19 @@ def test_in_a_chain_the_hand_over_is_at_once_and_the_dds_publish_follows_the_cha
     assert links.deferred() is None
     spin_until(executor, lambda: len(seen) == 2, "the chain's DDS publishes")
     assert seen == [1_000, 2_000]
+    # held back for the caller: handed over at once, over DDS only when the caller publishes what is owed
+    owed: list = []
+    with links.chain(owed):
+        pub.publish(messages.pressure_msg(3_000, [3.0] * 4))
+    with links.chain(owed):
+        pub.publish(messages.pressure_msg(4_000, [4.0] * 4))
+    assert got[-2:] == [3_000, 4_000] and len(owed) == 2
+    executor.spin_once(timeout_sec=0.2)
+    assert seen == [1_000, 2_000]               # nothing went out over DDS yet
+    links.publish_owed(owed)
+    assert owed == []
+    spin_until(executor, lambda: len(seen) == 4, "the owed DDS publishes")
+    assert seen == [1_000, 2_000, 3_000, 4_000]
     executor.shutdown()
     for node in (plant, driver, monitor):
         node.destroy_node()

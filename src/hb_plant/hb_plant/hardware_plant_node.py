@@ -24,8 +24,10 @@ what needs its exact sample spacing (the velocity estimate).
 
 from __future__ import annotations
 
+import os
 import threading
 import time
+from typing import Any
 
 from hb_common import messages, qos, topics
 from hb_common.clock import ros_now_ns
@@ -49,6 +51,12 @@ from hb_plant.timing import CycleTimer
 SUCCESS, FAILURE = TransitionCallbackReturn.SUCCESS, TransitionCallbackReturn.FAILURE
 
 
+MAX_OWED_CYCLES = 2
+"""cycles of DDS publishes the I/O thread may hold back behind waiting datagrams (then it publishes anyway)"""
+PUBLISHES_PER_CYCLE = 5
+"""a composed cycle's DDS publishes: load, pressures, state, pressure command, voltages"""
+
+
 class HardwarePlant(LifecycleNode):
     def __init__(self) -> None:
         super().__init__("hardware_plant")
@@ -62,6 +70,9 @@ class HardwarePlant(LifecycleNode):
         """a sample's datagram arriving (the kernel's stamp) -> the I/O thread reading it"""
         self.fault = ""
         self.superseded = 0
+        self._owed: list[tuple[Any, Any]] | None = [] if os.environ.get("HB_IO_DEFER_DDS", "on") != "off" else None
+        """the I/O thread's chains' DDS publishes not made yet (``io_loop``); None (``HB_IO_DEFER_DDS=off``, for
+        comparison): made at the end of each chain"""
         self.commands_heard = 0
         """valve command messages received (valid or not): proof that the command topic delivers"""
         self.endpoint: UdpEndpoint | None = None
@@ -192,7 +203,7 @@ class HardwarePlant(LifecycleNode):
         stamp_ns = self.now_ns()
         self.timing.published(stamp_ns)
         self.session.note_published(stamp_ns, s.sequence, received_ns)
-        with LINKS.chain():             # composed: the DDS publishes follow the command datagram
+        with LINKS.chain(self._owed):   # composed: the DDS publishes wait until no datagram is waiting
             if self.p.load_cell:
                 self.pub_load.publish(messages.load_msg(stamp_ns, s.load))
             self.pub_pressure.publish(messages.pressure_msg(stamp_ns, s.pressure))
@@ -203,7 +214,9 @@ class HardwarePlant(LifecycleNode):
 
         Datagrams that queued up while this thread was held up are all checked and
         counted, but only the newest is published: the loop acts on the present, never
-        on a backlog.
+        on a backlog. Composed, a cycle's DDS publishes (its sample, command and voltages, for
+        the recorder and other processes) are made once no datagram is waiting, oldest first
+        and at most ``MAX_OWED_CYCLES`` cycles late: the next sample's command comes first.
         """
         endpoint, session = self.endpoint, self.session
         assert endpoint is not None
@@ -214,8 +227,18 @@ class HardwarePlant(LifecycleNode):
         last_send = 0
         timeout = self.period_ns / 1e9
         endpoint.stamp_arrivals()
+        owed = self._owed
         while not self._stop.is_set():
-            got = endpoint.receive_stamped(timeout)
+            got = endpoint.receive_stamped(0.0 if owed else timeout)
+            if owed and (got is None or len(owed) > MAX_OWED_CYCLES * PUBLISHES_PER_CYCLE):
+                try:
+                    LINKS.publish_owed(owed)
+                except RuntimeError:            # rclpy's RCLError
+                    if self.context.ok():
+                        raise
+                    return          # Ctrl-C invalidated the context
+                if got is None:
+                    continue        # then wait for the next datagram
             now = time.monotonic_ns()
             newest = None
             while got is not None:
@@ -246,6 +269,8 @@ class HardwarePlant(LifecycleNode):
                 last_send = now
             if lost:
                 self.diagnostics.publish()
+        if owed and self.context.ok():
+            LINKS.publish_owed(owed)    # stopping: what the last cycles still owe goes out
 
     def act_on_link_loss(self) -> None:
         """Executor side of a link loss: log, report, and drop to inactive."""
