@@ -186,7 +186,8 @@ STALE_PARAMETER = ParamSpec(
     "periods older than the node's clock when it is taken is stale: dropped and counted, never answered late "
     "(superseded samples never reach the node: the control path reads the newest only)", "periods",
     low=0.1, high=1000.0)
-"""Controller and valve driver: the age at which an input is stale in real time."""
+"""Controller, valve driver and hardware plant (there: a command whose sample it received longer ago is not
+forwarded): the age at which an input is stale in real time."""
 
 VOLTAGE_LIMIT_PARAMETERS = (
     ParamSpec("voltage_min", 0.0, "lowest voltage ever sent to a valve", "V", low=-100.0, high=100.0),
