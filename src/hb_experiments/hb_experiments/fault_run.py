@@ -22,6 +22,7 @@ non-finite published.
 from __future__ import annotations
 
 import json
+import os
 import signal
 import statistics
 import time
@@ -35,7 +36,7 @@ from std_srvs.srv import Trigger
 from hb_bag.bag import COMMAND, LOAD, PRESSURE, STATE, VOLTAGE, read_series
 from hb_bringup.config_files import hardware_files
 
-from hb_experiments.graph_run import RUNNER_PRIORITY, RigGraph, RunFailed
+from hb_experiments.graph_run import RESTART_ENVIRONMENT, RUNNER_PRIORITY, RigGraph, RunFailed
 
 WATCHDOG_TIMEOUT = 0.05
 """valve_driver ``watchdog_timeout`` and hardware_plant ``command_timeout``, as shipped (s)"""
@@ -114,7 +115,8 @@ class FaultResult:
     to_safe_s: float
     """signal -> first cycle of safe voltages at the target (s)"""
     reported: dict[str, tuple[float, str]]
-    """observer -> (signal -> its first /diagnostics report saying so (s), the message)"""
+    """observer -> (signal -> its first /diagnostics report saying so (s, by the report's own stamp: when the node
+    said it, not when this process got round to reading it), the message)"""
     safe_episodes_during: int = 0
     """times the valves went safe between the fault and the resume (1: once, for good; more: the loop
     flapped between safe and host voltages while the fault's timeouts ran)"""
@@ -190,6 +192,9 @@ def run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str] = (), timeou
     """Run the rig, inject ``case``, measure. Raises RunFailed when something does not happen in time
     (the outputs never safe, a report never made, control never resumed).
 
+    The rig processes talk over UDP only (``RESTART_ENVIRONMENT``): over Fast DDS's shared memory a
+    process killed while its peers wrote to its port held them up for about a second (docs/faults.md).
+
     With a real-time ``prefix`` the runner runs at SCHED_FIFO ``graph_run.RUNNER_PRIORITY``.
     ``node_prefix``: as RigGraph's (nodes on another host);
     ``set_link(up)``: takes the link between the hosts down and up (``LINK_PULLED``); ``composed``: the nodes
@@ -203,6 +208,7 @@ def _run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str], timeout: f
                ) -> FaultResult:
     with RigGraph(out_dir / "run", fault_files(out_dir), timing_mode="realtime", plant="hardware",
                   prefix=prefix, timeout=timeout, composed=composed, node_prefix=node_prefix,
+                  env={**os.environ, **RESTART_ENVIRONMENT},
                   runner_priority=RUNNER_PRIORITY if prefix else 0) as graph:
         monitor = graph.monitor
         target = "/rig_emulator"
@@ -238,8 +244,9 @@ def _run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str], timeout: f
         def observed() -> bool:
             for node, text in case.observers:
                 s = monitor.status.get(node)
-                if node not in reported and s is not None and text in s["message"]:
-                    reported[node] = ((time.monotonic_ns() - sent) / 1e9, s["message"])
+                if (node not in reported and s is not None and text in s["message"]
+                        and monitor.stamps[node] >= wall):
+                    reported[node] = ((monitor.stamps[node] - wall) / 1e9, s["message"])
             return len(reported) == len(case.observers)
         resume_ns: int | None = None
         if case.freeze_s or case.link_down_s:

@@ -21,7 +21,7 @@ import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from hb_common import qos, topics
-from hb_common.messages import TOPIC_TYPES
+from hb_common.messages import TOPIC_TYPES, stamp_to_ns
 from hb_common.node_main import make_executor
 from hb_common.readiness import READY_SERVICE
 from lifecycle_msgs.msg import State, Transition
@@ -69,6 +69,8 @@ class GraphMonitor(Node):
                  start_service: str = "/sim_plant/start") -> None:
         super().__init__("hb_runner", context=context)
         self.status: dict[str, dict[str, str]] = {}
+        self.stamps: dict[str, int] = {}
+        """node -> header stamp of its latest report (ns, the node's clock: system time in real time)"""
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diagnostics, qos.DIAGNOSTICS)
         self.start_client = self.create_client(Trigger, start_service)
         self.lifecycle_client = self.create_client(ChangeState, "/hardware_plant/change_state")
@@ -87,7 +89,9 @@ class GraphMonitor(Node):
         self.voltage_count += 1
 
     def on_diagnostics(self, msg: DiagnosticArray) -> None:
+        stamp_ns = stamp_to_ns(msg.header.stamp)
         for s in msg.status:
+            self.stamps[s.name] = stamp_ns
             self.status[s.name] = {"message": s.message, "level": str(s.level[0]),
                                    **{kv.key: kv.value for kv in s.values}}
 
