@@ -281,7 +281,7 @@ def _run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str], timeout: f
             while result.deaf_restarts < MAX_DEAF_RESTARTS:
                 given_up = time.monotonic() + DEAF_RESTART_S
                 graph.spin_until(lambda until=given_up: host_back() or time.monotonic() > until, "the restarted node")
-                if host_back() or fresh(f"/{case.victim}").get("commands") != "0":
+                if fresh(f"/{case.victim}").get("commands") != "0":      # it hears: the host is back or will be
                     break
                 result.deaf_restarts += 1
                 graph.signal(case.victim, signal.SIGKILL)

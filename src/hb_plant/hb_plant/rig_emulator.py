@@ -164,14 +164,7 @@ class OutputWatch:
         self.host_since_ns: int | None = None
         """first cycle of the current (or last) run of host-chosen voltages"""
         self.safe_episodes = 0
-        self.handover_step = 0.0
-        """largest change of a valve's voltage between two cycles in the first ``HANDOVER_CYCLES`` after
-        the host last took over from safe voltages (V): the bump a resumed controller gives"""
         self._since_handover = self.HANDOVER_CYCLES
-        self.host_step = 0.0
-        """largest step between two cycles while the host drove the valves, in the host's run before the
-        last safe episode (V): the loop's own activity, against which a hand-over step is a bump or not"""
-        self._host_step_now = 0.0
         self.transitions: deque[tuple[int, bool]] = deque(maxlen=self.HISTORY)
         """(steady-clock ns, safe) of each change, the newest ``HISTORY``"""
         self.host_runs: deque[list[float]] = deque(maxlen=self.HISTORY)
@@ -179,6 +172,19 @@ class OutputWatch:
         ``HISTORY``: a fault run takes the hand-over after the resume and the run the fault ended, not
         the last ones (a loop that later flaps would replace them)"""
         self._last: NDArray[np.float64] | None = None
+
+    @property
+    def handover_step(self) -> float:
+        """Largest change of a valve's voltage between two cycles in the first ``HANDOVER_CYCLES`` after
+        the host last took over from safe voltages (V): the bump a resumed controller gives."""
+        return self.host_runs[-1][1] if self.host_runs else 0.0
+
+    @property
+    def host_step(self) -> float:
+        """Largest step between two cycles while the host drove the valves, in the host's run before the
+        last safe episode (V): the loop's own activity, against which a hand-over step is a bump or not."""
+        k = 1 if self.safe else 2       # the run that episode ended: the last, or the one before the host's current
+        return self.host_runs[-k][2] if len(self.host_runs) >= k else 0.0
 
     def applied(self, voltage: NDArray[np.float64], host_armed: bool, now_ns: int) -> None:
         """The cycle at ``now_ns`` applied ``voltage``: the host's armed command or (not ``host_armed``) safe."""
@@ -188,24 +194,19 @@ class OutputWatch:
             if safe:
                 self.safe_since_ns = now_ns
                 self.safe_episodes += 1
-                self.host_step, self._host_step_now = self._host_step_now, 0.0
             else:
                 self.host_since_ns = now_ns
-                self.handover_step, self._since_handover = 0.0, 0
+                self._since_handover = 0
                 self.host_runs.append([now_ns, 0.0, 0.0])
             self.safe = safe
-        if self._last is not None:
+        if self._last is not None and self.host_runs:
             step = float(np.max(np.abs(voltage - self._last)))
-            run = self.host_runs[-1] if self.host_runs else None
+            run = self.host_runs[-1]
             if not safe:
-                self._host_step_now = max(self._host_step_now, step)
-                if run is not None:
-                    run[2] = max(run[2], step)
+                run[2] = max(run[2], step)
             if self._since_handover < self.HANDOVER_CYCLES:
-                self.handover_step = max(self.handover_step, step)
+                run[1] = max(run[1], step)
                 self._since_handover += 1
-                if run is not None:
-                    run[1] = max(run[1], step)
         self._last = voltage.copy()
 
     def values(self) -> dict[str, object]:
