@@ -353,7 +353,8 @@ def test_step_load_is_recentred_through_the_hardware_plant_and_emulator(tmp_path
         result = graph.wait_complete(round(DURATION * 1e3))
         target = dict(graph.monitor.status["/rig_emulator"])
         host = dict(graph.monitor.status["/hardware_plant"])
-    print(f"swap: target figures {target}; host figures {host}")
+        loop = {n: dict(graph.monitor.status.get(n, {})) for n in ("/sfc_controller", "/valve_driver")}
+    print(f"swap: target figures {target}; host figures {host}; controller and driver {loop}")
     msgs = mcap_messages(result.bag)
     state, load = msgs["/bearing/state"], msgs["/bearing/load"]
     # one load per state, with the same stamp, but at the ends of the recording: its readers of the

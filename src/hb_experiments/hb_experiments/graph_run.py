@@ -45,6 +45,9 @@ CONTAINER = ("hb_bringup", "rig_container")
 CONSOLE = ("hb_console", "foxglove_server")
 """console=True: the Foxglove console (node ``/hb_console``) in its own process beside the graph."""
 
+APPLIED_LISTENERS = ("sfc_controller", "valve_driver")
+"""Nodes that hold safe commands until /rig/outputs_applied (latched) says the hardware plant forwards them."""
+
 OWN_PROCESS = ("rig_emulator",)
 """Nodes that keep their own process when composed: the emulated I/O target is the other machine."""
 
@@ -403,6 +406,11 @@ class RigGraph:
             # voltages itself: a load started then would meet an open loop
             plant = self.monitor.readiness(["/hardware_plant"])
             self.spin_until(plant.all_ready, "waiting for the hardware plant to forward commands (~/ready)")
+            # and a controller or driver that has not yet heard so holds safe commands (a CI run's load met
+            # bias voltages throughout): the loop is closed once each says its outputs are applied
+            listeners = [f"/{exe}" for _, exe in self.nodes if exe in APPLIED_LISTENERS]
+            self.spin_until(lambda: all(self.monitor.value(n, "outputs_applied") == "True" for n in listeners),
+                            f"waiting for {', '.join(listeners)} to report outputs_applied (/rig/outputs_applied)")
         service = f"/{self.driver}/start"
         self.spin_until(self.monitor.start_client.service_is_ready, f"waiting for the {service} service")
         self.call_idempotent(self.monitor.start_client, Trigger.Request(), f"calling {service}")
