@@ -7,7 +7,8 @@ report it.
 
 from __future__ import annotations
 
-from typing import Sequence
+import math
+from typing import Any, Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
@@ -29,13 +30,25 @@ def stamp_to_ns(stamp: Time) -> int:
     return stamp.sec * NS_PER_S + stamp.nanosec
 
 
+def _stamped(msg: Any, stamp_ns: int) -> Any:
+    """``msg`` with its header filled in place (building a Time per message cost as much as the rest)."""
+    header = msg.header
+    header.stamp.sec, header.stamp.nanosec = divmod(stamp_ns, NS_PER_S)
+    header.frame_id = FRAME_ID
+    return msg
+
+
+def _floats(values: Sequence[float] | NDArray[np.float64]) -> list[float]:
+    """Python floats for a float64[] field (``tolist``: a fifth of the cost of converting each element)."""
+    return np.asarray(values, dtype=float).tolist()
+
+
 def _finite_vector(values: Sequence[float], length: int, what: str) -> Checked:
     if len(values) != length:
         return None, f"{what} has {len(values)} elements, expected {length}"
-    a = np.asarray(values, dtype=float)
-    if not np.isfinite(a).all():        # the array's method: a third cheaper than np.all on the hot path
+    if not all(map(math.isfinite, values)):     # on the few elements: an eighth of np.isfinite's cost
         return None, f"{what} has a non-finite value"
-    return a, ""
+    return np.asarray(values, dtype=float), ""
 
 
 def state_from_msg(msg: ShaftState, *, require_velocity: bool = True) -> Checked:
@@ -57,9 +70,7 @@ def state_from_msg(msg: ShaftState, *, require_velocity: bool = True) -> Checked
 
 
 def state_msg(stamp_ns: int, x: NDArray[np.float64], *, with_velocity: bool = True) -> ShaftState:
-    msg = ShaftState()
-    msg.header.stamp = ns_to_stamp(stamp_ns)
-    msg.header.frame_id = FRAME_ID
+    msg = _stamped(ShaftState(), stamp_ns)
     msg.displacement = [float(x[0]), float(x[2])]
     msg.velocity = [float(x[1]), float(x[3])] if with_velocity else []
     return msg
@@ -71,10 +82,8 @@ def pressure_from_msg(msg: RecessPressure) -> Checked:
 
 
 def pressure_msg(stamp_ns: int, pressure: NDArray[np.float64]) -> RecessPressure:
-    msg = RecessPressure()
-    msg.header.stamp = ns_to_stamp(stamp_ns)
-    msg.header.frame_id = FRAME_ID
-    msg.pressure = [float(p) for p in pressure]
+    msg = _stamped(RecessPressure(), stamp_ns)
+    msg.pressure = _floats(pressure)
     return msg
 
 
@@ -84,16 +93,14 @@ def voltage_from_msg(msg: ValveVoltage) -> Checked:
 
 
 def voltage_msg(stamp_ns: int, voltage: NDArray[np.float64]) -> ValveVoltage:
-    msg = ValveVoltage()
-    msg.header.stamp = ns_to_stamp(stamp_ns)
-    msg.header.frame_id = FRAME_ID
-    msg.voltage = [float(v) for v in voltage]
+    msg = _stamped(ValveVoltage(), stamp_ns)
+    msg.voltage = _floats(voltage)
     return msg
 
 
 def load_from_msg(msg: BearingLoad) -> tuple[tuple[float, float] | None, str]:
     """(W (N), theta (rad)) or (None, reason)."""
-    if not (np.isfinite(msg.magnitude) and np.isfinite(msg.angle)):
+    if not (math.isfinite(msg.magnitude) and math.isfinite(msg.angle)):
         return None, "load has a non-finite value"
     if msg.magnitude < 0.0:
         return None, "load magnitude is negative"
@@ -101,9 +108,7 @@ def load_from_msg(msg: BearingLoad) -> tuple[tuple[float, float] | None, str]:
 
 
 def load_msg(stamp_ns: int, load: tuple[float, float]) -> BearingLoad:
-    msg = BearingLoad()
-    msg.header.stamp = ns_to_stamp(stamp_ns)
-    msg.header.frame_id = FRAME_ID
+    msg = _stamped(BearingLoad(), stamp_ns)
     msg.magnitude, msg.angle = float(load[0]), float(load[1])
     return msg
 

@@ -12,7 +12,7 @@ from typing import Any
 
 import numpy as np
 from hb_common import messages, qos, topics
-from hb_common.applied_output import AppliedOutput
+from hb_common.applied_output_subscription import subscribe_applied_output
 from hb_common.clock import ros_now_ns
 from hb_common.diagnostics import OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.freshness import InputFreshness
@@ -27,7 +27,6 @@ from hb_model.errors import ParameterError
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState
 from numpy.typing import NDArray
 from rclpy.node import Node
-from std_msgs.msg import Bool
 
 from hb_controller.config import (CONTROLLER_PARAMETERS, ControllerDesign, controller_from_parameters,
                                   design_from_parameters)
@@ -60,9 +59,7 @@ class SfcController(Node):
         self.sub_state = LINKS.subscription(self, ShaftState, topics.STATE, self.on_state, control_input)
         self.sub_load = (LINKS.subscription(self, BearingLoad, topics.LOAD, self.on_load, control_input)
                          if self.p.load_feedforward else None)
-        self.outputs = AppliedOutput()
-        self.sub_applied = self.create_subscription(Bool, topics.OUTPUTS_APPLIED,
-                                                    lambda m: self.outputs.report(m.data), qos.LATCHED)
+        self.outputs = subscribe_applied_output(self)
         self.held = 0
         self.diagnostics = DiagnosticsPublisher(self, self.report)
         self.readiness = ReadinessService(self, links_ready(self.links_waiting))
@@ -131,7 +128,7 @@ class SfcController(Node):
                 self.compute(stamp_ns, *pair)
 
     def compute(self, stamp_ns: int, x: NDArray[np.float64], load: tuple[float, float] | None) -> None:
-        applied = self.outputs.applied(self.sub_applied.get_publisher_count())
+        applied = self.outputs.applied()
         self.held += not applied
         command = self.law.update(x, load, applied=applied)
         self.saturations += command.saturated
@@ -149,8 +146,8 @@ class SfcController(Node):
     def report(self) -> StatusReport:
         values = {"commands": self.commands, "saturated_commands": self.saturations, "repeats": self.replies.repeats,
                   "design": f"{self.p.design_method} on {self.p.design_model}, state {self.p.state_source}",
-                  "redesigns": self.redesigns, "outputs_applied": self.outputs.applied(
-                      self.sub_applied.get_publisher_count()), "samples_held_safe": self.held,
+                  "redesigns": self.redesigns, "outputs_applied": self.outputs.applied(),
+                  "samples_held_safe": self.held,
                   "links_matched": self.links_matched(), **self.dropped.values("input"),
                   **self.freshness.values("state", self.get_clock().now().nanoseconds),
                   **link_values("state", self.sub_state)}

@@ -14,7 +14,7 @@ import threading
 from typing import Any
 
 from hb_common import messages, qos, topics
-from hb_common.applied_output import AppliedOutput
+from hb_common.applied_output_subscription import subscribe_applied_output
 from hb_common.clock import ros_now_ns
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.freshness import InputFreshness
@@ -28,7 +28,6 @@ from hb_common.replies import ReplyCache, Verdict
 from hb_common.rig_parameters import safe_voltage
 from hb_msgs.msg import RecessPressure, ValveVoltage
 from rclpy.node import Node
-from std_msgs.msg import Bool
 
 from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS, valve_bank_from_parameters
 from hb_valve_driver.inverse_valve import N_VALVES
@@ -60,9 +59,7 @@ class ValveDriver(Node):
         self.pub_voltage = LINKS.publisher(self, ValveVoltage, topics.VOLTAGE_COMMAND, qos.RIG_DATA)
         self.sub_command = LINKS.subscription(self, RecessPressure, topics.PRESSURE_COMMAND, self.on_command,
                                               qos.control_input(lockstep))
-        self.outputs = AppliedOutput()
-        self.sub_applied = self.create_subscription(Bool, topics.OUTPUTS_APPLIED,
-                                                    lambda m: self.outputs.report(m.data), qos.LATCHED)
+        self.outputs = subscribe_applied_output(self)
         self._watchdog = self.create_timer(self.p.watchdog_timeout / 2.0, self.check_watchdog)
         self.diagnostics = DiagnosticsPublisher(self, self.report)
         self.readiness = ReadinessService(self, links_ready(self.links_waiting))
@@ -108,7 +105,7 @@ class ValveDriver(Node):
             self.bank.reset(pressure)   # resume from the new command, not from stale filter state
             self.tripped = False
             self.get_logger().info("valid pressure commands again: watchdog cleared")
-        applied = self.outputs.applied(self.sub_applied.get_publisher_count())
+        applied = self.outputs.applied()
         voltage, clamped = self.bank.update(pressure, applied=applied)
         self.clamped += clamped
         self.commands += 1
@@ -146,7 +143,7 @@ class ValveDriver(Node):
     def report(self) -> StatusReport:
         values = {"commands": self.commands, "clamped_commands": self.clamped, "repeats": self.replies.repeats,
                   "watchdog_trips": self.watchdog_trips, "links_matched": self.links_matched(),
-                  "outputs_applied": self.outputs.applied(self.sub_applied.get_publisher_count()),
+                  "outputs_applied": self.outputs.applied(),
                   **self.dropped.values("command"),
                   **self.freshness.values("command", self.get_clock().now().nanoseconds),
                   **link_values("command", self.sub_command)}

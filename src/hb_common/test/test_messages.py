@@ -1,0 +1,79 @@
+"""hb_common.messages: numpy <-> rig messages, exact both ways, and every bad input refused with a reason."""
+
+import math
+
+import numpy as np
+import pytest
+from builtin_interfaces.msg import Time
+from hb_common import messages
+from hb_common.applied_output import AppliedOutput
+from hb_msgs.msg import RecessPressure, ShaftState
+from rclpy.serialization import serialize_message
+
+STAMP_NS = 1_797_798_852_845_815_497
+
+
+def test_messages_carry_stamp_frame_and_values_exactly():
+    x = np.array([1.25e-7, -3.5e-6, -2.0e-8, 4.0e-6])
+    state = messages.state_msg(STAMP_NS, x)
+    assert messages.stamp_to_ns(state.header.stamp) == STAMP_NS and state.header.frame_id == messages.FRAME_ID
+    back, why = messages.state_from_msg(state)
+    assert why == "" and np.array_equal(back, x)
+    p = np.array([1.0e6, 2.5e6, 0.0, 5.0e6])
+    for build, read, field in ((messages.pressure_msg, messages.pressure_from_msg, "pressure"),
+                               (messages.voltage_msg, messages.voltage_from_msg, "voltage")):
+        msg = build(STAMP_NS, p)
+        assert messages.stamp_to_ns(msg.header.stamp) == STAMP_NS
+        values, why = read(msg)
+        assert why == "" and np.array_equal(values, p) and list(getattr(msg, field)) == p.tolist()
+    load, why = messages.load_from_msg(messages.load_msg(STAMP_NS, (100.0, 0.5)))
+    assert why == "" and load == (100.0, 0.5)
+
+
+def test_a_message_built_here_serialises_as_one_built_field_by_field():
+    """The in-place header and the list conversion give the same bytes on the wire as the plain way."""
+    p = np.array([1.0e6, 2.5e6, 0.0, 5.0e6])
+    plain = RecessPressure()
+    plain.header.stamp = Time(sec=STAMP_NS // 10**9, nanosec=STAMP_NS % 10**9)
+    plain.header.frame_id = messages.FRAME_ID
+    plain.pressure = [float(v) for v in p]
+    assert serialize_message(messages.pressure_msg(STAMP_NS, p)) == serialize_message(plain)
+
+
+@pytest.mark.parametrize("bad, reason", [([1.0, math.nan, 0.0, 0.0], "non-finite"),
+                                         ([1.0, 0.0, -math.inf, 0.0], "non-finite"),
+                                         ([1.0, 0.0, 0.0], "3 elements, expected 4")])
+def test_a_bad_vector_is_refused_with_its_reason(bad, reason):
+    msg = RecessPressure()
+    msg.pressure = bad
+    values, why = messages.pressure_from_msg(msg)
+    assert values is None and reason in why and "pressure" in why
+
+
+def test_large_finite_values_are_not_taken_for_non_finite_ones():
+    msg = RecessPressure()
+    msg.pressure = [1e308, 1e308, -1e308, 0.0]      # their sum overflows; each is finite
+    values, why = messages.pressure_from_msg(msg)
+    assert why == "" and values[0] == 1e308
+
+
+def test_a_state_without_velocity_is_taken_only_when_allowed():
+    msg = ShaftState()
+    msg.displacement = [1e-6, -1e-6]
+    assert messages.state_from_msg(msg)[0] is None
+    x, why = messages.state_from_msg(msg, require_velocity=False)
+    assert why == "" and x[0] == 1e-6 and math.isnan(x[1])
+
+
+def test_applied_output_follows_the_reporters_and_their_report():
+    outputs = AppliedOutput()
+    assert outputs.applied()            # nobody reports (the sim plant): every command is applied
+    outputs.reporters = 1
+    assert not outputs.applied()        # a reporter whose latched state has not arrived: safe
+    outputs.report(True)
+    assert outputs.applied()
+    outputs.report(False)
+    assert not outputs.applied() and outputs.changes == 1
+    outputs.reporters = 0
+    outputs.report(True)                # a report counts as a reporter before the next look
+    assert outputs.reporters == 1 and outputs.applied()
