@@ -27,7 +27,7 @@ from __future__ import annotations
 import os
 import threading
 import time
-from typing import Any
+from typing import Any, Callable
 
 from hb_common import messages, qos, topics
 from hb_common.clock import ros_now_ns
@@ -231,12 +231,8 @@ class HardwarePlant(LifecycleNode):
         while not self._stop.is_set():
             got = endpoint.receive_stamped(0.0 if owed else timeout)
             if owed and (got is None or len(owed) > MAX_OWED_CYCLES * PUBLISHES_PER_CYCLE):
-                try:
-                    LINKS.publish_owed(owed)
-                except RuntimeError:            # rclpy's RCLError
-                    if self.context.ok():
-                        raise
-                    return          # Ctrl-C invalidated the context
+                if not self._published(LINKS.publish_owed, owed):
+                    return
                 if got is None:
                     continue        # then wait for the next datagram
             now = time.monotonic_ns()
@@ -250,12 +246,8 @@ class HardwarePlant(LifecycleNode):
                     self.receive_delay.add(now - arrived, now)
                 got = endpoint.receive_stamped(0.0)
             if newest is not None:
-                try:
-                    self.publish_sample(newest, now)
-                except RuntimeError:            # rclpy's RCLError
-                    if self.context.ok():
-                        raise
-                    return          # Ctrl-C invalidated the context
+                if not self._published(self.publish_sample, newest, now):
+                    return
                 self.send_command(time.monotonic_ns(), only_if_safe=True)
                 last_send = now
             lost = session.check_link(now)
@@ -271,6 +263,16 @@ class HardwarePlant(LifecycleNode):
                 self.diagnostics.publish()
         if owed and self.context.ok():
             LINKS.publish_owed(owed)    # stopping: what the last cycles still owe goes out
+
+    def _published(self, publish: Callable[..., None], *args: Any) -> bool:
+        """Run a publishing step of the I/O thread; False if Ctrl-C invalidated the context meanwhile (stop)."""
+        try:
+            publish(*args)
+        except RuntimeError:            # rclpy's RCLError
+            if self.context.ok():
+                raise
+            return False
+        return True
 
     def act_on_link_loss(self) -> None:
         """Executor side of a link loss: log, report, and drop to inactive."""
