@@ -176,8 +176,15 @@ def armed_commands(op: Operator) -> int:
     return int(op.target("armed_commands"))
 
 
+OPERATOR_SAMPLE_AGE_PERIODS = 50.0
+"""The hardware plant's stale limit where this test's operator (a normal-priority process) answers the samples:
+up to the command timeout (50 ms), as before the plant had a limit of its own. With the shipped 5 periods a
+loaded CI runner had 5,887 of 6,166 operator commands refused as stale, so the target was not applying armed
+voltages when the fault began, and the fault's figures (timed from armed outputs) never came."""
+
+
 def test_outputs_are_safe_until_activated_and_link_loss_needs_a_new_activation(tmp_path):
-    procs, _ = start(tmp_path)
+    procs, _ = start(tmp_path, max_sample_age_periods=OPERATOR_SAMPLE_AGE_PERIODS)
     op = Operator(procs)
     try:
         # unconfigured: no socket, the target hears nothing although commands are published
