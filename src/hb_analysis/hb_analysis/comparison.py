@@ -141,8 +141,8 @@ def robustness_table(robust: Mapping[str, Assessment]) -> list[str]:
     out = ["", "## Robustness", "",
            f"Over the uncertainty set ({a0.grid} film-grid members + {a0.samples} random members, seed "
            "1; the full study with 1,000 is [robustness.md](robustness.md)): the worst closed-loop spectral radius, "
-           "the disk margins at the plant input on the nominal plant with one sample of delay, and the share of "
-           "sampled plants meeting the step specification.", "",
+           "the disk margins at the plant input on the nominal plant with one sample of delay (0 where that loop is "
+           "unstable), and the share of sampled plants meeting the step specification.", "",
            "| design | worst spectral radius | disk gain margin (dB) | disk phase margin (deg) | meets the step "
            "spec | holds the set |", "|---|---|---|---|---|---|"]
     out += [f"| `{name}` | {a.worst_spectral_radius:.4f} | {a.disk_margin[1]:.2f} | {a.disk_margin[2]:.1f} | "

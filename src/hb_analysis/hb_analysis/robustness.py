@@ -13,7 +13,7 @@ For one design (the controller and valve driver the parameter files and ``--set`
 - disk margins at the plant input (the four valve voltages, loop broken where they enter
   the rig, the delay on the rig's side) on the nominal plant, with the rig's one sample
   of delay and without (python-control's ``disk_margins``, balanced skew, the multi-loop
-  margin through slycot's mu bound);
+  margin through slycot's mu bound); 0 dB / 0 deg where the nominal loop itself is unstable;
 - the step specification (``StepSpec``) by simulation of the paper's step on every
   sampled plant, with and without load feedforward, and on the worst plants found;
 - the worst plant, as a sim-plant parameter YAML (``--worst-plant``).
@@ -135,7 +135,9 @@ class Assessment:
         out = []
         if self.worst_spectral_radius >= req.spectral_radius:
             out.append(f"unstable on part of the set (worst spectral radius {self.worst_spectral_radius:.4f})")
-        if self.disk_margin[1] < req.gain_margin_db or self.disk_margin[2] < req.phase_margin_deg:
+        if self.disk_margin == NO_MARGIN:
+            out.append("unstable on the nominal plant with the rig's delay: no disk margin")
+        elif self.disk_margin[1] < req.gain_margin_db or self.disk_margin[2] < req.phase_margin_deg:
             out.append(f"disk margins {self.disk_margin[1]:.2f} dB / {self.disk_margin[2]:.1f} deg below "
                        f"{req.gain_margin_db:g} dB / {req.phase_margin_deg:g} deg")
         if self.spec_share < req.spec_share:
@@ -144,15 +146,34 @@ class Assessment:
         return out
 
 
+NO_MARGIN = (0.0, 0.0, 0.0)
+"""The disk margins of a loop that is unstable as it is (MATLAB's ``diskmargin`` convention): no perturbation
+is needed to destabilise it."""
+MARGINAL = 1e-9
+"""A closed-loop eigenvalue this far outside the unit circle counts as unstable (an integrator's exact 1 does not)."""
+
+
 def disk_margins_at_input(loop: BatchLoop, plant: int = 0, points: int = 600) -> tuple[float, float, float]:
     """(alpha, gain margin (dB), phase margin (deg)): balanced disk margins of L = -C (zI - A)^-1 B at the
-    plant input of plant ``plant``, on ``points`` frequencies up to Nyquist."""
+    plant input of plant ``plant``, on ``points`` frequencies up to Nyquist.
+
+    ``NO_MARGIN`` if that plant's closed loop is unstable: python-control computes the margins from the
+    frequency response alone, without checking that the loop they perturb is stable, and for an unstable
+    one gave figures that mean nothing (10 dB / 55 deg for a loop with an eigenvalue at 1.15, and different
+    figures on different machines)."""
     A, B, C = loop.loop_at_plant_input(plant)
+    if closed_loop_radius(A, B, C) > 1.0 + MARGINAL:
+        return NO_MARGIN
     T = loop.T
     L = -control.ss(A, B, C, np.zeros((C.shape[0], B.shape[1])), T)
     omega = np.logspace(-2, np.log10(np.pi / T), points)[:-1]
     dm, dgm, dpm = control.disk_margins(L, omega, skew=0.0)
     return float(dm), float(dgm), float(dpm)
+
+
+def closed_loop_radius(A: NDArray[np.float64], B: NDArray[np.float64], C: NDArray[np.float64]) -> float:
+    """Spectral radius of the loop (A, B, C) of ``loop_at_plant_input`` closed (u = v: A + B C)."""
+    return float(np.abs(np.linalg.eigvals(A + B @ C)).max())
 
 
 def cores_from_parameters(files: Sequence[Path], controller: Mapping[str, Any] | None = None,
@@ -270,7 +291,8 @@ def document(rows: Sequence[tuple[Any, int, Assessment]], check: str) -> str:
            "## Results", "",
            "Design delay: the delay (samples) the design model carries (`design_delay`); 0 is the design made "
            "as if the loop had none. Spectral radius: worst over the set (delay 0..2), and over the set with the "
-           "plant delay 0. Disk margins: nominal plant, gain (dB) / phase (deg), plant delay 1 and 0. "
+           "plant delay 0. Disk margins: nominal plant, gain (dB) / phase (deg), plant delay 1 and 0; 0.00 / 0.0 "
+           "where the loop is unstable on the nominal plant itself (no margin to speak of). "
            "Share: sampled plants meeting the specification with load feedforward (plant delay as sampled; all 0; "
            "no feedforward).", "",
            "| design | design delay | worst spectral radius | ... plant delay 0 | disk margins, delay 1 | "

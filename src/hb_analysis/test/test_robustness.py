@@ -11,7 +11,9 @@ import yaml
 from hb_common.param_files import node_parameters
 from hb_analysis.batch_simulation import BatchLoop, PlantBatch
 from hb_analysis.reference import run_in_process
-from hb_analysis.robustness import (REQUIREMENT, assess, cores_from_parameters, disk_margins_at_input,
+import control
+from hb_analysis.cases import DESIGNS
+from hb_analysis.robustness import (NO_MARGIN, REQUIREMENT, assess, cores_from_parameters, disk_margins_at_input,
                                        main)
 from hb_model.bearing import load_components
 from hb_model.uncertainty import NOMINAL, plant_parameters, sample
@@ -82,6 +84,22 @@ def test_disk_margins_shrink_with_the_delay():
                                              node_parameters([], "sim_plant", PLANT_PARAMETERS)), cores)
     one, two = disk_margins_at_input(loop, 0), disk_margins_at_input(loop, 1)
     assert two[1] < one[1] and two[2] < one[2]
+
+
+def test_a_loop_unstable_on_the_nominal_plant_has_no_disk_margin():
+    """python-control's margins come from the frequency response alone; for the LQR with integrators (unstable
+    on the nominal plant with the rig's delay) they read as generous. Reported: none."""
+    lqr = next(d for d in DESIGNS if d.name == "lqr_integral")
+    plant = node_parameters([], "sim_plant", PLANT_PARAMETERS)
+    loop = BatchLoop(PlantBatch.from_members([NOMINAL], plant), cores_from_parameters([], lqr.controller))
+    assert loop.spectral_radius()[0] > 1.05
+    A, B, C = loop.loop_at_plant_input(0)
+    omega = np.logspace(-2, np.log10(np.pi / loop.T), 600)[:-1]
+    _, gain_db, phase_deg = control.disk_margins(-control.ss(A, B, C, np.zeros((4, 4)), loop.T), omega, skew=0.0)
+    assert gain_db > REQUIREMENT.gain_margin_db and phase_deg > REQUIREMENT.phase_margin_deg   # what it would say
+    assert disk_margins_at_input(loop, 0) == NO_MARGIN
+    default = BatchLoop(PlantBatch.from_members([NOMINAL], plant), cores_from_parameters([]))
+    assert disk_margins_at_input(default, 0)[1] > REQUIREMENT.gain_margin_db      # a stable loop keeps its margins
 
 
 def test_robustness_command_exit_status_and_worst_plant_yaml(tmp_path, capsys):
