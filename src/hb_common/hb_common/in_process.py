@@ -7,10 +7,11 @@ published on a linked topic is
 
 1. handed to every linked subscription of that topic in this process at once, in the
    publishing thread (a plain function call: no serialisation, no executor wake-up);
-2. published over DDS as always, so every other process (recorder, monitor,
-   ``ros2 topic echo``) sees exactly the same messages; inside a cycle's ``LINKS.chain()``
-   (the plants' real-time cycles) that publish waits until the chain is done, so the DDS
-   side of a cycle follows the valve command instead of delaying it.
+2. published over DDS whenever a reader outside the linked subscriptions has matched, so every
+   other process (recorder, monitor, ``ros2 topic echo``) sees exactly the same messages; with no
+   such reader it is not (rclcpp's intra-process rule, ``LinkedPublisher``). Inside a cycle's
+   ``LINKS.chain()`` (the plants' real-time cycles) that publish waits until the chain is done, so
+   the DDS side of a cycle follows the valve command instead of delaying it.
 
 A linked subscription also subscribes over DDS once its topic has a publisher outside the
 process, so that publisher is heard as before (a second host, a test injecting messages);
@@ -140,13 +141,32 @@ class LinkedSubscription(Generic[MsgT]):
         return self._links.publishers(self.topic_name)
 
 
-class LinkedPublisher(Generic[MsgT]):
-    """A DDS publisher that first hands each message to the linked subscriptions of this process."""
+READERS_CHECK_PERIOD = 0.25
+"""Wall time between looks at how many DDS readers a linked publisher has matched (s)."""
 
-    def __init__(self, links: InProcessLinks, publisher: Publisher[MsgT]) -> None:
+
+class LinkedPublisher(Generic[MsgT]):
+    """A DDS publisher that first hands each message to the linked subscriptions of this process.
+
+    Over DDS it publishes only while a reader other than this process's linked subscriptions has
+    matched it (a recorder, a monitor, ``ros2 topic echo``, a node in another process): rclcpp's
+    intra-process rule (``get_subscription_count() > get_intra_process_subscription_count()``). With no
+    such reader a publish would only cost the loop its serialisation. The matched count is looked up
+    every ``READERS_CHECK_PERIOD``, whenever ``get_subscription_count`` is called (readiness does:
+    ``hb_common.readiness.output_waits``) and when a run starts (``InProcessLinks.count_readers``, the
+    simulated plant's ``~/start``): a run's first messages go to every reader matched by then. A reader
+    that joins later gets the messages from at most ``READERS_CHECK_PERIOD`` after it matched.
+    """
+
+    def __init__(self, links: InProcessLinks, publisher: Publisher[MsgT], node: Node) -> None:
         self.publisher = publisher
         self.topic_name = publisher.topic_name
         self._links = links
+        self.dds_skipped = 0
+        """messages not published over DDS: no reader outside the linked subscriptions"""
+        self._readers = publisher.get_subscription_count()
+        node.create_timer(READERS_CHECK_PERIOD, self.get_subscription_count,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def publish(self, msg: Any) -> None:
         """To the linked subscriptions first, then over DDS (their DDS copies expected before they can arrive).
@@ -162,14 +182,26 @@ class LinkedPublisher(Generic[MsgT]):
                 sub.expect(stamp_ns)
             for sub in local:
                 sub.hand_over(msg)
+        if not self.dds_needed():
+            self.dds_skipped += 1
+            return
         deferred = self._links.deferred()
         if deferred is not None:
             deferred.append((self.publisher, msg))
         else:
             self.publisher.publish(msg)
 
+    def dds_needed(self) -> bool:
+        """Whether a DDS reader other than a linked subscription of this process has matched (at the last look)."""
+        if self._links.dds_always_published:
+            return True
+        local = sum(sub.subscription is not None for sub in self._links.subscribers(self.topic_name))
+        return self._readers > local
+
     def get_subscription_count(self) -> int:
-        return self.publisher.get_subscription_count()
+        """DDS readers matched (and the count the DDS-or-not decision uses from now on)."""
+        self._readers = self.publisher.get_subscription_count()
+        return self._readers
 
     def linked_readers(self) -> int:
         """The linked subscriptions of this topic in this process (handed over to, whatever DDS has matched)."""
@@ -183,10 +215,14 @@ class InProcessLinks:
         self.enabled = False
         self._subscribers: dict[str, list[LinkedSubscription[Any]]] = {}
         self._publishers: dict[str, int] = {}
+        self._linked_publishers: list[LinkedPublisher[Any]] = []
         self._chain = threading.local()
         self.defer = os.environ.get("HB_IN_PROCESS_DEFER", "on") != "off"
         """Whether a chain defers its DDS publishes (``HB_IN_PROCESS_DEFER=off``: not, for comparison)."""
         self.dds_always = os.environ.get("HB_IN_PROCESS_DDS", "outsiders") == "always"
+        self.dds_always_published = os.environ.get("HB_IN_PROCESS_UNHEARD", "skip") == "publish"
+        """Whether linked publishers publish over DDS even with no reader outside the linked subscriptions
+        (``HB_IN_PROCESS_UNHEARD=publish``, for comparison)."""
         """Whether linked subscriptions subscribe over DDS from the start (``HB_IN_PROCESS_DDS=always``, for
         comparison) instead of once a publisher outside the process appears."""
 
@@ -240,7 +276,15 @@ class InProcessLinks:
         if not self.enabled:
             return publisher
         self._publishers[publisher.topic_name] = self.publishers(publisher.topic_name) + 1
-        return LinkedPublisher(self, publisher)
+        linked = LinkedPublisher(self, publisher, node)
+        self._linked_publishers.append(linked)
+        return linked
+
+    def count_readers(self) -> None:
+        """Every linked publisher looks up its matched DDS readers now (a run starting: its first messages go
+        to every reader matched by then, not from the next ``READERS_CHECK_PERIOD`` on)."""
+        for publisher in self._linked_publishers:
+            publisher.get_subscription_count()
 
     def subscription(self, node: Node, msg_type: type[MsgT], topic: str, callback: Callable[[MsgT], None],
                      qos: QoSProfile) -> Any:
@@ -255,6 +299,7 @@ class InProcessLinks:
         """Hand nothing over any more (before the nodes are destroyed: a thread of one node may still publish)."""
         self._subscribers.clear()
         self._publishers.clear()
+        self._linked_publishers.clear()
 
 
 def link_values(prefix: str, subscription: object) -> dict[str, int]:

@@ -39,17 +39,27 @@ def test_a_linked_message_is_handed_over_at_once_and_its_dds_copy_dropped(contex
 
     pub.publish(messages.pressure_msg(1_000, [1.0] * 4))
     assert got == [1_000]                       # in the publishing call, before any spin
-    spin_until(executor, lambda: sub.copies_dropped == 1, "the DDS copy of the linked message")
+    assert pub.dds_skipped == 1                 # its only DDS reader is the linked subscription: no copy sent
     other.publish(messages.pressure_msg(2_000, [2.0] * 4))
     spin_until(executor, lambda: len(got) == 2, "the outsider's message over DDS")
-    assert got == [1_000, 2_000] and sub.handed_over == 1 and sub.copies_dropped == 1
+    assert got == [1_000, 2_000] and sub.handed_over == 1
+
+    monitor = Node("monitor", context=context)  # a reader outside the links: now the DDS copy goes out
+    seen: list[int] = []
+    monitor.create_subscription(RecessPressure, "/cmd", lambda m: seen.append(messages.stamp_to_ns(m.header.stamp)),
+                                QOS)
+    executor.add_node(monitor)
+    spin_until(executor, lambda: pub.get_subscription_count() == 2, "matching the monitor")
+    pub.publish(messages.pressure_msg(3_000, [3.0] * 4))
+    spin_until(executor, lambda: seen == [3_000] and sub.copies_dropped == 1, "the monitor's copy, ours dropped")
+    assert got == [1_000, 2_000, 3_000] and pub.dds_skipped == 1
 
     links.clear()
-    pub.publish(messages.pressure_msg(3_000, [3.0] * 4))     # unlinked now: over DDS only, and once
-    spin_until(executor, lambda: len(got) == 3, "the message over DDS after clear()")
-    assert got == [1_000, 2_000, 3_000] and sub.handed_over == 1
+    pub.publish(messages.pressure_msg(4_000, [4.0] * 4))     # unlinked now: over DDS only, and once
+    spin_until(executor, lambda: len(got) == 4, "the message over DDS after clear()")
+    assert got == [1_000, 2_000, 3_000, 4_000] and sub.handed_over == 2
     executor.shutdown()
-    for node in (plant, driver, outsider):
+    for node in (plant, driver, outsider, monitor):
         node.destroy_node()
 
 
@@ -68,7 +78,7 @@ def test_a_linked_subscription_subscribes_over_dds_only_once_an_outside_publishe
     sub.look_for_outsiders()
     assert sub.subscription is None and sub.get_publisher_count() == 1     # only linked publishers: no copies
     pub.publish(messages.pressure_msg(1_000, [1.0] * 4))
-    assert got == [1_000] and sub.copies_dropped == 0
+    assert got == [1_000] and sub.copies_dropped == 0 and pub.dds_skipped == 1     # and no reader outside
 
     outsider = Node("outsider", context=context)
     other = outsider.create_publisher(RecessPressure, "/cmd", QOS)

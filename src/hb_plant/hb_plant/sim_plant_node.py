@@ -106,6 +106,7 @@ class SimPlant(Node):
     def on_start(self, request: Trigger.Request, response: Trigger.Response) -> Trigger.Response:
         response.success = True
         response.message = "already running" if self.start_requested else "started"
+        LINKS.count_readers()       # composed: the run's first messages reach every reader matched by now
         self.start_requested = True
         self._start_event.set()
         return response
