@@ -161,19 +161,14 @@ def disk_margins_at_input(loop: BatchLoop, plant: int = 0, points: int = 600) ->
     frequency response alone, without checking that the loop they perturb is stable, and for an unstable
     one gave figures that mean nothing (10 dB / 55 deg for a loop with an eigenvalue at 1.15, and different
     figures on different machines)."""
-    A, B, C = loop.loop_at_plant_input(plant)
-    if closed_loop_radius(A, B, C) > 1.0 + MARGINAL:
+    if loop.spectral_radius()[plant] > 1.0 + MARGINAL:
         return NO_MARGIN
+    A, B, C = loop.loop_at_plant_input(plant)
     T = loop.T
     L = -control.ss(A, B, C, np.zeros((C.shape[0], B.shape[1])), T)
     omega = np.logspace(-2, np.log10(np.pi / T), points)[:-1]
     dm, dgm, dpm = control.disk_margins(L, omega, skew=0.0)
     return float(dm), float(dgm), float(dpm)
-
-
-def closed_loop_radius(A: NDArray[np.float64], B: NDArray[np.float64], C: NDArray[np.float64]) -> float:
-    """Spectral radius of the loop (A, B, C) of ``loop_at_plant_input`` closed (u = v: A + B C)."""
-    return float(np.abs(np.linalg.eigvals(A + B @ C)).max())
 
 
 def cores_from_parameters(files: Sequence[Path], controller: Mapping[str, Any] | None = None,

@@ -5,14 +5,14 @@ from __future__ import annotations
 
 from dataclasses import replace
 
+import control
 import numpy as np
 import pytest
 import yaml
 from hb_common.param_files import node_parameters
 from hb_analysis.batch_simulation import BatchLoop, PlantBatch
-from hb_analysis.reference import run_in_process
-import control
 from hb_analysis.cases import DESIGNS
+from hb_analysis.reference import run_in_process
 from hb_analysis.robustness import (NO_MARGIN, REQUIREMENT, assess, cores_from_parameters, disk_margins_at_input,
                                        main)
 from hb_model.bearing import load_components

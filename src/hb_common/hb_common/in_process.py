@@ -164,7 +164,9 @@ class LinkedPublisher(Generic[MsgT]):
         self._links = links
         self.dds_skipped = 0
         """messages not published over DDS: no reader outside the linked subscriptions"""
-        self._readers = publisher.get_subscription_count()
+        self._outside_readers = 0
+        """DDS readers matched at the last look, less this process's linked subscriptions subscribed over DDS"""
+        self.get_subscription_count()
         node.create_timer(READERS_CHECK_PERIOD, self.get_subscription_count,
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -182,7 +184,7 @@ class LinkedPublisher(Generic[MsgT]):
                 sub.expect(stamp_ns)
             for sub in local:
                 sub.hand_over(msg)
-        if not self.dds_needed():
+        if self._outside_readers <= 0 and not self._links.dds_always_published:
             self.dds_skipped += 1
             return
         deferred = self._links.deferred()
@@ -191,17 +193,12 @@ class LinkedPublisher(Generic[MsgT]):
         else:
             self.publisher.publish(msg)
 
-    def dds_needed(self) -> bool:
-        """Whether a DDS reader other than a linked subscription of this process has matched (at the last look)."""
-        if self._links.dds_always_published:
-            return True
-        local = sum(sub.subscription is not None for sub in self._links.subscribers(self.topic_name))
-        return self._readers > local
-
     def get_subscription_count(self) -> int:
-        """DDS readers matched (and the count the DDS-or-not decision uses from now on)."""
-        self._readers = self.publisher.get_subscription_count()
-        return self._readers
+        """DDS readers matched; also the look the DDS-or-not decision of ``publish`` uses from now on."""
+        readers = self.publisher.get_subscription_count()
+        local = sum(sub.subscription is not None for sub in self._links.subscribers(self.topic_name))
+        self._outside_readers = readers - local
+        return readers
 
     def linked_readers(self) -> int:
         """The linked subscriptions of this topic in this process (handed over to, whatever DDS has matched)."""
@@ -220,11 +217,11 @@ class InProcessLinks:
         self.defer = os.environ.get("HB_IN_PROCESS_DEFER", "on") != "off"
         """Whether a chain defers its DDS publishes (``HB_IN_PROCESS_DEFER=off``: not, for comparison)."""
         self.dds_always = os.environ.get("HB_IN_PROCESS_DDS", "outsiders") == "always"
+        """Whether linked subscriptions subscribe over DDS from the start (``HB_IN_PROCESS_DDS=always``, for
+        comparison) instead of once a publisher outside the process appears."""
         self.dds_always_published = os.environ.get("HB_IN_PROCESS_UNHEARD", "skip") == "publish"
         """Whether linked publishers publish over DDS even with no reader outside the linked subscriptions
         (``HB_IN_PROCESS_UNHEARD=publish``, for comparison)."""
-        """Whether linked subscriptions subscribe over DDS from the start (``HB_IN_PROCESS_DDS=always``, for
-        comparison) instead of once a publisher outside the process appears."""
 
     @contextmanager
     def chain(self, owed: list[tuple[Publisher[Any], Any]] | None = None) -> Iterator[None]:
