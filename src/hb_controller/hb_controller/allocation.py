@@ -15,8 +15,9 @@ of the same dp reaches a pressure limit later.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 import numpy as np
-from numpy.typing import NDArray
 
 from hb_model.errors import require_range
 
@@ -24,15 +25,16 @@ ALLOCATION_MATRIX = np.array([[-0.5, 0.0], [0.0, -0.5], [0.5, 0.0], [0.0, 0.5]])
 """M (4 x 2): recess pressures P = P_0 + M dp."""
 
 
-def allocate(dp: NDArray[np.float64], bias_pressure: float) -> NDArray[np.float64]:
-    """Recess pressures P (Pa, 4) for differential pressures ``dp`` (Pa, 2) around ``bias_pressure`` (Pa)."""
-    return bias_pressure + ALLOCATION_MATRIX @ dp
+def allocate(dp_x: float, dp_y: float, bias_pressure: float) -> tuple[float, float, float, float]:
+    """Recess pressures (P_s1..P_s4) (Pa) for differential pressures ``dp_x``, ``dp_y`` (Pa) around
+    ``bias_pressure`` (Pa): P_0 + M dp written out, on floats (every sample: no array call)."""
+    half_x, half_y = 0.5 * dp_x, 0.5 * dp_y
+    return (bias_pressure - half_x, bias_pressure - half_y, bias_pressure + half_x, bias_pressure + half_y)
 
 
-def differential(pressure: NDArray[np.float64]) -> NDArray[np.float64]:
-    """dp = [P_s3 - P_s1, P_s4 - P_s2] (Pa): the part of ``pressure`` that moves the shaft."""
-    p = np.asarray(pressure, float)
-    return np.array([p[2] - p[0], p[3] - p[1]])
+def differential(pressure: Sequence[float]) -> tuple[float, float]:
+    """dp = (P_s3 - P_s1, P_s4 - P_s2) (Pa): the part of ``pressure`` that moves the shaft."""
+    return pressure[2] - pressure[0], pressure[3] - pressure[1]
 
 
 def check_bias(bias_pressure: float, supply_pressure: float) -> float:

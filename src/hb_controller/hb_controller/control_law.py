@@ -10,7 +10,7 @@ from numpy.typing import NDArray
 from hb_controller.allocation import allocate, check_bias, differential
 from hb_controller.design import StateFeedbackDesign
 from hb_controller.estimator import StateEstimator
-from hb_model.bearing import load_components
+from hb_model.bearing import load_xy
 
 
 @dataclass(frozen=True)
@@ -40,25 +40,38 @@ class StateFeedbackController:
 
     def __init__(self, gains: StateFeedbackDesign, bias_pressure: float, supply_pressure: float,
                  *, load_feedforward: bool = True, estimator_gain: NDArray[np.float64] | None = None) -> None:
-        self.gains = gains
         self.bias_pressure = check_bias(bias_pressure, supply_pressure)
         self.supply_pressure = supply_pressure
         self.load_feedforward = load_feedforward
         self.estimator = StateEstimator(gains.model, estimator_gain)
-        self.z = np.zeros(2)
-        """Displacement integrals [int delta_x dt, int delta_y dt] (m s)."""
-        self.x_hat = np.zeros(gains.model.n)
+        n = gains.model.n
+        self._feedback_input = np.zeros(n + 4)
+        """[x_hat, z, w]: the integrals z live here between samples"""
+        self._set_gains(gains)
+        self.x_hat = np.zeros(n)
         """The latest x_hat_{k|k} (SI units of the design model's state)."""
 
+    def _set_gains(self, gains: StateFeedbackDesign) -> None:
+        self.gains = gains
+        # dp = -K_x x_hat - K_z z + K_w w in one product (each numpy call costs more than its arithmetic here)
+        self._feedback = np.hstack([-gains.K_x, -gains.K_z, gains.K_w])
+        self._period = gains.period
+
+    @property
+    def z(self) -> NDArray[np.float64]:
+        """Displacement integrals [int delta_x dt, int delta_y dt] (m s), a copy."""
+        n = self.gains.model.n
+        return self._feedback_input[n:n + 2].copy()
+
     def reset(self) -> None:
-        self.z = np.zeros(2)
+        self._feedback_input[:] = 0.0
         self.estimator.reset()
 
     def retune(self, gains: StateFeedbackDesign, estimator_gain: NDArray[np.float64] | None) -> None:
         """New gains for the same model; the estimate and the integrals carry over."""
         if gains.model.n != self.gains.model.n:
             raise ValueError("retune needs a design on the same model")
-        self.gains = gains
+        self._set_gains(gains)
         self.estimator.set_gain(estimator_gain)
 
     def update(self, x: NDArray[np.float64], load: tuple[float, float] | None = None,
@@ -72,16 +85,21 @@ class StateFeedbackController:
 
         The caller guarantees finite displacements x[0], x[2], and finite velocities
         x[1], x[3] unless the estimator is a Kalman filter (which does not read them).
+        Written on floats and one product per stage: it runs every sample, in the real-time loop.
         """
-        g = self.gains
-        w = load_components(*load) if self.load_feedforward and load is not None else np.zeros(2)
+        w = load_xy(*load) if self.load_feedforward and load is not None else (0.0, 0.0)
         x_hat = self.estimator.correct(x)
-        dp = -g.K_x @ x_hat - g.K_z @ self.z + g.K_w @ w if applied else np.zeros(2)
-        p_raw = allocate(dp, self.bias_pressure)
-        p = p_raw.clip(0.0, self.supply_pressure)
-        saturated = bool((p != p_raw).any())
+        s, n = self._feedback_input, self.gains.model.n
+        s[:n] = x_hat
+        s[n + 2], s[n + 3] = w
+        dp_x, dp_y = self._feedback.dot(s).tolist() if applied else (0.0, 0.0)
+        p_raw = allocate(dp_x, dp_y, self.bias_pressure)
+        p_s = self.supply_pressure
+        p = [p_s if v > p_s else 0.0 if v < 0.0 else v for v in p_raw]
+        saturated = p != list(p_raw)
         if applied and not saturated:
-            self.z = self.z + g.period * x[[0, 2]]
+            s[n] += self._period * x[0]
+            s[n + 1] += self._period * x[2]
         self.estimator.predict(x_hat, differential(p), w)
         self.x_hat = x_hat
-        return PressureCommand(pressure=p, saturated=saturated)
+        return PressureCommand(pressure=np.array(p), saturated=saturated)

@@ -97,6 +97,9 @@ def _balancing_scale(Phi: NDArray[np.float64], G: NDArray[np.float64], C: NDArra
 class StateEstimator:
     """x_hat of ``model``'s state, corrected with each sample and predicted with each command.
 
+    Each step is one matrix product on a stacked vector: on these few states a numpy call
+    costs more than its arithmetic, and the per-sample cost is the real-time loop's.
+
     Args:
         model: the design model.
         gain: the Kalman gain M (n, 2) for ``estimated``; None for ``measured``.
@@ -104,8 +107,13 @@ class StateEstimator:
 
     def __init__(self, model: DesignModel, gain: NDArray[np.float64] | None) -> None:
         self.model = model
-        self.gain = gain
-        self.x_prior = np.zeros(model.n)
+        n = model.n
+        self._predictor = np.hstack([model.Phi, model.Gamma_u, model.Gamma_w])
+        """[Phi, Gamma_u, Gamma_w]: x_hat_{k+1|k} = this @ [x_hat_{k|k}, dp_k, w_k]"""
+        self._prediction_input = np.zeros(n + 4)
+        self._correction_input = np.zeros(n + 2)
+        self.set_gain(gain)
+        self.x_prior = np.zeros(n)
         """x_hat_{k|k-1}: deviation from the centred, biased operating point."""
 
     @property
@@ -119,18 +127,25 @@ class StateEstimator:
     def set_gain(self, gain: NDArray[np.float64] | None) -> None:
         """Switch gain (same model) and keep the estimate."""
         self.gain = gain
+        # x_hat_{k|k} = (I - M C) x_hat_{k|k-1} + M y_k = this @ [x_hat_{k|k-1}, y_k]
+        self._corrector = None if gain is None else np.hstack([np.eye(self.model.n) - gain @ self.model.C, gain])
+        self._predicts = self.predicts
 
     def correct(self, x_measured: NDArray[np.float64]) -> NDArray[np.float64]:
         """x_hat_{k|k} from the measured [delta_x, v_x, delta_y, v_y] (velocities unread when estimated)."""
-        if self.gain is None:
+        if self._corrector is None:
             x = self.x_prior.copy()
             x[:N_BEARING_STATES] = x_measured
             return x
-        y = x_measured[[0, 2]]
-        return self.x_prior + self.gain @ (y - self.model.C @ self.x_prior)
+        c, n = self._correction_input, self.model.n
+        c[:n] = self.x_prior
+        c[n], c[n + 1] = x_measured[0], x_measured[2]
+        return self._corrector.dot(c)
 
-    def predict(self, x_posterior: NDArray[np.float64], dp: NDArray[np.float64], w: NDArray[np.float64]) -> None:
+    def predict(self, x_posterior: NDArray[np.float64], dp: tuple[float, float], w: tuple[float, float]) -> None:
         """Advance to x_hat_{k+1|k} with the differential pressure applied (Pa, 2) and load (N, 2)."""
-        if self.predicts:
-            m = self.model
-            self.x_prior = m.Phi @ x_posterior + m.Gamma_u @ dp + m.Gamma_w @ w
+        if self._predicts:
+            q, n = self._prediction_input, self.model.n
+            q[:n] = x_posterior
+            q[n], q[n + 1], q[n + 2], q[n + 3] = dp[0], dp[1], w[0], w[1]
+            self.x_prior = self._predictor.dot(q)

@@ -34,7 +34,8 @@ def test_poles_are_placed_in_discrete_time():
 def test_allocation_is_symmetric_minimum_norm_and_keeps_the_flow():
     m = bearing_model()
     dp = np.array([2.0e5, -1.0e5])
-    p = allocate(dp, P0)
+    p = np.array(allocate(*dp, P0))
+    assert np.array_equal(p, P0 + ALLOCATION_MATRIX @ dp)     # the matrix M, written out
     assert np.allclose(differential(p), dp)
     assert p.sum() == pytest.approx(4 * P0)
     # B M dp reproduces the effect of the four-pressure input, and M is the pseudo-inverse map

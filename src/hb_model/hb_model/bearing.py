@@ -11,6 +11,7 @@ exactly; see its docstring and the README for the reasoning.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -179,9 +180,14 @@ def bearing_model(params: BearingParameters = BearingParameters()) -> BearingMod
     return BearingModel(A=A, B=B, E=E, C=C_out)
 
 
+def load_xy(magnitude: float, angle: float) -> tuple[float, float]:
+    """w = W [cos(theta), sin(theta)] (N) from magnitude W (N) and angle theta (rad), as two floats."""
+    return magnitude * math.cos(angle), magnitude * math.sin(angle)
+
+
 def load_components(magnitude: float, angle: float) -> NDArray[np.float64]:
-    """w = W [cos(theta), sin(theta)] (N) from magnitude W (N) and angle theta (rad)."""
-    return magnitude * np.array([np.cos(angle), np.sin(angle)])
+    """``load_xy`` as an array."""
+    return np.array(load_xy(magnitude, angle))
 
 
 def check_state_shape(x: NDArray[np.float64]) -> None:

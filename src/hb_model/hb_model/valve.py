@@ -38,9 +38,11 @@ class VoltageRange(NamedTuple):
 
     def clip(self, voltage: NDArray[np.float64]) -> tuple[NDArray[np.float64], bool]:
         """``voltage`` clipped into the range, and whether any element was clipped."""
-        v = np.asarray(voltage, dtype=float)
-        clipped = v.clip(self.low, self.high)        # array methods: cheaper than np.clip / np.any per cycle
-        return clipped, bool((clipped != v).any())
+        # on floats: a few elements per cycle, where each array call costs more than the comparisons
+        v = np.asarray(voltage, dtype=float).tolist()
+        low, high = self.low, self.high
+        clipped = [high if e > high else low if e < low else e for e in v]
+        return np.array(clipped), clipped != v
 
 
 @dataclass(frozen=True)

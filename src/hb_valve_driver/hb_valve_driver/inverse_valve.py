@@ -68,7 +68,14 @@ class InverseValveBank:
         else:       # a pure gain: no filter state
             self._Phi, self._Gamma, self._C = np.zeros((0, 0)), np.zeros(0), np.zeros(0)
             self._D, self._x_per_unit = 1.0 / valve.dc_gain, np.zeros(0)
-        self._x = np.zeros((N_VALVES, self._Phi.shape[0]))
+        # The four filters as one system, state X = [x_1, .., x_4] (valve by valve), in one product
+        # per command: [v_raw; X_next] = step @ [X; p] (each numpy call costs more than its arithmetic here).
+        n_h, eye = self._Phi.shape[0], np.eye(N_VALVES)
+        self._step = np.block([[np.kron(eye, self._C[None, :]), self._D * eye],
+                               [np.kron(eye, self._Phi), np.kron(eye, self._Gamma[:, None])]])
+        self._input = np.zeros(N_VALVES * n_h + N_VALVES)
+        """[X; p]: the filter states live here between commands"""
+        self._n_states = N_VALVES * n_h
         self.initialised = False
 
     @property
@@ -78,7 +85,7 @@ class InverseValveBank:
 
     def reset(self, pressure: NDArray[np.float64]) -> None:
         """Settle every filter at the steady state for ``pressure`` (Pa, 4)."""
-        self._x = np.outer(np.asarray(pressure, float), self._x_per_unit)
+        self._input[:self._n_states] = np.outer(np.asarray(pressure, float), self._x_per_unit).ravel()
         self.initialised = True
 
     def update(self, pressure: NDArray[np.float64], applied: bool = True) -> tuple[NDArray[np.float64], bool]:
@@ -90,11 +97,10 @@ class InverseValveBank:
         the safe (bias) pressure: they track the output the valves actually get.
         The caller guarantees a finite 4-vector.
         """
-        p = np.asarray(pressure, float)
-        if not applied:
-            self.reset(p)
-        if not self.initialised:
-            self.reset(p)
-        v_raw = self._x @ self._C + self._D * p
-        self._x = self._x @ self._Phi.T + np.outer(p, self._Gamma)
-        return self.voltage_limits.clip(v_raw)
+        if not applied or not self.initialised:
+            self.reset(pressure)
+        u, k = self._input, self._n_states
+        u[k:] = pressure
+        out = self._step.dot(u)
+        u[:k] = out[N_VALVES:]
+        return self.voltage_limits.clip(out[:N_VALVES])
