@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
 import sys
@@ -34,6 +35,12 @@ def make_executor(context: rclpy.context.Context | None = None) -> Executor:
 
 MAX_EXECUTOR_ERRORS = 100
 """Executor errors a running process survives (each loses one event) before it gives up."""
+
+TEARDOWN_LIMIT = 10.0
+"""Seconds a process may take to end once it stops spinning (``HB_TEARDOWN_LIMIT`` overrides). Past them it writes
+every thread's traceback to stderr and ends with status 1, rather than stay behind: Fast DDS 3.2 was seen to spin
+for good inside ``rmw_destroy_node`` (the participant's ``set_listener`` waiting for a discovery callback
+of another process leaving at the same moment), a rig process left running until it was killed by hand."""
 
 
 def _executor_thread_settings(nodes: Sequence[Node]) -> None:
@@ -75,7 +82,9 @@ def run_nodes(make_nodes: Sequence[Callable[[], Node]], args: list[str] | None =
     SIGINT and SIGTERM (Ctrl-C, ``ros2 launch`` forwarding it, ``kill``) only ask the loop
     to stop: the executor stops, the nodes are destroyed (the hardware plant sends its
     safe datagram, the recorder closes its bag) and only then is the context shut down,
-    so no callback ever runs against an invalid context and the process exits 0.
+    so no callback ever runs against an invalid context and the process exits 0. A teardown that
+    has not ended after ``TEARDOWN_LIMIT`` seconds ends the process with status 1 and every thread's
+    traceback on stderr.
     """
     stop = threading.Event()
 
@@ -85,6 +94,7 @@ def run_nodes(make_nodes: Sequence[Callable[[], Node]], args: list[str] | None =
     try:
         return _spin_nodes(make_nodes, args, stop)
     finally:
+        faulthandler.cancel_dump_traceback_later()     # ended in time (see TEARDOWN_LIMIT)
         for sig, handler in previous.items():
             signal.signal(sig, handler)
 
@@ -128,6 +138,7 @@ def _spin_nodes(make_nodes: Sequence[Callable[[], Node]], args: list[str] | None
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         finally:
+            faulthandler.dump_traceback_later(float(os.environ.get("HB_TEARDOWN_LIMIT", TEARDOWN_LIMIT)), exit=True)
             executor.shutdown()
             in_process.LINKS.clear()    # a node's own thread (the hardware plant's I/O) may still publish
             for node in reversed(nodes):
