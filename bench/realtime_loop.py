@@ -102,12 +102,16 @@ def soak(minutes: float, prefix: list[str]) -> None:
             graph.spin_until(lambda: time.monotonic() - t0 >= 60.0, "the soak's first minute")
             rss_1 = _rss_kb(pid)
             graph.wait_complete(round(duration * 1e3))
+            done_ns = time.time_ns()
             rss_end = _rss_kb(pid)
             monitor, recorder = graph.monitor, graph.recorder
             cmd = monitor.resolve_topic_name(topics.PRESSURE_COMMAND)
             state = monitor.resolve_topic_name(topics.STATE)
-            graph.spin_until(lambda: recorder.counts.get(cmd, 0) >= int(monitor.value("/sfc_controller", "commands")
-                                                                         or 10**9)
+            # counts from reports made after the run ended (stamps: system time in real time), else the last
+            # commands are missing from the controller's count and the bag looks as if it had more
+            graph.spin_until(lambda: all(monitor.stamps.get(n, 0) > done_ns for n in ("/sim_plant", "/sfc_controller")),
+                             "reports made after the run ended")
+            graph.spin_until(lambda: recorder.counts.get(cmd, 0) >= int(monitor.value("/sfc_controller", "commands"))
                              or time.monotonic() - t0 > duration + 30.0, "the recorder catching up")
             plant = _plant_figures(monitor.status["/sim_plant"])
             commands = int(monitor.value("/sfc_controller", "commands"))

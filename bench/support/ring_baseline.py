@@ -19,6 +19,7 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import signal
 import subprocess
 import sys
 import tempfile
@@ -131,6 +132,21 @@ def figures(result: dict, period_ns: int = 1_000_000) -> dict[str, float]:
             "missed": int(result["missed_deadlines"]), "cycles": cycles}
 
 
+def stop_all(procs: list[subprocess.Popen[bytes]], roles: list[str], grace: float = 10.0) -> None:
+    """SIGINT to every process still running; one not ended ``grace`` s later is killed and named on stderr
+    (a relay left behind would relay the next ring's messages too, and skew every later row)."""
+    for p in procs:
+        if p.poll() is None:
+            p.send_signal(signal.SIGINT)
+    for p, role in zip(procs, roles, strict=True):
+        try:
+            p.wait(timeout=grace)
+        except subprocess.TimeoutExpired:
+            print(f"ring_baseline: the {role} process did not end {grace:g} s after SIGINT; killed", file=sys.stderr)
+            p.kill()
+            p.wait()
+
+
 def run_ring(mode: str, duration: float, pace: str = "timer") -> dict[str, float]:
     """One ring run: mode 'three' (three processes), 'three_rt' (the same, chrt -f 50), 'one' (one process);
     pace 'timer' (1 kHz) or 'answer' (lockstep: the next message once the last is back; adds rounds_per_s)."""
@@ -144,10 +160,7 @@ def run_ring(mode: str, duration: float, pace: str = "timer") -> dict[str, float
         try:
             procs[-1].wait(timeout=duration + 60)
         finally:
-            for p in procs:
-                if p.poll() is None:
-                    p.send_signal(2)
-                    p.wait(timeout=10)
+            stop_all(procs, roles)
         result = json.loads(out.read_text())
         f = figures(result)
         if pace == "answer":
