@@ -11,6 +11,7 @@ from hb_controller.allocation import allocate, check_bias, differential
 from hb_controller.design import StateFeedbackDesign
 from hb_controller.estimator import StateEstimator
 from hb_model.bearing import load_xy
+from hb_model.limits import clip_floats
 
 
 @dataclass(frozen=True)
@@ -93,10 +94,7 @@ class StateFeedbackController:
         s[:n] = x_hat
         s[n + 2], s[n + 3] = w
         dp_x, dp_y = self._feedback.dot(s).tolist() if applied else (0.0, 0.0)
-        p_raw = allocate(dp_x, dp_y, self.bias_pressure)
-        p_s = self.supply_pressure
-        p = [p_s if v > p_s else 0.0 if v < 0.0 else v for v in p_raw]
-        saturated = p != list(p_raw)
+        p, saturated = clip_floats(allocate(dp_x, dp_y, self.bias_pressure), 0.0, self.supply_pressure)
         if applied and not saturated:
             s[n] += self._period * x[0]
             s[n + 1] += self._period * x[2]

@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from hb_model.errors import ParameterError
+from hb_model.limits import clip_floats
 from hb_model.units import PA_PER_BAR
 
 PAPER_NUMERATOR_BAR_PER_V: tuple[float, ...] = (3300.9, 5609.6)
@@ -38,11 +39,8 @@ class VoltageRange(NamedTuple):
 
     def clip(self, voltage: NDArray[np.float64]) -> tuple[NDArray[np.float64], bool]:
         """``voltage`` clipped into the range, and whether any element was clipped."""
-        # on floats: a few elements per cycle, where each array call costs more than the comparisons
-        v = np.asarray(voltage, dtype=float).tolist()
-        low, high = self.low, self.high
-        clipped = [high if e > high else low if e < low else e for e in v]
-        return np.array(clipped), clipped != v
+        clipped, hit = clip_floats(np.asarray(voltage, dtype=float).tolist(), self.low, self.high)
+        return np.array(clipped), hit
 
 
 @dataclass(frozen=True)
