@@ -112,46 +112,75 @@ TRANSITION_GOALS = {Transition.TRANSITION_CONFIGURE: State.PRIMARY_STATE_INACTIV
 """The primary state each transition the runner asks for ends in."""
 
 
+class RepeatedCall:
+    """One idempotent request, asked again every ``REASK_AFTER`` s while unanswered; the first answer to any
+    of the asks is the answer.
+
+    A reply can be lost when the request goes out while the server's reply writer is still discovering
+    us (``service_is_ready`` only says the request side matched): hence the new asks. The earlier asks
+    stay pending, because a reply can also just be late: on a loaded machine (a CI runner with two
+    SCHED_FIFO rig processes beside this one) replies took longer than ``REASK_AFTER``, and forgetting
+    each ask when making the next threw every reply away, for the whole run.
+    """
+
+    REASK_AFTER = 1.0
+    MAX_PENDING = 64
+    """Asks kept pending at most (the oldest is forgotten beyond): a bound, not a budget."""
+
+    def __init__(self, client: Any, request: Any) -> None:
+        self.client, self.request = client, request
+        self.pending: list[Any] = []
+        self.asked_at = 0.0
+        self.asks = 0
+
+    def poll(self) -> Any | None:
+        """The response once any ask is answered (pending asks are then forgotten); else None, asking again when due."""
+        for future in self.pending:
+            if future.done():
+                self.cancel()
+                return future.result()
+        now = time.monotonic()
+        if (not self.pending or now - self.asked_at > self.REASK_AFTER) and self.client.service_is_ready():
+            if len(self.pending) >= self.MAX_PENDING:
+                self.client.remove_pending_request(self.pending.pop(0))
+            self.pending.append(self.client.call_async(self.request))
+            self.asked_at, self.asks = now, self.asks + 1
+        return None
+
+    def cancel(self) -> None:
+        for future in self.pending:
+            self.client.remove_pending_request(future)
+        self.pending.clear()
+
+
 class Readiness:
     """Asks every node's ``~/ready`` (std_srvs/Trigger) until each has answered success once."""
 
-    REASK_AFTER = 1.0
-    """Seconds after which an unanswered request is dropped and asked again: a reply can be
-    lost when the request is sent while the server's reply writer is still discovering us
-    (``service_is_ready`` only says the request side matched)."""
-
     def __init__(self, monitor: Node, nodes: Sequence[str]) -> None:
         self.clients = {n: monitor.create_client(Trigger, f"{n}/{READY_SERVICE}") for n in nodes}
-        self.pending: dict[str, tuple[Any, float]] = {}
+        self.calls = {n: RepeatedCall(client, Trigger.Request()) for n, client in self.clients.items()}
         self.waiting_for: dict[str, str] = dict.fromkeys(nodes, "no answer yet")
-        self.reasked = 0
 
     def all_ready(self) -> bool:
         """One round: collect answers, ask again whoever is not ready; True once all have said ready."""
-        now = time.monotonic()
-        for name, client in self.clients.items():
+        for name, call in self.calls.items():
             if name not in self.waiting_for:
                 continue
-            future, asked_at = self.pending.get(name, (None, now))
-            if future is not None and future.done():
-                del self.pending[name]
-                answer = future.result()
-                if answer.success:
-                    del self.waiting_for[name]
-                    continue
+            answer = call.poll()
+            if answer is None:
+                continue
+            if answer.success:
+                del self.waiting_for[name]
+            else:
                 self.waiting_for[name] = answer.message
-            elif future is not None and now - asked_at > self.REASK_AFTER:
-                client.remove_pending_request(future)
-                del self.pending[name]
-                self.reasked += 1
-            if name not in self.pending and client.service_is_ready():
-                self.pending[name] = (client.call_async(Trigger.Request()), now)
+                call.poll()             # not ready yet: ask again at once
         return not self.waiting_for
 
     def reset(self) -> None:
         """Ask everyone again (after a change that may take readiness away)."""
         self.waiting_for = dict.fromkeys(self.clients, "no answer yet")
-        self.pending.clear()
+        for call in self.calls.values():
+            call.cancel()
 
 
 @dataclass
@@ -416,20 +445,17 @@ class RigGraph:
         self.call_idempotent(self.monitor.start_client, Trigger.Request(), f"calling {service}")
 
     def call_idempotent(self, client: Any, request: Any, what: str) -> Any:
-        """Call a service whose request may safely be repeated, asking again each
-        ``Readiness.REASK_AFTER`` s while unanswered (a reply lost during discovery); returns the response."""
-        calls = [(client.call_async(request), time.monotonic())]
+        """Call a service whose request may safely be repeated (``RepeatedCall``); returns the response."""
+        call = RepeatedCall(client, request)
+        answer: list[Any] = []
 
         def answered() -> bool:
-            future, asked_at = calls[-1]
-            if future.done():
-                return True
-            if time.monotonic() - asked_at > Readiness.REASK_AFTER:
-                client.remove_pending_request(future)
-                calls.append((client.call_async(request), time.monotonic()))
-            return False
+            response = call.poll()
+            if response is not None:
+                answer.append(response)
+            return bool(answer)
         self.spin_until(answered, what)
-        return calls[-1][0].result()
+        return answer[0]
 
     def wait_complete(self, steps: int) -> RunResult:
         """Wait until the plant has done ``steps`` steps and (lockstep) every message of them is in."""
