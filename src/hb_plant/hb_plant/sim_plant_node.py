@@ -112,20 +112,29 @@ class SimPlant(Node):
         return response
 
     def lockstep_send(self) -> None:
-        """Send the current step's sample; the experiment is complete once the last one is out."""
-        step = self.gate.step
-        final = bool(self.n_steps) and step >= self.n_steps
-        self.complete = final       # before the send: composed, its answer comes back inside it
-        self._measurement = self.sim.measure()
-        self._send(self._measurement)
-        if final:
-            self.get_logger().info(f"experiment complete after {step} steps")
+        """Send the current step's sample; the experiment is complete once the last one is out.
 
-    def _send(self, m: Measurement) -> None:
-        """Publish one step's sample. Composed (in-process links), the answer comes back inside the publish:
-        the next step then starts from the executor (a task), not from inside this one, so the loop never
-        recurses and the executor's other work (diagnostics, services, other processes' messages) runs between
-        steps."""
+        Composed (in-process links), the answer comes back inside the publish: then the next step is sent
+        from here, up to ``lockstep_steps_per_task`` steps, and the batch after that starts as an executor
+        task. So the loop never recurses, and the executor's other work (diagnostics, services, other
+        processes' messages, the nodes' /clock subscriptions) runs between batches. Each turn of the
+        executor cost about a fifth of a step: the task, and one /clock callback in each node (their
+        best-effort depth-1 readers then take only the newest of the batch)."""
+        for _ in range(self.p.lockstep_steps_per_task):
+            step = self.gate.step
+            final = bool(self.n_steps) and step >= self.n_steps
+            self.complete = final       # before the send: composed, its answer comes back inside it
+            self._measurement = self.sim.measure()
+            answered = self._send(self._measurement)
+            if final:
+                self.get_logger().info(f"experiment complete after {step} steps")
+            if not answered:
+                return
+        self.executor.create_task(self.lockstep_send)
+
+    def _send(self, m: Measurement) -> bool:
+        """Publish one step's sample; True if it was answered inside the publish (composed): the caller
+        then sends the next step."""
         self._sending = True
         try:
             with LINKS.chain():     # composed: the DDS publishes follow the whole chain
@@ -133,9 +142,8 @@ class SimPlant(Node):
         finally:
             self._sending = False
         self._last_send_ns = time.monotonic_ns()
-        if self._answered_in_send:
-            self._answered_in_send = False
-            self.executor.create_task(self.lockstep_send)
+        answered, self._answered_in_send = self._answered_in_send, False
+        return answered
 
     def lockstep_watch(self) -> None:
         """Start once the links are matched (and start was asked for); resend a stalled step."""
@@ -147,7 +155,8 @@ class SimPlant(Node):
         stalled_ns = time.monotonic_ns() - self._last_send_ns
         if not self.complete and stalled_ns > self.p.lockstep_retry_period * 1e9:
             self.retransmissions += 1
-            self._send(self._measurement)
+            if self._send(self._measurement):
+                self.executor.create_task(self.lockstep_send)
 
     # -- voltage input ------------------------------------------------------------
     def on_voltage(self, msg: ValveVoltage) -> None:
@@ -162,7 +171,7 @@ class SimPlant(Node):
                 return
             self.sim.step(v)
             self.gate.advance()
-            if self._sending:       # handed over in process during our own send: _send starts the next step
+            if self._sending:       # handed over in process during our own send: lockstep_send goes on
                 self._answered_in_send = True
             else:
                 self.lockstep_send()
