@@ -112,6 +112,11 @@ TRANSITION_GOALS = {Transition.TRANSITION_CONFIGURE: State.PRIMARY_STATE_INACTIV
 """The primary state each transition the runner asks for ends in."""
 
 
+PROCESS_CHECK_PERIOD = 0.05
+"""s between two looks at whether a node process has ended, while the runner spins. Not after every callback:
+with the recorder here that is thousands a second, and the poll took 8 % of this process's time."""
+
+
 class RepeatedCall:
     """One idempotent request, asked again every ``REASK_AFTER`` s while unanswered; the first answer to any
     of the asks is the answer.
@@ -342,8 +347,13 @@ class RigGraph:
 
     def spin_until(self, done: Callable[[], bool], what: str) -> None:
         """Spin until ``done()``; raise RunFailed if a node dies or the run's time is up."""
+        checked = 0.0
         while not done():
             self.executor.spin_once(timeout_sec=0.02)
+            now = time.monotonic()
+            if now - checked < PROCESS_CHECK_PERIOD:
+                continue
+            checked = now
             for proc in self.processes:
                 if proc.name in self.down:
                     continue
@@ -351,7 +361,7 @@ class RigGraph:
                     proc.check_alive()
                 except NodeFailed as err:
                     raise RunFailed(f"{what}: {err}") from err
-            if time.monotonic() > self._deadline:
+            if now > self._deadline:
                 waiting = getattr(getattr(self, "ready", None), "waiting_for", {})
                 raise RunFailed(f"{what}: not done within {self.timeout:g} s; not ready: {waiting}; "
                                 f"node status: {self.monitor.status}")
