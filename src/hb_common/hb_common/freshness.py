@@ -15,6 +15,8 @@ while the node was busy, or never sent) and keeps the age of what it takes.
 
 from __future__ import annotations
 
+from typing import Callable
+
 from hb_common.latency import LatencyStats
 
 
@@ -43,10 +45,12 @@ class InputFreshness:
         self.age = LatencyStats(period_ns)
         self._last_stamp_ns: int | None = None
 
-    def fresh(self, stamp_ns: int, now_ns: int) -> bool:
-        """Whether the input stamped ``stamp_ns``, taken at ``now_ns`` (the node's clock), is to be answered."""
+    def fresh(self, stamp_ns: int, clock_ns: Callable[[], int]) -> bool:
+        """Whether the input stamped ``stamp_ns``, taken now, is to be answered. ``clock_ns`` is the node's
+        clock, read only when the check is on (in lockstep a read builds a rclpy Time, for nothing)."""
         if not self.enabled:
             return True
+        now_ns = clock_ns()
         last = self._last_stamp_ns
         if last is not None and stamp_ns > last:
             self.skipped += max(0, round((stamp_ns - last) / self.period_ns) - 1)

@@ -59,12 +59,12 @@ def test_latency_stats_overflow_bin_keeps_the_max():
 
 def test_stale_inputs_are_dropped_and_counted_gaps_counted_as_skipped():
     f = InputFreshness(T, max_age_ns=5 * T)
-    assert f.fresh(10 * T, 10 * T + 200_000)
-    assert f.fresh(13 * T, 13 * T + 100_000)        # samples 11 and 12 never reached the node
+    assert f.fresh(10 * T, lambda: 10 * T + 200_000)
+    assert f.fresh(13 * T, lambda: 13 * T + 100_000)        # samples 11 and 12 never reached the node
     assert f.skipped == 2
-    assert not f.fresh(14 * T, 14 * T + 6 * T)       # six periods old: stale
+    assert not f.fresh(14 * T, lambda: 14 * T + 6 * T)       # six periods old: stale
     assert f.stale == 1 and f.skipped == 2
-    assert not f.fresh(2 * T, 20 * T)                # an old sample from elsewhere: stale, not a gap
+    assert not f.fresh(2 * T, lambda: 20 * T)                # an old sample from elsewhere: stale, not a gap
     assert f.stale == 2 and f.skipped == 2
     assert f.values("state", 20 * T)["state_stale_dropped"] == 2
     assert f.out_of_order() and f.stale == 3
@@ -72,7 +72,10 @@ def test_stale_inputs_are_dropped_and_counted_gaps_counted_as_skipped():
 
 def test_freshness_off_in_lockstep():
     f = InputFreshness(T, max_age_ns=T, enabled=False)
-    assert f.fresh(0, 10**12) and f.stale == 0 and f.values("state", 0) == {}
+
+    def clock_not_to_be_read() -> int:
+        raise AssertionError("lockstep: the freshness check read the clock")
+    assert f.fresh(0, clock_not_to_be_read) and f.stale == 0 and f.values("state", 0) == {}
     assert not f.out_of_order() and f.stale == 0      # the node counts it as it always did
 
 

@@ -110,7 +110,7 @@ class SfcController(Node):
             if not self.freshness.out_of_order():
                 self.dropped.drop(f"state stamp {stamp_ns} ns is older than the last one answered")
             return
-        if self.freshness.enabled and not self.freshness.fresh(stamp_ns, self.now_ns()):  # lockstep: no clock read
+        if not self.freshness.fresh(stamp_ns, self.now_ns):
             return      # real time: a newer state is out already; answering this one would be late
         if self.sub_load is None:
             self.compute(stamp_ns, x, None)

@@ -162,8 +162,8 @@ class Readiness:
     """Asks every node's ``~/ready`` (std_srvs/Trigger) until each has answered success once."""
 
     def __init__(self, monitor: Node, nodes: Sequence[str]) -> None:
-        self.clients = {n: monitor.create_client(Trigger, f"{n}/{READY_SERVICE}") for n in nodes}
-        self.calls = {n: RepeatedCall(client, Trigger.Request()) for n, client in self.clients.items()}
+        self.calls = {n: RepeatedCall(monitor.create_client(Trigger, f"{n}/{READY_SERVICE}"), Trigger.Request())
+                      for n in nodes}
         self.waiting_for: dict[str, str] = dict.fromkeys(nodes, "no answer yet")
 
     def all_ready(self) -> bool:
@@ -183,7 +183,7 @@ class Readiness:
 
     def reset(self) -> None:
         """Ask everyone again (after a change that may take readiness away)."""
-        self.waiting_for = dict.fromkeys(self.clients, "no answer yet")
+        self.waiting_for = dict.fromkeys(self.calls, "no answer yet")
         for call in self.calls.values():
             call.cancel()
 

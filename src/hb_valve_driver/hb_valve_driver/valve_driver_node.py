@@ -99,7 +99,7 @@ class ValveDriver(Node):
             if not self.freshness.out_of_order():
                 self.dropped.drop(f"command stamp {stamp_ns} ns is older than the last one answered")
             return
-        if self.freshness.enabled and not self.freshness.fresh(stamp_ns, self.now_ns()):  # lockstep: no clock read
+        if not self.freshness.fresh(stamp_ns, self.now_ns):
             return      # real time: answers a state the plant has sent a newer one after
         if self.tripped:
             self.bank.reset(pressure)   # resume from the new command, not from stale filter state
