@@ -16,7 +16,8 @@ import time
 from pathlib import Path
 
 import numpy as np
-from hb_common import topics
+from hb_common import qos, topics
+from hb_common.messages import TOPIC_TYPES
 from hb_bag.recovery import recover_bag
 from hb_experiments.graph_run import RigGraph
 from hb_experiments.processes import NodeProcess, executable, ros_args
@@ -55,11 +56,15 @@ def test_recorder_processes_sigterm_complete_and_sigkill_recoverable(tmp_path):
         graph.processes += [keeper, victim]      # watched for failure while spinning
         graph.spin_until(lambda: all(graph.monitor.value(f"/{n}", "links_matched") == "True"
                                      for n in ("recorder_term", "recorder_kill")), "the recorders matching")
+        monitor = graph.monitor
+        voltages = [0]      # this test's own count of the voltage commands, as a third reader sees them
+        monitor.create_subscription(TOPIC_TYPES[topics.VOLTAGE_COMMAND], topics.VOLTAGE_COMMAND,
+                                    lambda _: voltages.__setitem__(0, voltages[0] + 1), qos.RIG_DATA, raw=True)
+        graph.spin_until(lambda: monitor.count_publishers(topics.VOLTAGE_COMMAND) > 0, "the driver's voltages")
         graph.start()
         timeline: list[tuple[float, int]] = []
-        monitor = graph.monitor
-        graph.spin_until(lambda: timeline.append((time.monotonic(), monitor.voltage_count)) or
-                         monitor.voltage_count >= STEPS // 2, "running half the steps")
+        graph.spin_until(lambda: timeline.append((time.monotonic(), voltages[0])) or
+                         voltages[0] >= STEPS // 2, "running half the steps")
         killed_at = time.monotonic()
         victim.process.send_signal(signal.SIGKILL)
         victim.process.wait(10)

@@ -193,6 +193,12 @@ class LinkedPublisher(Generic[MsgT]):
         else:
             self.publisher.publish(msg)
 
+    def heard(self) -> bool:
+        """Whether a message published now reaches anyone: a linked subscription, or a reader outside them
+        (as the last look found it). A message nobody hears need not even be built (``heard``)."""
+        return (self._outside_readers > 0 or self._links.dds_always_published
+                or bool(self._links.subscribers(self.topic_name)))
+
     def get_subscription_count(self) -> int:
         """DDS readers matched; also the look the DDS-or-not decision of ``publish`` uses from now on."""
         readers = self.publisher.get_subscription_count()
@@ -297,6 +303,13 @@ class InProcessLinks:
         self._subscribers.clear()
         self._publishers.clear()
         self._linked_publishers.clear()
+
+
+def heard(publisher: object) -> bool:
+    """Whether a message published on ``publisher`` now would reach anyone. A plain rclpy publisher (a one-node
+    process) always publishes; a linked one not while nobody listens (the pressures of a composed rig that
+    nothing records: building them was a twentieth of the loop's time)."""
+    return not isinstance(publisher, LinkedPublisher) or publisher.heard()
 
 
 def link_values(prefix: str, subscription: object) -> dict[str, int]:

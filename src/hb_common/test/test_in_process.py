@@ -3,7 +3,7 @@
 import threading
 
 from hb_common import messages
-from hb_common.in_process import InProcessLinks, LinkedPublisher, LinkedSubscription, cdr_header_stamp_ns
+from hb_common.in_process import InProcessLinks, LinkedPublisher, LinkedSubscription, cdr_header_stamp_ns, heard
 from hb_common.node_main import make_executor
 from hb_msgs.msg import RecessPressure
 from rclpy.node import Node
@@ -90,6 +90,28 @@ def test_a_linked_subscription_subscribes_over_dds_only_once_an_outside_publishe
     assert got == [1_000, 2_000]
     executor.shutdown()
     for node in (plant, driver, outsider):
+        node.destroy_node()
+
+
+def test_a_message_is_heard_only_with_a_linked_subscription_or_a_reader_outside(context, spin_until):
+    links = InProcessLinks()
+    links.enabled = True
+    plant, driver = (Node(n, context=context) for n in ("plant", "driver"))
+    pressures = links.publisher(plant, RecessPressure, "/pressures", QOS)    # read by no rig node
+    commands = links.publisher(plant, RecessPressure, "/cmd", QOS)
+    links.subscription(driver, RecessPressure, "/cmd", lambda m: None, QOS)
+    plain = plant.create_publisher(RecessPressure, "/plain", QOS)              # a one-node process's publisher
+    assert not heard(pressures) and heard(commands) and heard(plain)
+    executor = make_executor(context)
+    for node in (plant, driver):
+        executor.add_node(node)
+    monitor = Node("monitor", context=context)     # a recorder, say: from its match on the pressures are heard
+    monitor.create_subscription(RecessPressure, "/pressures", lambda m: None, QOS)
+    executor.add_node(monitor)
+    spin_until(executor, lambda: pressures.get_subscription_count() == 1, "matching the monitor")
+    assert heard(pressures)
+    executor.shutdown()
+    for node in (plant, driver, monitor):
         node.destroy_node()
 
 

@@ -21,7 +21,7 @@ import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from hb_common import qos, topics
-from hb_common.messages import TOPIC_TYPES, stamp_to_ns
+from hb_common.messages import stamp_to_ns
 from hb_common.node_main import make_executor
 from hb_common.readiness import READY_SERVICE
 from lifecycle_msgs.msg import State, Transition
@@ -78,18 +78,8 @@ class GraphMonitor(Node):
         self.start_client = self.create_client(Trigger, start_service)
         self.lifecycle_client = self.create_client(ChangeState, "/hardware_plant/change_state")
         self.lifecycle_state_client = self.create_client(GetState, "/hardware_plant/get_state")
-        # Times the loop where it closes: the voltage commands (raw: nothing deserialised).
-        self.voltage_count = 0
-        self.first_voltage_ns = self.last_voltage_ns = 0
-        self.create_subscription(TOPIC_TYPES[topics.VOLTAGE_COMMAND], topics.VOLTAGE_COMMAND, self.on_voltage,
-                                 qos.RIG_DATA, raw=True)
-
-    def on_voltage(self, _: bytes) -> None:
-        now = time.monotonic_ns()
-        if not self.voltage_count:
-            self.first_voltage_ns = now
-        self.last_voltage_ns = now
-        self.voltage_count += 1
+        # No subscription to the loop's topics: a reader here made every cycle publish once more, to this
+        # process, and woke it (composed lockstep: a sixth of the rig's time). The plant times its run.
 
     def on_diagnostics(self, msg: DiagnosticArray) -> None:
         stamp_ns = stamp_to_ns(msg.header.stamp)
@@ -194,7 +184,8 @@ class RunResult:
     counts: dict[str, int]
     steps: int
     wall_time: float
-    """Seconds from the first to the last voltage command (N steps of the loop)."""
+    """Seconds of the run by the plant's steady clock (``run_wall_time_s``): from its first sample out to the
+    answer to its last (lockstep), or to its last cycle (real time)."""
     plant_status: dict[str, str] = field(default_factory=dict)
     node_logs: dict[str, Path] = field(default_factory=dict)
 
@@ -474,18 +465,17 @@ class RigGraph:
         recorder, monitor = self.recorder, self.monitor
         lockstep = self.timing_mode == "lockstep"
 
+        driver = f"/{self.driver}"
+
         def complete() -> bool:
-            if monitor.value(f"/{self.driver}", "complete") != "True":
+            # the plant reports its run's wall time once the last step is done (lockstep: its answer is in)
+            if monitor.value(driver, "complete") != "True" or monitor.value(driver, "run_wall_time_s") is None:
                 return False
-            if not lockstep:
-                return True
-            if monitor.voltage_count < steps + 1:
-                return False
-            return recorder is None or all(recorder.counts.get(t, 0) >= steps + 1 for t in rig)
+            return not lockstep or recorder is None or all(recorder.counts.get(t, 0) >= steps + 1 for t in rig)
         self.spin_until(complete, f"running {steps} lockstep steps")
+        status = dict(monitor.status.get(driver, {}))
         return RunResult(bag=recorder.path if recorder else None, counts=recorder.counts if recorder else {},
-                         steps=steps, wall_time=(monitor.last_voltage_ns - monitor.first_voltage_ns) / 1e9,
-                         plant_status=dict(monitor.status.get(f"/{self.driver}", {})),
+                         steps=steps, wall_time=float(status["run_wall_time_s"]), plant_status=status,
                          node_logs={p.name: p.log_path for p in self.processes if p.log_path})
 
     def __exit__(self, *exc: object) -> None:

@@ -32,7 +32,7 @@ from typing import Any, Callable
 from hb_common import messages, qos, topics
 from hb_common.clock import ros_now_ns
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
-from hb_common.in_process import LINKS, link_values
+from hb_common.in_process import LINKS, heard, link_values
 from hb_common.latency import LatencyStats
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
@@ -206,7 +206,8 @@ class HardwarePlant(LifecycleNode):
         with LINKS.chain(self._owed):   # composed: the DDS publishes wait until no datagram is waiting
             if self.p.load_cell:
                 self.pub_load.publish(messages.load_msg(stamp_ns, s.load))
-            self.pub_pressure.publish(messages.pressure_msg(stamp_ns, s.pressure))
+            if heard(self.pub_pressure):     # composed, read by no node: built only for a reader outside
+                self.pub_pressure.publish(messages.pressure_msg(stamp_ns, s.pressure))
             self.pub_state.publish(messages.state_msg(stamp_ns, s.state, with_velocity=self.p.publish_velocity))
 
     def io_loop(self) -> None:

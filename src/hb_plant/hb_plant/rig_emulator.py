@@ -255,6 +255,8 @@ class RigEmulator:
         self.output = OutputWatch()
         self.start_step: int | None = None
         self.complete = False
+        self.run_started_ns = self.run_ended_ns = 0
+        """steady clock: the experiment started (~/start), and its last step done"""
         self._held = self.safe_voltage.copy()
         self._held_armed = False
         self._held_answers = -1
@@ -287,6 +289,7 @@ class RigEmulator:
         with self._lock:
             if self.start_step is None:
                 self.start_step = self.sim.step_index
+                self.run_started_ns = time.monotonic_ns()
                 self.load.start_time = self.sim.time
 
     def set_fault(self, settings: FaultSettings) -> None:
@@ -418,6 +421,7 @@ class RigEmulator:
                 self.figures.missed_deadlines = self.timer.missed_deadlines
                 if (self.steps and self.start_step is not None
                         and self.sim.step_index - self.start_step >= self.steps):
+                    self.run_ended_ns = self.run_ended_ns or time.monotonic_ns()
                     self.complete = True
         finally:
             self._stop.set()
@@ -466,6 +470,8 @@ class RigEmulator:
                 "started": self.start_step is not None, "complete": self.complete,
                 "command_delay": self.command_delay,
                 "step": self.sim.step_index, **self.output.values()}
+            if self.run_ended_ns:
+                values["run_wall_time_s"] = f"{(self.run_ended_ns - self.run_started_ns) / 1e9:.6f}"
             # measurement out -> the command computed from it back (bounded: LatencyStats); the share on time
             # counts the cycles since the host first drove the valves (before, nothing is there to answer)
             armed_cycles = f.cycles - f.first_armed_cycle if f.first_armed_cycle is not None else f.cycles

@@ -14,7 +14,7 @@ import numpy as np
 from hb_common import messages, qos, topics
 from hb_common.clock import ros_now_ns
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
-from hb_common.in_process import LINKS, link_values
+from hb_common.in_process import LINKS, heard, link_values
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
 from hb_common.readiness import ReadinessService, input_waits, links_ready, output_waits, waiting_for
@@ -43,6 +43,9 @@ class SimPlant(Node):
         self.complete = False
         self.dropped = DropCounter()
         self.ignored_voltages = 0
+        self.run_started_ns = self.run_ended_ns = 0
+        """steady clock: the first sample out, and the answer to the last one in (lockstep) or the last cycle
+        (real time); their difference is the run's wall time on /diagnostics (``run_wall_time_s``)"""
 
         self.pub_state = LINKS.publisher(self, ShaftState, topics.STATE, qos.RIG_DATA)
         self.pub_pressure = LINKS.publisher(self, RecessPressure, topics.RECESS_PRESSURE, qos.RIG_DATA)
@@ -59,6 +62,7 @@ class SimPlant(Node):
             self.gate = LockstepGate(self.period_ns)
             self.started = False
             self.retransmissions = 0
+            self.answers = 0
             self._last_send_ns = 0
             self._sending = False
             self._answered_in_send = False
@@ -91,7 +95,8 @@ class SimPlant(Node):
             self.pub_clock.publish(ClockMsg(clock=messages.ns_to_stamp(stamp_ns)))
         self.pub_load.publish(messages.load_msg(stamp_ns, m.load))
         self.pub_state.publish(messages.state_msg(stamp_ns, m.state, with_velocity=self.p.publish_velocity))
-        self.pub_pressure.publish(messages.pressure_msg(stamp_ns, m.pressure))
+        if heard(self.pub_pressure):     # composed, read by no node: built only for a reader outside
+            self.pub_pressure.publish(messages.pressure_msg(stamp_ns, m.pressure))
 
     # -- lockstep -----------------------------------------------------------------
     def links_waiting(self) -> list[str]:
@@ -150,10 +155,11 @@ class SimPlant(Node):
         if not self.started:
             if self.start_requested and self.links_matched():
                 self.started = True
+                self.run_started_ns = time.monotonic_ns()
                 self.lockstep_send()
             return
         stalled_ns = time.monotonic_ns() - self._last_send_ns
-        if not self.complete and stalled_ns > self.p.lockstep_retry_period * 1e9:
+        if not self.run_ended_ns and stalled_ns > self.p.lockstep_retry_period * 1e9:
             self.retransmissions += 1
             if self._send(self._measurement):
                 self.executor.create_task(self.lockstep_send)
@@ -166,8 +172,13 @@ class SimPlant(Node):
             return
         stamp_ns = messages.stamp_to_ns(msg.header.stamp)
         if self.lockstep:
-            if not self.started or self.complete or not self.gate.accepts(stamp_ns):
+            if not self.started or self.run_ended_ns or not self.gate.accepts(stamp_ns):
                 self.ignored_voltages += 1
+                return
+            self.answers += 1
+            if self.complete:       # the answer to the last sample: the run is over, say so at once
+                self.run_ended_ns = time.monotonic_ns()
+                self.diagnostics.publish()
                 return
             self.sim.step(v)
             self.gate.advance()
@@ -186,6 +197,8 @@ class SimPlant(Node):
     # -- real time ----------------------------------------------------------------
     def realtime_cycle(self) -> bool:
         """One cycle: step with the latest voltages (not before the first sample), publish; False when done."""
+        if not self.run_started_ns:
+            self.run_started_ns = time.monotonic_ns()
         if self.cycle_timer.cycles > 1:
             with self._lock:
                 v = self._latest_voltage
@@ -200,6 +213,7 @@ class SimPlant(Node):
                 raise
             return False        # Ctrl-C invalidated the context between two cycles
         if self.n_steps and self.sim.step_index >= self.n_steps:
+            self.run_ended_ns = time.monotonic_ns()
             self.complete = True
             self.get_logger().info(f"experiment complete after {self.sim.step_index} steps")
             return False
@@ -242,9 +256,11 @@ class SimPlant(Node):
                                      "links_matched": self.links_matched(),
                                      "ignored_voltages": self.ignored_voltages, "command_delay": self.sim.command_delay,
                                      **self.dropped.values("voltage"), **link_values("voltage", self.sub_voltage)}
+        if self.run_ended_ns:
+            values["run_wall_time_s"] = f"{(self.run_ended_ns - self.run_started_ns) / 1e9:.6f}"
         level, message = OK, "running"
         if self.lockstep:
-            values["retransmissions"] = self.retransmissions
+            values.update(retransmissions=self.retransmissions, answers=self.answers)
             if not self.started:
                 level, message = WARN, "waiting for start" if not self.start_requested else "waiting for links"
             elif not self.complete and time.monotonic_ns() - self._last_send_ns > 1e9:
