@@ -10,7 +10,10 @@ Rows, each ``--duration`` seconds at 1 kHz, one after the other on this machine:
 - the project's graph (sim_plant in real time, sfc_controller, valve_driver): three processes;
   three under ``chrt -f 50``; composed (``rig_container``); composed under ``chrt -f 50``;
 - the hardware path: hardware_plant + controller + driver composed, against rig_emulator with
-  ``pacing: realtime`` (a free-running target), both under ``chrt -f 50``.
+  ``pacing: realtime`` (a free-running target), both under ``chrt -f 50``; then the same with the
+  runner's recorder taking every rig topic, as an experiment would.
+
+The other rows run without a recorder: nothing outside the rig reads its topics.
 
 For each: latency from the state publish (hardware path: the measurement datagram leaving the
 target) to the voltage answering it arriving (p50/p99/max), the share of cycles answered
@@ -65,12 +68,14 @@ def sim_graph(duration: float, composed: bool, prefix: list[str]) -> dict[str, f
             return _plant_figures(graph.monitor.status["/sim_plant"])
 
 
-def hardware_path(duration: float, prefix: list[str]) -> tuple[dict[str, float], dict[str, str]]:
+def hardware_path(duration: float, prefix: list[str], record: bool = False) -> tuple[dict[str, float], dict[str, str]]:
+    """The hardware row; with ``record``, the runner's recorder takes every rig topic (the runner then at
+    ``RUNNER_PRIORITY``, as in the soak: at normal priority beside the real-time rig it falls behind)."""
     with tempfile.TemporaryDirectory() as tmp:
         files = hardware_files(Path(tmp))     # ports of their own: another run's target may be on the defaults
-        with RigGraph(Path(tmp) / "run", files, plant_parameters={"duration": duration}, record=False,
+        with RigGraph(Path(tmp) / "run", files, plant_parameters={"duration": duration}, record=record,
                       timing_mode="realtime", plant="hardware", composed=True, prefix=prefix,
-                      timeout=duration + 120.0) as graph:
+                      timeout=duration + 120.0, runner_priority=RUNNER_PRIORITY if record else 0) as graph:
             graph.start()
             graph.wait_complete(round(duration * 1e3))
             graph.spin_until(lambda: "latency_p99_us" in graph.monitor.status.get("/rig_emulator", {}),
@@ -149,12 +154,16 @@ def main() -> None:
                                               ("hbrig composed, chrt -f 50", True, RT, "one")):
             _row(label, sim_graph(args.duration, composed, prefix), ring.get(mode))
     if "hardware" in groups:
-        target, host = hardware_path(args.duration, RT)
-        _row("hardware path composed vs free-running rig_emulator, chrt -f 50 (target side)", target)
-        print(f"hardware path, host side (sample received -> valve command for it): p50 {host['latency_p50_us']} us, "
-              f"p99 {host['latency_p99_us']} us, max {host['latency_max_us']} us; datagram arrival -> read by the "
-              f"I/O thread: p50 {host.get('receive_delay_p50_us')} us, p99 {host.get('receive_delay_p99_us')} us; "
-              f"{host.get('samples_superseded')} samples superseded")
+        hosts = []
+        for record, label in ((False, ""), (True, " + recorder")):
+            target, host = hardware_path(args.duration, RT, record)
+            _row(f"hardware path composed{label} vs free-running rig_emulator, chrt -f 50 (target side)", target)
+            hosts.append((label, host))
+        for label, host in hosts:
+            print(f"hardware path{label}, host side (sample received -> valve command for it): p50 "
+                  f"{host['latency_p50_us']} us, p99 {host['latency_p99_us']} us, max {host['latency_max_us']} us; "
+                  f"datagram arrival -> read by the I/O thread: p50 {host.get('receive_delay_p50_us')} us, "
+                  f"p99 {host.get('receive_delay_p99_us')} us; {host.get('samples_superseded')} samples superseded")
     if args.soak_minutes:
         soak(args.soak_minutes, RT)
     print(f"load average at end {' '.join(f'{x:.2f}' for x in os.getloadavg())}")

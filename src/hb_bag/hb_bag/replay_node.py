@@ -70,6 +70,8 @@ class BagReplay(Node):
         self.start_requested = not p["wait_for_start"]
         self._last_send = 0.0
         self._t0 = 0.0
+        self._ended = 0.0
+        """steady clock (s): started, and the last step answered (lockstep) or published"""
         if p["wait_for_start"]:
             self.create_service(Trigger, "~/start", self.on_start)
         self.create_timer(0.001 if not self.lockstep else 0.01, self.tick,
@@ -122,7 +124,8 @@ class BagReplay(Node):
         while self.next_step < len(steps) and steps[self.next_step].log_time_ns - first <= elapsed_ns:
             self.publish_step(self.next_step)
             self.next_step += 1
-        self.complete = self.next_step >= len(steps)
+        if self.next_step >= len(steps):
+            self._end()
 
     def on_answer(self, msg: object) -> None:
         if not self.started or self.complete:
@@ -131,15 +134,21 @@ class BagReplay(Node):
             return
         self.next_step += 1
         if self.next_step >= len(self.recording.steps):
-            self.complete = True
+            self._end()
             self.get_logger().info(f"replay complete after {self.next_step} steps")
             return
         self.publish_step(self.next_step)
 
+    def _end(self) -> None:
+        self._ended = time.monotonic()
+        self.complete = True
+
     def report(self) -> StatusReport:
-        values = {"step": self.next_step, "steps": len(self.recording.steps), "complete": self.complete,
-                  "links_matched": self.links_matched(), "retransmissions": self.retransmissions}
+        values: dict[str, object] = {"step": self.next_step, "steps": len(self.recording.steps),
+                                     "complete": self.complete, "links_matched": self.links_matched(),
+                                     "retransmissions": self.retransmissions}
         if self.complete:
+            values["run_wall_time_s"] = f"{self._ended - self._t0:.6f}"
             return OK, "experiment complete", values
         if not self.started:
             return WARN, "waiting for start" if not self.start_requested else "waiting for links", values
