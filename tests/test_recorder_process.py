@@ -58,8 +58,11 @@ def test_recorder_processes_sigterm_complete_and_sigkill_recoverable(tmp_path):
                                      for n in ("recorder_term", "recorder_kill")), "the recorders matching")
         monitor = graph.monitor
         voltages = [0]      # this test's own count of the voltage commands, as a third reader sees them
-        monitor.create_subscription(TOPIC_TYPES[topics.VOLTAGE_COMMAND], topics.VOLTAGE_COMMAND,
-                                    lambda _: voltages.__setitem__(0, voltages[0] + 1), qos.RIG_DATA, raw=True)
+
+        def count_voltage(_: bytes) -> None:
+            voltages[0] += 1
+        monitor.create_subscription(TOPIC_TYPES[topics.VOLTAGE_COMMAND], topics.VOLTAGE_COMMAND, count_voltage,
+                                    qos.RIG_DATA, raw=True)
         graph.spin_until(lambda: monitor.count_publishers(topics.VOLTAGE_COMMAND) > 0, "the driver's voltages")
         graph.start()
         timeline: list[tuple[float, int]] = []

@@ -19,6 +19,7 @@ from hb_common.node_main import run_node
 from hb_common.param_spec import ParamSpec
 from hb_common.params import declare_parameters
 from hb_common.readiness import ReadinessService, input_waits, links_ready, output_waits, waiting_for
+from hb_common.run_span import RunSpan
 from hb_model.errors import ParameterError
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -69,9 +70,8 @@ class BagReplay(Node):
         self.retransmissions = 0
         self.start_requested = not p["wait_for_start"]
         self._last_send = 0.0
-        self._t0 = 0.0
-        self._ended = 0.0
-        """steady clock (s): started, and the last step answered (lockstep) or published"""
+        self.run_span = RunSpan()
+        """from the start to the last step answered (lockstep) or published"""
         if p["wait_for_start"]:
             self.create_service(Trigger, "~/start", self.on_start)
         self.create_timer(0.001 if not self.lockstep else 0.01, self.tick,
@@ -109,7 +109,7 @@ class BagReplay(Node):
         if not self.started:
             if self.start_requested and self.links_matched():
                 self.started = True
-                self._t0 = time.monotonic()
+                self.run_span.start()
                 if self.lockstep:
                     self.publish_step(0)
             return
@@ -120,12 +120,13 @@ class BagReplay(Node):
             return
         steps = self.recording.steps
         first = steps[0].log_time_ns
-        elapsed_ns = (time.monotonic() - self._t0) * 1e9 * self.p.rate
+        elapsed_ns = (time.monotonic_ns() - self.run_span.started_ns) * self.p.rate
         while self.next_step < len(steps) and steps[self.next_step].log_time_ns - first <= elapsed_ns:
             self.publish_step(self.next_step)
             self.next_step += 1
         if self.next_step >= len(steps):
-            self._end()
+            self.run_span.end()
+            self.complete = True
 
     def on_answer(self, msg: object) -> None:
         if not self.started or self.complete:
@@ -134,21 +135,18 @@ class BagReplay(Node):
             return
         self.next_step += 1
         if self.next_step >= len(self.recording.steps):
-            self._end()
+            self.run_span.end()
+            self.complete = True
             self.get_logger().info(f"replay complete after {self.next_step} steps")
             return
         self.publish_step(self.next_step)
-
-    def _end(self) -> None:
-        self._ended = time.monotonic()
-        self.complete = True
 
     def report(self) -> StatusReport:
         values: dict[str, object] = {"step": self.next_step, "steps": len(self.recording.steps),
                                      "complete": self.complete, "links_matched": self.links_matched(),
                                      "retransmissions": self.retransmissions}
         if self.complete:
-            values["run_wall_time_s"] = f"{self._ended - self._t0:.6f}"
+            values.update(self.run_span.values())
             return OK, "experiment complete", values
         if not self.started:
             return WARN, "waiting for start" if not self.start_requested else "waiting for links", values

@@ -24,6 +24,7 @@ from hb_common import qos, topics
 from hb_common.messages import stamp_to_ns
 from hb_common.node_main import make_executor
 from hb_common.readiness import READY_SERVICE
+from hb_common.run_span import RunSpan
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from rclpy.node import Node
@@ -184,8 +185,8 @@ class RunResult:
     counts: dict[str, int]
     steps: int
     wall_time: float
-    """Seconds of the run by the plant's steady clock (``run_wall_time_s``): from its first sample out to the
-    answer to its last (lockstep), or to its last cycle (real time)."""
+    """Seconds of the run by the plant's steady clock (``RunSpan``, ``run_wall_time_s``): from its first sample
+    out to the answer to its last (lockstep), or to its last cycle (real time)."""
     plant_status: dict[str, str] = field(default_factory=dict)
     node_logs: dict[str, Path] = field(default_factory=dict)
 
@@ -469,13 +470,13 @@ class RigGraph:
 
         def complete() -> bool:
             # the plant reports its run's wall time once the last step is done (lockstep: its answer is in)
-            if monitor.value(driver, "complete") != "True" or monitor.value(driver, "run_wall_time_s") is None:
+            if monitor.value(driver, "complete") != "True" or monitor.value(driver, RunSpan.KEY) is None:
                 return False
             return not lockstep or recorder is None or all(recorder.counts.get(t, 0) >= steps + 1 for t in rig)
         self.spin_until(complete, f"running {steps} lockstep steps")
         status = dict(monitor.status.get(driver, {}))
         return RunResult(bag=recorder.path if recorder else None, counts=recorder.counts if recorder else {},
-                         steps=steps, wall_time=float(status["run_wall_time_s"]), plant_status=status,
+                         steps=steps, wall_time=float(status[RunSpan.KEY]), plant_status=status,
                          node_logs={p.name: p.log_path for p in self.processes if p.log_path})
 
     def __exit__(self, *exc: object) -> None:

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
+from hb_common.run_span import RunSpan
 from hb_model.load_profiles import LoadProfile
 from numpy.typing import NDArray
 
@@ -255,8 +256,8 @@ class RigEmulator:
         self.output = OutputWatch()
         self.start_step: int | None = None
         self.complete = False
-        self.run_started_ns = self.run_ended_ns = 0
-        """steady clock: the experiment started (~/start), and its last step done"""
+        self.run_span = RunSpan()
+        """from ~/start to the experiment's last step"""
         self._held = self.safe_voltage.copy()
         self._held_armed = False
         self._held_answers = -1
@@ -289,7 +290,7 @@ class RigEmulator:
         with self._lock:
             if self.start_step is None:
                 self.start_step = self.sim.step_index
-                self.run_started_ns = time.monotonic_ns()
+                self.run_span.start()
                 self.load.start_time = self.sim.time
 
     def set_fault(self, settings: FaultSettings) -> None:
@@ -421,7 +422,7 @@ class RigEmulator:
                 self.figures.missed_deadlines = self.timer.missed_deadlines
                 if (self.steps and self.start_step is not None
                         and self.sim.step_index - self.start_step >= self.steps):
-                    self.run_ended_ns = self.run_ended_ns or time.monotonic_ns()
+                    self.run_span.end()
                     self.complete = True
         finally:
             self._stop.set()
@@ -470,8 +471,7 @@ class RigEmulator:
                 "started": self.start_step is not None, "complete": self.complete,
                 "command_delay": self.command_delay,
                 "step": self.sim.step_index, **self.output.values()}
-            if self.run_ended_ns:
-                values["run_wall_time_s"] = f"{(self.run_ended_ns - self.run_started_ns) / 1e9:.6f}"
+            values.update(self.run_span.values())
             # measurement out -> the command computed from it back (bounded: LatencyStats); the share on time
             # counts the cycles since the host first drove the valves (before, nothing is there to answer)
             armed_cycles = f.cycles - f.first_armed_cycle if f.first_armed_cycle is not None else f.cycles

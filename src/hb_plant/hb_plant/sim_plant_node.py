@@ -20,6 +20,7 @@ from hb_common.params import declare_parameters
 from hb_common.readiness import ReadinessService, input_waits, links_ready, output_waits, waiting_for
 from hb_common.realtime import NO_AFFINITY, apply_thread_settings, name_this_thread, requested
 from hb_common.rig_parameters import film_summary
+from hb_common.run_span import RunSpan
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -43,9 +44,8 @@ class SimPlant(Node):
         self.complete = False
         self.dropped = DropCounter()
         self.ignored_voltages = 0
-        self.run_started_ns = self.run_ended_ns = 0
-        """steady clock: the first sample out, and the answer to the last one in (lockstep) or the last cycle
-        (real time); their difference is the run's wall time on /diagnostics (``run_wall_time_s``)"""
+        self.run_span = RunSpan()
+        """from the first sample out to the answer to the last one in (lockstep), or to the last cycle (real time)"""
 
         self.pub_state = LINKS.publisher(self, ShaftState, topics.STATE, qos.RIG_DATA)
         self.pub_pressure = LINKS.publisher(self, RecessPressure, topics.RECESS_PRESSURE, qos.RIG_DATA)
@@ -155,11 +155,11 @@ class SimPlant(Node):
         if not self.started:
             if self.start_requested and self.links_matched():
                 self.started = True
-                self.run_started_ns = time.monotonic_ns()
+                self.run_span.start()
                 self.lockstep_send()
             return
         stalled_ns = time.monotonic_ns() - self._last_send_ns
-        if not self.run_ended_ns and stalled_ns > self.p.lockstep_retry_period * 1e9:
+        if not self.run_span.ended and stalled_ns > self.p.lockstep_retry_period * 1e9:
             self.retransmissions += 1
             if self._send(self._measurement):
                 self.executor.create_task(self.lockstep_send)
@@ -172,12 +172,12 @@ class SimPlant(Node):
             return
         stamp_ns = messages.stamp_to_ns(msg.header.stamp)
         if self.lockstep:
-            if not self.started or self.run_ended_ns or not self.gate.accepts(stamp_ns):
+            if not self.started or self.run_span.ended or not self.gate.accepts(stamp_ns):
                 self.ignored_voltages += 1
                 return
             self.answers += 1
             if self.complete:       # the answer to the last sample: the run is over, say so at once
-                self.run_ended_ns = time.monotonic_ns()
+                self.run_span.end()
                 self.diagnostics.publish()
                 return
             self.sim.step(v)
@@ -197,8 +197,7 @@ class SimPlant(Node):
     # -- real time ----------------------------------------------------------------
     def realtime_cycle(self) -> bool:
         """One cycle: step with the latest voltages (not before the first sample), publish; False when done."""
-        if not self.run_started_ns:
-            self.run_started_ns = time.monotonic_ns()
+        self.run_span.start()
         if self.cycle_timer.cycles > 1:
             with self._lock:
                 v = self._latest_voltage
@@ -213,7 +212,7 @@ class SimPlant(Node):
                 raise
             return False        # Ctrl-C invalidated the context between two cycles
         if self.n_steps and self.sim.step_index >= self.n_steps:
-            self.run_ended_ns = time.monotonic_ns()
+            self.run_span.end()
             self.complete = True
             self.get_logger().info(f"experiment complete after {self.sim.step_index} steps")
             return False
@@ -256,8 +255,7 @@ class SimPlant(Node):
                                      "links_matched": self.links_matched(),
                                      "ignored_voltages": self.ignored_voltages, "command_delay": self.sim.command_delay,
                                      **self.dropped.values("voltage"), **link_values("voltage", self.sub_voltage)}
-        if self.run_ended_ns:
-            values["run_wall_time_s"] = f"{(self.run_ended_ns - self.run_started_ns) / 1e9:.6f}"
+        values.update(self.run_span.values())
         level, message = OK, "running"
         if self.lockstep:
             values.update(retransmissions=self.retransmissions, answers=self.answers)
