@@ -14,6 +14,7 @@ import numpy as np
 import pytest
 from hb_analysis.reference import run_in_process
 from hb_bringup.config_files import step_load_files
+from hb_experiments.graph_run import RigGraph
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 
@@ -42,6 +43,23 @@ def test_composed_run_is_one_rig_process(composed_step_run, step_run):
     assert "voltage_in_process" not in step_run.plant_status
 
 
+def test_composed_with_no_clock_reader_outside_sends_clock_once_a_batch(tmp_path):
+    """Composed and unrecorded, nothing outside the process reads /clock: the plant sends it once per batch of
+    ``lockstep_steps_per_task`` (10) samples, which is all the nodes' time sources take at the executor's
+    turn. The chain runs on stamps, so every step is still answered, none resent, no watchdog trips. (The
+    recorded runs get /clock with every sample: test_every_topic_has_the_expected_message_count.)"""
+    with RigGraph(tmp_path, step_load_files(), record=False, composed=True, timeout=240.0) as graph:
+        graph.start()
+        status = graph.wait_complete(STEPS).plant_status
+        graph.spin_until(lambda: graph.monitor.value("/valve_driver", "commands") == str(STEPS + 1),
+                         "the valve driver reporting every command")
+        driver = graph.monitor.status["/valve_driver"]
+    batches = -(-(STEPS + 1) // 10)
+    assert batches - 1 <= int(status["clock_messages"]) <= batches, status
+    assert int(status["answers"]) == STEPS + 1 and status["retransmissions"] == "0", status
+    assert driver["watchdog_trips"] == "0", driver
+
+
 @pytest.fixture(scope="module")
 def bag_messages(run):
     mcap_files = sorted(Path(run.bag).glob("*.mcap"))
@@ -66,6 +84,7 @@ def test_every_topic_has_the_expected_message_count(bag_messages, run):
     assert run.plant_status.get("retransmissions") == "0"
     for topic in RIG:
         assert len(bag_messages.get(topic, [])) == STEPS + 1, topic
+    assert run.plant_status["clock_messages"] == str(STEPS + 1)     # with a reader outside: every sample
     stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in bag_messages["/bearing/state"]]
     assert stamps == [k * 1_000_000 for k in range(STEPS + 1)]
     reporters = {s.name for a in bag_messages["/diagnostics"] for s in a.status}

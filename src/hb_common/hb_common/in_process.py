@@ -219,6 +219,8 @@ class InProcessLinks:
         self._subscribers: dict[str, list[LinkedSubscription[Any]]] = {}
         self._publishers: dict[str, int] = {}
         self._linked_publishers: list[LinkedPublisher[Any]] = []
+        self._nodes: list[Node] = []
+        """the nodes with linked endpoints: the rig nodes of this process"""
         self._chain = threading.local()
         self.defer = os.environ.get("HB_IN_PROCESS_DEFER", "on") != "off"
         """Whether a chain defers its DDS publishes (``HB_IN_PROCESS_DEFER=off``: not, for comparison)."""
@@ -278,6 +280,7 @@ class InProcessLinks:
         publisher = node.create_publisher(msg_type, topic, qos)
         if not self.enabled:
             return publisher
+        self._note(node)
         self._publishers[publisher.topic_name] = self.publishers(publisher.topic_name) + 1
         linked = LinkedPublisher(self, publisher, node)
         self._linked_publishers.append(linked)
@@ -294,15 +297,29 @@ class InProcessLinks:
         """A subscription: linked while the links are enabled, else a plain one."""
         if not self.enabled:
             return node.create_subscription(msg_type, topic, callback, qos)
+        self._note(node)
         sub: LinkedSubscription[MsgT] = LinkedSubscription(self, node, msg_type, topic, callback, qos)
         self._subscribers.setdefault(sub.topic_name, []).append(sub)
         return sub
+
+    def _note(self, node: Node) -> None:
+        if not any(n is node for n in self._nodes):
+            self._nodes.append(node)
+
+    def clock_readers_outside(self, clock_publisher: Publisher[Any]) -> int:
+        """/clock readers matched other than this process's rig nodes' own time sources (a recorder, a monitor,
+        ``ros2 topic echo``, a node in another process). Each node here on simulated time reads /clock through
+        rclpy's TimeSource, one subscription per node; they need its newest value only when the executor
+        turns (their timers, diagnostics stamps and watchdog), not every message."""
+        here = sum(bool(n.get_parameter("use_sim_time").value) for n in self._nodes)
+        return clock_publisher.get_subscription_count() - here
 
     def clear(self) -> None:
         """Hand nothing over any more (before the nodes are destroyed: a thread of one node may still publish)."""
         self._subscribers.clear()
         self._publishers.clear()
         self._linked_publishers.clear()
+        self._nodes.clear()
 
 
 def heard(publisher: object) -> bool:

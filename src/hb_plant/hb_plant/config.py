@@ -46,7 +46,8 @@ PLANT_PARAMETERS = SHARED_PARAMETERS + FILM_PARAMETERS + (
               "lockstep, composed (the answer comes back inside the plant's publish): steps run back to back in one "
               "executor task before the executor's other work (diagnostics, services, the nodes' /clock "
               "subscriptions) gets its turn; 1 yields after every step. The other nodes' clocks then lag the "
-              "plant's by up to this many periods between turns", "steps", low=1, high=1000),
+              "plant's by up to this many periods between turns; with no /clock reader outside the process, "
+              "/clock goes out once per batch", "steps", low=1, high=1000),
     ParamSpec("load_profile", "step", "external load profile", choices=tuple(LOAD_PROFILES)),
     ParamSpec("load_magnitude", _STEP.magnitude, "load magnitude W ('prbs': of each component)", "N",
               low=0.0, high=1.0e5),

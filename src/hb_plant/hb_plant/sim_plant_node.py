@@ -59,6 +59,8 @@ class SimPlant(Node):
             self.create_service(Trigger, "~/start", self.on_start)
         if self.lockstep:
             self.pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos.RIG_DATA)
+            self.clock_messages = 0
+            self._clock_owed_ns: int | None = None
             self.gate = LockstepGate(self.period_ns)
             self.started = False
             self.retransmissions = 0
@@ -88,11 +90,15 @@ class SimPlant(Node):
                                f"{self.n_steps or 'unbounded'} steps; {film_summary(self.p)}")
 
     # -- publishing ---------------------------------------------------------------
-    def publish_measurement(self, m: Measurement, stamp_ns: int) -> None:
+    def publish_measurement(self, m: Measurement, stamp_ns: int, clock: bool = True) -> None:
         """Publish one sample: the load before the state (the controller pairs them by stamp), the state as
-        soon as it can go (it starts the loop's chain), the pressures, which no rig node reads, last."""
+        soon as it can go (it starts the loop's chain), the pressures, which no rig node reads, last.
+        In lockstep /clock first; with ``clock`` false it is owed instead (``publish_owed_clock``)."""
         if self.lockstep:
-            self.pub_clock.publish(ClockMsg(clock=messages.ns_to_stamp(stamp_ns)))
+            if clock:
+                self.publish_clock(stamp_ns)
+            else:
+                self._clock_owed_ns = stamp_ns
         self.pub_load.publish(messages.load_msg(stamp_ns, m.load))
         self.pub_state.publish(messages.state_msg(stamp_ns, m.state, with_velocity=self.p.publish_velocity))
         if heard(self.pub_pressure):     # composed, read by no node: built only for a reader outside
@@ -124,26 +130,51 @@ class SimPlant(Node):
         task. So the loop never recurses, and the executor's other work (diagnostics, services, other
         processes' messages, the nodes' /clock subscriptions) runs between batches. Each turn of the
         executor cost about a fifth of a step: the task, and one /clock callback in each node (their
-        best-effort depth-1 readers then take only the newest of the batch)."""
-        for _ in range(self.p.lockstep_steps_per_task):
-            step = self.gate.step
-            final = bool(self.n_steps) and step >= self.n_steps
-            self.complete = final       # before the send: composed, its answer comes back inside it
-            self._measurement = self.sim.measure()
-            answered = self._send(self._measurement)
-            if final:
-                self.get_logger().info(f"experiment complete after {step} steps")
-            if not answered:
-                return
-        self.executor.create_task(self.lockstep_send)
+        best-effort depth-1 readers then take only the newest of the batch).
 
-    def _send(self, m: Measurement) -> bool:
-        """Publish one step's sample; True if it was answered inside the publish (composed): the caller
-        then sends the next step."""
+        So composed, with no /clock reader outside this process's nodes (``clock_every_sample``), /clock goes
+        out once a batch, after its last sample and with that sample's time: what the nodes here read at the
+        executor's turn anyway. A /clock publish over DDS to the nodes' time sources was a sixth of composed
+        lockstep's main thread (2026-12-21: 4,194 against 3,312 steps/s, five alternating pairs). A recorder
+        or any other reader outside gets /clock with every sample, as before."""
+        every_sample = self.clock_every_sample()
+        try:
+            for _ in range(self.p.lockstep_steps_per_task):
+                step = self.gate.step
+                final = bool(self.n_steps) and step >= self.n_steps
+                self.complete = final       # before the send: composed, its answer comes back inside it
+                self._measurement = self.sim.measure()
+                answered = self._send(self._measurement, clock=every_sample)
+                if final:
+                    self.get_logger().info(f"experiment complete after {step} steps")
+                if not answered:
+                    return
+            self.executor.create_task(self.lockstep_send)
+        finally:
+            self.publish_owed_clock()
+
+    def clock_every_sample(self) -> bool:
+        """Whether /clock goes out with every sample: always in a process of its own (the other nodes read
+        it over DDS); composed, while /clock has a reader outside this process's rig nodes."""
+        return not LINKS.enabled or LINKS.clock_readers_outside(self.pub_clock) > 0
+
+    def publish_clock(self, stamp_ns: int) -> None:
+        self.pub_clock.publish(ClockMsg(clock=messages.ns_to_stamp(stamp_ns)))
+        self.clock_messages += 1
+        self._clock_owed_ns = None
+
+    def publish_owed_clock(self) -> None:
+        """/clock at the time of the last sample sent without it, if any."""
+        if self._clock_owed_ns is not None:
+            self.publish_clock(self._clock_owed_ns)
+
+    def _send(self, m: Measurement, clock: bool = True) -> bool:
+        """Publish one step's sample (with /clock unless ``clock`` is false); True if it was answered inside
+        the publish (composed): the caller then sends the next step."""
         self._sending = True
         try:
             with LINKS.chain():     # composed: the DDS publishes follow the whole chain
-                self.publish_measurement(m, self.gate.stamp_ns)
+                self.publish_measurement(m, self.gate.stamp_ns, clock)
         finally:
             self._sending = False
         self._last_send_ns = time.monotonic_ns()
@@ -258,7 +289,8 @@ class SimPlant(Node):
         values.update(self.run_span.values())
         level, message = OK, "running"
         if self.lockstep:
-            values.update(retransmissions=self.retransmissions, answers=self.answers)
+            values.update(retransmissions=self.retransmissions, answers=self.answers,
+                          clock_messages=self.clock_messages)
             if not self.started:
                 level, message = WARN, "waiting for start" if not self.start_requested else "waiting for links"
             elif not self.complete and time.monotonic_ns() - self._last_send_ns > 1e9:
