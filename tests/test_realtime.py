@@ -9,6 +9,7 @@ the hot path and the real-time settings reported on /diagnostics.
 
 from __future__ import annotations
 
+import signal
 import time
 from pathlib import Path
 
@@ -139,3 +140,24 @@ def test_stale_states_are_dropped_and_counted_never_answered(tmp_path):
         graph.wait_complete(3000)
     assert old_ns not in answered
     assert answered == sorted(answered)
+
+
+def test_a_loop_that_stops_answering_is_reported_late_and_its_cycle_runs_on(tmp_path):
+    """Three processes in real time, the valve driver frozen (SIGSTOP) mid-run: no voltage answers a sample any
+    more, and once a second has gone by the plant reports the loop late (WARN, none of the last second's samples
+    answered within the period) while its cycle runs on. Continued, the run completes."""
+    with RigGraph(tmp_path / "run", step_load_files(), plant_parameters={"duration": 5.0}, record=False,
+                  timing_mode="realtime", timeout=120.0) as graph:
+        monitor = graph.monitor
+        graph.start()
+        graph.spin_until(lambda: int(monitor.value("/sim_plant", "answered") or 0) > 200, "the loop answering")
+        graph.signal("valve_driver", signal.SIGSTOP)
+        try:
+            graph.spin_until(lambda: (monitor.value("/sim_plant", "message") or "").startswith("loop late: 0 %"),
+                             "the plant reporting the loop late")
+            report = dict(monitor.status["/sim_plant"])
+        finally:
+            graph.signal("valve_driver", signal.SIGCONT)
+        graph.wait_complete(5000)
+    assert report["level"] == "1" and report["complete"] == "False", report         # WARN, while running
+    assert "answered within the period" in report["message"], report

@@ -35,8 +35,10 @@ HELD_BEFORE_M = 10e-6
 """The shaft held before the fault: peak eccentricity over the second before it at most the step specification's
 peak (hb_analysis.robustness.StepSpec), at no load. Four Python processes at normal priority on a loaded 2-core
 machine now and then lose the loop before any fault (clean-clone CI: 55 um, the voltages stepping 0.8 V per
-cycle; a local run: 2.1 mm); the bump after the hand-over then measures that loop, not the hand-over, and the
-test reports an expected failure (xfail) once the safety path above it has passed."""
+cycle; a local run: 2.1 mm): the loop is late throughout there (0 % within the period, p50 4 ms at the target;
+the hardware plant reports "loop late", docs/faults.md) and holds only a shaft nothing disturbs. The bump after
+the hand-over then measures that loop, not the hand-over, and the test reports an expected failure (xfail) once
+the safety path above it has passed."""
 
 
 @pytest.mark.parametrize("case", FAULT_CASES, ids=[c.name.replace(" ", "_") for c in FAULT_CASES])

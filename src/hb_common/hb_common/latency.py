@@ -80,6 +80,12 @@ class LatencyStats:
         recent = lat[at >= now_ns - span_ns]
         return int(recent.max()) if recent.size else 0
 
+    def recent(self, now_ns: int, span_ns: int = 1_000_000_000) -> tuple[int, int]:
+        """(answers, of them within the period) that arrived within ``span_ns`` before ``now_ns``."""
+        n = self._ring_filled
+        lat = self._ring_latency[:n][self._ring_at[:n] >= now_ns - span_ns]
+        return int(lat.size), int(np.count_nonzero(lat <= self.period_ns))
+
     def summary(self, cycles: int, now_ns: int) -> dict[str, float]:
         """p50/p99/max (us), late answers, worst of the last second (us), share of ``cycles`` answered in time."""
         if not self.count:
@@ -89,3 +95,26 @@ class LatencyStats:
                 "latency_max_us": self.max_ns / 1e3,
                 "latency_worst_last_second_us": self.worst_recent_ns(now_ns) / 1e3,
                 "on_time_share": (self.count - self.late) / max(cycles, 1)}
+
+
+LATE_LOOP_SHARE = 0.9
+"""Below this share of the last second's samples answered within the period, a plant reports the loop late
+(WARN). The designs are checked for 0 to 2 samples of delay (docs/robustness.md); a loop whose answers come several
+periods late, or not at all, runs outside what they were checked for: in a four-process hardware run at normal
+priority on a loaded 2-core machine (every answer late, p50 4 ms at the target, two thirds of the samples
+superseded) the loop held a centred shaft only while nothing moved it, and ran away after the first
+disturbance (docs/faults.md)."""
+
+
+def late_loop_warning(stats: LatencyStats, samples: int, now_ns: int) -> str | None:
+    """A warning if fewer than ``LATE_LOOP_SHARE`` of ``samples`` (the samples of the last second) were answered
+    within the period, by ``stats``' answers of the last second; None if the loop keeps up (or has no samples)."""
+    if samples <= 0:
+        return None
+    _, on_time = stats.recent(now_ns)
+    share = min(on_time / samples, 1.0)
+    if share >= LATE_LOOP_SHARE:
+        return None
+    worst_ms = stats.worst_recent_ns(now_ns) / 1e6
+    return (f"loop late: {100 * share:.0f} % of the last second's {samples} samples answered within the period "
+            f"(worst {worst_ms:.1f} ms); the designs are checked for 0 to 2 samples of delay")

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from hb_common.freshness import InputFreshness
-from hb_common.latency import LatencyStats
+from hb_common.latency import LATE_LOOP_SHARE, LatencyStats, late_loop_warning
 from hb_common.realtime import NO_AFFINITY, apply_thread_settings, name_this_thread, requested
 
 T = 1_000_000   # 1 ms in ns
@@ -49,6 +49,25 @@ def test_latency_stats_percentile_by_blocks_equals_the_sum_over_every_bin(seed):
                                                                                   stats.max_ns))
         assert stats.percentile_ns(q) == plain, q
     assert stats._block_counts.sum() == stats.count
+
+
+def test_a_loop_answering_fewer_than_nine_in_ten_samples_of_the_last_second_in_time_is_reported_late():
+    stats = LatencyStats(T)
+    for k in range(2000):       # the first second late throughout, the second on time but for 1 in 20
+        late = k < 1000 or k % 20 == 0
+        stats.add(3 * T if late else T // 2, k * T)
+    now = 1999 * T
+    assert stats.recent(now) == (1000, 950)     # (answers, in time) of the last second: the late one is gone
+    assert late_loop_warning(stats, 1000, now) is None
+    # the same answers against twice as many samples (half superseded, never answered): late
+    message = late_loop_warning(stats, 2000, now)
+    assert message is not None and "48 % of the last second's 2000 samples" in message and "3.0 ms" in message
+    assert late_loop_warning(stats, 0, now) is None       # no samples: nothing to judge
+    first_second = LatencyStats(T)
+    for k in range(1000):
+        first_second.add(3 * T, k * T)
+    assert late_loop_warning(first_second, 1000, 999 * T).startswith("loop late: 0 %")     # every answer late
+    assert 950 / 1000 >= LATE_LOOP_SHARE > 950 / 2000
 
 
 def test_latency_stats_overflow_bin_keeps_the_max():

@@ -337,6 +337,10 @@ class HardwarePlant(LifecycleNode):
         recent_reject = s.last_reject_ns is not None and now - s.last_reject_ns < REJECT_WARN_HOLD_NS
         level = WARN if (recent_reject or self.dropped.total) else OK
         if state == "active":
+            # the samples of the last second: each accepted datagram, superseded ones (never answered) included
+            late = self.timing.late_loop(self.receive_delay.recent(now)[0]) if s.gate.armed else None
+            if late is not None:
+                return WARN, f"active: {late}", values
             return level, "active: forwarding valve commands", values
         return level, f"{state}: sensors published, outputs safe", values
 

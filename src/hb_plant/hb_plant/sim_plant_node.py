@@ -297,7 +297,10 @@ class SimPlant(Node):
                 level, message = ERROR, f"stalled: no voltage command for step {self.gate.step}"
         else:
             values.update(self.cycle_timer.summary(), stale_voltages=self.stale_voltages)
-            if self.cycle_timer.missed_deadlines:
+            late = None if self.complete or not self.start_requested else self.cycle_timer.late_loop()
+            if late is not None:
+                level, message = WARN, late
+            elif self.cycle_timer.missed_deadlines:
                 level, message = WARN, f"{self.cycle_timer.missed_deadlines} missed deadlines"
         if self.complete:
             message = "experiment complete"

@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hb_common.latency import LatencyStats
+from hb_common.latency import LatencyStats, late_loop_warning
 from hb_model.errors import require_range
 
 
@@ -115,6 +115,14 @@ class CycleTimer:
             latency = now - sent
             self.latency.add(latency, now)
         return latency
+
+    def late_loop(self, samples: int | None = None) -> str | None:
+        """``late_loop_warning`` for the last second: of ``samples`` (default: the cycles of the last second),
+        too few answered within the period; None if the loop keeps up."""
+        if samples is None:
+            samples = min(self.cycles, 1_000_000_000 // self.period_ns)
+        with self._lock:
+            return late_loop_warning(self.latency, samples, time.monotonic_ns())
 
     def summary(self) -> dict[str, float]:
         """Cycles, missed deadlines and the latency figures (``LatencyStats.summary``)."""
