@@ -20,11 +20,8 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
+from hb_analysis.reference import rig_cores
 from hb_bringup.config_files import step_load_files
-from hb_common.param_files import node_parameters
-from hb_controller.config import CONTROLLER_PARAMETERS, controller_from_parameters
-from hb_plant.config import PLANT_PARAMETERS, simulator_from_parameters
-from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS, valve_bank_from_parameters
 
 DESIGNS = {
     "shipped default (LQR, isotropic soft film, design_delay 1)": {},
@@ -39,11 +36,8 @@ RUNAWAY_M = 1e-3
 
 def peak_eccentricity(controller: dict[str, object], skip: float, extra: int, seed: int) -> float:
     """Peak eccentricity (m) of the paper's step run with answers skipped and late (inf: ran away)."""
-    files = step_load_files()
     rng = np.random.default_rng(seed)
-    sim = simulator_from_parameters(node_parameters(files, "sim_plant", PLANT_PARAMETERS, command_delay=1))
-    law = controller_from_parameters(node_parameters(files, "sfc_controller", CONTROLLER_PARAMETERS, **controller))
-    bank = valve_bank_from_parameters(node_parameters(files, "valve_driver", VALVE_DRIVER_PARAMETERS))
+    sim, law, bank = rig_cores(step_load_files(), controller=controller, command_delay=1)
     applied, applied_sample = np.full(4, sim.bias_voltage), -1
     in_flight: list[tuple[int, int, np.ndarray]] = []     # (arrives at step, answers sample, voltage)
     peak = 0.0

@@ -15,14 +15,16 @@ from typing import Any, Callable, Mapping, Sequence
 import numpy as np
 from hb_common.param_files import node_parameters
 from hb_controller.config import CONTROLLER_PARAMETERS, controller_from_parameters
+from hb_controller.control_law import StateFeedbackController
 from hb_model.units import PA_PER_BAR
 from hb_model.valve import ValveModel
 from hb_plant.config import PLANT_PARAMETERS, simulator_from_parameters
 from hb_plant.simulator import BearingSimulator, SensorNoise
 from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS, valve_bank_from_parameters
+from hb_valve_driver.inverse_valve import InverseValveBank
 from numpy.typing import NDArray
 
-__all__ = ["LoopRecord", "node_parameters", "run_in_process", "valve_run_in_process"]
+__all__ = ["LoopRecord", "node_parameters", "rig_cores", "run_in_process", "valve_run_in_process"]
 
 
 @dataclass
@@ -40,6 +42,19 @@ class LoopRecord:
     voltage: NDArray[np.float64]
 
 
+def rig_cores(files: Sequence[Path], *, controller: Mapping[str, Any] | None = None,
+              valve_driver: Mapping[str, Any] | None = None,
+              **plant_overrides: Any) -> tuple[BearingSimulator, StateFeedbackController, InverseValveBank]:
+    """The simulated plant, control law and valve bank the three nodes build from ``files`` (each node's
+    values overridden by ``plant_overrides``, ``controller``, ``valve_driver``)."""
+    sim = simulator_from_parameters(node_parameters(files, "sim_plant", PLANT_PARAMETERS, **plant_overrides))
+    law = controller_from_parameters(node_parameters(files, "sfc_controller", CONTROLLER_PARAMETERS,
+                                                     **(controller or {})))
+    bank = valve_bank_from_parameters(node_parameters(files, "valve_driver", VALVE_DRIVER_PARAMETERS,
+                                                      **(valve_driver or {})))
+    return sim, law, bank
+
+
 def run_in_process(files: Sequence[Path], steps: int, *, controller: Mapping[str, Any] | None = None,
                    valve_driver: Mapping[str, Any] | None = None,
                    outputs_applied: Callable[[float], bool] | None = None, bumpless: bool = True,
@@ -51,11 +66,7 @@ def run_in_process(files: Sequence[Path], steps: int, *, controller: Mapping[str
     plant; controller and driver are told so (``bumpless``) or, with ``bumpless=False``, left to
     believe their output is applied (what they did before /rig/outputs_applied existed).
     """
-    sim = simulator_from_parameters(node_parameters(files, "sim_plant", PLANT_PARAMETERS, **plant_overrides))
-    law = controller_from_parameters(node_parameters(files, "sfc_controller", CONTROLLER_PARAMETERS,
-                                                     **(controller or {})))
-    bank = valve_bank_from_parameters(node_parameters(files, "valve_driver", VALVE_DRIVER_PARAMETERS,
-                                                      **(valve_driver or {})))
+    sim, law, bank = rig_cores(files, controller=controller, valve_driver=valve_driver, **plant_overrides)
     rows: dict[str, list] = {k: [] for k in LoopRecord.__dataclass_fields__}
     for k in range(steps + 1):
         m = sim.measure()

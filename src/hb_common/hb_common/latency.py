@@ -73,18 +73,20 @@ class LatencyStats:
             return float(self.max_ns)
         return float(min((k + 1) * self.bin_ns, self.max_ns))
 
+    def _recent_ns(self, now_ns: int, span_ns: int) -> np.ndarray:
+        """Latencies of the answers that arrived within ``span_ns`` before ``now_ns`` (from the ring buffer)."""
+        n = self._ring_filled
+        return self._ring_latency[:n][self._ring_at[:n] >= now_ns - span_ns]
+
     def worst_recent_ns(self, now_ns: int, span_ns: int = 1_000_000_000) -> int:
         """Worst latency of the answers that arrived within ``span_ns`` before ``now_ns`` (0: none)."""
-        n = self._ring_filled
-        at, lat = self._ring_at[:n], self._ring_latency[:n]
-        recent = lat[at >= now_ns - span_ns]
+        recent = self._recent_ns(now_ns, span_ns)
         return int(recent.max()) if recent.size else 0
 
     def recent(self, now_ns: int, span_ns: int = 1_000_000_000) -> tuple[int, int]:
         """(answers, of them within the period) that arrived within ``span_ns`` before ``now_ns``."""
-        n = self._ring_filled
-        lat = self._ring_latency[:n][self._ring_at[:n] >= now_ns - span_ns]
-        return int(lat.size), int(np.count_nonzero(lat <= self.period_ns))
+        recent = self._recent_ns(now_ns, span_ns)
+        return int(recent.size), int(np.count_nonzero(recent <= self.period_ns))
 
     def summary(self, cycles: int, now_ns: int) -> dict[str, float]:
         """p50/p99/max (us), late answers, worst of the last second (us), share of ``cycles`` answered in time."""
