@@ -75,6 +75,10 @@ class GraphMonitor(Node):
         self.status: dict[str, dict[str, str]] = {}
         self.stamps: dict[str, int] = {}
         """node -> header stamp of its latest report (ns, the node's clock: system time in real time)"""
+        self.reports: dict[str, int] = {}
+        """node -> reports received from it"""
+        self.arrays = 0
+        """/diagnostics messages received"""
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diagnostics, qos.DIAGNOSTICS)
         self.start_client = self.create_client(Trigger, start_service)
         self.lifecycle_client = self.create_client(ChangeState, "/hardware_plant/change_state")
@@ -84,7 +88,9 @@ class GraphMonitor(Node):
 
     def on_diagnostics(self, msg: DiagnosticArray) -> None:
         stamp_ns = stamp_to_ns(msg.header.stamp)
+        self.arrays += 1
         for s in msg.status:
+            self.reports[s.name] = self.reports.get(s.name, 0) + 1
             self.stamps[s.name] = stamp_ns
             self.status[s.name] = {"message": s.message, "level": str(s.level[0]),
                                    **{kv.key: kv.value for kv in s.values}}
@@ -474,10 +480,30 @@ class RigGraph:
                 return False
             return not lockstep or recorder is None or all(recorder.counts.get(t, 0) >= steps + 1 for t in rig)
         self.spin_until(complete, f"running {steps} lockstep steps")
+        if recorder is not None and topics.DIAGNOSTICS in recorder.wanted:
+            self._record_final_reports(recorder)
         status = dict(monitor.status.get(driver, {}))
         return RunResult(bag=recorder.path if recorder else None, counts=recorder.counts if recorder else {},
                          steps=steps, wall_time=float(status[RunSpan.KEY]), plant_status=status,
                          node_logs={p.name: p.log_path for p in self.processes if p.log_path})
+
+    def _record_final_reports(self, recorder: BagRecorder) -> None:
+        """Wait until the bag holds a /diagnostics report of every rig node made after the run: its final counters.
+        A run can end within the nodes' 0.5 s report period from their start (a composed lockstep run of 1,000
+        steps took 0.5 s from the nodes' creation), and the bag then held no report of some node at all. The
+        recorder shares this process's participant with the monitor, so it receives every report the monitor
+        does; waiting for its count to catch up keeps the bag from closing on one still queued."""
+        monitor, rig = self.monitor, [f"/{exe}" for _, exe in self.nodes if exe not in self.down]
+        before, arrays_before = dict(monitor.reports), monitor.arrays
+        recorded_before = recorder.counts.get(topics.DIAGNOSTICS, 0)
+
+        def in_bag() -> bool:
+            if recorder.writer.stopped:     # the bag was closed (disk full): nothing more goes in
+                return True
+            recorded = recorder.counts.get(topics.DIAGNOSTICS, 0) - recorded_before
+            return (all(monitor.reports.get(n, 0) > before.get(n, 0) for n in rig)
+                    and recorded >= monitor.arrays - arrays_before)
+        self.spin_until(in_bag, "every rig node's report after the run in the bag")
 
     def __exit__(self, *exc: object) -> None:
         failures = []
