@@ -9,6 +9,9 @@ Rows, each ``--duration`` seconds at 1 kHz, one after the other on this machine:
   one process, one EventsExecutor;
 - the project's graph (sim_plant in real time, sfc_controller, valve_driver): three processes;
   three under ``chrt -f 50``; composed (``rig_container``); composed under ``chrt -f 50``;
+- the bare UDP round trip (bench/support/udp_baseline.py): a 1 kHz Python "target" and a Python
+  "host" answering each datagram, no rclpy, both under ``chrt -f 50``; the host's answer at once,
+  then after 250 us of pure-Python work (about the hardware path's host side at the median);
 - the hardware path: hardware_plant + controller + driver composed, against rig_emulator with
   ``pacing: realtime`` (a free-running target), both under ``chrt -f 50``; then the same with the
   runner's recorder taking every rig topic, as an experiment would.
@@ -17,8 +20,11 @@ The other rows run without a recorder: nothing outside the rig reads its topics.
 
 For each: latency from the state publish (hardware path: the measurement datagram leaving the
 target) to the voltage answering it arriving (p50/p99/max), the share of cycles answered
-within the 1 ms period, missed deadlines of the loop, and the 1-minute load average when the
-row ended. The graph rows also give their p99 as a ratio to the bare ring's in the same mode.
+within the 1 ms period, missed deadlines of the loop, the share of CPU time the hypervisor took
+during the row (``steal`` in /proc/stat: on a virtual machine it stalls a loop whatever its
+priority) and the 1-minute load average when the row ended. The graph rows also give their p99
+as a ratio to the bare ring's in the same mode, the hardware rows to the bare UDP round trip's
+with the host's work.
 With ``--soak-minutes``, a last row runs the composed rig with the recorder that long and
 prints messages lost in the bag and the container's resident-memory growth from minute 1.
 Targets (issue 9): composed p99 <= 0.5 ms and >= 99.9 % on time; three processes with
@@ -40,15 +46,23 @@ from hb_common import topics
 from hb_experiments.graph_run import RUNNER_PRIORITY, RigGraph
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "support"))
-from ring_baseline import run_ring  # bench/ is no package: support/ on the path
+from cpu_steal import cpu_times, steal_share  # bench/ is no package: support/ on the path
+from ring_baseline import run_ring
+from udp_baseline import run_udp
 
 RT = ["chrt", "-f", "50"]
 
 
-def _row(name: str, f: dict[str, float], ring_p99: float | None = None) -> None:
-    ratio = f" ({f['p99_us'] / ring_p99:.2f}x ring)" if ring_p99 else ""
+HOST_WORK_US = 250.0
+"""The bare UDP baseline's pure-Python work per datagram: about the hardware host side's median."""
+
+
+def _row(name: str, f: dict[str, float], since: list[int], baseline_p99: float | None = None,
+         baseline: str = "ring") -> None:
+    ratio = f" ({f['p99_us'] / baseline_p99:.2f}x {baseline})" if baseline_p99 else ""
     print(f"| {name} | {f['p50_us']:.0f} | {f['p99_us']:.0f}{ratio} | {f['max_us']:.0f} | "
-          f"{100 * f['on_time']:.2f} | {f['missed']} | {os.getloadavg()[0]:.2f} |", flush=True)
+          f"{100 * f['on_time']:.2f} | {f['missed']} | {100 * steal_share(since, cpu_times()):.2f} | "
+          f"{os.getloadavg()[0]:.2f} |", flush=True)
 
 
 def _plant_figures(s: dict[str, str]) -> dict[str, float]:
@@ -94,14 +108,13 @@ def _rss_kb(pid: int) -> int:
 
 def soak(minutes: float, prefix: list[str]) -> None:
     duration = minutes * 60.0
+    since = cpu_times()
     with tempfile.TemporaryDirectory() as tmp:
         with RigGraph(Path(tmp), step_load_files(), plant_parameters={"duration": duration}, record=True,
                       timing_mode="realtime", timeout=duration + 300.0, composed=True, prefix=prefix,
                       runner_priority=RUNNER_PRIORITY if prefix else 0) as graph:
             (container,) = [p for p in graph.processes if p.name == "rig_container"]
-            pid = container.process.pid
-            if prefix:      # chrt execs the node: same pid
-                pass
+            pid = container.process.pid     # chrt execs the node: the same pid
             graph.start()
             t0 = time.monotonic()
             graph.spin_until(lambda: time.monotonic() - t0 >= 60.0, "the soak's first minute")
@@ -121,9 +134,7 @@ def soak(minutes: float, prefix: list[str]) -> None:
             plant = _plant_figures(monitor.status["/sim_plant"])
             commands = int(monitor.value("/sfc_controller", "commands"))
             lost = (plant["cycles"] - recorder.counts.get(state, 0)) + (commands - recorder.counts.get(cmd, 0))
-    print(f"| soak, composed + recorder (runner at FIFO {RUNNER_PRIORITY}), {minutes:g} min | "
-          f"{plant['p50_us']:.0f} | {plant['p99_us']:.0f} | "
-          f"{plant['max_us']:.0f} | {100 * plant['on_time']:.2f} | {plant['missed']} | {os.getloadavg()[0]:.2f} |")
+    _row(f"soak, composed + recorder (runner at FIFO {RUNNER_PRIORITY}), {minutes:g} min", plant, since)
     print(f"soak: {lost} messages lost in the bag (states and commands published vs recorded; target 0); "
           f"container RSS {rss_1} kB at minute 1, {rss_end} kB at the end: {100 * (rss_end / rss_1 - 1):+.1f} % "
           f"(target <= 5 %)")
@@ -138,26 +149,36 @@ def main() -> None:
     groups = set(args.rows.split(","))
     print(f"real-time loop at 1 kHz, {args.duration:g} s per row; load average at start "
           f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}; {os.cpu_count()} cores")
-    print("| row | p50 (us) | p99 (us) | max (us) | within 1 ms (%) | missed deadlines | load avg (1 min) |")
-    print("|---|---|---|---|---|---|---|")
+    print("| row | p50 (us) | p99 (us) | max (us) | within 1 ms (%) | missed deadlines | steal (%) "
+          "| load avg (1 min) |")
+    print("|---|---|---|---|---|---|---|---|")
     ring: dict[str, float] = {}
     if "ring" in groups:
         for mode, label in (("three", "bare ring, 3 processes"), ("three_rt", "bare ring, 3 processes, chrt -f 50"),
                             ("one", "bare ring, 1 process")):
+            since = cpu_times()
             f = run_ring(mode, args.duration)
             ring[mode] = f["p99_us"]
-            _row(label, f)
+            _row(label, f, since)
     if "graph" in groups:
         for label, composed, prefix, mode in (("hbrig graph, 3 processes", False, [], "three"),
                                               ("hbrig graph, 3 processes, chrt -f 50", False, RT, "three_rt"),
                                               ("hbrig composed (rig_container)", True, [], "one"),
                                               ("hbrig composed, chrt -f 50", True, RT, "one")):
-            _row(label, sim_graph(args.duration, composed, prefix), ring.get(mode))
+            since = cpu_times()
+            _row(label, sim_graph(args.duration, composed, prefix), since, ring.get(mode))
     if "hardware" in groups:
+        udp = {}
+        for work in (0.0, HOST_WORK_US):
+            since = cpu_times()
+            udp[work] = run_udp(args.duration, work)
+            _row(f"bare UDP round trip, 2 processes, chrt -f 50, host work {work:g} us", udp[work], since)
         hosts = []
         for record, label in ((False, ""), (True, " + recorder")):
+            since = cpu_times()
             target, host = hardware_path(args.duration, RT, record)
-            _row(f"hardware path composed{label} vs free-running rig_emulator, chrt -f 50 (target side)", target)
+            _row(f"hardware path composed{label} vs free-running rig_emulator, chrt -f 50 (target side)", target,
+                 since, udp[HOST_WORK_US]["p99_us"], "bare UDP")
             hosts.append((label, host))
         for label, host in hosts:
             print(f"hardware path{label}, host side (sample received -> valve command for it): p50 "
