@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 import yaml
 from hb_common import qos, topics
+from hb_common.cpu_steal import NOTICEABLE_STEAL
 from hb_msgs.msg import RecessPressure, ShaftState
 from hb_experiments.graph_run import RigGraph
 from mcap_reading import mcap_messages
@@ -161,3 +162,6 @@ def test_a_loop_that_stops_answering_is_reported_late_and_its_cycle_runs_on(tmp_
         graph.wait_complete(5000)
     assert report["level"] == "1" and report["complete"] == "False", report         # WARN, while running
     assert "answered within the period" in report["message"], report
+    steal = float(report["cpu_steal_share"])           # the hypervisor's share since the last report, beside it
+    assert 0.0 <= steal <= 1.0, report
+    assert ("(steal)" in report["message"]) == (steal >= NOTICEABLE_STEAL), report

@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from hb_common.cpu_steal import NOTICEABLE_STEAL, StealMeter, cpu_times, steal_note, steal_share
 from hb_common.freshness import InputFreshness
 from hb_common.latency import LATE_LOOP_SHARE, LatencyStats, late_loop_warning
 from hb_common.realtime import NO_AFFINITY, apply_thread_settings, name_this_thread, requested
@@ -140,3 +141,32 @@ def test_a_thread_named_shows_its_name_to_the_operating_system():
     thread.start()
     thread.join()
     assert names == ["hb_io_and_more_"]       # cut to the kernel's 15 bytes
+
+
+PROC_STAT_TEXT = ("cpu  7236765 0 881162 8431854 27677 0 55181 213991 0 0\n"
+                  "cpu0 3618382 0 440581 4215927 13838 0 27590 106995 0 0\n")
+
+
+def test_the_hypervisors_share_of_the_cpu_is_read_from_proc_stat_and_named_when_noticeable():
+    times = cpu_times(lambda: PROC_STAT_TEXT)
+    assert times == [7236765, 0, 881162, 8431854, 27677, 0, 55181, 213991, 0, 0]
+    later = list(times)
+    later[0] += 900         # user
+    later[3] += 50          # idle
+    later[7] += 50          # steal: 50 of 1000 ticks
+    later[8] += 400         # guest, already counted in user: not a tick of its own
+    assert steal_share(times, later) == pytest.approx(0.05)
+    assert steal_share(times, times) == 0.0                      # no time passed
+    for text in ("", "intr 1 2 3\n", "cpu 1 2 3\n"):             # not a Linux /proc/stat line
+        assert cpu_times(lambda t=text: t) is None
+    assert cpu_times(lambda: (_ for _ in ()).throw(OSError("no /proc"))) is None
+
+    readings = iter([times, later, None, later])
+    meter = StealMeter(lambda: next(readings))
+    assert meter.share() == pytest.approx(0.05)                  # since the meter was made
+    assert meter.share() is None and meter.share() is None       # unknown on either side of a failed reading
+    assert steal_note(None) == "" and steal_note(NOTICEABLE_STEAL / 2) == ""
+    assert steal_note(0.05) == "; the hypervisor took 5.0 % of this machine's CPU since the last report (steal)"
+    if Path("/proc/stat").exists():                              # this machine: the real file parses
+        real = cpu_times()
+        assert real is not None and len(real) > 7 and steal_share(real, cpu_times()) >= 0.0

@@ -31,6 +31,7 @@ from typing import Any, Callable
 
 from hb_common import messages, qos, topics
 from hb_common.clock import ros_now_ns
+from hb_common.cpu_steal import StealMeter, steal_note
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.in_process import LINKS, heard, link_values
 from hb_common.latency import LatencyStats
@@ -66,6 +67,7 @@ class HardwarePlant(LifecycleNode):
         self.now_ns = ros_now_ns(self)
         self.dropped = DropCounter()
         self.timing = CycleTimer(self.period_ns)
+        self.steal = StealMeter()       # the hypervisor's share of the CPU, reported beside the loop's
         self.receive_delay = LatencyStats(self.period_ns)
         """a sample's datagram arriving (the kernel's stamp) -> the I/O thread reading it"""
         self.fault = ""
@@ -325,6 +327,8 @@ class HardwarePlant(LifecycleNode):
                if k.startswith("latency") or k in ("answered", "late_answers")},
             **{k.replace("latency", "receive_delay"): v for k, v in self.receive_delay.summary(f.accepted, now).items()
                if k.startswith("latency")}}
+        if (steal := self.steal.share()) is not None:
+            steal = values["cpu_steal_share"] = round(steal, 4)      # the note below judges what is reported
         if self.fault:
             return ERROR, self.fault + "; safe voltages; activate again once the link is back", values
         if state == "unconfigured":
@@ -340,7 +344,7 @@ class HardwarePlant(LifecycleNode):
             # the samples of the last second: each accepted datagram, superseded ones (never answered) included
             late = self.timing.late_loop(self.receive_delay.recent(now)[0]) if s.gate.armed else None
             if late is not None:
-                return WARN, f"active: {late}", values
+                return WARN, f"active: {late}{steal_note(steal)}", values
             return level, "active: forwarding valve commands", values
         return level, f"{state}: sensors published, outputs safe", values
 

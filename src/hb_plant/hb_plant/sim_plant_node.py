@@ -13,6 +13,7 @@ import time
 import numpy as np
 from hb_common import messages, qos, topics
 from hb_common.clock import ros_now_ns
+from hb_common.cpu_steal import StealMeter, steal_note
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.in_process import LINKS, heard, link_values
 from hb_common.node_main import run_node
@@ -71,6 +72,7 @@ class SimPlant(Node):
             self.create_timer(0.01, self.lockstep_watch, clock=steady)
         else:
             self.cycle_timer = CycleTimer(self.period_ns)
+            self.steal = StealMeter()       # the hypervisor's share of the CPU, reported beside the loop's
             self._latest_voltage = np.full(4, self.sim.bias_voltage)
             self._latest_answers_ns = -1
             self.stale_voltages = 0
@@ -297,9 +299,11 @@ class SimPlant(Node):
                 level, message = ERROR, f"stalled: no voltage command for step {self.gate.step}"
         else:
             values.update(self.cycle_timer.summary(), stale_voltages=self.stale_voltages)
+            if (steal := self.steal.share()) is not None:
+                steal = values["cpu_steal_share"] = round(steal, 4)      # the note below judges what is reported
             late = None if self.complete or not self.start_requested else self.cycle_timer.late_loop()
             if late is not None:
-                level, message = WARN, late
+                level, message = WARN, late + steal_note(steal)
             elif self.cycle_timer.missed_deadlines:
                 level, message = WARN, f"{self.cycle_timer.missed_deadlines} missed deadlines"
         if self.complete:
