@@ -50,6 +50,18 @@ class StealMeter:
             return None
         return steal_share(last, now)
 
+    def report(self, values: dict[str, object]) -> float | None:
+        """``share``, rounded as reported, put in a node's report ``values`` as ``REPORT_KEY`` (absent if unknown)
+        and returned, so that the warning's ``steal_note`` judges the figure the report shows."""
+        if (share := self.share()) is None:
+            return None
+        values[REPORT_KEY] = share = round(share, 4)
+        return share
+
+
+REPORT_KEY = "cpu_steal_share"
+"""The plants' /diagnostics key for the steal share since their last report."""
+
 
 NOTICEABLE_STEAL = 0.001
 """From this share on (0.1 %), a late loop's warning names the steal as a cause."""

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hb_common.cpu_steal import NOTICEABLE_STEAL, StealMeter, cpu_times, steal_note, steal_share
+from hb_common.cpu_steal import NOTICEABLE_STEAL, REPORT_KEY, StealMeter, cpu_times, steal_note, steal_share
 from hb_common.freshness import InputFreshness
 from hb_common.latency import LATE_LOOP_SHARE, LatencyStats, late_loop_warning
 from hb_common.realtime import NO_AFFINITY, apply_thread_settings, name_this_thread, requested
@@ -165,6 +165,12 @@ def test_the_hypervisors_share_of_the_cpu_is_read_from_proc_stat_and_named_when_
     meter = StealMeter(lambda: next(readings))
     assert meter.share() == pytest.approx(0.05)                  # since the meter was made
     assert meter.share() is None and meter.share() is None       # unknown on either side of a failed reading
+    values: dict[str, object] = {}
+    third = list(later)
+    third[0], third[7] = third[0] + 2999, third[7] + 1      # 1 of 3000 ticks stolen: reported as rounded
+    reporting = StealMeter(iter([later, third, None]).__next__)
+    assert reporting.report(values) == 0.0003 and values == {REPORT_KEY: 0.0003}
+    assert reporting.report(values := {}) is None and values == {}       # unknown: no key at all
     assert steal_note(None) == "" and steal_note(NOTICEABLE_STEAL / 2) == ""
     assert steal_note(0.05) == "; the hypervisor took 5.0 % of this machine's CPU since the last report (steal)"
     if Path("/proc/stat").exists():                              # this machine: the real file parses

@@ -327,8 +327,7 @@ class HardwarePlant(LifecycleNode):
                if k.startswith("latency") or k in ("answered", "late_answers")},
             **{k.replace("latency", "receive_delay"): v for k, v in self.receive_delay.summary(f.accepted, now).items()
                if k.startswith("latency")}}
-        if (steal := self.steal.share()) is not None:
-            steal = values["cpu_steal_share"] = round(steal, 4)      # the note below judges what is reported
+        steal = self.steal.report(values)
         if self.fault:
             return ERROR, self.fault + "; safe voltages; activate again once the link is back", values
         if state == "unconfigured":

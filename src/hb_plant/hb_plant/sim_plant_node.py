@@ -299,8 +299,7 @@ class SimPlant(Node):
                 level, message = ERROR, f"stalled: no voltage command for step {self.gate.step}"
         else:
             values.update(self.cycle_timer.summary(), stale_voltages=self.stale_voltages)
-            if (steal := self.steal.share()) is not None:
-                steal = values["cpu_steal_share"] = round(steal, 4)      # the note below judges what is reported
+            steal = self.steal.report(values)
             late = None if self.complete or not self.start_requested else self.cycle_timer.late_loop()
             if late is not None:
                 level, message = WARN, late + steal_note(steal)
