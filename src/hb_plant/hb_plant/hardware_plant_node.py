@@ -255,10 +255,7 @@ class HardwarePlant(LifecycleNode):
                 last_send = now
             lost = session.check_link(now)
             if lost and session.gate.armed:
-                session.gate.disarm()
-                self.pub_applied.publish(Bool(data=False))
-                self.fault = f"link lost: no datagram for {self.p.link_timeout:g} s"
-                self._deactivate_requested = True
+                self.trip(f"link lost: no datagram for {self.p.link_timeout:g} s")
             if not session.link.up(now) and (lost or now - last_send >= self.period_ns):
                 self.send_command(now)
                 last_send = now
@@ -266,6 +263,14 @@ class HardwarePlant(LifecycleNode):
                 self.diagnostics.publish()
         if owed and self.context.ok():
             LINKS.publish_owed(owed)    # stopping: what the last cycles still owe goes out
+
+    def trip(self, reason: str) -> None:
+        """A fault while armed (I/O thread): safe voltages from the next datagram on, ``reason`` on
+        /diagnostics (ERROR) and in the log, and the node deactivates itself (``act_on_link_loss``)."""
+        self.session.gate.disarm()
+        self.pub_applied.publish(Bool(data=False))
+        self.fault = reason
+        self._deactivate_requested = True
 
     def _published(self, publish: Callable[..., None], *args: Any) -> bool:
         """Run a publishing step of the I/O thread; False if Ctrl-C invalidated the context meanwhile (stop)."""
@@ -329,7 +334,7 @@ class HardwarePlant(LifecycleNode):
                if k.startswith("latency")}}
         steal = self.steal.report(values)
         if self.fault:
-            return ERROR, self.fault + "; safe voltages; activate again once the link is back", values
+            return ERROR, self.fault + "; safe voltages; activate again once the fault is cleared", values
         if state == "unconfigured":
             return WARN, "unconfigured: link closed, outputs not driven", values
         if not s.link.up(now):
