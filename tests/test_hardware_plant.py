@@ -142,7 +142,10 @@ class Operator:
 
 
 def start(tmp_path: Path, **plant: object) -> tuple[list[NodeProcess], int]:
-    files, host_port, _ = hardware_files(tmp_path, **plant)
+    """Emulated target and hardware plant, with the test's ``Operator`` as the controller. The Operator
+    answers from the test process, not as a designed controller: the loop-health gate is off here
+    (``loop_health_gate``); with the real chain it is on (tests/test_loop_health_gate.py)."""
+    files, host_port, _ = hardware_files(tmp_path, **{"loop_health_gate": False, **plant})
     procs = [NodeProcess("hb_plant", "rig_emulator", ros_args(files), log_path=tmp_path / "emulator.log"),
              NodeProcess("hb_plant", "hardware_plant", ros_args(files), log_path=tmp_path / "hardware_plant.log")]
     for p in procs:
@@ -345,7 +348,10 @@ def test_step_load_is_recentred_through_the_hardware_plant_and_emulator(tmp_path
     timeouts are widened past this machine's stalls (up to about 0.1 s seen), so that a
     stall slows the run down instead of tripping a watchdog, and so is the age at which the
     controller, the driver and the hardware plant drop an input as stale (in real time, 5 periods)."""
-    files, _, _ = hardware_files(tmp_path, link_timeout=2.0, command_timeout=2.0, max_sample_age_periods=1000.0)
+    # paced by the host's answers, the emulator is no free-running target: the gate's figure (the delay a
+    # free-running target would act with) does not apply, and is off
+    files, _, _ = hardware_files(tmp_path, link_timeout=2.0, command_timeout=2.0, max_sample_age_periods=1000.0,
+                                 loop_health_gate=False)
     pace = tmp_path / "pace.yaml"
     # paced, a sample is worth answering however late: the stale limit goes past the stalls too
     patient = {"max_sample_age_periods": 1000.0}
@@ -355,7 +361,7 @@ def test_step_load_is_recentred_through_the_hardware_plant_and_emulator(tmp_path
         sections[node] = {**sections.get(node, {}), **values}
     pace.write_text(yaml.safe_dump({node: {"ros__parameters": values} for node, values in sections.items()}))
     with RigGraph(tmp_path / "run", [*files, pace], plant_parameters={"duration": DURATION},
-                  timing_mode="realtime", plant="hardware", timeout=120.0) as graph:
+                  timing_mode="realtime", plant="hardware", composed=False, timeout=120.0) as graph:
         graph.start()
         result = graph.wait_complete(round(DURATION * 1e3))
         target = dict(graph.monitor.status["/rig_emulator"])

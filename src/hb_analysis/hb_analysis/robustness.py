@@ -36,6 +36,7 @@ import numpy as np
 import yaml
 from hb_common.param_files import node_parameters
 from hb_controller.config import CONTROLLER_PARAMETERS, controller_from_parameters
+from hb_controller.design_models import MAX_DELAY
 from hb_model.bearing import load_components
 from hb_model.errors import ParameterError
 from hb_model.uncertainty import BOUNDS, NOMINAL, PlantVariation, film_grid, plant_parameters, sample, with_delay
@@ -126,10 +127,13 @@ class Assessment:
     peak_max_um: float
     samples: int
     grid: int
+    tolerated_delay: int
+    """the largest command delay (samples) at which the loop is stable on every member (``tolerated_delay``)"""
+    declared_tolerated_delay: int
+    """what the design declares (the controller's ``tolerated_delay``, which the hardware plant's gate trusts)"""
 
     def passes(self, req: Requirement = REQUIREMENT) -> bool:
-        return (self.worst_spectral_radius < req.spectral_radius and self.disk_margin[1] >= req.gain_margin_db
-                and self.disk_margin[2] >= req.phase_margin_deg and self.spec_share >= req.spec_share)
+        return not self.failures(req)
 
     def failures(self, req: Requirement = REQUIREMENT) -> list[str]:
         out = []
@@ -143,6 +147,9 @@ class Assessment:
         if self.spec_share < req.spec_share:
             out.append(f"step specification met on {100 * self.spec_share:.1f} % of the sample "
                        f"(< {100 * req.spec_share:g} %)")
+        if self.declared_tolerated_delay > self.tolerated_delay:
+            out.append(f"tolerated_delay {self.declared_tolerated_delay} declared, but the loop is stable over the "
+                       f"set only up to {self.tolerated_delay} samples: set tolerated_delay: {self.tolerated_delay}")
         return out
 
 
@@ -169,6 +176,16 @@ def disk_margins_at_input(loop: BatchLoop, plant: int = 0, points: int = 600) ->
     omega = np.logspace(-2, np.log10(np.pi / T), points)[:-1]
     dm, dgm, dpm = control.disk_margins(L, omega, skew=0.0)
     return float(dm), float(dgm), float(dpm)
+
+
+def tolerated_delay(batch: PlantBatch, cores: LoopCores, most: int = MAX_DELAY) -> int:
+    """The largest command delay d (samples, up to ``most``) such that the loop is stable on every plant of
+    ``batch`` with every delay 0..d (the plants' own delays are replaced); -1 if not even with delay 0."""
+    for d in range(most + 1):
+        rho = BatchLoop(replace(batch, delay=np.full(batch.size, d, dtype=np.int64)), cores).spectral_radius()
+        if rho.max() > 1.0 + MARGINAL:
+            return d - 1
+    return most
 
 
 def cores_from_parameters(files: Sequence[Path], controller: Mapping[str, Any] | None = None,
@@ -208,6 +225,8 @@ def assess(files: Sequence[Path], controller: Mapping[str, Any] | None = None,
     ok_noff, _ = spec.verdict(BatchLoop(sampled, no_ff).run(load))
     worst = [everything[i] for i in order[:WORST_PLANTS]]
     ok_worst, _ = spec.verdict(BatchLoop(PlantBatch.from_members(worst, plant), cores).run(load))
+    declared = node_parameters(files, "sfc_controller", CONTROLLER_PARAMETERS, **controller)["tolerated_delay"]
+    tolerated = tolerated_delay(PlantBatch.from_members(everything, plant), cores)
     return Assessment(worst_spectral_radius=float(rho.max()), worst_spectral_radius_no_delay=float(rho0.max()),
                       worst_member=everything[int(order[0])], worst_members=worst,
                       disk_margin=disk_margins_at_input(nominal, 0), disk_margin_no_delay=disk_margins_at_input(
@@ -216,7 +235,8 @@ def assess(files: Sequence[Path], controller: Mapping[str, Any] | None = None,
                       spec_share_no_feedforward=float(ok_noff.mean()),
                       worst_plants_meeting_spec=int(ok_worst.sum()),
                       peak_median_um=float(np.median(peak)) * UM, peak_max_um=float(peak.max()) * UM,
-                      samples=samples, grid=len(grid))
+                      samples=samples, grid=len(grid), tolerated_delay=tolerated,
+                      declared_tolerated_delay=int(declared))
 
 
 def worst_plant_yaml(a: Assessment, plant: Mapping[str, Any]) -> str:
@@ -244,6 +264,8 @@ def report(a: Assessment, req: Requirement = REQUIREMENT) -> str:
         f"({100 * a.spec_share_no_delay:.1f} % with delay 0; {100 * a.spec_share_no_feedforward:.1f} % without "
         f"feedforward); {a.worst_plants_meeting_spec} of the {len(a.worst_members)} worst plants",
         f"peak eccentricity over the sample: median {a.peak_median_um:.3g} um, largest {a.peak_max_um:.3g} um",
+        f"tolerated delay: stable over the set up to {a.tolerated_delay} samples of command delay (the design "
+        f"declares tolerated_delay: {a.declared_tolerated_delay}; the hardware plant's gate trusts that)",
         "verdict: " + ("holds the set" if a.passes(req) else "FAILS: " + "; ".join(a.failures(req))),
     ]
     return "\n".join(lines)

@@ -6,6 +6,7 @@
     ros2 launch hb_bringup rig.launch.py plant:=hardware                  # I/O target driver + rig emulator
     ros2 launch hb_bringup rig.launch.py plant:=hardware emulator:=false   # the real rig
     ros2 launch hb_bringup rig.launch.py composed:=true timing_mode:=realtime   # one process, one executor
+    ros2 launch hb_bringup rig.launch.py plant:=hardware composed:=false       # one process per node
     ros2 launch hb_bringup rig.launch.py console:=true     # plus the Foxglove console on ws://localhost:8765
 
 In lockstep the plant owns /clock and the other nodes run on simulated time.
@@ -15,19 +16,21 @@ only after an explicit `ros2 lifecycle set /hardware_plant activate`.
 With composed:=true the rig nodes (not the emulator, which plays the other machine) run
 in one process with one executor (`ros2 run hb_bringup rig_container --nodes ...`):
 same node names, parameters, services and topics, without the hops between processes.
+
+plant:=hardware defaults to the deployment that holds the shaft against a target that never
+waits (docs/realtime.md): composed, and the nodes' real-time threads at SCHED_FIFO
+``thread_priority`` 50 (also with composed:=false). Without the privilege the nodes run at
+normal priority, say so in the log and on /diagnostics, and the hardware plant's loop-health
+gate refuses to arm if the loop is then too late for the design (docs/hardware.md).
 """
 
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch import LaunchDescription
-from launch.actions import DeclareLaunchArgument, EmitEvent, OpaqueFunction, RegisterEventHandler
-from launch.event_handlers import OnProcessStart
-from launch.events import matches_action
+from launch.actions import DeclareLaunchArgument, OpaqueFunction
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import LifecycleNode, Node
-from launch_ros.events.lifecycle import ChangeState
-from lifecycle_msgs.msg import Transition
 
 
 def _container(rig, parameters):
@@ -37,25 +40,44 @@ def _container(rig, parameters):
                 arguments=["--nodes", ",".join(rig)], parameters=parameters)
 
 
+HARDWARE_PRIORITY = 50
+"""SCHED_FIFO priority of the rig nodes' real-time threads with plant:=hardware (thread_priority:=auto)."""
+
+
+def _composed(context):
+    """composed:=auto is true for the hardware plant (the deployment that holds), false for the simulated one."""
+    value = LaunchConfiguration("composed").perform(context)
+    return value == "true" or (value == "auto" and LaunchConfiguration("plant").perform(context) == "hardware")
+
+
+def _timing(context):
+    """The rig nodes' real-time settings: thread_priority:=auto is HARDWARE_PRIORITY with plant:=hardware."""
+    value = LaunchConfiguration("thread_priority").perform(context)
+    hardware = LaunchConfiguration("plant").perform(context) == "hardware"
+    priority = (HARDWARE_PRIORITY if hardware else 0) if value == "auto" else int(value)
+    return {"thread_priority": priority} if priority else {}
+
+
 def _hardware_nodes(context, params_file):
     hardware_file = LaunchConfiguration("hardware_params_file").perform(context)
     files = [params_file, hardware_file]
+    timing = _timing(context)
     emulator = ([Node(package="hb_plant", executable="rig_emulator", name="rig_emulator", output="screen",
-                      parameters=files)] if LaunchConfiguration("emulator").perform(context) == "true" else [])
-    if LaunchConfiguration("composed").perform(context) == "true":
-        # configure and activate by hand: ros2 lifecycle set /hardware_plant configure (then activate)
+                      parameters=[*files, timing])] if LaunchConfiguration("emulator").perform(context) == "true"
+                else [])
+    # configured at start (link open, sensors published, outputs safe); activate by hand
+    start = {"configure_on_start": True}
+    if _composed(context):
         return emulator + [_container(("hardware_plant", "sfc_controller", "valve_driver"),
-                                      [*files, {"use_sim_time": False}])]
+                                      [*files, {"use_sim_time": False}, timing, start])]
     plant = LifecycleNode(package="hb_plant", executable="hardware_plant", name="hardware_plant", namespace="",
-                          output="screen", parameters=files)
-    configure = RegisterEventHandler(OnProcessStart(target_action=plant, on_start=[EmitEvent(event=ChangeState(
-        lifecycle_node_matcher=matches_action(plant), transition_id=Transition.TRANSITION_CONFIGURE))]))
+                          output="screen", parameters=[*files, timing, start])
     return [
-        plant, configure, *emulator,
+        plant, *emulator,
         Node(package="hb_controller", executable="sfc_controller", name="sfc_controller", output="screen",
-             parameters=[params_file, {"use_sim_time": False}]),
+             parameters=[params_file, {"use_sim_time": False}, timing]),
         Node(package="hb_valve_driver", executable="valve_driver", name="valve_driver", output="screen",
-             parameters=[params_file, {"use_sim_time": False}]),
+             parameters=[params_file, {"use_sim_time": False}, timing]),
     ]
 
 
@@ -81,7 +103,7 @@ def _rig_nodes(context, params_file):
         return _hardware_nodes(context, params_file)
     mode = LaunchConfiguration("timing_mode").perform(context)
     sim_time = {"use_sim_time": mode == "lockstep"}
-    if LaunchConfiguration("composed").perform(context) == "true":
+    if _composed(context):
         # one parameter set for the three: use_sim_time is for controller and driver; the plant
         # owns /clock and reads no time from it (its node section in a YAML file may still set it)
         return [_container(("sim_plant", "sfc_controller", "valve_driver"),
@@ -106,8 +128,12 @@ def generate_launch_description():
                               description="sim: sim_plant; hardware: hardware_plant (I/O target over UDP), real time"),
         DeclareLaunchArgument("emulator", default_value="true", choices=["true", "false"],
                               description="plant:=hardware: also start rig_emulator as the I/O target on loopback"),
-        DeclareLaunchArgument("composed", default_value="false", choices=["true", "false"],
-                              description="true: the rig nodes in one process, one executor (rig_container)"),
+        DeclareLaunchArgument("composed", default_value="auto", choices=["auto", "true", "false"],
+                              description="true: the rig nodes in one process, one executor (rig_container); "
+                                          "auto: true with plant:=hardware, false with plant:=sim"),
+        DeclareLaunchArgument("thread_priority", default_value="auto",
+                              description="SCHED_FIFO priority of the rig nodes' real-time threads (0: normal "
+                                          f"scheduling); auto: {HARDWARE_PRIORITY} with plant:=hardware, 0 with sim"),
         DeclareLaunchArgument("hardware_params_file", default_value=hardware_params,
                               description="plant:=hardware: link and calibration YAML (after params_file)"),
         DeclareLaunchArgument("console", default_value="false", choices=["true", "false"],

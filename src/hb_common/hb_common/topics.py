@@ -25,3 +25,8 @@ OUTPUTS_APPLIED = "rig/outputs_applied"
 """std_msgs/Bool, latched: whether the rig applies the valve commands (the hardware plant's
 armed state). Controller and valve driver hold their integrators and filters on the
 applied (safe) output while it is false; with no publisher (the sim plant) outputs are applied."""
+
+TOLERATED_DELAY = "controller/tolerated_delay"
+"""std_msgs/UInt32, latched: the largest command delay (samples) at which the controller's active design
+stays stable over the uncertainty set (its ``tolerated_delay``). The hardware plant's loop-health gate
+compares the loop's measured delay with it (docs/hardware.md, "Loop health")."""

@@ -29,6 +29,9 @@ from hb_controller.estimator import STATE_SOURCES, NoiseSpec, kalman_gain
 
 _LQR, _NOISE = LqrWeights(), NoiseSpec()
 
+DEFAULT_TOLERATED_DELAY = 2
+"""``tolerated_delay`` of the default design (a test holds it equal to what the robustness study computes)."""
+
 FILM_FROM_PARAMETERS = "parameters"
 """design_film value: design on film_stiffness / film_damping (an identified film)."""
 
@@ -76,6 +79,12 @@ CONTROLLER_PARAMETERS = SHARED_PARAMETERS + FILM_PARAMETERS + (
     ParamSpec("load_feedforward", True,
               "feed the measured load (/bearing/load, the paper's F_d) forward; the state of sample k is then "
               "computed only with the load of the same stamp"),
+    ParamSpec("tolerated_delay", DEFAULT_TOLERATED_DELAY,
+              "the largest command delay at which this design stays stable over the uncertainty set of "
+              "docs/robustness.md (the default design's; `ros2 run hb_analysis robustness` computes it for yours "
+              "and fails when this claims more). Published on /controller/tolerated_delay: the hardware plant "
+              "refuses to arm, or trips, when the loop is later than this", "samples", low=0, high=MAX_DELAY,
+              read_only=False),
     STALE_PARAMETER,
 ) + REALTIME_PARAMETERS
 """``integral_action``, ``design_model``, ``design_film``, ``design_delay``, ``state_source`` and

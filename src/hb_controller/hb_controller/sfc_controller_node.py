@@ -27,6 +27,7 @@ from hb_model.errors import ParameterError
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState
 from numpy.typing import NDArray
 from rclpy.node import Node
+from std_msgs.msg import UInt32
 
 from hb_controller.config import (CONTROLLER_PARAMETERS, ControllerDesign, controller_from_parameters,
                                   design_from_parameters)
@@ -60,6 +61,8 @@ class SfcController(Node):
         self.sub_load = (LINKS.subscription(self, BearingLoad, topics.LOAD, self.on_load, control_input)
                          if self.p.load_feedforward else None)
         self.outputs = subscribe_applied_output(self)
+        self.pub_tolerated = self.create_publisher(UInt32, topics.TOLERATED_DELAY, qos.LATCHED)
+        self.pub_tolerated.publish(UInt32(data=self.p.tolerated_delay))
         self.held = 0
         self.diagnostics = DiagnosticsPublisher(self, self.report)
         self.readiness = ReadinessService(self, links_ready(self.links_waiting))
@@ -89,6 +92,7 @@ class SfcController(Node):
         with self._lock:
             self.law.retune(d.gains, d.estimator_gain)
             self.p = new
+        self.pub_tolerated.publish(UInt32(data=new.tolerated_delay))
         self.redesigns += 1
         self.log_design()
 
@@ -147,6 +151,7 @@ class SfcController(Node):
         values = {"commands": self.commands, "saturated_commands": self.saturations, "repeats": self.replies.repeats,
                   "design": f"{self.p.design_method} on {self.p.design_model}, state {self.p.state_source}",
                   "redesigns": self.redesigns, "outputs_applied": self.outputs.applied(),
+                  "tolerated_delay_samples": self.p.tolerated_delay,
                   "samples_held_safe": self.held,
                   "links_matched": self.links_matched(), **self.dropped.values("input"),
                   **self.freshness.values("state", self.get_clock().now().nanoseconds),

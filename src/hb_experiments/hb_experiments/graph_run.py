@@ -32,6 +32,7 @@ from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
 from hb_bag.recorder_node import DEFAULT_TOPICS, BagRecorder
+from hb_plant.loop_health import NO_TOLERANCE, NOT_YET
 from hb_experiments.processes import NodeFailed, NodeProcess, ros_args
 
 RIG_NODES = (("hb_controller", "sfc_controller"), ("hb_valve_driver", "valve_driver"), ("hb_plant", "sim_plant"))
@@ -57,6 +58,9 @@ RUNNER_PRIORITY = 40
 """SCHED_FIFO priority for the runner (recorder, monitor) beside nodes under ``chrt -f 50``: below the loop,
 above everything else. At normal priority real-time node processes on two cores starve it: its service
 calls and the recorder fall seconds behind (the soak lost messages, the fault runs timed out)."""
+
+HARDWARE_PRIORITY = 50
+"""``thread_priority`` of the rig nodes with the hardware plant by default (as ``plant:=hardware`` launches them)."""
 
 RESTART_ENVIRONMENT = {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
 """Added to the environment of a restarted node: UDP only, no shared memory (``RigGraph.restart``)."""
@@ -227,7 +231,11 @@ class RigGraph:
             and the runner configures and activates the hardware plant).
         composed: run the rig nodes in one process with one executor (``rig_container``) instead of
             one process each; the emulated I/O target keeps its own process. Topics, node names,
-            parameters and services are the same either way.
+            parameters and services are the same either way. None: composed with the hardware plant
+            (the deployment that holds, as ``plant:=hardware`` launches it), one process each with sim_plant.
+        thread_priority: the rig nodes' (and the emulated target's) ``thread_priority`` (SCHED_FIFO of their
+            real-time threads). None: ``HARDWARE_PRIORITY`` with the hardware plant unless a ``prefix`` is
+            given (it then sets the scheduling), 0 with sim_plant.
         prefix: command put before every node process (launch_ros's ``prefix``, e.g. ``["chrt", "-f", "50"]``:
             every thread of the process, the middleware's too, at SCHED_FIFO 50).
         node_prefix: a command put before ``prefix`` for the nodes named, which keep a process of their own
@@ -245,13 +253,18 @@ class RigGraph:
                  env: dict[str, str] | None = None, nodes: Sequence[tuple[str, str]] | None = None,
                  record_topics: Sequence[str] | None = None,
                  experiment: dict[str, object] | None = None, driver: str | None = None,
-                 plant: str = "sim", composed: bool = False, prefix: Sequence[str] = (),
+                 plant: str = "sim", composed: bool | None = None, prefix: Sequence[str] = (),
+                 thread_priority: int | None = None,
                  node_prefix: Mapping[str, Sequence[str]] | None = None, runner_priority: int = 0,
                  console: bool = False, console_port: int = 8765) -> None:
         if plant not in ("sim", "hardware") or (plant == "hardware" and timing_mode != "realtime"):
             raise ValueError(f"plant {plant!r} with timing_mode {timing_mode!r}: allowed 'sim', or 'hardware' "
                              f"in 'realtime'")
         self.plant = plant
+        hardware = plant == "hardware"
+        composed = hardware if composed is None else composed
+        if thread_priority is None:
+            thread_priority = HARDWARE_PRIORITY if hardware and not prefix else 0
         self.plant_node = "sim_plant" if plant == "sim" else "rig_emulator"
         if nodes is None:
             nodes = RIG_NODES if plant == "sim" else RIG_NODES[:2] + HARDWARE_PLANT_NODES
@@ -277,6 +290,9 @@ class RigGraph:
             self.plant_node: {"ros__parameters": plant_section},
             **{exe: {"ros__parameters": {"use_sim_time": sim_time}} for _, exe in self.nodes
                if exe != self.plant_node}}
+        if thread_priority:
+            for _, exe in self.nodes:
+                sections[exe]["ros__parameters"]["thread_priority"] = thread_priority
         if self.driver != self.plant_node:
             sections[self.driver] = {"ros__parameters": {"wait_for_start": True}}
         if console:
@@ -438,6 +454,9 @@ class RigGraph:
         if self.plant == "hardware":
             self.spin_until(lambda: self.monitor.value("/hardware_plant", "link_up") == "True",
                             "waiting for the hardware plant's link")
+            # the loop-health gate judges the loop over its history: wait until it can (a late loop is then refused)
+            self.spin_until(lambda: not str(self.monitor.value("/hardware_plant", "arming_refusal")).startswith(
+                (NOT_YET, NO_TOLERANCE, "None")), "waiting for the hardware plant's loop history")
             self.transition_hardware_plant(Transition.TRANSITION_ACTIVATE, "activating /hardware_plant")
             # until its first command after arming, the plant answers the target with safe
             # voltages itself: a load started then would meet an open loop
@@ -531,7 +550,7 @@ class RigGraph:
 def run_graph(out_dir: Path, params_files: Sequence[Path], steps: int, *,
               plant_parameters: dict[str, object] | None = None, record: bool = True,
               timeout: float = 120.0, env: dict[str, str] | None = None,
-              experiment: dict[str, object] | None = None, composed: bool = False,
+              experiment: dict[str, object] | None = None, composed: bool | None = None,
               timing_mode: str = "lockstep", prefix: Sequence[str] = (), console: bool = False,
               console_port: int = 8765) -> RunResult:
     """Run the rig graph for ``steps`` steps (the plant's ``duration`` must match): lockstep, or in real time

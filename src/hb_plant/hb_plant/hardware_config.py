@@ -61,6 +61,22 @@ HARDWARE_PLANT_PARAMETERS = SHARED_PARAMETERS + (
               "while active, a valve command older than this (steady clock) is stale: safe voltages until a "
               "fresh one arrives", "s", low=1.0e-3, high=10.0),
     STALE_PARAMETER,
+    ParamSpec("configure_on_start", False,
+              "configure (link open, sensors published, safe voltages out) as soon as the node is up, as "
+              "`ros2 lifecycle set /hardware_plant configure` would; arming still takes an explicit activate"),
+    ParamSpec("loop_health_gate", True,
+              "refuse activation, and trip while active, when the loop is later than the design tolerates; false "
+              "is UNSAFE, only for testing the link against a target with no controller behind the host"),
+    ParamSpec("loop_health_window", 0.05,
+              "while active, more than loop_health_excess_share of the samples of this span with a loop delay "
+              "beyond the design's tolerated delay is a late loop: safe voltages, diagnostics ERROR, deactivate "
+              "(docs/hardware.md, \"Loop health\")", "s", low=0.005, high=1.0),
+    ParamSpec("loop_health_excess_share", 0.5,
+              "share of a loop_health_window's samples beyond the tolerated delay that trips the plant", "",
+              low=0.01, high=1.0),
+    ParamSpec("loop_health_history", 2.0,
+              "activation looks back this long: refused unless 99 % of these samples had a tolerated delay "
+              "and no window was late", "s", low=0.1, high=60.0),
     *VOLTAGE_LIMIT_PARAMETERS,
     ParamSpec("load_cell", True, "the rig has a load cell: publish /bearing/load from its channels"),
     ParamSpec("publish_velocity", True,

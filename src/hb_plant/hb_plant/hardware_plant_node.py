@@ -42,10 +42,11 @@ from hb_common.realtime import NO_AFFINITY, apply_thread_settings, name_this_thr
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
-from std_msgs.msg import Bool
+from std_msgs.msg import Bool, UInt32
 
 from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS
 from hb_plant.io_link import UdpEndpoint
+from hb_plant.loop_health import NOT_YET, LoopHealth
 from hb_plant.target_session import REJECT_WARN_HOLD_NS, Sample, TargetSession
 from hb_plant.timing import CycleTimer
 
@@ -69,6 +70,10 @@ class HardwarePlant(LifecycleNode):
         self.timing = CycleTimer(self.period_ns)
         self.steal = StealMeter()       # the hypervisor's share of the CPU, reported beside the loop's
         self.receive_delay = LatencyStats(self.period_ns)
+        self.health = LoopHealth(self.period_ns, round(self.p.loop_health_window * 1e9),
+                                 self.p.loop_health_excess_share, round(self.p.loop_health_history * 1e9))
+        """the loop's delay as the target applies it, against the design's tolerated delay (docs/hardware.md)"""
+        self.activation_refused = ""
         """a sample's datagram arriving (the kernel's stamp) -> the I/O thread reading it"""
         self.fault = ""
         self.superseded = 0
@@ -90,13 +95,22 @@ class HardwarePlant(LifecycleNode):
         self.sub_voltage = LINKS.subscription(self, ValveVoltage, topics.VOLTAGE_COMMAND, self.on_voltage,
                                               qos.CONTROL_INPUT)
         self.pub_applied = self.create_publisher(Bool, topics.OUTPUTS_APPLIED, qos.LATCHED)
+        self.create_subscription(UInt32, topics.TOLERATED_DELAY, self.on_tolerated_delay, qos.LATCHED)
         self.pub_applied.publish(Bool(data=False))
         self.create_timer(0.005, self.act_on_link_loss, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.diagnostics = DiagnosticsPublisher(self, self.report)
         self.readiness = ReadinessService(self, self.ready)
+        if self.p.configure_on_start:
+            self._configure_timer = self.create_timer(0.0, self._configure_once)
         self.get_logger().info(f"hardware_plant: target {self.p.target_address}:{self.p.target_port}, "
                                f"listening on {self.p.local_address}:{self.p.local_port}; "
                                f"unconfigured, outputs not driven")
+
+    def _configure_once(self) -> None:
+        """``configure_on_start``: the first executor turn configures the node (a transition needs the executor)."""
+        self.destroy_timer(self._configure_timer)
+        if self.lifecycle_state == "unconfigured":
+            self.trigger_configure()
 
     @property
     def lifecycle_state(self) -> str:
@@ -116,6 +130,7 @@ class HardwarePlant(LifecycleNode):
             self.get_logger().error(f"cannot open UDP {self.p.local_address}:{self.p.local_port}: {err}")
             return FAILURE
         self.session = TargetSession(self.p)
+        self.health.reset()
         self._stop.clear()
         self._io = threading.Thread(target=self.io_loop, name="target_io", daemon=True)
         self._io.start()
@@ -130,6 +145,12 @@ class HardwarePlant(LifecycleNode):
         if not self.session.link.up(time.monotonic_ns()):
             self.get_logger().error("activate refused: no datagram from the target within link_timeout")
             return FAILURE
+        late = self.health.arming_refusal(time.monotonic_ns()) if self.p.loop_health_gate else None
+        if late is not None:
+            self.activation_refused = late
+            self.get_logger().error(f"activate refused: {late}")
+            return FAILURE
+        self.activation_refused = ""
         self.session.arm()
         self.pub_applied.publish(Bool(data=True))      # controller and driver start from the present state
         self.fault = ""
@@ -196,6 +217,9 @@ class HardwarePlant(LifecycleNode):
             self.dropped.drop(why)
         else:
             self.timing.answered(stamp_ns)
+            answers = self.session.sequence_answered(stamp_ns)
+            if answers is not None:
+                self.health.command(answers, now)
         taken = self.session.command(v, stamp_ns, now)
         if taken and self.session.gate.armed:
             self.send_command(now, stamp_ns)
@@ -247,6 +271,7 @@ class HardwarePlant(LifecycleNode):
                     self.superseded += newest is not None
                     newest = sample
                     self.receive_delay.add(now - arrived, now)
+                    self.health.sample(sample.sequence, arrived)
                 got = endpoint.receive_stamped(0.0)
             if newest is not None:
                 if not self._published(self.publish_sample, newest, now):
@@ -256,6 +281,12 @@ class HardwarePlant(LifecycleNode):
             lost = session.check_link(now)
             if lost and session.gate.armed:
                 self.trip(f"link lost: no datagram for {self.p.link_timeout:g} s")
+            if lost:
+                self.health.reset()     # the link resynchronises: sequence numbers may start afresh
+            elif session.gate.armed and self.p.loop_health_gate:
+                late = self.health.excess()
+                if late is not None:
+                    self.trip(late)
             if not session.link.up(now) and (lost or now - last_send >= self.period_ns):
                 self.send_command(now)
                 last_send = now
@@ -282,8 +313,14 @@ class HardwarePlant(LifecycleNode):
             return False
         return True
 
+    def on_tolerated_delay(self, msg: UInt32) -> None:
+        """The controller's design tolerates this command delay (samples): the gate's bound from now on."""
+        if msg.data != self.health.tolerated:
+            self.get_logger().info(f"loop-health gate: the design tolerates {msg.data} samples of delay")
+        self.health.tolerated = int(msg.data)
+
     def act_on_link_loss(self) -> None:
-        """Executor side of a link loss: log, report, and drop to inactive."""
+        """Executor side of a fault while armed (``trip``): log, report, and drop to inactive."""
         if self._deactivate_requested and self.lifecycle_state == "active":
             self._deactivate_requested = False
             self.get_logger().error(f"{self.fault}: safe voltages sent, deactivating")
@@ -326,6 +363,7 @@ class HardwarePlant(LifecycleNode):
             "armed": s.gate.armed, "safe_reason": s.safe_reason or "-", "clamped_commands": s.gate.clamped,
             **{f"commands_refused_{k}": n for k, n in s.refused.items()},
             "fault": self.fault or "-", "commands_heard": self.commands_heard, **self.dropped.values("voltage"),
+            **self.loop_health_values(now),
             **link_values("voltage", self.sub_voltage),
             # only the latency part: the host runs no cycle of its own, the target sets the pace
             **{k: v for k, v in self.timing.summary().items()
@@ -350,7 +388,25 @@ class HardwarePlant(LifecycleNode):
             if late is not None:
                 return WARN, f"active: {late}{steal_note(steal)}", values
             return level, "active: forwarding valve commands", values
+        refusal = values["arming_refusal"]
+        if refusal != "-" and not str(refusal).startswith(NOT_YET):
+            return WARN, f"{state}: sensors published, outputs safe; activation would be refused: {refusal}", values
         return level, f"{state}: sensors published, outputs safe", values
+
+    def loop_health_values(self, now: int) -> dict[str, object]:
+        """The gate's figures for /diagnostics: the loop's delay over the last loop_health_history."""
+        f = self.health.figures(now)
+        values: dict[str, object] = {"loop_health_gate": self.p.loop_health_gate,
+                                     "tolerated_delay_samples": self.health.tolerated if self.health.tolerated
+                                     is not None else "-", "loop_health_trips": self.health.trips,
+                                     "activation_refused": self.activation_refused or "-",
+                                     "arming_refusal": (self.health.arming_refusal(now) if self.p.loop_health_gate
+                                                        else None) or "-"}
+        if f is not None:
+            values.update({"loop_delay_p50_samples": f.p50, "loop_delay_p99_samples": f.p99,
+                           "loop_delay_max_samples": f.max, "loop_delay_excess_share": round(f.excess_share, 4),
+                           "loop_delay_worst_window_share": round(f.worst_window_share, 4)})
+        return values
 
 
 def main(args: list[str] | None = None) -> int:

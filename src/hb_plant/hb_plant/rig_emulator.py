@@ -131,6 +131,8 @@ class TargetFigures:
     """armed commands answering a sample more than the watchdog timeout old, applied as disarmed"""
     max_voltage: float = -np.inf
     min_voltage: float = np.inf
+    peak_eccentricity: float = 0.0
+    """the largest shaft eccentricity of the emulated rig so far (m): the truth, not a sensor's reading"""
     fault_began_ns: int | None = None
     """when the last intact sample before the current fault's first spoiled one went out"""
     first_safe_after_fault_ns: int | None = None
@@ -361,6 +363,8 @@ class RigEmulator:
 
     def _raw_sample(self) -> RawMeasurement:
         m = self.sim.measure()
+        x = self.sim.state
+        self.figures.peak_eccentricity = max(self.figures.peak_eccentricity, float(np.hypot(x[0], x[2])))
         c = self.calibration
         w, theta = m.load
         force = np.array([w * np.cos(theta), w * np.sin(theta)]) if self.load_cell else np.zeros(2)
@@ -466,6 +470,7 @@ class RigEmulator:
                 "commands_rejected": self.commands.rejected_total,
                 **{f"commands_rejected_{k.replace(' ', '_')}": n for k, n in self.commands.rejected.items()},
                 "command_voltage_min": f.min_voltage, "command_voltage_max": f.max_voltage,
+                "peak_eccentricity_m": f.peak_eccentricity,
                 "fault": self.faults.settings.kind, "faults_injected": self.faults.injected,
                 "host_heard": f.commands > 0, "applying_host_voltages": self._held_armed,
                 "started": self.start_step is not None, "complete": self.complete,

@@ -183,3 +183,9 @@ class TargetSession:
         if self.gate.output(now_ns, link_up=self.link.up(now_ns))[1]:
             return None
         return self.command_datagram(now_ns)
+
+    def sequence_answered(self, stamp_ns: int) -> int | None:
+        """The sequence number of the published sample stamped ``stamp_ns`` (a valve command's stamp), if known."""
+        with self._lock:
+            sample = self._sample_of_stamp.get(stamp_ns)
+        return None if sample is None else sample[0]

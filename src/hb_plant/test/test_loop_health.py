@@ -1,0 +1,88 @@
+"""The loop-health gate's core: the delay each sample is acted on with, arming and tripping."""
+
+from __future__ import annotations
+
+from hb_plant.io_layout import SEQUENCE_MODULUS
+from hb_plant.loop_health import NO_TOLERANCE, NOT_YET, LoopHealth
+
+T = 1_000_000   # 1 ms
+WINDOW, SHARE, HISTORY = 50 * T, 0.5, 2000 * T
+
+
+def _health(tolerated: int | None = 2) -> LoopHealth:
+    h = LoopHealth(T, WINDOW, SHARE, HISTORY)
+    h.tolerated = tolerated
+    return h
+
+
+def _run(h: LoopHealth, start: int, count: int, chain_samples: float, first_seq: int = 0) -> int:
+    """Samples ``start..start+count`` arriving every T, each answered ``chain_samples`` periods later;
+    returns the time after the last. Events are fed in time order, as the two threads would."""
+    events = []
+    for k in range(count):
+        t = start + k * T
+        events.append((t, 1, first_seq + k))
+        events.append((t + round(chain_samples * T), 0, first_seq + k))
+    for t, kind, seq in sorted(events):
+        if kind:
+            h.sample(seq % SEQUENCE_MODULUS, t)
+        else:
+            h.command(seq % SEQUENCE_MODULUS, t)
+    return start + count * T
+
+
+def test_a_command_back_within_the_period_is_acted_on_with_one_sample_of_delay():
+    h = _health()
+    h.command(7, 5 * T)                 # answers sample 7
+    assert h.sample(8, 6 * T) == 1      # in force when 8 is taken
+    assert h.sample(9, 7 * T) == 2      # nothing newer: 9 is acted on with 7's command
+    h.command(9, 7 * T + 1)
+    assert h.sample(10, 7 * T + 1) == 3   # sent at the same instant 10 was taken: too late for it
+    assert h.sample(11, 8 * T) == 2
+
+
+def test_before_any_command_a_sample_has_no_answer_and_sequences_wrap():
+    h = _health()
+    assert h.sample(3, T) > 1000
+    h.command(SEQUENCE_MODULUS - 1, 2 * T)
+    assert h.sample(0, 3 * T) == 1
+
+
+def test_arming_waits_for_the_tolerance_and_a_history_then_refuses_a_late_loop():
+    h = _health(None)
+    assert h.arming_refusal(0).startswith(NO_TOLERANCE)
+    h.tolerated = 2
+    now = _run(h, 0, 500, 0.3)
+    assert h.arming_refusal(now).startswith(NOT_YET)
+    now = _run(h, now, 1500, 0.3, first_seq=500)
+    assert h.arming_refusal(now) is None
+    f = h.figures(now)
+    assert f is not None and f.p50 == 1 and f.max == 1 and f.excess_share == 0
+
+    late = _health()
+    now = _run(late, 0, 2000, 3.4)      # every answer 3.4 periods late: acted on 4 samples late
+    why = late.arming_refusal(now)
+    assert why is not None and "late for this design" in why and "p50 4" in why
+    assert late.excess() is not None
+
+
+def test_one_hiccup_is_tolerated_a_sustained_excess_trips():
+    h = _health()
+    now = _run(h, 0, 2000, 0.3)
+    now = _run(h, now, 10, 6.0, first_seq=2000)    # one 10-sample stall: 6 periods behind
+    now = _run(h, now, 100, 0.3, first_seq=2010)
+    assert h.excess() is None and h.arming_refusal(now) is None
+    now = _run(h, now, 40, 3.5, first_seq=2110)    # the chain late by 3.5 periods, 40 samples long
+    why = h.excess()
+    assert why is not None and "of the last 50 samples" in why and h.trips == 1
+    assert h.arming_refusal(now) is not None        # and it cannot be armed again at once
+
+
+def test_a_new_tolerance_is_applied_to_the_samples_already_kept():
+    h = _health(5)
+    _run(h, 0, 100, 3.5)                 # delay 4: within 5, beyond 2
+    assert h.excess() is None
+    h.tolerated = 2
+    assert h.excess() is not None
+    h.reset()
+    assert h.excess() is None and h.figures(0) is None
