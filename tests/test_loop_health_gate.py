@@ -21,7 +21,7 @@ import pytest
 import yaml
 from hb_common import messages
 from hb_experiments.graph_run import RigGraph, RunFailed
-from hb_experiments.processes import real_time_prefix
+from hb_experiments.processes import fifo_permitted, real_time_prefix
 from mcap_reading import mcap_messages
 
 from test_hardware_plant import hardware_files
@@ -30,7 +30,7 @@ pytestmark = pytest.mark.graph     # starts node processes over DDS
 
 HOST_CPU, TARGET_CPU = "0", "1"
 HOGS = 2
-"""Busy processes put beside the host's nodes on their core: each takes a fair share of it."""
+"""Busy processes put beside the host's nodes on their core (at normal priority: each takes a fair share of it)."""
 RIG_NODES = ("hardware_plant", "sfc_controller", "valve_driver")
 
 
@@ -45,16 +45,23 @@ def _layout(real_time_target: bool = True) -> dict[str, list[str]]:
     return layout
 
 
-class CpuLoad:
-    """``HOGS`` busy Python processes pinned to ``cpu``, stopped (by process group) on exit."""
+BUSY = "while True: pass"
+BURSTS = ("import time\nwhile True:\n    end = time.monotonic() + 0.004\n    while time.monotonic() < end:\n"
+          "        pass\n    time.sleep(0.001)")
+"""Busy 4 ms, idle 1 ms: at a real-time priority above the loop's, the loop's thread runs only in the gaps."""
 
-    def __init__(self, cpu: str) -> None:
-        self.cpu = cpu
+
+class CpuLoad:
+    """``count`` busy Python processes pinned to ``cpu`` (``prefix`` before them, e.g. chrt), stopped
+    (by process group) on exit."""
+
+    def __init__(self, cpu: str, program: str = BUSY, prefix: list[str] | None = None, count: int = HOGS) -> None:
+        self.cpu, self.program, self.prefix, self.count = cpu, program, prefix or [], count
         self.procs: list[subprocess.Popen[bytes]] = []
 
     def start(self) -> None:
-        for _ in range(HOGS):
-            self.procs.append(subprocess.Popen(_pinned(self.cpu) + [sys.executable, "-c", "while True: pass"],
+        for _ in range(self.count):
+            self.procs.append(subprocess.Popen(_pinned(self.cpu, self.prefix) + [sys.executable, "-c", self.program],
                                                start_new_session=True))
 
     def __enter__(self) -> CpuLoad:
@@ -83,6 +90,8 @@ def test_three_processes_at_normal_priority_beside_a_cpu_load_are_refused_arming
                       node_prefix=_layout(), record=False, timeout=180.0) as graph:
             with pytest.raises(RunFailed, match="activating /hardware_plant: transition refused") as refused:
                 graph.start()
+            graph.spin_until(lambda: graph.monitor.value("/hardware_plant", "activation_refused") not in (None, "-"),
+                             "waiting for the refusal on /diagnostics")
             host = dict(graph.monitor.status["/hardware_plant"])
             target = dict(graph.monitor.status["/rig_emulator"])
     print(f"refused: {refused.value}")
@@ -92,20 +101,27 @@ def test_three_processes_at_normal_priority_beside_a_cpu_load_are_refused_arming
     assert target["armed_commands"] == "0" and target["applying_host_voltages"] == "False"
 
 
+@pytest.mark.skipif(not fifo_permitted(), reason="needs SCHED_FIFO (root or CAP_SYS_NICE) for the load")
 def test_a_cpu_load_that_starts_while_armed_trips_the_plant_before_the_shaft_moves_10_um(tmp_path):
-    """Armed with the host alone on its core, then a CPU load arrives there: the chain falls behind, the
-    gate sees a sustained excess, and the plant sends safe voltages and deactivates, ERROR with the reason."""
+    """Armed in the default deployment (composed, real-time threads at SCHED_FIFO 50), the loop's thread
+    on one core; then a load of higher real-time priority arrives there, in bursts that leave the loop
+    only the gaps: the chain falls behind, the gate sees a sustained excess, and the plant sends safe
+    voltages and deactivates, ERROR with the reason. (A normal-priority load cannot make a FIFO thread
+    late, and one process per node at normal priority is refused arming on this machine already.)"""
     files = _long_run(tmp_path)
     pin = tmp_path / "pin.yaml"     # the composed process's real-time threads (I/O, executor) on HOST_CPU
     pin.write_text(yaml.safe_dump({exe: {"ros__parameters": {"cpu_affinity": [int(HOST_CPU)]}} for exe in RIG_NODES}))
-    with CpuLoad(HOST_CPU) as load:
-        with RigGraph(tmp_path / "run", [*files, pin], plant_parameters={"duration": 30.0, "load_profile": "none"},
-                      timing_mode="realtime", plant="hardware", composed=True, thread_priority=0,
-                      node_prefix={"rig_emulator": _layout()["rig_emulator"]}, record=False,
-                      timeout=180.0) as graph:
+    # one burst process: two would fill each other's gaps, and a loop thread that never runs cannot trip
+    # (the target's own watchdog covers that host: docs/io_target_protocol.md)
+    # the load is stopped first (it leaves the graph's processes no time to stop otherwise)
+    with RigGraph(tmp_path / "run", [*files, pin], plant_parameters={"duration": 30.0, "load_profile": "none"},
+                  timing_mode="realtime", plant="hardware", composed=True,
+                  node_prefix={"rig_emulator": _layout()["rig_emulator"]}, record=False, timeout=90.0) as graph:
+        with CpuLoad(HOST_CPU, BURSTS, prefix=["chrt", "-f", "60"], count=1) as load:
             graph.start()
             monitor = graph.monitor
-            assert monitor.value("/hardware_plant", "lifecycle_state") == "active"
+            graph.spin_until(lambda: monitor.value("/hardware_plant", "lifecycle_state") == "active",
+                             "waiting for the report of the armed plant")
             load.start()
             graph.spin_until(lambda: monitor.value("/hardware_plant", "lifecycle_state") == "inactive",
                              "waiting for the gate to trip")

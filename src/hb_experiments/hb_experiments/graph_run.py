@@ -59,6 +59,9 @@ RUNNER_PRIORITY = 40
 above everything else. At normal priority real-time node processes on two cores starve it: its service
 calls and the recorder fall seconds behind (the soak lost messages, the fault runs timed out)."""
 
+ARM_PATIENCE = 10.0
+"""s the runner waits for the hardware plant's loop-health gate to allow arming before it asks anyway."""
+
 HARDWARE_PRIORITY = 50
 """``thread_priority`` of the rig nodes with the hardware plant by default (as ``plant:=hardware`` launches them)."""
 
@@ -454,22 +457,37 @@ class RigGraph:
         if self.plant == "hardware":
             self.spin_until(lambda: self.monitor.value("/hardware_plant", "link_up") == "True",
                             "waiting for the hardware plant's link")
-            # the loop-health gate judges the loop over its history: wait until it can (a late loop is then refused)
+            # the loop-health gate judges the loop over its history: wait until it can, and then, as an operator
+            # would, up to ARM_PATIENCE s for it to allow arming (a start-up stall leaves the history); a loop
+            # still late then is refused, and the run fails with the gate's figures
             self.spin_until(lambda: not str(self.monitor.value("/hardware_plant", "arming_refusal")).startswith(
                 (NOT_YET, NO_TOLERANCE, "None")), "waiting for the hardware plant's loop history")
+            patience = time.monotonic() + ARM_PATIENCE
+            self.spin_until(lambda: self.monitor.value("/hardware_plant", "arming_refusal") == "-"
+                            or time.monotonic() > patience, "waiting for the loop-health gate")
             self.transition_hardware_plant(Transition.TRANSITION_ACTIVATE, "activating /hardware_plant")
             # until its first command after arming, the plant answers the target with safe
             # voltages itself: a load started then would meet an open loop
             plant = self.monitor.readiness(["/hardware_plant"])
-            self.spin_until(plant.all_ready, "waiting for the hardware plant to forward commands (~/ready)")
+            self.spin_until(lambda: plant.all_ready() or self._hardware_fault(),
+                            "waiting for the hardware plant to forward commands (~/ready)")
             # and a controller or driver that has not yet heard so holds safe commands (a CI run's load met
             # bias voltages throughout): the loop is closed once each says its outputs are applied
             listeners = [f"/{exe}" for _, exe in self.nodes if exe in APPLIED_LISTENERS]
-            self.spin_until(lambda: all(self.monitor.value(n, "outputs_applied") == "True" for n in listeners),
+            self.spin_until(lambda: all(self.monitor.value(n, "outputs_applied") == "True" for n in listeners)
+                            or self._hardware_fault(),
                             f"waiting for {', '.join(listeners)} to report outputs_applied (/rig/outputs_applied)")
         service = f"/{self.driver}/start"
         self.spin_until(self.monitor.start_client.service_is_ready, f"waiting for the {service} service")
         self.call_idempotent(self.monitor.start_client, Trigger.Request(), f"calling {service}")
+
+    def _hardware_fault(self) -> bool:
+        """Raise RunFailed if the hardware plant reports a fault (it tripped: safe voltages, deactivated)."""
+        fault = self.monitor.value("/hardware_plant", "fault")
+        if fault not in (None, "-"):
+            raise RunFailed(f"/hardware_plant tripped after activation: {fault}; node status: "
+                            f"{self.monitor.status.get('/hardware_plant')}")
+        return False
 
     def call_idempotent(self, client: Any, request: Any, what: str) -> Any:
         """Call a service whose request may safely be repeated (``RepeatedCall``); returns the response."""

@@ -284,7 +284,7 @@ class HardwarePlant(LifecycleNode):
             if lost:
                 self.health.reset()     # the link resynchronises: sequence numbers may start afresh
             elif session.gate.armed and self.p.loop_health_gate:
-                late = self.health.excess()
+                late = self.health.excess(now)
                 if late is not None:
                     self.trip(late)
             if not session.link.up(now) and (lost or now - last_send >= self.period_ns):

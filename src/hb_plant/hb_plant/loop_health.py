@@ -21,7 +21,9 @@ the controller publishes it):
   and if, over the last ``history_ns``, at least ``ARM_SHARE`` of the samples had a delay
   within the tolerated one and no window of ``window_ns`` was in excess (below);
 - **while armed**, a window of ``window_ns`` in which more than ``excess_share`` of the
-  samples had a delay beyond the tolerated one is a sustained excess: the plant trips.
+  samples had a delay beyond the tolerated one, while commands kept coming, is a sustained
+  excess: the plant trips. (A chain that stops answering is the stale-command case: the
+  plant holds safe voltages until fresh commands come, and resumes.)
 """
 
 from __future__ import annotations
@@ -34,8 +36,12 @@ import numpy as np
 
 from hb_plant.io_layout import SEQUENCE_MODULUS
 
-ARM_SHARE = 0.99
-"""Share of the samples of the history that must have a tolerated delay for arming."""
+ARM_SHARE = 0.95
+"""Share of the samples of the history that must have a tolerated delay for arming: a late sample now and then
+is a disturbance the loop rides out; what destabilises it is a run of them (the window criterion)."""
+
+ALIVE_SHARE = 0.25
+"""Commands per sample, over a window, below which the chain counts as stopped rather than late (``excess``)."""
 
 NOT_YET = "not enough loop history"
 """How ``arming_refusal`` begins while the history is still filling (wait, rather than a late loop)."""
@@ -43,8 +49,6 @@ NOT_YET = "not enough loop history"
 NO_TOLERANCE = "the controller has not published its tolerated delay"
 """How ``arming_refusal`` begins before the controller's design said what it tolerates."""
 
-NO_ANSWER = 1_000_000
-"""The delay (samples) recorded for a sample taken before any command answered anything."""
 
 
 @dataclass(frozen=True)
@@ -80,7 +84,7 @@ class LoopHealth:
         self.window = max(1, round(window_ns / period_ns))
         self.excess_share = excess_share
         self.history = max(self.window, round(history_ns / period_ns))
-        self._commands: deque[tuple[int, int]] = deque(maxlen=64)
+        self._commands: deque[tuple[int, int]] = deque(maxlen=2 * self.window)
         """(time sent, sequence answered) of the latest commands, oldest first"""
         self._delays: deque[int] = deque(maxlen=self.history)
         self._times: deque[int] = deque(maxlen=self.history)
@@ -89,6 +93,8 @@ class LoopHealth:
         self._beyond = 0
         """how many of ``_recent`` are (a running count: the check runs every sample)"""
         self._tolerated: int | None = None
+        self._first: int | None = None
+        """the first sample watched since the last reset"""
         self.trips = 0
         self._lock = threading.Lock()
         """commands come in the executor's thread, samples in the I/O thread, figures in the executor's"""
@@ -122,7 +128,10 @@ class LoopHealth:
             if sent < arrived_ns:
                 answered = answers
                 break
-        delay = NO_ANSWER if answered is None else (sequence - answered) % SEQUENCE_MODULUS
+        if self._first is None:
+            self._first = sequence
+        # before any answer: the samples waited since the watch began, as if the one before it had been answered
+        delay = (sequence - (self._first - 1 if answered is None else answered)) % SEQUENCE_MODULUS
         self._delays.append(delay)
         self._times.append(arrived_ns)
         beyond = self._tolerated is not None and delay > self._tolerated
@@ -140,6 +149,7 @@ class LoopHealth:
             self._times.clear()
             self._recent.clear()
             self._beyond = 0
+            self._first = None
 
     def figures(self, now_ns: int, span_ns: int | None = None) -> HealthFigures | None:
         """The figures of the samples that arrived within ``span_ns`` (default: the whole history) before
@@ -173,11 +183,18 @@ class LoopHealth:
             return f"the loop is late for this design (tolerated delay {self.tolerated} samples): {f.describe()}"
         return None
 
-    def excess(self) -> str | None:
-        """While armed: the reason to trip if the last window of samples was in sustained excess, else None."""
+    def excess(self, now_ns: int) -> str | None:
+        """While armed: the reason to trip if the last window of samples was in sustained excess while the chain
+        kept answering (at least ``ALIVE_SHARE`` of a window's samples' worth of commands in the window's span),
+        else None. A chain that stopped answering is not a late loop: its commands age, and the plant holds
+        safe voltages until fresh ones come (``command_timeout``), as it always did."""
         with self._lock:
             if self._tolerated is None or len(self._recent) < self.window or \
                     self._beyond <= self.excess_share * self.window:
+                return None
+            since = now_ns - self.window * self.period_ns
+            answers = sum(sent > since for sent, _ in self._commands)
+            if answers < ALIVE_SHARE * self.window:
                 return None
             self.trips += 1
             worst = max(list(self._delays)[-self.window:])

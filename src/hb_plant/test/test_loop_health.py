@@ -41,11 +41,11 @@ def test_a_command_back_within_the_period_is_acted_on_with_one_sample_of_delay()
     assert h.sample(11, 8 * T) == 2
 
 
-def test_before_any_command_a_sample_has_no_answer_and_sequences_wrap():
+def test_before_any_command_the_delay_counts_the_samples_waited_and_sequences_wrap():
     h = _health()
-    assert h.sample(3, T) > 1000
-    h.command(SEQUENCE_MODULUS - 1, 2 * T)
-    assert h.sample(0, 3 * T) == 1
+    assert [h.sample(s, s * T) for s in (3, 4, 5)] == [1, 2, 3]
+    h.command(SEQUENCE_MODULUS - 1, 6 * T)
+    assert h.sample(0, 7 * T) == 1
 
 
 def test_arming_waits_for_the_tolerance_and_a_history_then_refuses_a_late_loop():
@@ -63,7 +63,7 @@ def test_arming_waits_for_the_tolerance_and_a_history_then_refuses_a_late_loop()
     now = _run(late, 0, 2000, 3.4)      # every answer 3.4 periods late: acted on 4 samples late
     why = late.arming_refusal(now)
     assert why is not None and "late for this design" in why and "p50 4" in why
-    assert late.excess() is not None
+    assert late.excess(now) is not None
 
 
 def test_one_hiccup_is_tolerated_a_sustained_excess_trips():
@@ -71,18 +71,28 @@ def test_one_hiccup_is_tolerated_a_sustained_excess_trips():
     now = _run(h, 0, 2000, 0.3)
     now = _run(h, now, 10, 6.0, first_seq=2000)    # one 10-sample stall: 6 periods behind
     now = _run(h, now, 100, 0.3, first_seq=2010)
-    assert h.excess() is None and h.arming_refusal(now) is None
+    assert h.excess(now) is None and h.arming_refusal(now) is None
     now = _run(h, now, 40, 3.5, first_seq=2110)    # the chain late by 3.5 periods, 40 samples long
-    why = h.excess()
+    why = h.excess(now)
     assert why is not None and "of the last 50 samples" in why and h.trips == 1
     assert h.arming_refusal(now) is not None        # and it cannot be armed again at once
 
 
+def test_a_chain_that_stops_answering_is_not_a_late_loop():
+    h = _health()
+    now = _run(h, 0, 2000, 0.3)
+    for k in range(100):                             # 100 samples, no command: a frozen controller
+        h.sample(2000 + k, now + k * T)
+    now += 100 * T
+    assert h.excess(now) is None                     # the stale-command path holds it safe, and it resumes
+    assert h.arming_refusal(now) is not None         # but it could not be armed like this
+
+
 def test_a_new_tolerance_is_applied_to_the_samples_already_kept():
     h = _health(5)
-    _run(h, 0, 100, 3.5)                 # delay 4: within 5, beyond 2
-    assert h.excess() is None
+    now = _run(h, 0, 100, 3.5)           # delay 4: within 5, beyond 2
+    assert h.excess(now) is None
     h.tolerated = 2
-    assert h.excess() is not None
+    assert h.excess(now) is not None
     h.reset()
-    assert h.excess() is None and h.figures(0) is None
+    assert h.excess(now) is None and h.figures(now) is None
