@@ -256,10 +256,14 @@ class HardwarePlant(LifecycleNode):
             lost = session.check_link(now)
             if lost and session.gate.armed:
                 self.trip(f"link lost: no datagram for {self.p.link_timeout:g} s")
+            ignored = session.target_fault(now)
+            if ignored is not None and session.gate.armed:
+                self.trip(ignored)
+                self.send_command(now)      # safe at once, as on a link loss
             if not session.link.up(now) and (lost or now - last_send >= self.period_ns):
                 self.send_command(now)
                 last_send = now
-            if lost:
+            if lost or ignored:
                 self.diagnostics.publish()
         if owed and self.context.ok():
             LINKS.publish_owed(owed)    # stopping: what the last cycles still owe goes out
@@ -321,7 +325,9 @@ class HardwarePlant(LifecycleNode):
             "samples": f.accepted, "samples_lost": f.lost, "link_layout_version": self.p.link_layout_version,
             "handshakes": f.handshakes,
             "samples_superseded": self.superseded, "datagrams_rejected": f.rejected_total,
-            **{f"rejected_{k.replace(' ', '_')}": n for k, n in f.rejected.items()},
+            **f.rejected_values("rejected_"),
+            "target_applying": "-" if s.target_applying is None else s.target_applying,
+            "target_not_applying_ms": round(s.not_applying_ns(now) / 1e6, 1),
             "last_reject_reason": f.last_reason or "-", "link_losses": s.link_losses,
             "armed": s.gate.armed, "safe_reason": s.safe_reason or "-", "clamped_commands": s.gate.clamped,
             **{f"commands_refused_{k}": n for k, n in s.refused.items()},

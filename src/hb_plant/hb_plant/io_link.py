@@ -4,8 +4,10 @@
 on: it must come from the configured peer, have the layout (length, magic, version,
 CRC-32, or with layout version 2 the HMAC-SHA256 tag), belong to this connection
 (version 2: ``PeerBinding``) and carry a sequence number newer than the last one
-accepted. Everything else is counted by reason and never acted on. ``LinkMonitor`` says whether
+accepted but not further ahead than ``sequence_window`` allows. Everything else is
+counted by reason (``REJECT_KINDS``) and never acted on. ``LinkMonitor`` says whether
 the link is up (a sample accepted within ``timeout``). ``UdpEndpoint`` is the socket.
+The order of the checks is docs/io_target_protocol.md's "Checks on receipt".
 """
 
 from __future__ import annotations
@@ -28,6 +30,29 @@ SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)
 _TIMESPEC = struct.Struct("@qq")
 
 
+REJECT_KINDS = ("foreign peer", "bad layout", "unauthenticated", "replayed", "handshake while bound",
+                "stale sequence", "sequence jump")
+"""Why a datagram is not acted on; each is reported as ``rejected_<kind with _>`` (docs/io_target_protocol.md)."""
+
+SEQUENCE_WINDOW_MARGIN = 100
+"""sequence numbers a datagram may be ahead of the last accepted one beyond twice the elapsed periods"""
+
+
+def sequence_window(elapsed_ns: int, period_ns: int) -> int:
+    """How far ahead of the last accepted sequence number the next may be: 2 elapsed / T + 100.
+
+    Args:
+        elapsed_ns: time since the last accepted datagram arrived (ns, >= 0).
+        period_ns: the peer's nominal period T between sequence numbers (ns, > 0).
+
+    Returns:
+        The largest acceptable gap (1 = the next number). Twice the elapsed periods allows a
+        host or target that stalled (2 s stalled: a gap of about 2000) and a clock off by a
+        factor of two; the margin covers a backlog read at once.
+    """
+    return 2 * max(elapsed_ns, 0) // period_ns + SEQUENCE_WINDOW_MARGIN
+
+
 def new_nonce() -> int:
     """A connection nonce: 64 random bits, never 0 (0 means "none yet" on the wire)."""
     return secrets.randbits(64) or 1
@@ -35,32 +60,45 @@ def new_nonce() -> int:
 
 @dataclass
 class PeerBinding:
-    """Layout version 2: which connection a datagram belongs to.
+    """Layout version 2: which connection a datagram belongs to (docs/io_target_protocol.md).
 
     Each end draws its own nonce per connection (``own``) and puts it in every datagram
-    it sends, with the peer's nonce as last seen (``echo``). A received datagram is acted
-    on only if it echoes ``own`` (nothing recorded before this connection began can) and
-    comes from the bound peer nonce; the binding moves to a new peer nonce (a restarted
-    peer) only when the caller allows it (after a link loss or watchdog timeout), and
-    never back to one seen before in this connection. A datagram echoing 0 is the peer's
-    first contact: it only tells whom to answer.
+    it sends, with ``echo`` as peer nonce. A received datagram is acted on only if it
+    echoes ``own`` (nothing recorded before this connection began can) and comes from the
+    bound peer nonce; the binding moves to a new peer nonce (a restarted peer) only when
+    the caller allows it (``may_rebind``: after a link loss or watchdog timeout), and never
+    back to one bound before in this connection (``seen``). A datagram echoing 0 is a
+    handshake (the peer's first contact): it only tells whom to answer, and only while
+    nothing is bound or rebinding is allowed, and never for a nonce in ``seen``: a recorded
+    handshake replayed while bound changes nothing. ``echo`` is the sender nonce of the
+    last handshake taken or datagram acted on, whichever came later (0 before either).
     """
 
     own: int = field(default_factory=new_nonce)
     echo: int = 0
     bound: int | None = None
     seen: set[int] = field(default_factory=set)
+    """every peer nonce bound in this connection"""
 
     def check(self, sender: int, peer: int, may_rebind: bool) -> tuple[str | None, bool]:
-        """(why it is not acted on, or None; whether the binding moved to ``sender``)."""
+        """Classify a datagram carrying (``sender``, ``peer``) nonces.
+
+        Returns:
+            (why it is not acted on: "bad layout" (sender nonce 0), "handshake" (taken: ``echo``
+            is now ``sender``), "handshake while bound", "replayed"; or None to go on to the
+            sequence check; whether the binding moved to ``sender``, so its sequence starts afresh).
+        """
         if sender == 0:
             return "bad layout", False
         if peer == 0:
+            if sender in self.seen or (self.bound is not None and not may_rebind):
+                return "handshake while bound", False
             self.echo = sender
             return "handshake", False
         if peer != self.own:
             return "replayed", False
         if sender == self.bound:
+            self.echo = sender      # undoes a handshake taken while rebinding was allowed
             return None, False
         if self.bound is None or (may_rebind and sender not in self.seen):
             self.bound = self.echo = sender
@@ -79,6 +117,9 @@ class DatagramFilter(Generic[T]):
         sequence_of: the datagram's sequence number.
         binding: layout version 2: the connection check, with ``nonces_of`` the datagram's
             (sender, peer) nonces; None for version 1.
+        period_ns: the peer's period between sequence numbers (ns): a datagram further ahead of
+            the last accepted than ``sequence_window`` is rejected as "sequence jump" and leaves
+            ``last_sequence`` where it was; None: no window.
     """
 
     peer: Address
@@ -86,6 +127,7 @@ class DatagramFilter(Generic[T]):
     sequence_of: Callable[[T], int]
     binding: PeerBinding | None = None
     nonces_of: Callable[[T], tuple[int, int]] | None = None
+    period_ns: int | None = None
     accepted: int = 0
     handshakes: int = 0
     """v2: first-contact datagrams (echoing no nonce yet), used only to learn the peer's nonce"""
@@ -94,10 +136,13 @@ class DatagramFilter(Generic[T]):
     rejected: Counter[str] = field(default_factory=Counter)
     last_reason: str = ""
     last_sequence: int | None = None
+    last_accepted_ns: int | None = None
+    """arrival of the last accepted datagram (the caller's clock, ns)"""
     _resync: bool = False
 
-    def accept(self, data: bytes, source: Address) -> T | None:
-        """The datagram if it is to be acted on, else None (counted, reason kept)."""
+    def accept(self, data: bytes, source: Address, now_ns: int) -> T | None:
+        """The datagram ``data`` from ``source``, arrived at ``now_ns`` (steady clock, ns), if it is to
+        be acted on, else None (counted by reason, the reason in words kept in ``last_reason``)."""
         if source[0] != self.peer[0] or (self.peer[1] and source[1] != self.peer[1]):
             self._reject("foreign peer", f"datagram from {source[0]}:{source[1]}, expected "
                                          f"{self.peer[0]}:{self.peer[1] or 'any'}")
@@ -116,8 +161,12 @@ class DatagramFilter(Generic[T]):
                 self.handshakes += 1
                 return None
             if kind is not None:
-                self._reject(kind, f"datagram of another connection (nonces {self.nonces_of(datagram)}, "
-                                   f"this one {self.binding.own}, bound to {self.binding.bound})")
+                sender, peer = self.nonces_of(datagram)
+                why = {"bad layout": "sender nonce 0",
+                       "handshake while bound": f"handshake from nonce {sender} while bound to "
+                                                f"{self.binding.bound}: ignored, still answering {self.binding.echo}"}
+                self._reject(kind, why.get(kind, f"datagram of another connection (nonces {sender}, {peer}; "
+                                                 f"this one {self.binding.own}, bound to {self.binding.bound})"))
                 return None
             if rebound:
                 self.last_sequence = None
@@ -129,8 +178,16 @@ class DatagramFilter(Generic[T]):
             self._reject("stale sequence", f"sequence {seq} is not newer than {self.last_sequence}")
             return None
         if self.last_sequence is not None:
-            self.lost += sequence_gap(seq, self.last_sequence) - 1
+            gap = sequence_gap(seq, self.last_sequence)
+            if self.period_ns is not None and self.last_accepted_ns is not None:
+                window = sequence_window(now_ns - self.last_accepted_ns, self.period_ns)
+                if gap > window:
+                    self._reject("sequence jump", f"sequence {seq} is {gap} ahead of {self.last_sequence}, "
+                                                  f"more than the {window} the time since it allows")
+                    return None
+            self.lost += gap - 1
         self.last_sequence = seq
+        self.last_accepted_ns = now_ns
         self.accepted += 1
         return datagram
 
@@ -142,11 +199,14 @@ class DatagramFilter(Generic[T]):
     def _reject(self, kind: str, reason: str) -> None:
         self.rejected[kind] += 1
         self.last_reason = reason
-        return
 
     @property
     def rejected_total(self) -> int:
         return sum(self.rejected.values())
+
+    def rejected_values(self, prefix: str) -> dict[str, int]:
+        """Every reason of ``REJECT_KINDS`` as ``prefix + kind`` (spaces as _) -> count, 0 included."""
+        return {prefix + k.replace(" ", "_"): self.rejected[k] for k in REJECT_KINDS}
 
 
 @dataclass

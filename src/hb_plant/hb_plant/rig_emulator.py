@@ -245,7 +245,8 @@ class RigEmulator:
         self.key = key
         self.binding = PeerBinding() if key is not None else None
         self.commands = DatagramFilter((host[0], 0), lambda data: decode_command(data, key), lambda c: c.sequence,
-                                       binding=self.binding, nonces_of=lambda c: (c.sender_nonce, c.peer_nonce))
+                                       binding=self.binding, nonces_of=lambda c: (c.sender_nonce, c.peer_nonce),
+                                       period_ns=self.period_ns)
         self.command_timeout_ns = command_timeout_ns
         self.load_cell = load_cell
         self.steps = steps
@@ -317,7 +318,7 @@ class RigEmulator:
             silent = self._last_command_ns is None or now - self._last_command_ns > self.command_timeout_ns
         if silent:
             self.commands.restart()     # resynchronise: after the watchdog timeout any sequence is taken
-        command = self.commands.accept(data, source)
+        command = self.commands.accept(data, source, now)
         if command is None:
             return
         with self._lock:
@@ -464,7 +465,7 @@ class RigEmulator:
                 "commands": f.commands, "armed_commands": f.armed_commands, "watchdog_trips": f.watchdog_trips,
                 "stale_answers": f.stale_answers,
                 "commands_rejected": self.commands.rejected_total,
-                **{f"commands_rejected_{k.replace(' ', '_')}": n for k, n in self.commands.rejected.items()},
+                **self.commands.rejected_values("commands_rejected_"), "host_handshakes": self.commands.handshakes,
                 "command_voltage_min": f.min_voltage, "command_voltage_max": f.max_voltage,
                 "fault": self.faults.settings.kind, "faults_injected": self.faults.injected,
                 "host_heard": f.commands > 0, "applying_host_voltages": self._held_armed,

@@ -3,7 +3,9 @@
 ``TargetSession`` turns accepted measurement datagrams into SI samples (calibration,
 velocity estimate) and builds every command datagram through the ``OutputGate``, so
 whatever the node is given, what leaves is checked here. It also watches the link:
-``check_link`` reports the moment the link is lost.
+``check_link`` reports the moment the link is lost, and ``target_fault`` a target that
+does not apply the host's armed commands (measurement flag bit 1 clear) for longer
+than ``command_timeout``.
 
 When commands go out: while armed and forwarding, one datagram per valve command, sent
 as soon as it arrives and answering the sample whose stamp it carries (so the target
@@ -70,7 +72,8 @@ class TargetSession:
         self.filter = DatagramFilter[RawMeasurement]((p["target_address"], p["target_source_port"]),
                                                      lambda data: decode_measurement(data, key), lambda m: m.sequence,
                                                      binding=self.binding,
-                                                     nonces_of=lambda m: (m.sender_nonce, m.peer_nonce))
+                                                     nonces_of=lambda m: (m.sender_nonce, m.peer_nonce),
+                                                     period_ns=round(p["control_period"] * 1e9))
         self.link = LinkMonitor(round(p["link_timeout"] * 1e9))
         self.max_sample_age_ns = round(p["max_sample_age_periods"] * p["control_period"] * 1e9)
         """a command answering a sample received longer ago than this is not forwarded: it would act late"""
@@ -86,6 +89,13 @@ class TargetSession:
         self.refused: dict[str, int] = {"unknown_sample": 0, "out_of_order": 0, "stale_sample": 0}
         """valve commands not forwarded, by reason"""
         self.last_reject_ns: int | None = None
+        self.command_timeout_ns = round(p["command_timeout"] * 1e9)
+        self.target_applying: bool | None = None
+        """flag bit 1 of the last accepted measurement (None before one)"""
+        self._applying_ns: int | None = None
+        """arrival of the last accepted measurement with flag bit 1 set (steady clock, ns)"""
+        self._armed_since_ns: int | None = None
+        """when the first armed command of the current run of armed ones was built (None: the last was safe)"""
         self._lock = threading.Lock()
 
     def on_datagram(self, data: bytes, source: Address, now_ns: int) -> Sample | None:
@@ -93,7 +103,7 @@ class TargetSession:
         if not self.link.up(now_ns):
             self.filter.restart()           # resynchronise: a restarted target counts afresh
         rejected = self.filter.rejected_total
-        raw = self.filter.accept(data, source)
+        raw = self.filter.accept(data, source, now_ns)
         if raw is None:
             if self.filter.rejected_total != rejected:
                 self.last_reject_ns = now_ns
@@ -101,6 +111,10 @@ class TargetSession:
         if not self.link.up(now_ns):
             self.velocity.reset()           # no derivative across a gap in the link
         self.link.heard(now_ns)
+        with self._lock:
+            self.target_applying = raw.target_armed
+            if raw.target_armed:
+                self._applying_ns = now_ns
         si = self.calibration.apply(raw)
         d = si.displacement
         v = self.velocity.update(d, raw.target_time_ns)
@@ -118,6 +132,27 @@ class TargetSession:
             self.link_losses += 1
         return lost
 
+    def not_applying_ns(self, now_ns: int) -> int:
+        """How long the target has not been applying the host's voltages while armed commands go out (ns):
+        from the later of the first armed command of the current run and the last measurement saying
+        it applied them, to ``now_ns``; 0 while no armed command goes out or the last measurement says
+        it applies them."""
+        with self._lock:
+            if self._armed_since_ns is None or not self.gate.armed or self.target_applying:
+                return 0
+            since = self._armed_since_ns if self._applying_ns is None else max(self._armed_since_ns,
+                                                                                  self._applying_ns)
+            return max(now_ns - since, 0)
+
+    def target_fault(self, now_ns: int) -> str | None:
+        """The fault of a target ignoring the host's armed commands at ``now_ns`` (steady clock, ns): why,
+        if ``not_applying_ns`` exceeds ``command_timeout``; else None. The caller trips (safe voltages)."""
+        late = self.not_applying_ns(now_ns)
+        if late <= self.command_timeout_ns:
+            return None
+        return (f"target not applying the host's voltages for {late / 1e6:.0f} ms (measurement flag bit 1 "
+                f"clear) while armed commands go out; command_timeout {self.command_timeout_ns / 1e6:g} ms")
+
     def note_published(self, stamp_ns: int, sequence: int, received_ns: int) -> None:
         """The sample ``sequence``, received at ``received_ns`` (steady clock), went out stamped
         ``stamp_ns``: a command with that stamp answers it."""
@@ -130,6 +165,7 @@ class TargetSession:
         """Forward commands from now on, but only those answering samples published after this."""
         with self._lock:
             self._last_answered = self.filter.last_sequence
+            self._armed_since_ns = None
             self.gate.arm()
 
     def command(self, voltage: NDArray[np.float64] | None, stamp_ns: int, now_ns: int) -> bool:
@@ -170,6 +206,10 @@ class TargetSession:
         voltage, armed, reason = self.gate.output(now_ns, link_up=self.link.up(now_ns))
         with self._lock:
             self._command_sequence += 1
+            if not armed:
+                self._armed_since_ns = None
+            elif self._armed_since_ns is None:
+                self._armed_since_ns = now_ns
             sample = self._sample_of_stamp.get(stamp_ns) if stamp_ns is not None else None
             answers = sample[0] if sample is not None else (self.filter.last_sequence or 0)
             self.safe_reason = reason

@@ -14,7 +14,7 @@ from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS
 from hb_plant.io_layout import (COMMAND_SIZE, COMMAND_SIZE_V2, MEASUREMENT_SIZE, MEASUREMENT_SIZE_V2,
                                 AuthenticationError, Command, LayoutError, LinkKey, RawMeasurement, decode_command,
                                 decode_measurement, encode_command, encode_measurement, sequence_newer)
-from hb_plant.io_link import DatagramFilter, LinkMonitor, PeerBinding
+from hb_plant.io_link import DatagramFilter, LinkMonitor, PeerBinding, sequence_window
 from hb_plant.link_key import load_link_key, write_link_key
 from hb_common.output_gate import OutputGate
 from hb_plant.target_session import TargetSession
@@ -75,17 +75,33 @@ def test_version_change_with_a_valid_crc_is_still_refused():
 
 def test_filter_rejects_foreign_peer_stale_and_duplicate_sequences_and_counts_gaps():
     f = DatagramFilter(PEER, decode_measurement, lambda m: m.sequence)
-    assert f.accept(encode_measurement(sample(10)), PEER) is not None
-    assert f.accept(encode_measurement(sample(11)), ("127.0.0.2", 50101)) is None       # foreign address
-    assert f.accept(encode_measurement(sample(11)), ("127.0.0.1", 4242)) is None        # foreign port
-    assert f.accept(encode_measurement(sample(10)), PEER) is None                       # duplicate
-    assert f.accept(encode_measurement(sample(9)), PEER) is None                        # stale
-    assert f.accept(b"garbage", PEER) is None
-    assert f.accept(encode_measurement(sample(13)), PEER) is not None                   # 11, 12 lost
+    assert f.accept(encode_measurement(sample(10)), PEER, 0) is not None
+    assert f.accept(encode_measurement(sample(11)), ("127.0.0.2", 50101), 0) is None       # foreign address
+    assert f.accept(encode_measurement(sample(11)), ("127.0.0.1", 4242), 0) is None        # foreign port
+    assert f.accept(encode_measurement(sample(10)), PEER, 0) is None                       # duplicate
+    assert f.accept(encode_measurement(sample(9)), PEER, 0) is None                        # stale
+    assert f.accept(b"garbage", PEER, 0) is None
+    assert f.accept(encode_measurement(sample(13)), PEER, 0) is not None                   # 11, 12 lost
     assert dict(f.rejected) == {"foreign peer": 2, "stale sequence": 2, "bad layout": 1}
     assert f.accepted == 2 and f.lost == 2
+    assert f.rejected_values("rejected_")["rejected_sequence_jump"] == 0                   # every kind reported
     any_port = DatagramFilter((PEER[0], 0), decode_measurement, lambda m: m.sequence)
-    assert any_port.accept(encode_measurement(sample(1)), ("127.0.0.1", 4242)) is not None
+    assert any_port.accept(encode_measurement(sample(1)), ("127.0.0.1", 4242), 0) is not None
+
+
+def test_a_far_ahead_sequence_is_rejected_and_the_stream_goes_on():
+    ms = 1_000_000
+    f = DatagramFilter(PEER, decode_measurement, lambda m: m.sequence, period_ns=ms)
+    assert sequence_window(0, ms) == 100 and sequence_window(2000 * ms, ms) == 4100
+    assert f.accept(encode_measurement(sample(10)), PEER, 0) is not None
+    assert f.accept(encode_measurement(sample(10 + 2**30)), PEER, 1 * ms) is None          # 2^30 ahead
+    assert f.rejected["sequence jump"] == 1 and f.last_sequence == 10
+    assert f.accept(encode_measurement(sample(11)), PEER, 1 * ms) is not None              # the genuine stream
+    assert f.accept(encode_measurement(sample(11 + 103)), PEER, 2 * ms) is None            # window 2 x 1 + 100
+    assert f.accept(encode_measurement(sample(11 + 102)), PEER, 2 * ms) is not None
+    # a host that stalled 2 s sees a jump of about 2000: accepted, counted as lost samples
+    assert f.accept(encode_measurement(sample(113 + 2000)), PEER, 2 * ms + 2000 * ms) is not None
+    assert f.lost == 101 + 1999 and f.rejected_total == 2
 
 
 def test_sequence_order_wraps_at_32_bits():
@@ -247,7 +263,88 @@ def test_peer_binding_acts_only_on_this_connection():
     assert b.check(8, 100, may_rebind=False) == ("replayed", False)     # another peer connection, link up
     assert b.check(8, 100, may_rebind=True) == (None, True) and b.bound == 8   # a restarted peer
     assert b.check(7, 100, may_rebind=True) == ("replayed", False)      # never back to a connection seen
-    assert b.check(0, 100, may_rebind=True) == ("bad layout", False)
+    assert b.check(0, 100, may_rebind=True) == ("bad layout", False)    # sender nonce 0
+    assert b.check(0, 0, may_rebind=False) == ("bad layout", False) and b.echo == 8
+
+
+def test_a_handshake_never_replaces_the_bound_nonce_without_rebinding():
+    b = PeerBinding(own=100)
+    # before the first binding the last handshake is answered (a target restarted before binding)
+    assert b.check(5, 0, may_rebind=False) == ("handshake", False) and b.echo == 5
+    assert b.check(6, 0, may_rebind=False) == ("handshake", False) and b.echo == 6
+    assert b.check(6, 100, may_rebind=False) == (None, True) and b.bound == b.echo == 6
+    # bound, link up: a recorded handshake (of this or an earlier target connection) changes nothing
+    for old in (5, 6, 4):
+        assert b.check(old, 0, may_rebind=False) == ("handshake while bound", False) and b.echo == 6
+    # rebinding allowed: a nonce never bound here is answered; the bound one stays bound until it is replaced
+    assert b.check(6, 0, may_rebind=True) == ("handshake while bound", False) and b.echo == 6
+    assert b.check(9, 0, may_rebind=True) == ("handshake", False) and b.echo == 9 and b.bound == 6
+    assert b.check(6, 100, may_rebind=True) == (None, False) and b.echo == 6     # the bound peer was alive
+    assert b.check(9, 0, may_rebind=True) == ("handshake", False)
+    assert b.check(9, 100, may_rebind=True) == (None, True) and b.bound == b.echo == 9
+    assert b.check(6, 0, may_rebind=True) == ("handshake while bound", False) and b.echo == 9   # seen: never
+
+
+def test_a_replayed_handshake_is_counted_and_the_session_keeps_answering_the_target(tmp_path):
+    key_file = tmp_path / "rig.key"
+    write_link_key(key_file)
+    key = load_link_key(key_file)
+    session = TargetSession(defaults(HARDWARE_PLANT_PARAMETERS, link_layout_version=2, link_key_file=str(key_file)))
+    own = session.binding.own
+
+    def meas(seq, sender, echo):
+        s = sample(seq)
+        return encode_measurement(RawMeasurement(seq, s.target_time_ns, s.displacement, s.pressure, s.load,
+                                                 sender_nonce=sender, peer_nonce=echo), key)
+    recorded = meas(1, 555, 0)                                   # the genuine target's first contact
+    assert session.on_datagram(recorded, PEER, 0) is None and session.filter.handshakes == 1
+    assert session.on_datagram(meas(2, 555, own), PEER, 1_000_000) is not None
+    for t in range(2, 10):                                       # replayed (this connection's and an earlier one's)
+        assert session.on_datagram(recorded if t % 2 else meas(1, 444, 0), PEER, t * 1_000_000) is None
+        assert decode_command(session.command_datagram(t * 1_000_000), key).peer_nonce == 555
+    assert session.filter.rejected["handshake while bound"] == 8 and session.filter.handshakes == 1
+    assert session.on_datagram(meas(3, 555, own), PEER, 10_000_000) is not None
+
+
+def test_the_session_faults_a_target_that_does_not_apply_armed_commands():
+    ms = 1_000_000
+    session = TargetSession(defaults(HARDWARE_PLANT_PARAMETERS, command_timeout=0.05, link_timeout=0.02))
+    v = np.full(4, 4.0)
+
+    def receive(seq: int, t: int, applying: bool) -> None:
+        s = sample(seq)
+        raw = RawMeasurement(seq, s.target_time_ns, s.displacement, s.pressure, s.load, target_armed=applying)
+        assert session.on_datagram(encode_measurement(raw), PEER, t) is not None
+        session.note_published(t, seq, t)
+
+    def armed_command(t: int) -> bool:
+        """A valve command answering the sample published at ``t`` arrives at once; is the datagram armed?"""
+        assert session.command(v, t, t)
+        return decode_command(session.command_datagram(t, t)).armed
+
+    receive(1, 0, False)
+    assert session.target_applying is False and session.target_fault(100 * ms) is None    # not armed: no fault
+    session.arm()
+    assert session.not_applying_ns(10 * ms) == 0                                          # nothing armed sent yet
+    receive(2, 10 * ms, False)
+    assert armed_command(10 * ms)                                                         # the armed run begins
+    for k in range(3, 12):                                                                # every 5 ms to 55 ms
+        receive(k, (k - 1) * 5 * ms, False)
+        assert armed_command((k - 1) * 5 * ms)
+    assert session.not_applying_ns(60 * ms) == 50 * ms and session.target_fault(60 * ms) is None   # not longer
+    reason = session.target_fault(60 * ms + 1)
+    assert reason is not None and "flag bit 1" in reason and "50 ms" in reason
+    # a target that applies them: the time counts from its last measurement saying so
+    receive(60, 61 * ms, True)
+    assert session.target_fault(200 * ms) is None and session.not_applying_ns(200 * ms) == 0
+    receive(61, 62 * ms, False)
+    assert session.not_applying_ns(100 * ms) == 39 * ms and session.target_fault(111 * ms + 1) is not None
+    # a safe command ends the armed run (the target rightly applies its safe voltages then)
+    session.gate.command(None, 113 * ms)
+    assert not decode_command(session.command_datagram(113 * ms)).armed
+    assert session.not_applying_ns(300 * ms) == 0 and session.target_fault(300 * ms) is None
+    session.gate.disarm()
+    assert session.target_fault(400 * ms) is None
 
 
 def test_a_v2_session_ignores_replays_from_an_earlier_connection(tmp_path):

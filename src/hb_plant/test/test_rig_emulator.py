@@ -145,7 +145,9 @@ def test_target_takes_up_a_restarted_host_after_its_watchdog_and_refuses_stale_a
         assert rig.emulator.commands.rejected_total == rejected      # sequence 1.. taken up, nothing refused
         assert s["command_voltage_max"] == 4.0 and s["armed_commands"] > armed      # the new host drives
         # an armed command answering a sample 100 periods back is applied as disarmed
-        stale = encode_command(Command(sequence=10_000, answers=(rig.samples[-1].sequence - 100) % 2**32,
+        # (numbered a few ahead of the last accepted: within the target's sequence window)
+        stale = encode_command(Command(sequence=rig.emulator.commands.last_sequence + 5,
+                                       answers=(rig.samples[-1].sequence - 100) % 2**32,
                                        voltage=np.full(4, 5.0), armed=True))
         rig.host.send(stale)
         deadline = time.monotonic() + TIMEOUT
