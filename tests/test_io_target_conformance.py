@@ -100,8 +100,16 @@ def command(data: bytes, key: bytes | None = None) -> dict:
             "voltage": (v1, v2, v3, v4), "reserved": reserved, "sender_nonce": nonces[0], "peer_nonce": nonces[1]}
 
 
+TARGET_TIMEOUT = 0.02      # the target's watchdog (the document's default)
+
+
 class DocTarget:
-    """A free-running 1 kHz target: sends measurements, records every command (with its arrival time)."""
+    """A free-running 1 kHz target: sends measurements, records every command (with its arrival time).
+
+    As the document's target: an accepted armed command latches the host's voltages, a disarmed one or
+    ``TARGET_TIMEOUT`` without an accepted command the safe ones; measurement flag bit 1 says which
+    (``never_apply``: a faulty target that keeps it clear whatever the host sends).
+    """
 
     def __init__(self, key: bytes | None = None) -> None:
         self.key = key
@@ -117,6 +125,10 @@ class DocTarget:
         self.stop = threading.Event()
         self.commands: list[dict] = []
         self.sent: dict[int, int] = {}          # sequence -> send time (steady, ns)
+        self.applying = False                   # the host's voltages latched (flag bit 1)
+        self.never_apply = False
+        self.last_command_ns = 0
+        self.last_applying_sent_ns = 0          # when the last measurement with flag bit 1 went out
         self.lock = threading.Lock()
         self.threads = [threading.Thread(target=self._send, daemon=True),
                         threading.Thread(target=self._receive, daemon=True)]
@@ -138,10 +150,16 @@ class DocTarget:
             with self.lock:
                 seq = self.sequence
                 self.sequence += 1              # every sample period consumes a number, sent or not
+                now = time.monotonic_ns()
+                if now - self.last_command_ns > TARGET_TIMEOUT * 1e9:
+                    self.applying = False       # the watchdog
                 if not self.sending.is_set():
                     continue
-                self.sent[seq % 2**32] = time.monotonic_ns()
-            self.send_now(self.measurement(seq))
+                self.sent[seq % 2**32] = now
+                flags = 0x1 | (0x2 if self.applying else 0)
+                if self.applying:
+                    self.last_applying_sent_ns = now
+            self.send_now(self.measurement(seq, flags))
 
     def measurement(self, seq: int, flags: int = 0x1) -> bytes:
         return measurement(seq, flags, None if self.key is None else (self.key, self.nonce, self.echo))
@@ -158,6 +176,9 @@ class DocTarget:
             c["arrived_ns"] = time.monotonic_ns()
             with self.lock:
                 self.commands.append(c)
+                if self.key is None or c["peer_nonce"] == self.nonce:      # accepted (this connection)
+                    self.applying = c["flags"] == 1 and not self.never_apply
+                    self.last_command_ns = c["arrived_ns"]
 
     def snapshot(self) -> list[dict]:
         with self.lock:
@@ -265,8 +286,16 @@ def test_hardware_plant_speaks_the_documented_protocol(tmp_path, probe):
         plant.stop()
 
 
+COMMAND_TIMEOUT = 0.05
+FAULT_ALLOWANCE = 0.25
+"""s beyond command_timeout the test allows for the trip: the document's two periods, plus the scheduling delay
+of a loaded 2-core test machine (a probe that stalls past command_timeout also restarts the host's armed run)"""
+
+
 def test_hardware_plant_speaks_the_documented_authenticated_layout(tmp_path, probe):
-    """Layout 2 from the document: the handshake, tags on every command, forged and replayed datagrams refused."""
+    """Layout 2 from the document: the handshake, tags on every command, the order of the checks, forged,
+    replayed and far-ahead datagrams refused without disturbing the genuine target, and a target whose
+    flag bit 1 stays clear while the host is armed tripping the host."""
     key_file = tmp_path / "rig.key"
     key_file.write_text("00112233445566778899aabbccddeeff" * 2 + "\n")
     key_file.chmod(0o600)
@@ -275,7 +304,8 @@ def test_hardware_plant_speaks_the_documented_authenticated_layout(tmp_path, pro
     overrides = tmp_path / "link.yaml"
     overrides.write_text(yaml.safe_dump({"hardware_plant": {"ros__parameters": {
         "local_port": host_port, "target_port": target.port, "target_source_port": target.port,
-        "link_timeout": LINK_TIMEOUT, "link_layout_version": 2, "link_key_file": str(key_file)}}}))
+        "link_timeout": LINK_TIMEOUT, "link_layout_version": 2, "link_key_file": str(key_file),
+        "command_timeout": COMMAND_TIMEOUT, "max_sample_age_periods": 40.0}}}))
     files = [config_dir() / "rig.yaml", config_dir() / "hardware.yaml", overrides]
     plant = NodeProcess("hb_plant", "hardware_plant", ros_args(files), log_path=tmp_path / "hardware_plant.log")
     status: dict[str, str] = {}
@@ -286,30 +316,118 @@ def test_hardware_plant_speaks_the_documented_authenticated_layout(tmp_path, pro
             if s.name == "/hardware_plant":
                 status.clear()
                 status.update({kv.key: kv.value for kv in s.values})
+                status["level"], status["message"] = str(ord(s.level)), s.message
     probe.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics, qos.DIAGNOSTICS)
     probe.node.create_subscription(ShaftState, topics.STATE, states.append, qos.RIG_DATA)
+    valve = probe.node.create_publisher(ValveVoltage, topics.VOLTAGE_COMMAND, qos.RIG_DATA)
     lifecycle = probe.node.create_client(ChangeState, "/hardware_plant/change_state")
+
+    def transition(tid: int) -> bool:
+        probe.spin_until(lifecycle.service_is_ready, "for the lifecycle service", plant)
+        future = lifecycle.call_async(ChangeState.Request(transition=Transition(id=tid)))
+        probe.spin_until(future.done, "for change_state", plant)
+        return future.result().success
+
+    answered = [0]
+
+    def drive_until(done, what: str) -> None:
+        """The controller's part: a valve command answering each new sample, until ``done()``."""
+        deadline = time.monotonic() + 30.0
+        while not done():
+            stamp = messages.stamp_to_ns(states[-1].header.stamp) if states else 0
+            if stamp > answered[0]:
+                valve.publish(messages.voltage_msg(stamp, np.full(4, 4.0)))
+                answered[0] = stamp
+            probe.executor.spin_once(timeout_sec=0.001)
+            plant.check_alive()
+            assert time.monotonic() < deadline, f"timed out {what}"
+
+    def counts(*keys: str) -> tuple[int, ...]:
+        return tuple(int(status.get(k, 0)) for k in keys)
+
+    def fresh_status() -> None:
+        status.clear()
+        probe.spin_until(lambda: "samples" in status, "for a new /diagnostics report", plant)
+
+    def next_sequences(n: int) -> int:
+        with target.lock:
+            seq = target.sequence
+            target.sequence += n
+        return seq
+
     plant.start()
     try:
         target.start(("127.0.0.1", host_port))
-        probe.spin_until(lifecycle.service_is_ready, "for the lifecycle service", plant)
-        future = lifecycle.call_async(ChangeState.Request(transition=Transition(id=Transition.TRANSITION_CONFIGURE)))
-        probe.spin_until(future.done, "for configure", plant)
+        assert transition(Transition.TRANSITION_CONFIGURE)
         probe.spin_until(lambda: len(states) > 50, "for samples after the handshake", plant)
         sent = target.snapshot()
         assert all(c["version"] == 2 for c in sent)                 # every tag verified in command()
         host_nonce = sent[-1]["sender_nonce"]
         assert host_nonce != 0 and {c["sender_nonce"] for c in sent} == {host_nonce}
         assert sent[-1]["peer_nonce"] == target.nonce               # the host answers the target's connection
-        # forged (tag of another key) and replayed (another connection's nonce) measurements: refused, counted
+        probe.spin_until(lambda: "handshakes" in status, "for /diagnostics", plant)
+        assert status.get("link_layout_version") == "2" and int(status["handshakes"]) >= 1
+        assert status.get("target_applying") == "False"             # configured: the target applies its own
+
+        # the order of the checks: tag before nonces, flags before nonces, nonces before the sequence
+        seq = next_sequences(1)
+        foreign = host_nonce ^ 1
+        target.send_now(measurement(seq, v2=(b"k" * 32, target.nonce, foreign)))        # forged and foreign
+        target.send_now(measurement(seq, flags=0x1 | 0x8, v2=(key, target.nonce, foreign)))   # bad flag, foreign
+        target.send_now(measurement(seq, flags=0x1 | 0x8, v2=(key, target.nonce, 0)))   # bad flag, handshake
+        target.send_now(measurement(seq - 500, v2=(key, target.nonce, foreign)))        # foreign and stale
+        target.send_now(measurement(seq, v2=(key, 0, host_nonce)))                       # sender nonce 0
+        keys = ("rejected_unauthenticated", "rejected_bad_layout", "rejected_replayed", "rejected_stale_sequence",
+                "rejected_handshake_while_bound")
+        probe.spin_until(lambda: sum(counts(*keys)) >= 5, "for the five refusals", plant)
+        assert counts(*keys) == (1, 3, 1, 0, 0)
+        assert status["link_up"] == "True" and int(status["handshakes"]) >= 1
+
+        # armed, the target applying (flag bit 1): armed commands with the target's nonce
+        assert transition(Transition.TRANSITION_ACTIVATE)
+        drive_until(lambda: status.get("target_applying") == "True" and status.get("armed") == "True",
+                    "for the host to see the target apply its voltages")
+        handshakes = int(status["handshakes"])
+
+        # replayed handshakes while bound: this target's first contact, and another target connection's
+        first = len(target.snapshot())
+        for k in range(100):
+            target.send_now(measurement(1000 + k, v2=(key, target.nonce if k % 2 else 0x0DD0_0000_0000_0001, 0)))
+        drive_until(lambda: counts("rejected_handshake_while_bound")[0] >= 100, "for the handshakes to be counted")
+        drive_until(lambda: sum(c["flags"] == 1 for c in target.snapshot()[first:]) > 50, "for armed commands")
+        after = target.snapshot()[first:]
+        assert {c["peer_nonce"] for c in after} == {target.nonce}            # never the replayed nonce
+        assert int(status["handshakes"]) == handshakes and status["lifecycle_state"] == "active"
+        assert status["target_applying"] == "True"
+
+        # a valid datagram 2^30 ahead: refused, counted, and the genuine stream goes on being accepted
+        target.send_now(measurement(next_sequences(1) + 2**30, v2=(key, target.nonce, host_nonce)))
+        drive_until(lambda: counts("rejected_sequence_jump")[0] >= 1, "for the jump to be counted")
+        samples = int(status["samples"])
+        status.clear()              # a new report; driving on, so that the host stays armed into the next part
+        drive_until(lambda: int(status.get("samples", 0)) > samples + 100 and status["target_applying"] == "True",
+                    "for genuine samples after the jump")
+        assert counts("rejected_stale_sequence", "rejected_sequence_jump") == (0, 1)
+        assert status["link_up"] == "True" and status["lifecycle_state"] == "active"
+
+        # a target that stops applying the host's voltages (flag bit 1 clear) while the host is armed: a trip
         with target.lock:
-            seq = target.sequence
-            target.sequence += 2
-        target.send_now(measurement(seq, v2=(b"k" * 32, target.nonce, host_nonce)))
-        target.send_now(measurement(seq + 1, v2=(key, target.nonce, host_nonce ^ 1)))
-        probe.spin_until(lambda: int(status.get("rejected_unauthenticated", 0)) >= 1
-                         and int(status.get("rejected_replayed", 0)) >= 1, "for both refusals", plant)
-        assert status.get("link_layout_version") == "2" and int(status.get("handshakes", 0)) >= 1
+            target.never_apply = True
+        drive_until(lambda: status.get("lifecycle_state") == "inactive", "for the host to trip")
+        fresh_status()
+        assert status["level"] == "2" and "flag bit 1" in status["fault"] and "flag bit 1" in status["message"]
+        assert status["armed"] == "False" and status["link_up"] == "True"
+        with target.lock:
+            applied_sent = target.last_applying_sent_ns
+            commands = list(target.commands)
+        last_armed = max(i for i, c in enumerate(commands) if c["flags"] == 1)
+        tripped = commands[last_armed + 1]["arrived_ns"]           # the first of the disarmed ones since
+        # (armed, ms since the last measurement saying "applying") where the commands changed: the trip's timing
+        runs = [(c["flags"], round((c["arrived_ns"] - applied_sent) / 1e6, 1)) for c in commands
+                if c["arrived_ns"] > applied_sent]
+        runs = [r for i, r in enumerate(runs) if i == 0 or r[0] != runs[i - 1][0]]
+        assert COMMAND_TIMEOUT <= (tripped - applied_sent) / 1e9 <= COMMAND_TIMEOUT + FAULT_ALLOWANCE, (
+            status["fault"], runs)
     finally:
         target.close()
         plant.stop()
