@@ -428,6 +428,8 @@ def test_hardware_plant_speaks_the_documented_authenticated_layout(tmp_path, pro
         runs = [r for i, r in enumerate(runs) if i == 0 or r[0] != runs[i - 1][0]]
         assert COMMAND_TIMEOUT <= (tripped - applied_sent) / 1e9 <= COMMAND_TIMEOUT + FAULT_ALLOWANCE, (
             status["fault"], runs)
+        print(f"target not applying -> first disarmed command at the target: {(tripped - applied_sent) / 1e6:.1f} ms "
+              f"after the last measurement saying it applied (command_timeout {COMMAND_TIMEOUT * 1e3:g} ms)")
     finally:
         target.close()
         plant.stop()

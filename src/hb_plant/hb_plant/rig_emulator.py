@@ -13,7 +13,10 @@ back in time) without a second Python thread waiting for the interpreter lock.
 corrupt, stop, sensor stuck).
 
 Like a real target it has its own watchdog: without an accepted, armed command for
-``command_timeout`` it applies its safe voltages.
+``command_timeout`` it applies its safe voltages. It receives commands with the host's
+rules (``DatagramFilter``, ``PeerBinding``: no handshake rebinds while bound, the
+sequence window), and its measurements' flag bit 1 says whether it applies the
+host's voltages (the latch: armed, not stale, watchdog not fired).
 """
 
 from __future__ import annotations
