@@ -279,26 +279,36 @@ class HardwarePlant(LifecycleNode):
                 self.send_command(time.monotonic_ns(), only_if_safe=True)
                 last_send = now
             lost = session.check_link(now)
-            if lost and session.gate.armed:
-                self.trip(f"link lost: no datagram for {self.p.link_timeout:g} s")
             if lost:
                 self.health.reset()     # the link resynchronises: sequence numbers may start afresh
-            elif session.gate.armed and self.p.loop_health_gate:
-                late = self.health.excess(now)
-                if late is not None:
-                    self.trip(late)
+            fault = self._fault_while_armed(now, lost)
+            if fault is not None:
+                self.trip(fault)
             if not session.link.up(now) and (lost or now - last_send >= self.period_ns):
                 self.send_command(now)
                 last_send = now
-            if lost:
+            if lost or fault is not None:
                 self.diagnostics.publish()
         if owed and self.context.ok():
             LINKS.publish_owed(owed)    # stopping: what the last cycles still owe goes out
 
+    def _fault_while_armed(self, now: int, lost: bool) -> str | None:
+        """Why the armed plant must trip now (link lost, target not applying, loop late), or None."""
+        session = self.session
+        if not session.gate.armed:
+            return None
+        if lost:
+            return f"link lost: no datagram for {self.p.link_timeout:g} s"
+        ignored = session.target_fault(now)
+        if ignored is not None:
+            return ignored
+        return self.health.excess(now) if self.p.loop_health_gate else None
+
     def trip(self, reason: str) -> None:
-        """A fault while armed (I/O thread): safe voltages from the next datagram on, ``reason`` on
-        /diagnostics (ERROR) and in the log, and the node deactivates itself (``act_on_link_loss``)."""
+        """A fault while armed (I/O thread): safe voltages at once, ``reason`` on /diagnostics (ERROR) and in
+        the log, and the node deactivates itself (``act_on_link_loss``)."""
         self.session.gate.disarm()
+        self.send_command(time.monotonic_ns())
         self.pub_applied.publish(Bool(data=False))
         self.fault = reason
         self._deactivate_requested = True
@@ -358,7 +368,9 @@ class HardwarePlant(LifecycleNode):
             "samples": f.accepted, "samples_lost": f.lost, "link_layout_version": self.p.link_layout_version,
             "handshakes": f.handshakes,
             "samples_superseded": self.superseded, "datagrams_rejected": f.rejected_total,
-            **{f"rejected_{k.replace(' ', '_')}": n for k, n in f.rejected.items()},
+            **f.rejected_values("rejected_"),
+            "target_applying": "-" if s.target_applying is None else s.target_applying,
+            "target_not_applying_ms": round(s.not_applying_ns(now) / 1e6, 1),
             "last_reject_reason": f.last_reason or "-", "link_losses": s.link_losses,
             "armed": s.gate.armed, "safe_reason": s.safe_reason or "-", "clamped_commands": s.gate.clamped,
             **{f"commands_refused_{k}": n for k, n in s.refused.items()},
