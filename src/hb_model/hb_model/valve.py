@@ -9,9 +9,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import TYPE_CHECKING, NamedTuple
 
-import control
 import numpy as np
 from numpy.typing import NDArray
 
@@ -19,8 +18,43 @@ from hb_model.errors import ParameterError
 from hb_model.limits import clip_floats
 from hb_model.units import PA_PER_BAR
 
+if TYPE_CHECKING:       # python-control is for design code only: a node importing this module does not load it
+    import control
+
 PAPER_NUMERATOR_BAR_PER_V: tuple[float, ...] = (3300.9, 5609.6)
 PAPER_DENOMINATOR: tuple[float, ...] = (1.0, 943.8, 1132.7)
+
+
+class StateSpace(NamedTuple):
+    """A continuous SISO realisation dx/dt = A x + B u, y = C x + D u (numpy arrays, 2-D)."""
+
+    A: NDArray[np.float64]
+    B: NDArray[np.float64]
+    C: NDArray[np.float64]
+    D: NDArray[np.float64]
+
+
+def controllable_canonical(numerator: NDArray[np.float64] | tuple[float, ...],
+                           denominator: NDArray[np.float64] | tuple[float, ...]) -> StateSpace:
+    """The controller canonical realisation of num(s)/den(s) (descending powers; len(num) <= len(den) >= 2).
+
+    The same matrices as ``scipy.signal.tf2ss`` (and so ``control.tf2ss(..., method="scipy")``), in
+    numpy alone: scipy.signal takes longer to import than a node may take to start.
+
+    Raises:
+        ValueError: an improper num/den or a denominator of order 0.
+    """
+    den = np.trim_zeros(np.atleast_1d(np.asarray(denominator, float)), "f")
+    num = np.atleast_1d(np.asarray(numerator, float))
+    num, den = num / den[0], den / den[0]
+    nonzero = np.flatnonzero(np.abs(num) > 1e-14)
+    num = num[nonzero[0]:] if nonzero.size else num[-1:]
+    k = den.size
+    if num.size > k or k < 2:
+        raise ValueError(f"need len(num) {num.size} <= len(den) {k} and len(den) >= 2")
+    num = np.concatenate([np.zeros(k - num.size), num])[None, :]
+    A = np.r_[-den[None, 1:], np.eye(k - 2, k - 1)]
+    return StateSpace(A, np.eye(k - 1, 1), num[:, 1:] - np.outer(num[:, 0], den[1:]), num[:, :1].copy())
 
 
 class VoltageRange(NamedTuple):
@@ -69,7 +103,8 @@ class ValveModel:
 
     @property
     def transfer_function(self) -> control.TransferFunction:
-        """G(s) in Pa/V."""
+        """G(s) in Pa/V, as a python-control object (imports python-control: design and analysis code)."""
+        import control
         return control.tf(np.asarray(self.numerator_bar_per_v) * PA_PER_BAR, self.denominator)
 
     @property
@@ -77,9 +112,9 @@ class ValveModel:
         """G(0) (Pa/V)."""
         return float(self.numerator_bar_per_v[-1] / self.denominator[-1] * PA_PER_BAR)
 
-    def state_space(self) -> control.StateSpace:
-        """A minimal continuous realisation of G(s) (Pa/V)."""
-        return control.tf2ss(self.transfer_function, method="scipy")   # the same realisation with or without slycot
+    def state_space(self) -> StateSpace:
+        """A minimal continuous realisation of G(s) (Pa/V): ``control.tf2ss(G, method="scipy")``'s matrices."""
+        return controllable_canonical(np.asarray(self.numerator_bar_per_v) * PA_PER_BAR, self.denominator)
 
     @property
     def relative_degree(self) -> int:
@@ -119,6 +154,6 @@ def perturbed_valve(valve: ValveModel, gain_scale: float = 1.0,
                       denominator=tuple(float(c) for c in new_den))
 
 
-def steady_state(sys: control.StateSpace, u: NDArray[np.float64] | float) -> NDArray[np.float64]:
+def steady_state(sys: StateSpace, u: NDArray[np.float64] | float) -> NDArray[np.float64]:
     """State x with A x + B u = 0 for a constant input u (continuous-time ``sys``)."""
     return np.asarray(-np.linalg.solve(sys.A, sys.B @ np.atleast_1d(u)), dtype=float)

@@ -1,12 +1,14 @@
 """Valve model (Eq. 12) and the exact ZOH discretisation."""
 
+import control
 import numpy as np
 import pytest
 import scipy.linalg
+import scipy.signal
 from hb_model.bearing import bearing_model
 from hb_model.errors import ParameterError
-from hb_model.sampling import zoh
-from hb_model.valve import ValveModel, steady_state
+from hb_model.sampling import tustin, zoh
+from hb_model.valve import ValveModel, controllable_canonical, perturbed_valve, steady_state
 
 
 def test_valve_dc_gain_and_units():
@@ -46,3 +48,25 @@ def test_zoh_is_the_matrix_exponential():
 def test_zoh_refuses_a_bad_period():
     with pytest.raises(ParameterError, match="control_period"):
         zoh(np.eye(2), np.ones((2, 1)), 0.0)
+
+
+@pytest.mark.parametrize("valve", [ValveModel(), perturbed_valve(ValveModel(), 0.8, (1.3, 0.6)),
+                                   ValveModel((1.0, 2.0), (1.0, 3.0, 5.0, 7.0))])
+def test_valve_realisation_is_python_controls_bit_for_bit(valve):
+    """state_space() without python-control (fast node start) gives control.tf2ss's matrices exactly."""
+    want = control.tf2ss(valve.transfer_function, method="scipy")
+    got = valve.state_space()
+    assert all(np.array_equal(getattr(want, m), getattr(got, m)) for m in "ABCD")
+    with pytest.raises(ValueError, match="len"):
+        controllable_canonical([1.0, 2.0, 3.0], [1.0, 2.0])
+
+
+def test_zoh_and_tustin_are_scipy_signals_bit_for_bit():
+    m = bearing_model()
+    A, B = m.A, np.hstack([m.B, m.E])
+    C, D = np.ones((1, 4)), np.zeros((1, B.shape[1]))
+    for method, got in (("zoh", zoh(A, B, 1e-3)), ("bilinear", tustin(A, B, C, D, 1e-3))):
+        want = scipy.signal.cont2discrete((A, B, C, D), 1e-3, method=method)
+        assert all(np.array_equal(w, g) for w, g in zip(want[:len(got)], got, strict=True)), method
+    with pytest.raises(ParameterError, match="control_period"):
+        tustin(A, B, C, D, 0.0)

@@ -17,28 +17,44 @@ are then left in the loop, for a controller designed on the bearing + valve mode
 
 from __future__ import annotations
 
-import control
+from typing import TYPE_CHECKING
+
 import numpy as np
 from numpy.typing import NDArray
 
 from hb_model.errors import ParameterError, require_range
-from hb_model.valve import ValveModel, VoltageRange
+from hb_model.sampling import tustin
+from hb_model.units import PA_PER_BAR
+from hb_model.valve import ValveModel, VoltageRange, controllable_canonical
+
+if TYPE_CHECKING:       # python-control is for analysis only: the driver does not load it
+    import control
 
 N_VALVES = 4
 INVERSE_MODELS = ("dynamic", "static")
 
 
-def inverse_transfer_function(valve: ValveModel, rolloff_corner: float) -> control.TransferFunction:
-    """H(s) = G^-1(s) (w_c/(s + w_c))^r in V/Pa.
+def inverse_polynomials(valve: ValveModel, rolloff_corner: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(numerator, denominator) of H(s) = G^-1(s) (w_c/(s + w_c))^r in V/Pa, descending powers of s.
 
     Args:
         valve: the valve model G.
         rolloff_corner: w_c (rad/s), > 0.
+
+    Raises:
+        ParameterError: naming ``rolloff_corner`` unless w_c is finite and > 0.
     """
     w_c = require_range("rolloff_corner", rolloff_corner, 0.0, np.inf, low_open=True, high_open=True)
-    G = valve.transfer_function
-    rolloff = control.tf([w_c], [1.0, w_c]) ** valve.relative_degree
-    return control.tf(G.den[0][0], G.num[0][0]) * rolloff
+    num, den = np.asarray(valve.denominator, float), np.asarray(valve.numerator_bar_per_v, float) * PA_PER_BAR
+    for _ in range(valve.relative_degree):
+        num, den = np.polymul(num, np.array([w_c])), np.polymul(den, np.array([1.0, w_c]))
+    return num, den
+
+
+def inverse_transfer_function(valve: ValveModel, rolloff_corner: float) -> control.TransferFunction:
+    """H(s) of ``inverse_polynomials`` as a python-control object (imports python-control: analysis code)."""
+    import control
+    return control.tf(*inverse_polynomials(valve, rolloff_corner))
 
 
 class InverseValveBank:
@@ -59,10 +75,8 @@ class InverseValveBank:
         self.voltage_limits = VoltageRange.of(*voltage_limits)
         self.valve = valve
         if inverse_model == "dynamic":
-            H = control.c2d(control.tf2ss(inverse_transfer_function(valve, rolloff_corner), method="scipy"), period,
-                            "tustin")
-            self._Phi, self._Gamma = np.asarray(H.A), np.asarray(H.B)[:, 0]
-            self._C, self._D = np.asarray(H.C)[0], float(np.asarray(H.D)[0, 0])
+            Phi, Gamma, C, D = tustin(*controllable_canonical(*inverse_polynomials(valve, rolloff_corner)), period)
+            self._Phi, self._Gamma, self._C, self._D = Phi, Gamma[:, 0], C[0], float(D[0, 0])
             # State per unit constant input, to settle the filters: x = Phi x + Gamma u.
             self._x_per_unit = np.linalg.solve(np.eye(self._Phi.shape[0]) - self._Phi, self._Gamma)
         else:       # a pure gain: no filter state

@@ -7,7 +7,9 @@ from hb_common.param_spec import defaults
 from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS, valve_bank_from_parameters
 from hb_model.errors import ParameterError
 from hb_model.valve import ValveModel
+from hb_model.valve import perturbed_valve
 from hb_valve_driver.inverse_valve import InverseValveBank, inverse_transfer_function
+
 
 T = 1e-3
 
@@ -34,7 +36,7 @@ def test_bank_is_dc_exact_and_settles_on_its_first_command():
 def test_pressure_step_through_valve_and_inverse_tracks_the_command():
     valve = ValveModel()
     bank = InverseValveBank(valve, T, 2000.0, (-100.0, 100.0))
-    sys_d = control.c2d(valve.state_space(), T, "zoh")
+    sys_d = control.c2d(control.ss(*valve.state_space()), T, "zoh")
     x = np.linalg.solve(np.eye(2) - sys_d.A, sys_d.B[:, 0]) * (1.5e6 / valve.dc_gain)
     out = []
     for k in range(100):
@@ -73,3 +75,13 @@ def test_bad_limits_and_corner_are_refused():
         valve_bank_from_parameters(defaults(VALVE_DRIVER_PARAMETERS, voltage_min=5.0, voltage_max=1.0))
     with pytest.raises(ParameterError, match="rolloff_corner"):
         InverseValveBank(ValveModel(), T, -1.0, (0.0, 10.0))
+
+
+@pytest.mark.parametrize("valve", [ValveModel(), perturbed_valve(ValveModel(), 1.3, (0.7, 1.2))])
+@pytest.mark.parametrize("corner", [2000.0, 300.0])
+def test_filter_is_python_controls_tustin_realisation_bit_for_bit(valve, corner):
+    """The driver builds H without python-control (a fast start); the matrices are those it gave."""
+    H = control.c2d(control.tf2ss(inverse_transfer_function(valve, corner), method="scipy"), T, "tustin")
+    Phi, Gamma, C, D = InverseValveBank(valve, T, corner, (0.0, 10.0)).filter_matrices
+    assert np.array_equal(Phi, H.A) and np.array_equal(Gamma, H.B[:, 0])
+    assert np.array_equal(C, H.C[0]) and H.D[0, 0] == D
