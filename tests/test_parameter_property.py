@@ -7,12 +7,19 @@ names (declared or not) with random types and values through each node's own
 SetParameters service, as ``ros2 param set`` does. Every accepted value must pass the
 node's ParamSpec; at the end every node is alive and reports, through GetParameters,
 exactly the values the accepted sets gave it.
+
+Without a process: generated bad link and key parameters of the hardware plant (key
+file missing, readable by others, not hex, too short; ports, layout version) are refused
+by the path its constructor and its configure take, naming the parameter.
 """
 
 from __future__ import annotations
 
 import math
+import os
+import tempfile
 import time
+from pathlib import Path
 
 import pytest
 import yaml
@@ -23,7 +30,11 @@ from hb_controller.config import CONTROLLER_PARAMETERS
 from hb_experiments.processes import NodeProcess, ros_args
 from hb_plant.io_link import free_udp_ports
 from hb_plant.config import PLANT_PARAMETERS
+from hb_common.param_spec import defaults
+from hb_model.errors import ParameterError
 from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS, RIG_EMULATOR_PARAMETERS
+from hb_plant.link_key import write_link_key
+from hb_plant.target_session import TargetSession
 from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
@@ -31,7 +42,7 @@ import rclpy
 from rcl_interfaces.srv import GetParameters, SetParameters
 from rclpy.parameter import parameter_value_to_python
 
-pytestmark = pytest.mark.graph     # starts node processes over DDS
+graph = pytest.mark.graph     # starts node processes over DDS
 
 NODES = {"sim_plant": ("hb_plant", PLANT_PARAMETERS), "sfc_controller": ("hb_controller", CONTROLLER_PARAMETERS),
          "valve_driver": ("hb_valve_driver", VALVE_DRIVER_PARAMETERS),
@@ -74,6 +85,75 @@ def parameter_sets(draw):
     name = draw(st.one_of(st.sampled_from([s.name for s in specs]),
                           st.text(alphabet="abcdefghijklmnopqrstuvwxyz_", min_size=1, max_size=12)))
     return node, name, draw(values)
+
+
+HEX = "0123456789abcdefABCDEF"
+
+
+@st.composite
+def bad_link_parameters(draw):
+    """(parameter overrides, what to put at the key path, the parameter that must be named)."""
+    kinds = ["missing", "shared", "not_hex", "short", "directory", "empty_path", "port", "source_port", "version"]
+    kind = draw(st.sampled_from(kinds + ["unreadable"] * (os.geteuid() != 0)))     # root reads any mode
+    if kind == "port":
+        name = draw(st.sampled_from(["target_port", "local_port"]))
+        return {name: draw(st.one_of(st.integers(-10**6, 0), st.integers(65536, 10**9)))}, None, name
+    if kind == "source_port":
+        return {"target_source_port": draw(st.one_of(st.integers(-10**6, -1), st.integers(65536, 10**9)))}, \
+            None, "target_source_port"
+    if kind == "version":
+        return {"link_layout_version": draw(st.one_of(st.integers(-10**6, 0), st.integers(3, 10**6)))}, None, \
+            "link_layout_version"
+    if kind == "empty_path":
+        return {"link_layout_version": 2, "link_key_file": ""}, None, "link_key_file"
+    if kind == "shared":        # a good key that group or others may read, write or execute
+        content = ("good", 0o600 | draw(st.integers(1, 0o077)))
+    elif kind == "not_hex":
+        text = draw(st.text(min_size=1, max_size=80).filter(lambda t: any(c not in HEX for c in t.strip())))
+        content = (text, 0o600)
+    elif kind == "short":       # fewer than 16 bytes
+        content = (draw(st.binary(min_size=0, max_size=15)).hex(), 0o600)
+    elif kind == "unreadable":
+        content = ("good", draw(st.sampled_from([0o200, 0o000, 0o100])))
+    else:
+        content = kind
+    return {"link_layout_version": 2}, content, "link_key_file"
+
+
+def _make_key(path: Path, content) -> None:
+    if content == "directory":
+        path.mkdir()
+    elif content != "missing":
+        text, mode = content
+        if text == "good":
+            write_link_key(path)
+        else:
+            path.write_text(text)
+        os.chmod(path, mode)
+
+
+@settings(max_examples=200, deadline=None)
+@given(case=bad_link_parameters())
+def test_bad_link_and_key_parameters_are_refused_naming_them(case):
+    """The hardware plant's start-up checks (each value against its row, then TargetSession, which its
+    configure builds again) refuse every generated bad value with a ParameterError naming the parameter."""
+    overrides, content, name = case
+    with tempfile.TemporaryDirectory() as tmp:
+        if content is not None:
+            key = Path(tmp) / "rig.key"
+            _make_key(key, content)
+            overrides = {**overrides, "link_key_file": str(key)}
+        with pytest.raises(ParameterError) as refused:
+            TargetSession(defaults(HARDWARE_PLANT_PARAMETERS, **overrides))
+    assert refused.value.name == name and f"'{name}'" in str(refused.value), (case, str(refused.value))
+
+
+def test_a_good_key_passes_the_same_path(tmp_path):
+    """The property above is not vacuous: the same path with a private hex key of 32 bytes accepts it."""
+    key = tmp_path / "rig.key"
+    write_link_key(key)
+    session = TargetSession(defaults(HARDWARE_PLANT_PARAMETERS, link_layout_version=2, link_key_file=str(key)))
+    assert session.key is not None and len(session.key.secret) == 32
 
 
 @pytest.fixture(scope="module")
@@ -124,6 +204,7 @@ def _same(a, b) -> bool:
     return a == b
 
 
+@graph
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
 @given(case=parameter_sets())
 def test_random_sets_never_let_a_bad_value_in(rig, probe, case):
@@ -142,6 +223,7 @@ def test_random_sets_never_let_a_bad_value_in(rig, probe, case):
     procs[node].check_alive()
 
 
+@graph
 def test_after_the_sets_every_node_runs_with_exactly_the_accepted_values(rig, probe):
     procs, expected, counts = rig
     print(f"parameter sets: {counts}")

@@ -39,6 +39,7 @@ from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
 from hb_common.readiness import ReadinessService, input_waits, links_ready, output_waits, waiting_for
 from hb_common.realtime import NO_AFFINITY, apply_thread_settings, name_this_thread, requested
+from hb_model.errors import ParameterError
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
@@ -61,8 +62,12 @@ PUBLISHES_PER_CYCLE = 5
 class HardwarePlant(LifecycleNode):
     def __init__(self) -> None:
         super().__init__("hardware_plant")
-        self.p = declare_parameters(self, HARDWARE_PLANT_PARAMETERS)
-        self.session = TargetSession(self.p)        # refuses inconsistent parameters at start-up
+        try:
+            self.p = declare_parameters(self, HARDWARE_PLANT_PARAMETERS)
+            self.session = TargetSession(self.p)        # refuses inconsistent parameters at start-up
+        except Exception:
+            super().destroy_node()      # refused before a socket or publisher existed: nothing to make safe
+            raise
         self.period_ns = round(self.p.control_period * 1e9)
         self.now_ns = ros_now_ns(self)
         self.dropped = DropCounter()
@@ -110,12 +115,17 @@ class HardwarePlant(LifecycleNode):
     # -- lifecycle ----------------------------------------------------------------
     def on_configure(self, state: LifecycleState) -> TransitionCallbackReturn:
         try:
+            session = TargetSession(self.p)     # reads the key file again: it may have changed since start-up
+        except ParameterError as err:
+            self.get_logger().error(f"configure refused: {err}")
+            return FAILURE
+        try:
             self.endpoint = UdpEndpoint((self.p.local_address, self.p.local_port),
                                         (self.p.target_address, self.p.target_port))
         except OSError as err:
             self.get_logger().error(f"cannot open UDP {self.p.local_address}:{self.p.local_port}: {err}")
             return FAILURE
-        self.session = TargetSession(self.p)
+        self.session = session
         self._stop.clear()
         self._io = threading.Thread(target=self.io_loop, name="target_io", daemon=True)
         self._io.start()

@@ -30,8 +30,8 @@ def load_link_key(path: Path | str) -> LinkKey:
     """The key in ``path``.
 
     Raises:
-        ValueError: no such regular file, readable or writable by group or others, or not
-            at least 16 bytes of hexadecimal.
+        ValueError: no such regular file, not readable, readable or writable by group or
+            others, or not at least 16 bytes of hexadecimal.
     """
     p = Path(path)
     try:
@@ -43,10 +43,13 @@ def load_link_key(path: Path | str) -> LinkKey:
     if st.st_mode & (stat.S_IRWXG | stat.S_IRWXO):
         raise ValueError(f"{p}: the link key is accessible to others (mode {stat.S_IMODE(st.st_mode):04o}); "
                          "chmod 600 it")
-    text = p.read_text().strip()
+    try:
+        text = p.read_text().strip()
+    except OSError as err:          # e.g. mode 0200: the owner may not read it either
+        raise ValueError(f"{p}: cannot read the link key: {err.strerror}") from err
     try:
         secret = bytes.fromhex(text)
-    except ValueError as err:
+    except ValueError as err:       # a UnicodeDecodeError (binary content) included
         raise ValueError(f"{p}: the link key must be hexadecimal text") from err
     return LinkKey(secret)
 
