@@ -2,17 +2,22 @@
 
 Real node processes over DDS: NaN, infinite and wrong-length messages are published
 into /bearing/state and /controller/pressure_command while a lockstep run goes on.
+A bad parameter at start-up ends each node's process with status 2 and a message
+naming the parameter, without a traceback.
 """
 
 from __future__ import annotations
 
-import pytest
-
 import math
+import os
+import subprocess
 
 import numpy as np
+import pytest
+import yaml
 from hb_common import qos, topics
 from hb_experiments.graph_run import RigGraph
+from hb_experiments.processes import executable, ros_args
 from hb_bringup.config_files import step_load_files
 from hb_msgs.msg import RecessPressure, ShaftState, ValveVoltage
 
@@ -67,3 +72,47 @@ def test_nan_and_wrong_length_messages_are_dropped_and_counted(tmp_path):
     assert np.all(np.isfinite(v))
     assert v.min() >= V_MIN and v.max() <= V_MAX
     assert node.value("/sim_plant", "voltage_dropped") == "0"
+
+
+def _key(tmp_path, text: str | None, mode: int = 0o600) -> str:
+    path = tmp_path / "rig.key"
+    if text is not None:
+        path.write_text(text)
+        os.chmod(path, mode)
+    return str(path)
+
+
+GOOD_KEY = "00112233445566778899aabbccddeeff" * 2
+
+REFUSED_AT_START = [     # (package, executable, the node's section, bad values, the name the message must carry)
+    ("hb_plant", "hardware_plant", "hardware_plant", lambda t: {"link_layout_version": 2,
+                                                                "link_key_file": _key(t, None)}, "link_key_file"),
+    ("hb_plant", "hardware_plant", "hardware_plant", lambda t: {"link_layout_version": 2,
+                                                                "link_key_file": _key(t, GOOD_KEY, 0o644)},
+     "link_key_file"),
+    ("hb_plant", "hardware_plant", "hardware_plant", lambda t: {"link_layout_version": 2,
+                                                                "link_key_file": _key(t, "not hex at all")},
+     "link_key_file"),
+    ("hb_plant", "hardware_plant", "hardware_plant", lambda t: {"link_layout_version": 3}, "link_layout_version"),
+    ("hb_plant", "sim_plant", "sim_plant", lambda t: {"control_period": 1.0}, "control_period"),
+    ("hb_plant", "rig_emulator", "rig_emulator", lambda t: {"fault_channel": 9}, "fault_channel"),
+    ("hb_controller", "sfc_controller", "sfc_controller", lambda t: {"control_period": 0.0}, "control_period"),
+    ("hb_valve_driver", "valve_driver", "valve_driver", lambda t: {"watchdog_timeout": -1.0}, "watchdog_timeout"),
+    ("hb_bag", "bag_recorder", "bag_recorder", lambda t: {"output": "/proc/no/such/bag"}, "output"),
+    ("hb_bag", "bag_replay", "bag_replay", lambda t: {"bag": str(t / "no_bag")}, "bag"),
+    ("hb_console", "foxglove_server", "hb_console", lambda t: {"port": 70000}, "port"),
+    ("hb_bringup", "rig_container", "valve_driver", lambda t: {"rolloff_corner": -5.0}, "rolloff_corner"),
+]
+
+
+@pytest.mark.parametrize("package, name, section, bad, parameter", REFUSED_AT_START,
+                         ids=[f"{c[1]}-{c[4]}-{i}" for i, c in enumerate(REFUSED_AT_START)])
+def test_a_bad_parameter_at_start_up_exits_2_naming_it_without_a_traceback(tmp_path, package, name, section, bad,
+                                                                          parameter):
+    overrides = tmp_path / "bad.yaml"       # a node's own YAML section outranks -p: the bad values come last
+    overrides.write_text(yaml.safe_dump({section: {"ros__parameters": bad(tmp_path)}}))
+    out = subprocess.run([str(executable(package, name)), *ros_args([*step_load_files()[:1], overrides])],
+                         capture_output=True, text=True, timeout=60, cwd=tmp_path)
+    text = out.stdout + out.stderr
+    assert out.returncode == 2, text
+    assert parameter in out.stderr and "Traceback" not in text, text

@@ -64,7 +64,10 @@ class BagRecorder(Node):
             raise ParameterError("topics", p["topics"], "a non-empty list of topic names")
         out = p["output"] or str(Path("runs") / datetime.now().strftime("%Y%m%d-%H%M%S") / "bag")
         self.wanted = {self.resolve_topic_name(t) for t in p["topics"]}
-        self.writer = BagWriter(out, [])
+        try:
+            self.writer = BagWriter(out, [])
+        except (OSError, BagError) as err:
+            raise ParameterError("output", out, f"a bag directory that can be created ({err})") from err
         self.path = self.writer.path
         self.subscriptions_by_topic: dict[str, Subscription] = {}
         self.refused: dict[str, str] = {}

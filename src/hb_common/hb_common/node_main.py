@@ -99,6 +99,23 @@ def run_nodes(make_nodes: Sequence[Callable[[], Node]], args: list[str] | None =
             signal.signal(sig, handler)
 
 
+def _refusing_nodes(err: BaseException, made: Sequence[Node]) -> list[Node]:
+    """The half-built nodes whose constructor raised ``err`` (the ``self`` of its traceback's frames).
+
+    The context's shutdown would call their own ``destroy_node``, which expects a whole node
+    (its socket, its bag writer) and fails with an AttributeError traceback; rclpy's
+    ``Node.destroy_node`` alone is what such a node needs, and takes it off the context.
+    """
+    found: list[Node] = []
+    tb = err.__traceback__
+    while tb is not None:
+        obj = tb.tb_frame.f_locals.get("self")
+        if isinstance(obj, Node) and all(obj is not n for n in [*made, *found]):
+            found.append(obj)
+        tb = tb.tb_next
+    return found
+
+
 def _spin_nodes(make_nodes: Sequence[Callable[[], Node]], args: list[str] | None, stop: threading.Event) -> int:
     if len(make_nodes) > 1 and os.environ.get("HB_IN_PROCESS", "on") != "off":
         in_process.enable()     # composed: the control path between these nodes is handed over in process
@@ -109,6 +126,8 @@ def _spin_nodes(make_nodes: Sequence[Callable[[], Node]], args: list[str] | None
                 nodes.append(make())
         except (ParameterError, ParameterException) as err:
             print(f"[FATAL] {err}", file=sys.stderr, flush=True)
+            for half in _refusing_nodes(err, nodes):
+                Node.destroy_node(half)
             for node in nodes:
                 node.destroy_node()
             return 2

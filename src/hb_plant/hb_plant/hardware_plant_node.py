@@ -62,12 +62,8 @@ PUBLISHES_PER_CYCLE = 5
 class HardwarePlant(LifecycleNode):
     def __init__(self) -> None:
         super().__init__("hardware_plant")
-        try:
-            self.p = declare_parameters(self, HARDWARE_PLANT_PARAMETERS)
-            self.session = TargetSession(self.p)        # refuses inconsistent parameters at start-up
-        except Exception:
-            super().destroy_node()      # refused before a socket or publisher existed: nothing to make safe
-            raise
+        self.p = declare_parameters(self, HARDWARE_PLANT_PARAMETERS)
+        self.session = TargetSession(self.p)        # refuses inconsistent parameters at start-up
         self.period_ns = round(self.p.control_period * 1e9)
         self.now_ns = ros_now_ns(self)
         self.dropped = DropCounter()
