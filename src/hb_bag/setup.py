@@ -20,9 +20,9 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'bag_recorder = hb_bag.recorder_node:main',
+            'bag_recorder = hb_common.entry:bag_recorder',
             'bag_recover = hb_bag.recovery:main',
-            'bag_replay = hb_bag.replay_node:main',
+            'bag_replay = hb_common.entry:bag_replay',
             'export_load = hb_bag.load_table:main',
         ],
     },

@@ -24,7 +24,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'rig_container = hb_bringup.rig_container:main',
+            'rig_container = hb_common.entry:rig_container',
         ],
     },
 )

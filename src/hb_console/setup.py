@@ -24,7 +24,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'foxglove_server = hb_console.console_node:main',
+            'foxglove_server = hb_common.entry:foxglove_server',
             'write_layout = hb_console.layout:main',
         ],
     },

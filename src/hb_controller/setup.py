@@ -20,7 +20,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'sfc_controller = hb_controller.sfc_controller_node:main',
+            'sfc_controller = hb_common.entry:sfc_controller',
             'design_tool = hb_controller.design_tool:main',
         ],
     },

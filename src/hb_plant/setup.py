@@ -20,9 +20,9 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'sim_plant = hb_plant.sim_plant_node:main',
-            'hardware_plant = hb_plant.hardware_plant_node:main',
-            'rig_emulator = hb_plant.rig_emulator_node:main',
+            'sim_plant = hb_common.entry:sim_plant',
+            'hardware_plant = hb_common.entry:hardware_plant',
+            'rig_emulator = hb_common.entry:rig_emulator',
             'make_link_key = hb_plant.link_key:main',
         ],
     },

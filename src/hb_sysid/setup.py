@@ -20,7 +20,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'valve_excitation = hb_sysid.excitation_node:main',
+            'valve_excitation = hb_common.entry:valve_excitation',
             'identify_valve = hb_sysid.identify_valve_cli:main',
             'identify_film = hb_sysid.identify_film_cli:main',
         ],

@@ -20,7 +20,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'valve_driver = hb_valve_driver.valve_driver_node:main',
+            'valve_driver = hb_common.entry:valve_driver',
         ],
     },
 )
