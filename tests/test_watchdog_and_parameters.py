@@ -30,19 +30,29 @@ def test_watchdog_sends_safe_voltage_and_reports_error_then_recovers(tmp_path, p
                                    lambda m: statuses.extend(s for s in m.status if s.name == "/valve_driver"),
                                    qos.DIAGNOSTICS)
     pub = probe.node.create_publisher(RecessPressure, topics.PRESSURE_COMMAND, qos.RIG_DATA)
+
+    def send() -> None:
+        msg = RecessPressure(pressure=[2.0e6, 1.5e6, 1.0e6, 1.5e6])
+        msg.header.stamp = probe.node.get_clock().now().to_msg()
+        pub.publish(msg)
     with NodeProcess("hb_valve_driver", "valve_driver", ros_args(files), log_path=tmp_path / "vd.log") as proc:
-        # No controller: after watchdog_timeout the driver must hold the bias pressure.
-        probe.spin_until(lambda: any(s.level == DiagnosticStatus.ERROR for s in statuses) and voltages,
-                         "for the watchdog to trip", proc)
+        # No controller yet: the driver holds the bias pressure, waiting (OK), not tripped.
+        probe.spin_until(lambda: voltages and any("waiting" in s.message for s in statuses),
+                         "for the safe voltage while waiting", proc)
         assert all(abs(v - safe) < 1e-9 for v in voltages[-1])
+        assert all(s.level == DiagnosticStatus.OK for s in statuses), [s.message for s in statuses]
+        # Commands flow, then stop: after watchdog_timeout the watchdog trips (ERROR, bias pressure).
+        probe.spin_until(lambda: send() or any(s.level == DiagnosticStatus.OK and s.message == "running"
+                                               for s in statuses), "for the driver to run", proc)
+        probe.spin_until(lambda: any(s.level == DiagnosticStatus.ERROR for s in statuses),
+                         "for the watchdog to trip", proc)
+        probe.spin_until(lambda: all(abs(v - safe) < 1e-9 for v in voltages[-1]), "for the safe voltage", proc)
         assert "watchdog" in [s for s in statuses if s.level == DiagnosticStatus.ERROR][-1].message
         # Valid commands again: the watchdog clears and the inverse valve drives the output.
         n_before = len(statuses)
 
         def send_and_cleared() -> bool:
-            msg = RecessPressure(pressure=[2.0e6, 1.5e6, 1.0e6, 1.5e6])
-            msg.header.stamp = probe.node.get_clock().now().to_msg()
-            pub.publish(msg)
+            send()
             return any(s.level == DiagnosticStatus.OK for s in statuses[n_before:])
         probe.spin_until(send_and_cleared, "for the watchdog to clear", proc)
         assert voltages[-1][0] > voltages[-1][1] > voltages[-1][2]

@@ -13,6 +13,9 @@ from hb_common.realtime import ThreadSettings
 
 OK, WARN, ERROR, STALE = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR, DiagnosticStatus.STALE
 
+FIRST_REPORT_POLL = 0.02
+"""s between the checks for a matched reader before the first report"""
+
 StatusReport = tuple[int, str, Mapping[str, object]]
 """(level, message, key-values) returned by a node's status callback."""
 
@@ -21,7 +24,9 @@ class DiagnosticsPublisher:
     """Publishes one DiagnosticStatus for ``node`` every ``period`` seconds of wall time.
 
     Wall (steady) time, not ROS time: in lockstep, simulated time stands still when the
-    loop stalls, and that is exactly when the diagnostics must keep coming.
+    loop stalls, and that is exactly when the diagnostics must keep coming. The first
+    report goes out as soon as a reader has matched (checked every ``FIRST_REPORT_POLL``
+    during the first period), so a monitor sees a node started within a period sooner.
 
     Args:
         node: the node reporting.
@@ -39,7 +44,18 @@ class DiagnosticsPublisher:
         """What ``thread_priority`` / ``cpu_affinity`` gave each real-time thread of the node (see
         ``hb_common.realtime``): reported with every status; a refused setting raises the level to WARN."""
         self._pub = node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
-        self._timer = node.create_timer(period, self.publish, clock=Clock(clock_type=ClockType.STEADY_TIME))
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._timer = node.create_timer(period, self.publish, clock=steady)
+        self._first_polls = max(1, round(period / FIRST_REPORT_POLL))
+        self._first = node.create_timer(FIRST_REPORT_POLL, self._first_report, clock=steady)
+
+    def _first_report(self) -> None:
+        self._first_polls -= 1
+        matched = self._pub.get_subscription_count() > 0
+        if matched or self._first_polls <= 0:
+            self._node.destroy_timer(self._first)
+            if matched:
+                self.publish()
 
     def publish(self) -> None:
         level, message, values = self._report()

@@ -3,7 +3,8 @@
 Consumes /controller/pressure_command, publishes /valve/voltage_command with the
 stamp of the command it answers. Invalid commands (wrong length, non-finite) are
 dropped and counted and never reach the valves; with no valid command for
-``watchdog_timeout`` the driver sends the safe voltage and reports an error. The
+``watchdog_timeout`` the driver sends the safe voltage, and reports an error once
+commands had been flowing (before the first one it is waiting, not a fault). The
 watchdog is the shared ``OutputGate`` (the hardware plant's last gate too): armed for
 the driver's whole life, its "stale command" is the watchdog trip.
 """
@@ -126,7 +127,7 @@ class ValveDriver(Node):
         voltage, fresh, _ = self.gate.output(now_ns)
         if fresh:
             return
-        if not self.tripped:
+        if not self.tripped and self.commands:      # before the first command it is waiting, not a fault
             self.tripped = True
             self.watchdog_trips += 1
             self.get_logger().error(f"no valid pressure command for {self.p.watchdog_timeout:g} s: "
@@ -149,6 +150,8 @@ class ValveDriver(Node):
                   **link_values("command", self.sub_command)}
         if self.tripped:
             return ERROR, "watchdog: no valid pressure command, sending the safe voltage", values
+        if not self.commands:
+            return OK, "waiting for the first pressure command, sending the safe voltage", values
         if self.dropped.total:
             return WARN, f"{self.dropped.total} invalid pressure commands dropped", values
         return OK, "running", values
