@@ -14,7 +14,6 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from datetime import datetime
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +23,7 @@ from hb_common import topics
 
 from hb_bag.bag import COMMAND, VOLTAGE, BagError, Series, read_series, unique_by_stamp
 from hb_experiments.graph_run import RigGraph, RunFailed
+from hb_experiments.run_folder import start_run
 from hb_bag.replay import load_recording
 from hb_bringup.config_files import step_load_files
 
@@ -76,7 +76,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--params-file", type=Path, action="append", default=[],
                         help="parameter file(s) after rig.yaml and step_load.yaml (e.g. another controller)")
     args = parser.parse_args(argv)
-    out = args.out or Path("runs") / (datetime.now().strftime("%Y%m%d-%H%M%S") + "-replay")
+    out = start_run("controller_replay", Path("runs"), "-replay", out=args.out)
     try:
         comparison = replay_controller(args.bag, out, step_load_files() + args.params_file)
     except (BagError, RunFailed) as err:

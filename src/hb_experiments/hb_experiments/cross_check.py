@@ -8,6 +8,7 @@ velocity when asked, as the real rig.
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Sequence
@@ -17,7 +18,8 @@ import yaml
 
 from hb_bag.bag import COMMAND, STATE, VOLTAGE, Series, read_series, unique_by_stamp
 from hb_analysis.cases import CASES, DESIGNS, Case, Design
-from hb_experiments.graph_run import run_graph
+from hb_experiments.graph_run import RunFailed, run_graph
+from hb_experiments.run_folder import start_run
 from hb_analysis.reference import LoopRecord, run_in_process
 
 
@@ -76,8 +78,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     name, _, case_name = args.pair.partition(":")
     design, case = select(DESIGNS, [name], "design")[0], select(CASES, [case_name], "case")[0]
-    check = cross_check(args.out, args.params_file, design, case, case.steps,
-                        publish_velocity=design.controller.get("state_source") != "estimated")
+    out = start_run("dds_cross_check", args.out.parent, out=args.out)
+    try:
+        check = cross_check(out, args.params_file, design, case, case.steps,
+                            publish_velocity=design.controller.get("state_source") != "estimated")
+    except RunFailed as err:
+        print(f"dds_cross_check: FAILED: {err}", file=sys.stderr)
+        return 1
     print(f"DDS cross-check {design.name} on {case.name}: bag {check.bag}; largest relative difference "
           + ", ".join(f"{t} {d:.3g}" for t, d in check.relative_difference.items()))
     return 0 if check.worst <= 1e-9 else 1

@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from datetime import datetime
 from pathlib import Path
 
 from hb_bag.bag import BagError, read_series
@@ -24,6 +23,7 @@ from hb_sysid.identify_film_cli import write_outputs
 from hb_sysid.valve_fit import IdentificationError
 
 from hb_experiments.graph_run import RunFailed, RunResult, run_graph
+from hb_experiments.run_folder import start_run
 
 DEFAULT_NOISE = {"noise_displacement_std": 5.0e-9, "noise_velocity_std": 1.0e-6, "noise_pressure_std": 500.0}
 """m, m/s, Pa: sensor noise of the film runs (the fit faces noise as on the rig)"""
@@ -50,7 +50,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--params-file", type=Path, action="append", default=[],
                         help="extra parameter file(s) after the defaults (e.g. the plant's film)")
     args = parser.parse_args(argv)
-    out = args.runs_dir / datetime.now().strftime("%Y%m%d-%H%M%S")
+    out = start_run("film identification", args.runs_dir)
     print(f"film identification: {args.duration:g} s, PRBS load +-{args.load:g} N, output in {out}", flush=True)
     try:
         result = run_film_experiment(out, args.duration, load=args.load, bit_rate=args.bit_rate,

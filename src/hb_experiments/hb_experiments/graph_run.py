@@ -5,6 +5,12 @@ controller, valve driver and plant as processes (``ros2 run`` paths), waits unti
 every node reports on /diagnostics that its links are matched, calls the plant's
 ``~/start`` service, and waits until the plant reports the run complete and the
 recorder holds every message of it. Any node that dies is named with its last output.
+
+One graph per run: without ``ROS_DOMAIN_ID`` in its environment a run leases a domain no
+other hbrig run on the machine holds (``hb_common.domain_lease``); on a domain it is given
+it first listens for another graph (a rig node's name, a publisher on a rig topic) and
+refuses to start beside one. While it runs, a second node of one of its nodes' names
+ends it too. Either way no other graph's message gets into its bag.
 """
 
 from __future__ import annotations
@@ -13,6 +19,7 @@ import os
 import signal
 import sys
 import time
+from collections import Counter
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
@@ -21,6 +28,7 @@ import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from hb_common import qos, topics
+from hb_common.domain_lease import DomainLease, DomainsExhausted, lease_domain
 from hb_common.messages import stamp_to_ns
 from hb_common.node_main import make_executor
 from hb_common.readiness import READY_SERVICE
@@ -64,6 +72,163 @@ RESTART_ENVIRONMENT = {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
 
 class RunFailed(RuntimeError):
     """The experiment could not be completed; the message says which part failed and why."""
+
+
+DOMAIN_VARIABLE = "ROS_DOMAIN_ID"
+DOMAIN_RANGE = (0, 232)
+"""The ids rmw_fastrtps accepts."""
+
+DISCOVERY_WAIT = 3.5
+"""s the runner listens for another graph on its domain before it starts a node. A participant already
+there is heard at its next announcement, every 3 s (Fast DDS's default; 0.1 to 2.7 s measured on localhost)."""
+
+GRAPH_NODE_NAMES = frozenset({exe for _, exe in RIG_NODES + HARDWARE_PLANT_NODES}
+                             | {"hb_runner", "bag_recorder", "bag_replay", "valve_excitation", "hb_console"})
+"""Node names of any hbrig run's graph: one of them on the domain is another run's."""
+
+GRAPH_TOPICS = (*topics.RIG_TOPICS, topics.CLOCK, topics.DIAGNOSTICS, topics.OUTPUTS_APPLIED)
+"""Topics a run publishes or records: another publisher on one of them would feed its nodes or its bag."""
+
+MAX_OCCUPIED_LEASES = 5
+"""Leased domains found occupied (by a process that does not lease) before ``private_domain`` gives up."""
+
+GRAPH_CHECK_PERIOD = 1.0
+"""s between two looks, while a run spins, for a second node of one of its nodes' names."""
+
+_lease: DomainLease | None = None
+"""This process's leased domain (``private_domain``), held until the process ends."""
+_checked: set[int] = set()
+"""Domains this process has found free of another graph (each is listened to once per process)."""
+
+
+def explicit_domain(env: Mapping[str, str]) -> int | None:
+    """The domain ``env`` sets (``ROS_DOMAIN_ID``), or None when it sets none (unset or empty).
+
+    Raises:
+        ValueError: ``ROS_DOMAIN_ID`` is not an integer in 0..232.
+    """
+    text = env.get(DOMAIN_VARIABLE, "").strip()
+    if not text:
+        return None
+    low, high = DOMAIN_RANGE
+    if not (text.isdigit() and low <= int(text) <= high):
+        raise ValueError(f"{DOMAIN_VARIABLE}={text!r}: allowed an integer in {low}..{high}, "
+                         f"or unset (the run then leases a free domain of its own)")
+    return int(text)
+
+
+def other_graph(domain_id: int, wait: float = DISCOVERY_WAIT) -> list[str]:
+    """What of another graph is on ``domain_id``, seen within ``wait`` s: each node of a hbrig name
+    (``"/sim_plant"``) and each node publishing on a rig topic (``"/sim_plant publishes /bearing/state, ..."``);
+    [] if none.
+
+    Listens from a participant of its own, through a node of a name no run checks for. Once something is
+    seen it listens up to ``NAMING_WAIT`` s more for the publishers' node names (they come after the endpoints).
+    """
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=domain_id)
+    try:
+        node = Node(f"hb_domain_check_{os.getpid()}", context=context)
+        executor = rclpy.executors.SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        resolved = [node.resolve_topic_name(t) for t in GRAPH_TOPICS]
+        deadline = time.monotonic() + wait
+        found: list[str] = []
+        unnamed = False
+        while time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.05)
+            names = [_full_name(name, ns) for name, ns in node.get_node_names_and_namespaces()
+                     if name in GRAPH_NODE_NAMES]
+            publishing: dict[str, list[str]] = {}
+            for t in resolved:
+                for p in node.get_publishers_info_by_topic(t):
+                    publishing.setdefault(_full_name(p.node_name, p.node_namespace), []).append(t)
+            found = names + [f"{n} publishes {', '.join(ts)}" for n, ts in publishing.items()]
+            unnamed = any(UNKNOWN_NODE in n for n in publishing)
+            if found and not unnamed:
+                break
+            if found:
+                deadline = min(deadline, time.monotonic() + NAMING_WAIT)
+        executor.shutdown()
+        node.destroy_node()
+        return [f.replace(f"{UNKNOWN_NAMESPACE}/{UNKNOWN_NODE}", "a node not yet named") for f in found]
+    finally:
+        rclpy.shutdown(context=context)
+
+
+UNKNOWN_NODE, UNKNOWN_NAMESPACE = "_NODE_NAME_UNKNOWN_", "_NODE_NAMESPACE_UNKNOWN_"
+"""What the graph says of a publisher whose node's name has not arrived yet (rmw's ros_discovery_info)."""
+
+NAMING_WAIT = 1.0
+"""s ``other_graph`` waits for the names of the nodes it saw publish."""
+
+
+def _full_name(name: str, namespace: str) -> str:
+    return f"{namespace.rstrip('/')}/{name}"
+
+
+def other_graph_message(domain_id: int, found: Sequence[str]) -> str:
+    return (f"another ROS graph on domain {domain_id}: {', '.join(found)}; set {DOMAIN_VARIABLE} to another "
+            f"domain, or unset it (the run then leases a free one)")
+
+
+def private_domain(check: bool = True) -> int:
+    """This process's own domain: leased once (``hb_common.domain_lease``) and held until the process ends.
+
+    With ``check``, the domain is also listened to once (``other_graph``); one found occupied by a process
+    that does not lease is kept leased, so no run takes it, and the next is tried.
+
+    Returns:
+        The domain id.
+
+    Raises:
+        RunFailed: no free domain (every id leased, or ``MAX_OCCUPIED_LEASES`` found occupied).
+    """
+    global _lease
+    occupied: list[DomainLease] = []
+    try:
+        while True:
+            if _lease is None:
+                try:
+                    _lease = lease_domain(skip={lease.domain_id for lease in occupied})
+                except DomainsExhausted as err:
+                    raise RunFailed(str(err)) from err
+            domain_id = _lease.domain_id
+            if not check or domain_id in _checked:
+                return domain_id
+            found = other_graph(domain_id)
+            if not found:
+                _checked.add(domain_id)
+                return domain_id
+            print(f"graph_run: leased domain {domain_id} is in use by a process that does not lease it "
+                  f"({', '.join(found)}); trying another", file=sys.stderr, flush=True)
+            occupied.append(_lease)
+            _lease = None
+            if len(occupied) >= MAX_OCCUPIED_LEASES:
+                raise RunFailed(f"no free ROS domain: {len(occupied)} leased domains were in use by processes "
+                                f"that do not lease them; set {DOMAIN_VARIABLE}")
+    finally:
+        for lease in occupied:
+            lease.release()
+
+
+def run_domain(env: Mapping[str, str] | None = None) -> tuple[int, bool]:
+    """The domain a run in ``env`` (default: this process's environment) uses, and whether it is leased:
+    ``ROS_DOMAIN_ID`` when set, checked free of another graph (once per process); else ``private_domain()``.
+
+    Raises:
+        ValueError: ``ROS_DOMAIN_ID`` is not a valid domain id.
+        RunFailed: another graph is on the domain set, or no domain could be leased.
+    """
+    given = explicit_domain(os.environ if env is None else env)
+    if given is None:
+        return private_domain(), True
+    if given not in _checked:
+        found = other_graph(given)
+        if found:
+            raise RunFailed(other_graph_message(given, found))
+        _checked.add(given)
+    return given, False
 
 
 class GraphMonitor(Node):
@@ -214,7 +379,9 @@ class RigGraph:
         timing_mode: "lockstep" (plant owns /clock, the others on simulated time) or
             "realtime" (everyone on wall time).
         timeout: wall-time limit of the whole run (s).
-        env: environment of the node processes.
+        env: environment of the node processes (default: this process's). Its ``ROS_DOMAIN_ID`` is the run's
+            domain, checked free of another graph before any node starts (``run_domain``); without one the
+            run leases a domain of its own (``private_domain``) and gives it to every node process.
         nodes: (package, executable) of the node processes (default: the rig graph).
         record_topics: topics the recorder records (default: every rig topic, /clock and
             /diagnostics in lockstep); the run starts once each has a matched publisher.
@@ -237,6 +404,10 @@ class RigGraph:
             starts, for the run (0: as it is); e.g. ``RUNNER_PRIORITY`` beside a real-time ``prefix``.
         console: also start the Foxglove console (``hb_console``, its own process, never prefixed) on
             ``console_port`` of localhost; its start_run action calls the driver's ``~/start``.
+
+    Raises:
+        ValueError: an invalid argument, or an invalid ``ROS_DOMAIN_ID``.
+        RunFailed: another graph is on the run's domain, or no domain could be leased.
     """
 
     def __init__(self, out_dir: Path, params_files: Sequence[Path], *,
@@ -251,6 +422,9 @@ class RigGraph:
         if plant not in ("sim", "hardware") or (plant == "hardware" and timing_mode != "realtime"):
             raise ValueError(f"plant {plant!r} with timing_mode {timing_mode!r}: allowed 'sim', or 'hardware' "
                              f"in 'realtime'")
+        env = dict(env or os.environ)
+        self.domain_id, self.domain_leased = run_domain(env)      # before anything is written or started
+        env[DOMAIN_VARIABLE] = str(self.domain_id)
         self.plant = plant
         self.plant_node = "sim_plant" if plant == "sim" else "rig_emulator"
         if nodes is None:
@@ -286,7 +460,6 @@ class RigGraph:
         self.params_files = [*params_files, overrides]
         if experiment is not None:
             (out_dir / "experiment.yaml").write_text(yaml.safe_dump(experiment, sort_keys=False))
-        env = env or dict(os.environ)
         node_prefix = node_prefix or {}
         separate = [(pkg, exe) for pkg, exe in self.nodes
                     if not composed or exe in OWN_PROCESS or exe in node_prefix]
@@ -300,6 +473,8 @@ class RigGraph:
             self.processes.append(NodeProcess(*CONSOLE, ros_args(self.params_files), log_path=logs / "hb_console.log",
                                               env=env))
         self.ready_nodes = [f"/{exe}" for _, exe in self.nodes] + (["/hb_console"] if console else [])
+        self.own_nodes = [*self.ready_nodes, "/hb_runner", *(["/bag_recorder"] if record else [])]
+        """the graph's node names: each is on the domain once, unless another graph's node has the name too"""
         self.composed = composed
         self.runner_priority = runner_priority
         self._scheduling: tuple[int, Any] | None = None
@@ -309,13 +484,14 @@ class RigGraph:
         """node -> times ``restart`` started it"""
         self.context: rclpy.context.Context | None = None
         self.recorder: BagRecorder | None = None
+        self._graph_checked = 0.0
 
     def __enter__(self) -> RigGraph:
         if self.runner_priority:        # before the context: the middleware's threads inherit it
             self._scheduling = os.sched_getscheduler(0), os.sched_getparam(0)
             os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.runner_priority))
         self.context = rclpy.Context()
-        rclpy.init(context=self.context)
+        rclpy.init(context=self.context, domain_id=self.domain_id)
         self.executor = make_executor(self.context)
         self.monitor = GraphMonitor(context=self.context, start_service=f"/{self.driver}/start")
         self.executor.add_node(self.monitor)
@@ -330,6 +506,7 @@ class RigGraph:
                                                                                       sort_keys=False))
             self.executor.add_node(self.recorder)
         self._deadline = time.monotonic() + self.timeout
+        self._graph_checked = 0.0
         try:
             for proc in self.processes:
                 proc.start()
@@ -344,7 +521,8 @@ class RigGraph:
         return self
 
     def spin_until(self, done: Callable[[], bool], what: str) -> None:
-        """Spin until ``done()``; raise RunFailed if a node dies or the run's time is up."""
+        """Spin until ``done()``; raise RunFailed if a node dies, another graph joins the domain or the run's
+        time is up."""
         checked = 0.0
         while not done():
             self.executor.spin_once(timeout_sec=0.02)
@@ -352,6 +530,9 @@ class RigGraph:
             if now - checked < PROCESS_CHECK_PERIOD:
                 continue
             checked = now
+            if now - self._graph_checked >= GRAPH_CHECK_PERIOD:
+                self._graph_checked = now
+                self._check_graph(what)
             for proc in self.processes:
                 if proc.name in self.down:
                     continue
@@ -363,6 +544,16 @@ class RigGraph:
                 waiting = getattr(getattr(self, "ready", None), "waiting_for", {})
                 raise RunFailed(f"{what}: not done within {self.timeout:g} s; not ready: {waiting}; "
                                 f"node status: {self.monitor.status}")
+
+    def _check_graph(self, what: str) -> None:
+        """RunFailed if one of this graph's node names is on the domain twice: another graph's node joined.
+        A node killed and restarted here is not counted: its dead self stays in the graph until its lease ends."""
+        on_domain = Counter(_full_name(n, ns) for n, ns in self.monitor.get_node_names_and_namespaces())
+        passed = {f"/{name}" for name in (*self.restarts, *self.down)}
+        twice = [n for n in self.own_nodes if on_domain[n] > 1 and n not in passed]
+        if twice:
+            raise RunFailed(f"{what}: " + other_graph_message(
+                self.domain_id, [f"a second {n}" for n in twice]))
 
     def node_process(self, name: str) -> NodeProcess:
         """The process running executable ``name`` (one process per node: not for ``composed``)."""

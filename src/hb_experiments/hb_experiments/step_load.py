@@ -2,7 +2,8 @@
 
 ``python -m hb_experiments.step_load`` (or ``ros2 run hb_experiments step_load_experiment``)
 starts plant, controller and valve driver as separate processes in lockstep, records
-every topic to ``runs/<timestamp>/bag`` (MCAP, rosbag2 metadata v9), then writes
+every topic to ``runs/<timestamp>/bag`` (MCAP, rosbag2 metadata v9; on a ROS domain of its
+own unless ``ROS_DOMAIN_ID`` is set, ``run_folder.start_run``), then writes
 ``figure7.png`` and ``metrics.json`` beside it and prints where they are. ``--realtime``
 runs it on the steady clock instead (metrics.json then holds the plant's real-time
 figures under ``realtime``), ``--composed`` with the rig nodes in one process.
@@ -13,7 +14,6 @@ from __future__ import annotations
 import argparse
 import sys
 from dataclasses import replace
-from datetime import datetime
 from pathlib import Path
 
 from hb_bringup.config_files import step_load_files
@@ -23,6 +23,7 @@ from hb_plant.config import PLANT_PARAMETERS
 from hb_analysis.step_metrics import plot_step_run, step_metrics, write_metrics
 from hb_bag.bag import read_series
 from hb_experiments.graph_run import RunFailed, run_graph
+from hb_experiments.run_folder import start_run
 
 
 REALTIME_FIGURES = ("cycles", "missed_deadlines", "answered", "late_answers", "latency_p50_us", "latency_p99_us",
@@ -45,7 +46,7 @@ def main(argv: list[str] | None = None) -> int:
     files = step_load_files() + args.params_file
     settings = node_parameters(files, "sim_plant", PLANT_PARAMETERS)
     steps = round(settings["duration"] / settings["control_period"])
-    out = args.runs_dir / datetime.now().strftime("%Y%m%d-%H%M%S")
+    out = start_run("step_load", args.runs_dir)
     mode = "realtime" if args.realtime else "lockstep"
     print(f"step_load: {steps} {mode} steps{', composed' if args.composed else ''}, output in {out}", flush=True)
     try:

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from datetime import datetime
 from pathlib import Path
 
 import yaml
@@ -25,6 +24,7 @@ from hb_common import topics
 from hb_bag.bag import BagError
 from hb_sysid.excitation import EXCITATIONS
 from hb_experiments.graph_run import RigGraph, RunFailed, RunResult
+from hb_experiments.run_folder import start_run
 from hb_sysid.valve_fit import IdentificationError
 from hb_sysid.identify_valve_cli import add_channel_arguments, describe, identify_bag, verdict
 from hb_bringup.config_files import step_load_files
@@ -79,7 +79,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.signal == "chirp":      # two sweeps: the first estimates, the second validates
         excitation["sweep_duration"] = args.duration / 2
         args.validation_fraction = 0.5
-    out = args.runs_dir / datetime.now().strftime("%Y%m%d-%H%M%S")
+    out = start_run("valve identification", args.runs_dir)
     print(f"valve identification: {args.signal}, {args.duration:g} s, output in {out}", flush=True)
     try:
         result = run_identification(out, excitation, args.duration, pressure_noise=args.pressure_noise,
