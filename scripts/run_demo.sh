@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Run the step-load demo (hb_experiments.step_load) in the project's ROS environment.
-# Arguments go to the demo.
+# Arguments go to the demo. Without ROS_DOMAIN_ID the demo leases a free DDS domain and prints it.
 set -euo pipefail
 ROOT="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
 cd "$ROOT"
