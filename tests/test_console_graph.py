@@ -129,6 +129,9 @@ def test_console_arms_the_hardware_plant_only_through_its_lifecycle(tmp_path):
                 return bool(decode(applied, got[-1][1]).data) if got else None
 
             def act(action: str) -> dict[str, Any]:
+                if action == "activate":    # as an operator: once the loop-health gate would pass it
+                    spin(lambda: graph.monitor.value("/hardware_plant", "arming_refusal") == "-",
+                         "the loop-health gate's consent")
                 call = client.call(CONSOLE_SERVICES[action])
                 client.wait_for(lambda: call in client.responses, f"{action}'s answer", spin)
                 return client.responses[call]

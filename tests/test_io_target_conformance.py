@@ -370,8 +370,8 @@ def test_hardware_plant_speaks_the_documented_authenticated_layout(tmp_path, pro
         host_nonce = sent[-1]["sender_nonce"]
         assert host_nonce != 0 and {c["sender_nonce"] for c in sent} == {host_nonce}
         assert sent[-1]["peer_nonce"] == target.nonce               # the host answers the target's connection
-        probe.spin_until(lambda: "handshakes" in status, "for /diagnostics", plant)
-        assert status.get("link_layout_version") == "2" and int(status["handshakes"]) >= 1
+        probe.spin_until(lambda: int(status.get("handshakes", 0)) >= 1, "for the handshake on /diagnostics", plant)
+        assert status.get("link_layout_version") == "2"
         assert status.get("target_applying") == "False"             # configured: the target applies its own
 
         # the order of the checks: tag before nonces, flags before nonces, nonces before the sequence

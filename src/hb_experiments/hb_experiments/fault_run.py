@@ -174,11 +174,18 @@ def time_to_safe(transitions: Sequence[tuple[int, bool]], fault_ns: int, until_n
     return max(0, began - fault_ns) / 1e9, episodes
 
 
+FAULT_PATHS_ONLY = {"loop_health_gate": False}
+"""The fault runs measure the paths to safe valves and back, with one process per node so that one can be
+killed or frozen alone. On a 2-core machine that chain is later than the design tolerates, and the
+loop-health gate refuses to arm it (as it should: docs/hardware.md, "Loop health"); so the runs turn the gate
+off (UNSAFE on a rig) and assert no loop figure, only the fault paths."""
+
+
 def fault_files(out_dir: Path) -> list[Path]:
     """The run's parameter files: hardware path on free ports, no load, the design the free-running
     swap test uses (pole placement on the paper's film, one sample of delay: the largest delay margin on the
     nominal plant, which the emulator is; docs/robustness.md)."""
-    files = hardware_files(out_dir, plant={"link_timeout": LINK_TIMEOUT},
+    files = hardware_files(out_dir, plant={"link_timeout": LINK_TIMEOUT, **FAULT_PATHS_ONLY},
                            emulator={"duration": 0.0, "load_profile": "none"})
     design = out_dir / "design.yaml"
     design.write_text(yaml.safe_dump({"sfc_controller": {"ros__parameters": {

@@ -155,7 +155,8 @@ class LoopHealth:
         """The figures of the samples that arrived within ``span_ns`` (default: the whole history) before
         ``now_ns``; None without any sample or without a tolerated delay to compare with."""
         with self._lock:
-            if self._tolerated is None or not self._delays:
+            tolerated = self._tolerated
+            if tolerated is None or not self._delays:
                 return None
             times = np.fromiter(self._times, np.int64, len(self._times))
             delays = np.fromiter(self._delays, np.int64, len(self._delays))
@@ -163,7 +164,7 @@ class LoopHealth:
         d = delays[times > now_ns - span]
         if d.size == 0:
             return None
-        beyond = d > self.tolerated
+        beyond = d > tolerated
         w = min(self.window, d.size)
         worst = float(np.convolve(beyond, np.ones(w), "valid").max()) / w
         return HealthFigures(samples=int(d.size), p50=float(np.percentile(d, 50)), p99=float(np.percentile(d, 99)),
