@@ -20,6 +20,9 @@ from numpy.typing import NDArray
 from hb_model.errors import ParameterError, require_range
 from hb_model.units import M2_PER_MM2, bar_to_pa
 
+N_RECESSES = 4
+"""Oil-fed recesses of the bearing, each with its valve (1: towards -x, 2: -y, 3: +x, 4: +y; Eq. 1)."""
+
 PAPER_OPEN_LOOP_POLES: tuple[float, float, float, float] = (-3443.5, -144.7, -2.1, 0.3)
 """Open-loop poles quoted in the paper, Section 4.1 (rad/s)."""
 

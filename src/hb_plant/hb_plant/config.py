@@ -8,7 +8,7 @@ in-process one.
 
 from __future__ import annotations
 
-from typing import Any, Callable, Mapping
+from typing import TYPE_CHECKING, Any, Callable, Mapping
 
 from hb_common.param_spec import FILM_PARAMETERS, REALTIME_PARAMETERS, SHARED_PARAMETERS, ParamSpec
 import numpy as np
@@ -18,8 +18,11 @@ from hb_model.load_profiles import LOAD_PROFILES, LoadProfile, LoadSettings, Ste
 from hb_model.units import deg_to_rad, rpm_to_rad_per_s
 from hb_model.valve import ValveModel, perturbed_valve
 
+from hb_model.bearing import N_RECESSES
 from hb_plant.command_delay import MAX_COMMAND_DELAY
-from hb_plant.simulator import N_RECESSES, BearingSimulator, SensorNoise
+
+if TYPE_CHECKING:   # the simulator (scipy) only for those who build one: not the hardware plant's start-up
+    from hb_plant.simulator import BearingSimulator
 
 TIMING_MODES = ("lockstep", "realtime")
 _STEP = StepLoad()
@@ -131,6 +134,7 @@ def simulator_from_parameters(p: Mapping[str, Any], wrap_load: Callable[[LoadPro
             load_file=p["load_file"]))
     if wrap_load is not None:
         load = wrap_load(load)
+    from hb_plant.simulator import BearingSimulator, SensorNoise
     noise = SensorNoise(displacement=p["noise_displacement_std"], velocity=p["noise_velocity_std"],
                         pressure=p["noise_pressure_std"], seed=p["noise_seed"])
     return BearingSimulator(p["control_period"], p["bias_pressure"], bearing=bearing, valve=valve,

@@ -28,7 +28,7 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import block_diag
 
-from hb_model.bearing import BearingParameters, bearing_model, load_components
+from hb_model.bearing import N_RECESSES, BearingParameters, bearing_model, load_components
 from hb_model.errors import ParameterError, require_range
 from hb_model.load_profiles import LoadProfile, NoLoad
 from hb_model.sampling import zoh
@@ -36,7 +36,6 @@ from hb_model.valve import ValveModel, steady_state
 
 from hb_plant.command_delay import CommandDelay
 
-N_RECESSES = 4
 
 
 @dataclass(frozen=True)
