@@ -41,11 +41,12 @@ def files(out: Path) -> list[Path]:
     share = Path(get_package_share_directory("hb_bringup")) / "config"
     host_port, target_port = free_udp_ports(2)
     run = out / "ports.yaml"
-    pin = {"cpu_affinity": [int(HOST_CPU)]}
+    def pin() -> dict[str, list[int]]:     # a new list each time: the ROS parameter parser refuses YAML aliases
+        return {"cpu_affinity": [int(HOST_CPU)]}
     run.write_text(yaml.safe_dump({
         "hardware_plant": {"ros__parameters": {"local_port": host_port, "target_port": target_port,
-                                               "target_source_port": target_port, **pin}},
-        "sfc_controller": {"ros__parameters": dict(pin)}, "valve_driver": {"ros__parameters": dict(pin)},
+                                               "target_source_port": target_port, **pin()}},
+        "sfc_controller": {"ros__parameters": pin()}, "valve_driver": {"ros__parameters": pin()},
         "rig_emulator": {"ros__parameters": {"host_port": host_port, "local_port": target_port}}}))
     return [share / "rig.yaml", share / "hardware.yaml", run]
 

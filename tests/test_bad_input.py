@@ -116,3 +116,21 @@ def test_a_bad_parameter_at_start_up_exits_2_naming_it_without_a_traceback(tmp_p
     text = out.stdout + out.stderr
     assert out.returncode == 2, text
     assert parameter in out.stderr and "Traceback" not in text, text
+
+
+MALFORMED_PARAMETER_FILES = {     # what the ROS argument parser refuses: the user's input, not a crash
+    "yaml-alias": "a: &shared [1]\nsim_plant:\n  ros__parameters:\n    x: *shared\n",
+    "not-a-mapping": "- just\n- a list\n",
+}
+
+
+@pytest.mark.parametrize("content", MALFORMED_PARAMETER_FILES.values(), ids=MALFORMED_PARAMETER_FILES.keys())
+@pytest.mark.parametrize("package, name", [("hb_plant", "sim_plant"), ("hb_bringup", "rig_container")])
+def test_a_malformed_parameter_file_exits_2_naming_it_without_a_traceback(tmp_path, package, name, content):
+    bad = tmp_path / "bad.yaml"
+    bad.write_text(content)
+    out = subprocess.run([str(executable(package, name)), *ros_args([bad])], capture_output=True, text=True,
+                         timeout=60, cwd=tmp_path)
+    text = out.stdout + out.stderr
+    assert out.returncode == 2, text
+    assert "invalid ROS arguments" in out.stderr and str(bad) in out.stderr and "Traceback" not in text, text

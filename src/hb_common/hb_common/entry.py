@@ -27,6 +27,9 @@ from types import FrameType
 from typing import Callable
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+ROS_ARGUMENT_ERRORS = ("RCLInvalidROSArgsError", "UnknownROSArgsError")
+BAD_PARAMETER_FILE = "Couldn't parse params file"
+"""rcl's words for a parameter file it refuses (``rclpy.init`` raises a plain RCLError with them)."""
 
 
 def _exit_now(signum: int, _frame: FrameType | None) -> None:
@@ -52,6 +55,13 @@ def run(target: str, args: list[str] | None = None) -> int:
     main: Callable[..., int] = getattr(importlib.import_module(module), function)
     try:
         return main(args)
+    except RuntimeError as err:
+        # rclpy's RCLInvalidROSArgsError / UnknownROSArgsError (its pybind module names them only), or rcl's
+        # init refusing a parameter file: the user's input, refused like a bad parameter, without a traceback
+        if type(err).__name__ not in ROS_ARGUMENT_ERRORS and BAD_PARAMETER_FILE not in str(err):
+            raise
+        print(f"[FATAL] invalid ROS arguments: {str(err).splitlines()[0]}", file=sys.stderr, flush=True)
+        return 2
     finally:
         for sig in STOP_SIGNALS:
             signal.signal(sig, signal.SIG_IGN)
