@@ -30,6 +30,16 @@ def test_a_rig_node_module_does_not_load_python_control(module):
     assert out.returncode == 0 and out.stdout.strip() == "[]", out.stdout + out.stderr
 
 
+def test_the_controller_designs_its_default_gain_without_python_control():
+    code = ("import sys, hb_controller.sfc_controller_node\n"
+            "from hb_controller.config import CONTROLLER_PARAMETERS, controller_from_parameters\n"
+            "from hb_common.param_spec import defaults\n"
+            "law = controller_from_parameters(defaults(CONTROLLER_PARAMETERS))\n"
+            "print(sorted(m for m in ('control', 'scipy.signal') if m in sys.modules), law.gains.K.shape)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=DEADLINE)
+    assert out.returncode == 0 and out.stdout.startswith("[] "), out.stdout + out.stderr
+
+
 def test_the_entry_module_imports_nothing_heavy():
     code = "import sys, hb_common.entry; print(sorted(m for m in ('rclpy', 'numpy') if m in sys.modules))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=DEADLINE)

@@ -6,7 +6,7 @@ on the ZOH-discretised model (``design_models``) at the control period:
 - ``pole_placement``: the paper's method (Tits-Yang ``place_poles`` through
   python-control) with the continuous poles p mapped to z = exp(p T); with a command
   delay the gain acts on the state predicted over the delay (``_predictive``);
-- ``lqr``: discrete LQR (``control.dlqr``) with diagonal weights on displacement,
+- ``lqr``: discrete LQR (``riccati.dlqr``, python-control's ``dlqr``) with diagonal weights on displacement,
   velocity, displacement integral and differential pressure.
 
 Both act on the two differential-pressure inputs (see ``allocation``). Integral action
@@ -21,12 +21,12 @@ from __future__ import annotations
 import warnings
 from dataclasses import dataclass, field
 
-import control
 import numpy as np
 from numpy.typing import NDArray
 
 from hb_controller.allocation import ALLOCATION_MATRIX
 from hb_controller.design_models import DESIGN_MODELS, N_BEARING_STATES, DesignModel, uncontrollable_modes
+from hb_controller.riccati import dlqr
 from hb_model.errors import ParameterError
 
 DESIGN_METHODS = ("pole_placement", "lqr")
@@ -176,6 +176,7 @@ def _place(Phi_a: NDArray[np.float64], Gamma_a: NDArray[np.float64], model: Desi
         # -84, -84.001, ...) well conditioned; the poles are still placed, and the
         # check below verifies where they land.
         warnings.simplefilter("ignore", UserWarning)
+        import control      # python-control only for this method: the default (LQR) start-up does without it
         try:
             K_a = np.asarray(control.place(Phi_a, Gamma_a, want))
         except ValueError as err:
@@ -221,8 +222,8 @@ def _lqr(Phi_a: NDArray[np.float64], Gamma_a: NDArray[np.float64], model: Design
         q += [w.integral, w.integral]
     Q, R = np.diag(q), w.pressure * np.eye(2)
     try:
-        K_a, _, _ = control.dlqr(Phi_a, Gamma_a, Q, R, method="scipy")   # slycot (for disk_margins) fails here
-    except (ValueError, np.linalg.LinAlgError, control.ControlArgument) as err:
+        K_a, _, _ = dlqr(Phi_a, Gamma_a, Q, R)     # control.dlqr(method="scipy"); slycot's fails here
+    except (ValueError, np.linalg.LinAlgError) as err:
         raise ParameterError("lqr_*_weight", [w.displacement, w.velocity, w.integral, w.pressure],
                              f"weights with a stabilising LQR solution ({err})") from err
     return np.asarray(K_a)

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import control
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import block_diag, matrix_balance
@@ -101,6 +100,7 @@ def design_model(name: str, bearing: BearingModel, valve: ValveModel, period: fl
     if name == "bearing":
         A, B_u, B_w, C = bearing.A, B_dp, bearing.E, bearing.C
     elif name == "bearing_valves":
+        import control      # python-control for this design model only
         g = control.tf2ss(valve.transfer_function / valve.dc_gain, method="scipy")     # G_n: unit DC gain
         Av, Bv, Cv = (np.asarray(m, float) for m in (g.A, g.B, g.C))
         Av2, Bv2, Cv2 = block_diag(Av, Av), block_diag(Bv, Bv), block_diag(Cv, Cv)

@@ -22,7 +22,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-import control
 import numpy as np
 from numpy.typing import NDArray
 from scipy.linalg import matrix_balance
@@ -72,6 +71,7 @@ def kalman_gain(model: DesignModel, noise: NoiseSpec) -> tuple[NDArray[np.float6
     C = model.C / noise.displacement
     D = _balancing_scale(model.Phi, G, C)
     Phi_s, G_s, C_s = model.Phi * D[None, :] / D[:, None], G / D[:, None], C * D[None, :]
+    import control      # python-control for the estimator's design only
     try:
         _, P_s, _ = control.dlqe(Phi_s, G_s, C_s, np.eye(2), np.eye(2), method="scipy")
     except (ValueError, np.linalg.LinAlgError, control.ControlArgument) as err:
