@@ -12,11 +12,13 @@ through the console against the emulator.
 from __future__ import annotations
 
 import math
+from contextlib import ExitStack
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+import yaml
 from ament_index_python.packages import get_package_share_directory
 from hb_analysis.reference import run_in_process
 from hb_bringup.config_files import hardware_files, step_load_files
@@ -24,9 +26,11 @@ from hb_console.client import FoxgloveClient, decode, free_tcp_port
 from hb_console.layout import rig_topic_types
 from hb_console.services import CONSOLE_SERVICES
 from hb_controller.config import CONTROLLER_PARAMETERS
-from hb_experiments.graph_run import RigGraph
+from hb_experiments.graph_run import CONSOLE, RigGraph
+from hb_experiments.processes import NodeProcess, ros_args
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
+from support import DiagnosticsProbe
 
 pytestmark = pytest.mark.graph     # starts node processes over DDS
 
@@ -155,3 +159,89 @@ def test_console_arms_the_hardware_plant_only_through_its_lifecycle(tmp_path):
             assert states[0] is False and states.count(True) >= 2
         finally:
             client.close()
+
+
+def test_console_answers_at_once_for_a_free_running_sim_plant(tmp_path, probe):
+    """A driver that waits for no ~/start and a plant without lifecycle: start_run says the run is going,
+    stop that nothing is armed (success), configure that there is no lifecycle (refused), none of them after
+    waiting for a service that is not there."""
+    port = free_tcp_port()
+    overrides = tmp_path / "free_running.yaml"
+    overrides.write_text(yaml.safe_dump({"sim_plant": {"ros__parameters": {"wait_for_start": False}},
+                                         "hb_console": {"ros__parameters": {"port": port}}}))
+    files = [*step_load_files(), overrides]
+    procs = [NodeProcess("hb_plant", "sim_plant", ros_args(files), log_path=tmp_path / "sim_plant.log"),
+             NodeProcess(*CONSOLE, ros_args(files), log_path=tmp_path / "hb_console.log")]
+    with ExitStack() as stack:
+        for proc in procs:
+            stack.enter_context(proc)
+
+        def spin(done, what: str) -> None:
+            probe.spin_until(done, what, AllAlive(procs))
+        probe.spin_until(lambda: "/hb_console/ready" in dict(probe.node.get_service_names_and_types()),
+                         "the console's services", AllAlive(procs))
+        client = FoxgloveClient(port, timeout=WAIT)
+        try:
+            client.wait_for(lambda: set(CONSOLE_SERVICES.values()) <= set(client.services), "the services", spin)
+            # the console sees the plant once it serves its parameters (the plant's services are discovered)
+            asked = 0
+
+            def plant_seen() -> bool:
+                nonlocal asked
+                if any(p["name"].startswith("/sim_plant.") for p in client.parameter_values.get(str(asked), [])):
+                    return True
+                if asked == 0 or str(asked) in client.parameter_values:
+                    asked += 1
+                    client.get_parameters(["/sim_plant.wait_for_start"], str(asked))
+                return False
+            client.wait_for(plant_seen, "the plant's parameters through the console", spin)
+
+            def act(action: str) -> dict[str, Any]:
+                call = client.call(CONSOLE_SERVICES[action])
+                client.wait_for(lambda: call in client.responses, f"{action}'s answer", spin)
+                return client.responses[call]
+
+            start = act("start_run")
+            assert start["success"] is True and "already going" in start["message"], start
+            assert "did not answer" not in start["message"]
+            stop = act("stop")
+            assert stop["success"] is True and "nothing is armed" in stop["message"], stop
+            configure = act("configure")
+            assert configure["success"] is False and "no lifecycle" in configure["message"], configure
+            assert "did not answer" not in configure["message"]
+        finally:
+            client.close()
+
+
+class AllAlive:
+    """``check_alive`` of every process of a test (what ``Probe.spin_until`` checks between spins)."""
+
+    def __init__(self, procs: list[NodeProcess]) -> None:
+        self.procs = procs
+
+    def check_alive(self) -> None:
+        for proc in self.procs:
+            proc.check_alive()
+
+
+def test_a_node_on_wall_time_beside_a_lockstep_plant_names_use_sim_time(tmp_path, probe):
+    """Bare `ros2 run` of the lockstep step load without use_sim_time:=true on the controller: the plant's
+    simulated stamps are stale on its wall clock; it logs once how to start it instead (the valve driver, which
+    then gets no command, the same when it alone is on wall time)."""
+    procs = [NodeProcess(pkg, exe, ros_args(step_load_files()), log_path=tmp_path / f"{exe}.log")
+             for pkg, exe in (("hb_plant", "sim_plant"), ("hb_controller", "sfc_controller"),
+                              ("hb_valve_driver", "valve_driver"))]
+    plant, controller, _ = procs
+
+    def hints(proc: NodeProcess) -> int:
+        return proc.log_path.read_text(errors="replace").count("use_sim_time:=true")
+    with ExitStack() as stack:
+        for proc in procs:
+            stack.enter_context(proc)
+        probe.spin_until(lambda: hints(controller) > 0, "the controller's hint", AllAlive(procs))
+        # the plant resends the step every lockstep_retry_period: later drops log nothing more
+        diagnostics = DiagnosticsProbe(probe.node)
+        probe.spin_until(lambda: (diagnostics.int_value("/sfc_controller", "state_stale_dropped") or 0) >= 3,
+                         "more stale states", AllAlive(procs))
+    assert hints(controller) == 1, controller.output_tail()
+    assert hints(plant) == 0

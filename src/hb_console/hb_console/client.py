@@ -114,6 +114,11 @@ class FoxgloveClient:
         with self.changed:
             return sum(len(m) for m in self.messages.values())
 
+    def get_parameters(self, names: list[str], request: str) -> None:
+        """Ask for the parameters ``names`` (Foxglove names: "/sim_plant.seed"; empty: all); the answer is
+        ``parameter_values[request]``."""
+        self.ws.send(json.dumps({"op": "getParameters", "id": request, "parameterNames": names}))
+
     def set_parameters(self, values: dict[str, Any], request: str) -> None:
         self.ws.send(json.dumps({"op": "setParameters", "id": request,
                                  "parameters": [{"name": k, "value": v} for k, v in values.items()]}))

@@ -33,7 +33,7 @@ from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.msg import Parameter as RosParameter
 from rcl_interfaces.srv import GetParameters, ListParameters, SetParameters
 from rclpy.clock import Clock, ClockType
-from rclpy.node import Node
+from rclpy.node import Node, NodeNameNonExistentError
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
@@ -276,12 +276,16 @@ class FoxgloveConsole(Node):
         return handle
 
     def _act(self, action: Any) -> tuple[bool, str]:
+        """Do ``action``: ``(success, message)`` for the operator. Waits up to ``service_timeout`` (s) for each
+        rig service, except where the graph already shows it is not there (a free-running driver has no
+        ``~/start``; the sim plant has no lifecycle node): then it answers at once."""
         if action.trigger:
-            answer = self._call(self.start_client, Trigger.Request())
-            if answer is None:
-                return False, f"{self.p.start_service} did not answer within {self.p.service_timeout:g} s"
-            return bool(answer.success), f"{self.p.start_service}: {answer.message}"
+            return self._start_run()
         plant = self.p.hardware_plant
+        if self._without_lifecycle():
+            if action.only_if_active:
+                return True, f"no lifecycle node {plant} (the sim plant has none): nothing is armed, nothing to stop"
+            return False, f"no lifecycle node {plant}: the sim plant has no lifecycle to change"
         if action.only_if_active:
             state = self._call(self.get_state, GetState.Request())
             if state is None:
@@ -296,6 +300,37 @@ class FoxgloveConsole(Node):
         if not answer.success:
             return False, f"{plant} refused the transition (lifecycle state now {label})"
         return True, f"{plant} is now {label}"
+
+    def _start_run(self) -> tuple[bool, str]:
+        """start_run: call the driver's ``~/start``; a driver seen without one (``wait_for_start`` false) runs
+        from its first step already, and the answer says so at once."""
+        service = self.p.start_service
+        driver = service.rsplit("/", 1)[0] or "/"
+        if not self.start_client.service_is_ready():
+            offered = self._services_of(driver)
+            if offered and service not in offered:
+                return True, (f"the run is already going: {driver} offers no {service} (wait_for_start is false: "
+                              "it runs from its first step)")
+        answer = self._call(self.start_client, Trigger.Request())
+        if answer is None:
+            return False, f"{service} did not answer within {self.p.service_timeout:g} s"
+        if answer.message.startswith("already"):
+            return bool(answer.success), f"the run is already going ({service}: {answer.message})"
+        return bool(answer.success), f"{service}: {answer.message}"
+
+    def _services_of(self, node: str) -> set[str]:
+        """The service names ``node`` (a full name: "/sim_plant") offers as discovered now; empty while the node
+        is not seen (not running, or not discovered yet)."""
+        namespace, _, name = node.rpartition("/")
+        try:
+            return {s for s, _ in self.get_service_names_and_types_by_node(name, namespace or "/")}
+        except NodeNameNonExistentError:
+            return set()
+
+    def _without_lifecycle(self) -> bool:
+        """Whether the rig runs without the lifecycle plant: the driver is seen, ``hardware_plant`` is not."""
+        driver = self.p.start_service.rsplit("/", 1)[0] or "/"
+        return bool(self._services_of(driver)) and not self._services_of(self.p.hardware_plant)
 
     # --- health --------------------------------------------------------------------------------------------
     def report(self) -> StatusReport:

@@ -16,7 +16,7 @@ from typing import Any
 
 from hb_common import messages, qos, topics
 from hb_common.applied_output_subscription import subscribe_applied_output
-from hb_common.clock import ros_now_ns
+from hb_common.clock import WallTimeHint, ros_now_ns
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.freshness import InputFreshness
 from hb_common.in_process import LINKS, link_values
@@ -51,6 +51,7 @@ class ValveDriver(Node):
         self.replies: ReplyCache[ValveVoltage] = ReplyCache()
         lockstep = bool(self.get_parameter("use_sim_time").value)
         self.now_ns = ros_now_ns(self)
+        self.wall_time_hint = WallTimeHint(self)
         period_ns = round(self.p.control_period * 1e9)
         self.freshness = InputFreshness(period_ns, round(self.p.max_sample_age_periods * period_ns),
                                         enabled=not lockstep)
@@ -101,6 +102,7 @@ class ValveDriver(Node):
                 self.dropped.drop(f"command stamp {stamp_ns} ns is older than the last one answered")
             return
         if not self.freshness.fresh(stamp_ns, self.now_ns):
+            self.wall_time_hint.dropped_stale()
             return      # real time: answers a state the plant has sent a newer one after
         if self.tripped:
             self.bank.reset(pressure)   # resume from the new command, not from stale filter state
