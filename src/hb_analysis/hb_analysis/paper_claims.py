@@ -19,13 +19,8 @@ minus the sum of the paper's open-loop poles, whatever K_ij, C_ij are.
 from __future__ import annotations
 
 import argparse
-import csv
-import enum
-import io
-import itertools
 import math
 import os
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable
 
@@ -35,82 +30,35 @@ from hb_controller.design_models import design_model
 from hb_model.bearing import (EFFECTIVE_AREA, MASS, PAPER_OPEN_LOOP_POLES, PRESSURE_RATIO, SUPPLY_PRESSURE,
                               BearingModel, bearing_model, load_components)
 from hb_model.load_profiles import StepLoad
-from hb_model.sampling import zoh
 from hb_model.units import PA_PER_BAR, deg_to_rad
 from hb_model.valve import ValveModel
-from numpy.typing import NDArray
 
 from hb_analysis.step_metrics import settling_time
 from hb_analysis.reference import run_in_process
+from hb_analysis.paper_claim_result import PAPER_PERIOD, ClaimResult, Verdict, _poles_text
+from hb_analysis.paper_claims_gain import (LENGTH_UNITS, PAPER_GAIN_MATRIX, PRESSURE_UNITS, STATE_ORDERS, GainReading,
+                                          claim_published_gain, gain_in_eq5_order, gain_readings, gain_variants,
+                                          trace_scale)
+from hb_analysis.paper_claims_report import render_csv, render_markdown
+from hb_analysis.paper_claims_valve import (ValveFigures, claim_identification_experiment, claim_valve_damping,
+                                           claim_valve_dc_gain, claim_valve_resonance, claim_valve_second_order,
+                                           valve_figures)
 
-PAPER_GAIN_MATRIX = 1.0e8 * np.array([
-    [-3.73, 4.269, 4.375, 1.875],
-    [4.375, 1.875, -1.228, 4.269],
-    [3.73, 4.269, -4.375, -1.875],
-    [-4.375, -1.875, 12.28, -4.269],
-])
-"""K of Eq. 11 exactly as printed (units not stated). Rows: u_1..u_4; columns: x_1..x_4."""
+__all__ = [
+    "CENTRE_BAND", "CLAIMS", "GRAVITY", "LENGTH_UNITS", "PAPER_GAIN_MATRIX", "PAPER_PERIOD", "PRESSURE_UNITS",
+    "PURE_SFC", "STATE_ORDERS", "STEP_CASES", "ClaimResult", "GainReading", "ValveFigures", "Verdict", "all_claims",
+    "claim_assigned_poles_placeable", "claim_identification_experiment", "claim_load_within_capacity",
+    "claim_open_loop_poles", "claim_poles_faster_than_open_loop", "claim_published_gain", "claim_pump_and_sampling",
+    "claim_return_to_centre", "claim_table1_units_and_values", "claim_unstable_open_loop", "claim_valve_damping",
+    "claim_valve_dc_gain", "claim_valve_resonance", "claim_valve_second_order", "gain_in_eq5_order",
+    "gain_readings", "gain_variants", "main", "paper_design", "render_csv", "render_markdown", "step_responses",
+    "trace_scale", "valve_figures",
+]
 
-PAPER_PERIOD = 1.0e-3
-"""Sampling interval of the experiments, Section 4.2 (s)."""
 GRAVITY = 9.80665
 """Standard gravity (m/s^2), for the shaft's weight."""
 CENTRE_BAND = 1.0e-6
 """|delta| (m) within which the shaft counts as back at the centre."""
-
-
-class Verdict(str, enum.Enum):
-    HOLDS = "holds"
-    FAILS = "does not hold"
-    UNCHECKABLE = "cannot be checked"
-
-
-@dataclass(frozen=True)
-class ClaimResult:
-    """One checked claim.
-
-    Attributes:
-        key: short identifier (CSV, anchors, tests).
-        title: the claim in a few words.
-        where: where the paper makes it.
-        paper: what the paper says (its own figures).
-        model: what the model gives (figures).
-        verdict: holds / does not hold / cannot be checked.
-        explanation: why, in a sentence or three.
-        details: Markdown lines (tables, lists) with the supporting figures.
-    """
-
-    key: str
-    title: str
-    where: str
-    paper: str
-    model: str
-    verdict: Verdict
-    explanation: str
-    details: tuple[str, ...] = field(default=())
-
-
-def _poles_text(poles: NDArray[np.complex128] | tuple[float, ...], digits: int = 4) -> str:
-    """Poles as '-84, -3 ± 2j, 41 + 3142j' text, by real part, `digits` significant digits.
-
-    A conjugate pair is written once with ±; a complex value without its conjugate (ln z / T
-    of a negative real z) is written alone.
-    """
-    p = list(np.asarray(poles, dtype=complex))
-    p.sort(key=lambda z: (z.real, z.imag))
-    out = []
-    while p:
-        z = p.pop(0)
-        if abs(z.imag) < 1e-9 * max(1.0, abs(z)):
-            out.append(f"{z.real:.{digits}g}")
-            continue
-        mate = next((w for w in p if abs(w - z.conjugate()) < 1e-9 * max(1.0, abs(z))), None)
-        if mate is not None:
-            p.remove(mate)
-            out.append(f"{z.real:.{digits}g} ± {abs(z.imag):.{digits}g}j")
-        else:
-            out.append(f"{z.real:.{digits}g} {'+' if z.imag > 0 else '-'} {abs(z.imag):.{digits}g}j")
-    return ", ".join(out)
 
 
 # --- bearing model ------------------------------------------------------------------------
@@ -245,154 +193,6 @@ def claim_assigned_poles_placeable() -> ClaimResult:
                  "they land within the bound above."))
 
 
-@dataclass(frozen=True)
-class GainReading:
-    """One reading of Eq. 11 and the closed-loop poles it gives with the repository's bearing model.
-
-    Attributes:
-        variant: which entries (as printed, or the typos repaired one way or the other).
-        state_order: the order K's columns are read in (Eq. 5's, or displacements first).
-        pressure_unit, length_unit: the units K is read in; ``scale`` converts K to Pa per SI state unit.
-        sign: +1 for u = -K x as printed, -1 for u = +K x.
-        domain: "continuous" or "sampled 1 ms" (ZOH, u held over each period).
-        poles: closed-loop poles, continuous equivalent s (rad/s; ln(z)/T when sampled).
-        mismatch: max |s_i - s_paper,i| / 84 over the poles sorted by real part.
-    """
-
-    variant: str
-    state_order: str
-    pressure_unit: str
-    length_unit: str
-    sign: int
-    domain: str
-    scale: float
-    poles: NDArray[np.complex128]
-    mismatch: float
-
-    @property
-    def stable(self) -> bool:
-        return bool(np.all(self.poles.real < 0.0))
-
-
-def gain_variants() -> dict[str, NDArray[np.float64]]:
-    """K as printed and with its two apparent typos repaired.
-
-    Rows 3 and 4 are the negatives of rows 1 and 2 except two entries: K[2, 1] = +4.269
-    (row 1 has 4.269, so -4.269 expected) and K[1, 2] = -1.228 against K[3, 2] = 12.28.
-    """
-    k = PAPER_GAIN_MATRIX
-    return {"as printed": k.copy(),
-            "rows 3,4 := -rows 1,2": np.vstack([k[:2], -k[:2]]),
-            "rows 1,2 := -rows 3,4": np.vstack([-k[2:], k[2:]])}
-
-
-PRESSURE_UNITS = {"Pa": 1.0, "bar": PA_PER_BAR, "MPa": 1.0e6,
-                  "N (recess force)": 1.0 / (PRESSURE_RATIO * EFFECTIVE_AREA)}
-"""Pa per unit of K's numerator (a force F_i = beta A_e P_si converted back to pressure)."""
-LENGTH_UNITS = {"m": 1.0, "mm": 1.0e-3, "um": 1.0e-6}
-"""Metres per unit of the state's length (velocities in the same unit per second)."""
-STATE_ORDERS = {"Eq. 5 [dx, vx, dy, vy]": [0, 1, 2, 3], "[dx, dy, vx, vy]": [0, 2, 1, 3]}
-"""Column permutations that bring K, read in that state order, into Eq. 5's order."""
-
-
-def gain_in_eq5_order(k: NDArray[np.float64], state_order: str) -> NDArray[np.float64]:
-    """K whose columns follow ``state_order``, with its columns rearranged to Eq. 5's state order."""
-    out = np.empty_like(k)
-    out[:, STATE_ORDERS[state_order]] = k
-    return out
-
-
-def gain_readings(model: BearingModel | None = None, period: float = PAPER_PERIOD,
-                  gains: dict[str, NDArray[np.float64]] | None = None) -> list[GainReading]:
-    """Closed-loop poles of every reading of ``gains`` (default: Eq. 11's variants) on ``model``, best match first."""
-    model = model or bearing_model()
-    gains = gain_variants() if gains is None else gains
-    Phi, Gamma = zoh(model.A, model.B, period)
-    target = np.sort(np.asarray(PAPER_POLES))
-    out = []
-    for (variant, k_printed), order in itertools.product(gains.items(), STATE_ORDERS):
-        k = gain_in_eq5_order(k_printed, order)
-        for p_unit, p_scale in PRESSURE_UNITS.items():
-            for l_unit, l_scale in LENGTH_UNITS.items():
-                for sign in (1, -1):
-                    k_si = sign * k * p_scale / l_scale
-                    for domain in ("continuous", "sampled 1 ms"):
-                        if domain == "continuous":
-                            s = np.linalg.eigvals(model.A - model.B @ k_si).astype(complex)
-                        else:
-                            s = np.log(np.linalg.eigvals(Phi - Gamma @ k_si).astype(complex)) / period
-                        s = s[np.argsort(s.real)]
-                        mismatch = float(np.max(np.abs(s - target)) / abs(target[-1]))
-                        out.append(GainReading(variant, order, p_unit, l_unit, sign, domain, p_scale / l_scale, s,
-                                               mismatch))
-    return sorted(out, key=lambda r: (r.mismatch, r.variant, r.state_order, r.pressure_unit, r.length_unit,
-                                      -r.sign, r.domain))
-
-
-def trace_scale(k: NDArray[np.float64], model: BearingModel | None = None) -> float | None:
-    """The factor c that would make c K (in Pa per SI state unit) give the stated pole sum in continuous time.
-
-    trace(A - B c K) = trace(A) - c trace(B K), and trace(A) = sum of the open-loop
-    poles whatever the film coefficients are; the target is the sum of the stated poles.
-    None if trace(B K) = 0 (no scale of K moves the pole sum).
-    """
-    model = model or bearing_model()
-    tr = float(np.trace(model.B @ k))
-    if abs(tr) < 1e-12 * float(np.abs(model.B @ k).max()):
-        return None
-    return float((sum(PAPER_OPEN_LOOP_POLES) - sum(PAPER_POLES)) / tr)
-
-
-def claim_published_gain() -> ClaimResult:
-    """Eq. 11: the printed K places the poles at -84 ... -84.003 rad/s (with Table 1 data)."""
-    readings = gain_readings()
-    best = readings[0]
-    n_stable = sum(r.stable for r in readings)
-    offered = sorted({r.scale for r in readings})
-    trace_rows = ["| K variant | columns read as | factor c the pole sum needs | nearest unit factor | c / that |",
-                  "|---|---|---|---|---|"]
-    worst_fit = math.inf
-    for (variant, k), order in itertools.product(gain_variants().items(), STATE_ORDERS):
-        c = trace_scale(gain_in_eq5_order(k, order))
-        if c is None:
-            trace_rows.append(f"| {variant} | {order} | none: trace(B K) = 0 | - | - |")
-            continue
-        f = math.copysign(min(offered, key=lambda s: abs(math.log(abs(c) / s))), c)
-        worst_fit = min(worst_fit, abs(math.log(c / f)))
-        trace_rows.append(f"| {variant} | {order} | {c:.4g} | {f:.4g} | {c / f:.3g} |")
-    table = ["| K variant | columns read as | K in | state in | sign | loop | closed-loop poles (rad/s) | mismatch |",
-             "|---|---|---|---|---|---|---|---|"]
-    table += [f"| {r.variant} | {r.state_order} | {r.pressure_unit} | {r.length_unit} | "
-              f"{'u = -Kx' if r.sign > 0 else 'u = +Kx'} | {r.domain} | {_poles_text(r.poles)} | {r.mismatch:.3g} |"
-              for r in readings[:12]]
-    return ClaimResult(
-        key="published_gain", title="Eq. 11's K places the stated poles", where="Section 4.1, Eq. 11",
-        paper="K = 1e8 x [...] gives closed-loop poles -84, -84.001, -84.002, -84.003 rad/s",
-        model=(f"no reading of {len(readings)} does; best ({best.variant}, K in {best.pressure_unit} per "
-               f"{best.length_unit}, {best.domain}): {_poles_text(best.poles)} rad/s; "
-               f"{n_stable} of {len(readings)} readings are stable at all"),
-        verdict=Verdict.FAILS,
-        explanation=("Tried: K as printed and with its two typos repaired either way; columns in Eq. 5's state "
-                     "order or displacements first; K in Pa, bar, MPa or N (recess force) per m, mm or um; "
-                     "u = -Kx and u = +Kx; the loop continuous or sampled at 1 ms. With the repository's film "
-                     "coefficients no reading gives the stated poles, or even a stable loop. In continuous time "
-                     "this holds for any film coefficients whatever: the sum of the closed-loop poles alone "
-                     f"would need K scaled by a factor no unit reading gives (the nearest is {math.exp(worst_fit):.2f} "
-                     "times off). So Eq. 11 cannot have come from Eq. 5 with Table 1's data and the stated "
-                     "poles, whatever its units."),
-        details=("Film-free test (continuous time): trace(A - c B K) = trace(A) - c trace(B K), and trace(A) = "
-                 f"sum of the open-loop poles = {sum(PAPER_OPEN_LOOP_POLES):.1f} rad/s for every film; the stated "
-                 f"poles sum to {sum(PAPER_POLES):.3f} rad/s. K in Pa per SI state unit times c:",
-                 "", *trace_rows, "",
-                 "Rows 3 and 4 of the printed K are the negatives of rows 1 and 2 (as a symmetric allocation "
-                 "around the operating pressure gives) except two entries: K_32 = +4.269e8 where -4.269e8 is "
-                 "expected, and K_23 = -1.228e8 against K_43 = 12.28e8; the repaired variants fix one side "
-                 "or the other. Only P_s3 - P_s1 and P_s4 - P_s2 move the shaft (B has rank 2), so only the "
-                 "row differences of K matter. With the repository's film, the 12 readings closest to the stated poles "
-                 "(mismatch: largest pole error / 84 rad/s; sampled loops shown as s = ln(z)/T):",
-                 "", *table))
-
-
 def _step_run(files: list[Path], controller: dict[str, Any], steps: int, load: StepLoad) -> dict[str, float | None]:
     """Run the in-process loop with these controller settings; figures of the step response."""
     rec = run_in_process(files, steps, controller=controller, command_delay=0)     # the paper's simulation
@@ -464,118 +264,6 @@ def claim_return_to_centre() -> ClaimResult:
                  "step_load.yaml, 1 s at 1 kHz, load 100 N at 35 deg from 0.1 s for 0.5 s:", "", *table))
 
 
-# --- valve model, Eq. 12 ------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class ValveFigures:
-    """What Eq. 12 implies (coefficients as in hb_model.valve, bar/V)."""
-
-    dc_gain: float
-    """b0 / a0 (bar/V)."""
-    dc_gain_db: float
-    natural_frequency: float
-    """sqrt(a0) (rad/s)."""
-    damping_ratio: float
-    """a1 / (2 sqrt(a0)) (-)."""
-    poles: NDArray[np.float64]
-    zeros: NDArray[np.complex128]
-    peak_gain: float
-    """max |G(j w)| over w in [1e-3, 1e5] rad/s (bar/V)."""
-    peak_frequency: float
-    """where it is reached (rad/s)."""
-
-
-def valve_figures(valve: ValveModel | None = None) -> ValveFigures:
-    """Low-frequency gain, damping, natural frequency, poles and zero of the (second-order) valve model."""
-    valve = valve or ValveModel()
-    num, den = np.asarray(valve.numerator_bar_per_v), np.asarray(valve.denominator) / valve.denominator[0]
-    b0, a1, a0 = num[-1], den[1], den[2]
-    w = np.logspace(-3, 5, 4001)
-    g = np.abs(np.polyval(num, 1j * w) / np.polyval(den, 1j * w))
-    return ValveFigures(dc_gain=float(b0 / a0), dc_gain_db=float(20 * np.log10(abs(b0 / a0))),
-                        natural_frequency=float(np.sqrt(a0)), damping_ratio=float(a1 / (2 * np.sqrt(a0))),
-                        poles=np.sort(np.roots(den).real), zeros=np.roots(num).astype(complex),
-                        peak_gain=float(g.max()), peak_frequency=float(w[g.argmax()]))
-
-
-def claim_valve_dc_gain() -> ClaimResult:
-    """Section 4.2: the low-frequency gain of Eq. 12 is 4.95 dB."""
-    f = valve_figures()
-    return ClaimResult(
-        key="valve_dc_gain", title="valve low-frequency gain", where="Section 4.2, after Eq. 12",
-        paper="4.95 dB", model=f"G(0) = b0/a0 = {f.dc_gain:.4g} bar/V = {f.dc_gain_db:.4g} dB",
-        verdict=Verdict.FAILS,
-        explanation=(f"The number is right but the unit is not: 4.95 is the linear gain in bar/V; in decibels it "
-                     f"is {f.dc_gain_db:.2f} dB (4.95 dB would be {10 ** (4.95 / 20):.3g} bar/V)."))
-
-
-def claim_valve_damping() -> ClaimResult:
-    """Section 4.2: the damping ratio of Eq. 12 is 1.0 N s/m."""
-    f = valve_figures()
-    return ClaimResult(
-        key="valve_damping", title="valve damping ratio", where="Section 4.2, after Eq. 12",
-        paper="1.0 N s/m",
-        model=(f"zeta = a1/(2 sqrt(a0)) = {f.damping_ratio:.4g} (dimensionless); real poles "
-               f"{f.poles[0]:.4g} and {f.poles[1]:.4g} rad/s"),
-        verdict=Verdict.FAILS,
-        explanation=("A damping ratio has no unit, and Eq. 12's is 14, not 1: the denominator "
-                     f"s^2 + 943.8 s + 1132.7 factors into (s + {-f.poles[0]:.4g})(s + {-f.poles[1]:.4g}), "
-                     "two real poles (strongly overdamped)."))
-
-
-def claim_valve_resonance() -> ClaimResult:
-    """Section 4.2: the resonant frequency of Eq. 12 is 150 Hz."""
-    f = valve_figures()
-    fast_hz = -f.poles[0] / (2 * np.pi)
-    return ClaimResult(
-        key="valve_resonance", title="valve resonant frequency", where="Section 4.2, after Eq. 12",
-        paper="150 Hz",
-        model=(f"no resonance: |G| is largest at w -> 0 ({f.peak_gain:.4g} bar/V); natural frequency "
-               f"sqrt(a0) = {f.natural_frequency:.4g} rad/s = {f.natural_frequency / (2 * np.pi):.3g} Hz; "
-               f"fast pole {-f.poles[0]:.4g} rad/s = {fast_hz:.4g} Hz"),
-        verdict=Verdict.FAILS,
-        explanation=("An overdamped second-order system has no resonance peak. The 150 Hz is the corner "
-                     f"frequency of the fast real pole ({fast_hz:.1f} Hz), where the gain starts to roll off; "
-                     f"the natural frequency of the denominator is {f.natural_frequency / (2 * np.pi):.2f} Hz."),
-        details=(f"- zero at {f.zeros[0].real:.4g} rad/s sits near the slow pole at {f.poles[1]:.4g} rad/s: "
-                 "between them "
-                 f"and the fast pole the gain is about b1 / {-f.poles[0]:.4g} = "
-                 f"{ValveModel().numerator_bar_per_v[0] / -f.poles[0]:.3g} bar/V, so 'low-frequency gain' "
-                 f"{f.dc_gain:.3g} holds only below about 0.2 Hz.",))
-
-
-def claim_valve_second_order() -> ClaimResult:
-    """Section 4.2: 'Equation (12) shows a second order model'."""
-    v = ValveModel()
-    order = len(v.denominator) - 1
-    return ClaimResult(
-        key="valve_order", title="the valve model is second order", where="Section 4.2, Eq. 12",
-        paper="second order", model=f"denominator order {order}, numerator order {len(v.numerator_bar_per_v) - 1}, "
-        f"relative degree {v.relative_degree}",
-        verdict=Verdict.HOLDS if order == 2 else Verdict.FAILS,
-        explanation="Two poles, one zero; strictly proper, so a pressure cannot follow a voltage step instantly.")
-
-
-def claim_identification_experiment() -> ClaimResult:
-    """Section 4.2, Figure 11: 0.25 Hz, 1 V sine, sampled at 1 ms; simulated and measured curves 'almost matched'."""
-    v = ValveModel()
-    w = 2 * np.pi * 0.25
-    g = np.polyval(v.numerator_bar_per_v, 1j * w) / np.polyval(v.denominator, 1j * w)
-    fast = -valve_figures(v).poles[0]
-    fast_hz, fast_phase = fast / (2 * np.pi), math.degrees(math.atan(w / fast))
-    return ClaimResult(
-        key="identification", title="identification with a 0.25 Hz, 1 V sine at 1 kHz", where="Section 4.2, Figure 11",
-        paper="0.25 Hz, 1 V sine in, pressure out, sampled every 0.001 s; fit 'almost matched'",
-        model=(f"Eq. 12 predicts {abs(g):.3g} bar amplitude, phase {np.degrees(np.angle(g)):.3g} deg at 0.25 Hz; "
-               f"Nyquist 500 Hz > fast pole {fast_hz:.0f} Hz"),
-        verdict=Verdict.UNCHECKABLE,
-        explanation=("The measured data of Figure 11 are not published, so the fit cannot be checked. The "
-                     "sampling rate is adequate for the model's bandwidth. A steady sine at one frequency "
-                     "fixes only a gain and a phase, two numbers, while Eq. 12 has four coefficients. The "
-                     f"150 Hz pole in particular adds only {fast_phase:.3f} deg of phase at 0.25 Hz, so its "
-                     "place is hardly determined by this experiment (the paper plans swept sines)."))
-
-
 def claim_pump_and_sampling() -> ClaimResult:
     """Section 4.2: pump 14 L/min, 50 bar; sampling 0.001 s; the repository's control period."""
     from hb_controller.config import CONTROLLER_PARAMETERS
@@ -600,39 +288,6 @@ CLAIMS: tuple[Callable[[], ClaimResult], ...] = (
 
 def all_claims() -> list[ClaimResult]:
     return [check() for check in CLAIMS]
-
-
-def _cell(text: str) -> str:
-    return text.replace("|", "\\|").replace("\n", " ")
-
-
-def render_markdown(results: list[ClaimResult]) -> str:
-    """The report: summary table, then one section per claim."""
-    lines = ["# What the paper's numbers say", "",
-             "Generated from the code by `python -m hb_analysis.paper_claims` (console script "
-             "`paper_claims_report`); do not edit by hand. Each numeric claim of Chuang, Chen & Tu, *Active "
-             "control of multi-input hydraulic journal bearing system*, checked against the repository's model "
-             "(`hb_model.bearing`, `hb_model.valve`, `hb_controller.design`, the in-process loop "
-             "`hb_analysis.reference`).", "",
-             "| # | claim | paper | model | verdict |", "|---|---|---|---|---|"]
-    lines += [f"| {i} | [{_cell(r.title)}](#{i}-{r.key.replace('_', '-')}) | {_cell(r.paper)} | {_cell(r.model)} | "
-              f"**{r.verdict.value}** |" for i, r in enumerate(results, 1)]
-    for i, r in enumerate(results, 1):
-        lines += ["", f"<a id=\"{i}-{r.key.replace('_', '-')}\"></a>", f"## {i}. {r.title}", "",
-                  f"- where: {r.where}", f"- paper: {r.paper}", f"- model: {r.model}",
-                  f"- verdict: **{r.verdict.value}**", "", r.explanation]
-        if r.details:
-            lines += ["", *r.details]
-    return "\n".join(lines) + "\n"
-
-
-def render_csv(results: list[ClaimResult]) -> str:
-    buf = io.StringIO()
-    writer = csv.writer(buf, lineterminator="\n")
-    writer.writerow(["key", "claim", "where", "paper", "model", "verdict"])
-    for r in results:
-        writer.writerow([r.key, r.title, r.where, r.paper, r.model, r.verdict.value])
-    return buf.getvalue()
 
 
 def main(argv: list[str] | None = None) -> int:
