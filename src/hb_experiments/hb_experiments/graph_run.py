@@ -13,6 +13,7 @@ refuses to start beside one. While it runs, a second node of one of its nodes' n
 ends it too. Either way no other graph's message gets into its bag.
 """
 
+
 from __future__ import annotations
 
 import os
@@ -20,47 +21,37 @@ import signal
 import sys
 import time
 from collections import Counter
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 import rclpy
 import yaml
-from diagnostic_msgs.msg import DiagnosticArray
-from hb_common import qos, topics
-from hb_common.domain_lease import DomainLease, DomainsExhausted, lease_domain
-from hb_common.messages import stamp_to_ns
+from hb_common import topics
 from hb_common.node_main import make_executor
-from hb_common.readiness import READY_SERVICE
 from hb_common.run_span import RunSpan
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
-from rclpy.node import Node
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
 from hb_bag.recorder_node import DEFAULT_TOPICS, BagRecorder
 from hb_plant.loop_health import NO_TOLERANCE, NOT_YET
+from hb_experiments.graph_domain import (DISCOVERY_WAIT, DOMAIN_RANGE, DOMAIN_VARIABLE, GRAPH_NODE_NAMES, GRAPH_TOPICS,
+                                         MAX_OCCUPIED_LEASES, _full_name, explicit_domain, other_graph,
+                                         other_graph_message, private_domain, run_domain)
+from hb_experiments.graph_monitor import GraphMonitor
+from hb_experiments.graph_nodes import (APPLIED_LISTENERS, CONSOLE, CONTAINER, HARDWARE_PLANT_NODES, OWN_PROCESS,
+                                        RIG_NODES)
 from hb_experiments.processes import NodeFailed, NodeProcess, ros_args
+from hb_experiments.repeated_call import Readiness, RepeatedCall
+from hb_experiments.run_result import RunFailed, RunResult
 
-RIG_NODES = (("hb_controller", "sfc_controller"), ("hb_valve_driver", "valve_driver"), ("hb_plant", "sim_plant"))
-"""(package, executable) of the rig graph; the executable is also the node name."""
-
-HARDWARE_PLANT_NODES = (("hb_plant", "rig_emulator"), ("hb_plant", "hardware_plant"))
-"""plant="hardware": the hardware plant (a lifecycle node) and the emulated I/O target in place of sim_plant."""
-
-CONTAINER = ("hb_bringup", "rig_container")
-"""composed=True: the rig nodes in one process (``ros2 run hb_bringup rig_container --nodes ...``)."""
-
-CONSOLE = ("hb_console", "foxglove_server")
-"""console=True: the Foxglove console (node ``/hb_console``) in its own process beside the graph."""
-
-APPLIED_LISTENERS = ("sfc_controller", "valve_driver")
-"""Nodes that hold safe commands until /rig/outputs_applied (latched) says the hardware plant forwards them."""
-
-OWN_PROCESS = ("rig_emulator",)
-"""Nodes that keep their own process when composed: the emulated I/O target is the other machine."""
-
+__all__ = ["APPLIED_LISTENERS", "ARM_PATIENCE", "CONSOLE", "CONTAINER", "DISCOVERY_WAIT", "DOMAIN_RANGE",
+           "DOMAIN_VARIABLE", "GRAPH_CHECK_PERIOD", "GRAPH_NODE_NAMES", "GRAPH_TOPICS", "HARDWARE_PLANT_NODES",
+           "HARDWARE_PRIORITY", "MAX_OCCUPIED_LEASES", "OWN_PROCESS", "PROCESS_CHECK_PERIOD", "RESTART_ENVIRONMENT",
+           "RIG_NODES", "RUNNER_PRIORITY", "TRANSITION_GOALS", "GraphMonitor", "Readiness", "RepeatedCall",
+           "RigGraph", "RunFailed", "RunResult", "explicit_domain", "other_graph", "other_graph_message",
+           "private_domain", "run_domain", "run_graph"]
 
 RUNNER_PRIORITY = 40
 """SCHED_FIFO priority for the runner (recorder, monitor) beside nodes under ``chrt -f 50``: below the loop,
@@ -77,201 +68,8 @@ RESTART_ENVIRONMENT = {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
 """Added to the environment of a restarted node: UDP only, no shared memory (``RigGraph.restart``)."""
 
 
-class RunFailed(RuntimeError):
-    """The experiment could not be completed; the message says which part failed and why."""
-
-
-DOMAIN_VARIABLE = "ROS_DOMAIN_ID"
-DOMAIN_RANGE = (0, 232)
-"""The ids rmw_fastrtps accepts."""
-
-DISCOVERY_WAIT = 3.5
-"""s the runner listens for another graph on its domain before it starts a node. A participant already
-there is heard at its next announcement, every 3 s (Fast DDS's default; 0.1 to 2.7 s measured on localhost)."""
-
-GRAPH_NODE_NAMES = frozenset({exe for _, exe in RIG_NODES + HARDWARE_PLANT_NODES}
-                             | {"hb_runner", "bag_recorder", "bag_replay", "valve_excitation", "hb_console"})
-"""Node names of any hbrig run's graph: one of them on the domain is another run's."""
-
-GRAPH_TOPICS = (*topics.RIG_TOPICS, topics.CLOCK, topics.DIAGNOSTICS, topics.OUTPUTS_APPLIED)
-"""Topics a run publishes or records: another publisher on one of them would feed its nodes or its bag."""
-
-MAX_OCCUPIED_LEASES = 5
-"""Leased domains found occupied (by a process that does not lease) before ``private_domain`` gives up."""
-
 GRAPH_CHECK_PERIOD = 1.0
 """s between two looks, while a run spins, for a second node of one of its nodes' names."""
-
-_lease: DomainLease | None = None
-"""This process's leased domain (``private_domain``), held until the process ends."""
-_checked: set[int] = set()
-"""Domains this process has found free of another graph (each is listened to once per process)."""
-
-
-def explicit_domain(env: Mapping[str, str]) -> int | None:
-    """The domain ``env`` sets (``ROS_DOMAIN_ID``), or None when it sets none (unset or empty).
-
-    Raises:
-        ValueError: ``ROS_DOMAIN_ID`` is not an integer in 0..232.
-    """
-    text = env.get(DOMAIN_VARIABLE, "").strip()
-    if not text:
-        return None
-    low, high = DOMAIN_RANGE
-    if not (text.isdigit() and low <= int(text) <= high):
-        raise ValueError(f"{DOMAIN_VARIABLE}={text!r}: allowed an integer in {low}..{high}, "
-                         f"or unset (the run then leases a free domain of its own)")
-    return int(text)
-
-
-def other_graph(domain_id: int, wait: float = DISCOVERY_WAIT) -> list[str]:
-    """What of another graph is on ``domain_id``, seen within ``wait`` s: each node of a hbrig name
-    (``"/sim_plant"``) and each node publishing on a rig topic (``"/sim_plant publishes /bearing/state, ..."``);
-    [] if none.
-
-    Listens from a participant of its own, through a node of a name no run checks for. Once something is
-    seen it listens up to ``NAMING_WAIT`` s more for the publishers' node names (they come after the endpoints).
-    """
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain_id)
-    try:
-        node = Node(f"hb_domain_check_{os.getpid()}", context=context)
-        executor = rclpy.executors.SingleThreadedExecutor(context=context)
-        executor.add_node(node)
-        resolved = [node.resolve_topic_name(t) for t in GRAPH_TOPICS]
-        deadline = time.monotonic() + wait
-        found: list[str] = []
-        unnamed = False
-        while time.monotonic() < deadline:
-            executor.spin_once(timeout_sec=0.05)
-            names = [_full_name(name, ns) for name, ns in node.get_node_names_and_namespaces()
-                     if name in GRAPH_NODE_NAMES]
-            publishing: dict[str, list[str]] = {}
-            for t in resolved:
-                for p in node.get_publishers_info_by_topic(t):
-                    publishing.setdefault(_full_name(p.node_name, p.node_namespace), []).append(t)
-            found = names + [f"{n} publishes {', '.join(ts)}" for n, ts in publishing.items()]
-            unnamed = any(UNKNOWN_NODE in n for n in publishing)
-            if found and not unnamed:
-                break
-            if found:
-                deadline = min(deadline, time.monotonic() + NAMING_WAIT)
-        executor.shutdown()
-        node.destroy_node()
-        return [f.replace(f"{UNKNOWN_NAMESPACE}/{UNKNOWN_NODE}", "a node not yet named") for f in found]
-    finally:
-        rclpy.shutdown(context=context)
-
-
-UNKNOWN_NODE, UNKNOWN_NAMESPACE = "_NODE_NAME_UNKNOWN_", "_NODE_NAMESPACE_UNKNOWN_"
-"""What the graph says of a publisher whose node's name has not arrived yet (rmw's ros_discovery_info)."""
-
-NAMING_WAIT = 1.0
-"""s ``other_graph`` waits for the names of the nodes it saw publish."""
-
-
-def _full_name(name: str, namespace: str) -> str:
-    return f"{namespace.rstrip('/')}/{name}"
-
-
-def other_graph_message(domain_id: int, found: Sequence[str]) -> str:
-    return (f"another ROS graph on domain {domain_id}: {', '.join(found)}; set {DOMAIN_VARIABLE} to another "
-            f"domain, or unset it (the run then leases a free one)")
-
-
-def private_domain(check: bool = True) -> int:
-    """This process's own domain: leased once (``hb_common.domain_lease``) and held until the process ends.
-
-    With ``check``, the domain is also listened to once (``other_graph``); one found occupied by a process
-    that does not lease is kept leased, so no run takes it, and the next is tried.
-
-    Returns:
-        The domain id.
-
-    Raises:
-        RunFailed: no free domain (every id leased, or ``MAX_OCCUPIED_LEASES`` found occupied).
-    """
-    global _lease
-    occupied: list[DomainLease] = []
-    try:
-        while True:
-            if _lease is None:
-                try:
-                    _lease = lease_domain(skip={lease.domain_id for lease in occupied})
-                except DomainsExhausted as err:
-                    raise RunFailed(str(err)) from err
-            domain_id = _lease.domain_id
-            if not check or domain_id in _checked:
-                return domain_id
-            found = other_graph(domain_id)
-            if not found:
-                _checked.add(domain_id)
-                return domain_id
-            print(f"graph_run: leased domain {domain_id} is in use by a process that does not lease it "
-                  f"({', '.join(found)}); trying another", file=sys.stderr, flush=True)
-            occupied.append(_lease)
-            _lease = None
-            if len(occupied) >= MAX_OCCUPIED_LEASES:
-                raise RunFailed(f"no free ROS domain: {len(occupied)} leased domains were in use by processes "
-                                f"that do not lease them; set {DOMAIN_VARIABLE}")
-    finally:
-        for lease in occupied:
-            lease.release()
-
-
-def run_domain(env: Mapping[str, str] | None = None) -> tuple[int, bool]:
-    """The domain a run in ``env`` (default: this process's environment) uses, and whether it is leased:
-    ``ROS_DOMAIN_ID`` when set, checked free of another graph (once per process); else ``private_domain()``.
-
-    Raises:
-        ValueError: ``ROS_DOMAIN_ID`` is not a valid domain id.
-        RunFailed: another graph is on the domain set, or no domain could be leased.
-    """
-    given = explicit_domain(os.environ if env is None else env)
-    if given is None:
-        return private_domain(), True
-    if given not in _checked:
-        found = other_graph(given)
-        if found:
-            raise RunFailed(other_graph_message(given, found))
-        _checked.add(given)
-    return given, False
-
-
-class GraphMonitor(Node):
-    """Keeps the latest /diagnostics status of every node, by node name."""
-
-    def __init__(self, context: rclpy.context.Context | None = None,
-                 start_service: str = "/sim_plant/start") -> None:
-        super().__init__("hb_runner", context=context)
-        self.status: dict[str, dict[str, str]] = {}
-        self.stamps: dict[str, int] = {}
-        """node -> header stamp of its latest report (ns, the node's clock: system time in real time)"""
-        self.reports: dict[str, int] = {}
-        """node -> reports received from it"""
-        self.arrays = 0
-        """/diagnostics messages received"""
-        self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diagnostics, qos.DIAGNOSTICS)
-        self.start_client = self.create_client(Trigger, start_service)
-        self.lifecycle_client = self.create_client(ChangeState, "/hardware_plant/change_state")
-        self.lifecycle_state_client = self.create_client(GetState, "/hardware_plant/get_state")
-        # No subscription to the loop's topics: a reader here made every cycle publish once more, to this
-        # process, and woke it (composed lockstep: a sixth of the rig's time). The plant times its run.
-
-    def on_diagnostics(self, msg: DiagnosticArray) -> None:
-        stamp_ns = stamp_to_ns(msg.header.stamp)
-        self.arrays += 1
-        for s in msg.status:
-            self.reports[s.name] = self.reports.get(s.name, 0) + 1
-            self.stamps[s.name] = stamp_ns
-            self.status[s.name] = {"message": s.message, "level": str(s.level[0]),
-                                   **{kv.key: kv.value for kv in s.values}}
-
-    def value(self, node: str, key: str) -> str | None:
-        return self.status.get(node, {}).get(key)
-
-    def readiness(self, nodes: Sequence[str]) -> Readiness:
-        return Readiness(self, nodes)
 
 
 TRANSITION_GOALS = {Transition.TRANSITION_CONFIGURE: State.PRIMARY_STATE_INACTIVE,
@@ -284,89 +82,6 @@ TRANSITION_GOALS = {Transition.TRANSITION_CONFIGURE: State.PRIMARY_STATE_INACTIV
 PROCESS_CHECK_PERIOD = 0.05
 """s between two looks at whether a node process has ended, while the runner spins. Not after every callback:
 with the recorder here that is thousands a second, and the poll took 8 % of this process's time."""
-
-
-class RepeatedCall:
-    """One idempotent request, asked again every ``REASK_AFTER`` s while unanswered; the first answer to any
-    of the asks is the answer.
-
-    A reply can be lost when the request goes out while the server's reply writer is still discovering
-    us (``service_is_ready`` only says the request side matched): hence the new asks. The earlier asks
-    stay pending, because a reply can also just be late: on a loaded machine (a CI runner with two
-    SCHED_FIFO rig processes beside this one) replies took longer than ``REASK_AFTER``, and forgetting
-    each ask when making the next threw every reply away, for the whole run.
-    """
-
-    REASK_AFTER = 1.0
-    MAX_PENDING = 64
-    """Asks kept pending at most (the oldest is forgotten beyond): a bound, not a budget."""
-
-    def __init__(self, client: Any, request: Any) -> None:
-        self.client, self.request = client, request
-        self.pending: list[Any] = []
-        self.asked_at = 0.0
-        self.asks = 0
-
-    def poll(self) -> Any | None:
-        """The response once any ask is answered (pending asks are then forgotten); else None, asking again when due."""
-        for future in self.pending:
-            if future.done():
-                self.cancel()
-                return future.result()
-        now = time.monotonic()
-        if (not self.pending or now - self.asked_at > self.REASK_AFTER) and self.client.service_is_ready():
-            if len(self.pending) >= self.MAX_PENDING:
-                self.client.remove_pending_request(self.pending.pop(0))
-            self.pending.append(self.client.call_async(self.request))
-            self.asked_at, self.asks = now, self.asks + 1
-        return None
-
-    def cancel(self) -> None:
-        for future in self.pending:
-            self.client.remove_pending_request(future)
-        self.pending.clear()
-
-
-class Readiness:
-    """Asks every node's ``~/ready`` (std_srvs/Trigger) until each has answered success once."""
-
-    def __init__(self, monitor: Node, nodes: Sequence[str]) -> None:
-        self.calls = {n: RepeatedCall(monitor.create_client(Trigger, f"{n}/{READY_SERVICE}"), Trigger.Request())
-                      for n in nodes}
-        self.waiting_for: dict[str, str] = dict.fromkeys(nodes, "no answer yet")
-
-    def all_ready(self) -> bool:
-        """One round: collect answers, ask again whoever is not ready; True once all have said ready."""
-        for name, call in self.calls.items():
-            if name not in self.waiting_for:
-                continue
-            answer = call.poll()
-            if answer is None:
-                continue
-            if answer.success:
-                del self.waiting_for[name]
-            else:
-                self.waiting_for[name] = answer.message
-                call.poll()             # not ready yet: ask again at once
-        return not self.waiting_for
-
-    def reset(self) -> None:
-        """Ask everyone again (after a change that may take readiness away)."""
-        self.waiting_for = dict.fromkeys(self.calls, "no answer yet")
-        for call in self.calls.values():
-            call.cancel()
-
-
-@dataclass
-class RunResult:
-    bag: Path | None
-    counts: dict[str, int]
-    steps: int
-    wall_time: float
-    """Seconds of the run by the plant's steady clock (``RunSpan``, ``run_wall_time_s``): from its first sample
-    out to the answer to its last (lockstep), or to its last cycle (real time)."""
-    plant_status: dict[str, str] = field(default_factory=dict)
-    node_logs: dict[str, Path] = field(default_factory=dict)
 
 
 class RigGraph:
