@@ -16,13 +16,14 @@ ends it too. Either way no other graph's message gets into its bag.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import signal
 import sys
 import time
 from collections import Counter
 from pathlib import Path
-from typing import Any, Callable, Mapping, Sequence
+from typing import Any, Callable, Sequence
 
 import rclpy
 import yaml
@@ -40,6 +41,7 @@ from hb_experiments.graph_domain import (DISCOVERY_WAIT, DOMAIN_RANGE, DOMAIN_VA
                                          MAX_OCCUPIED_LEASES, _full_name, explicit_domain, other_graph,
                                          other_graph_message, private_domain, run_domain)
 from hb_experiments.graph_monitor import GraphMonitor
+from hb_experiments.graph_options import RigOptions
 from hb_experiments.graph_nodes import (APPLIED_LISTENERS, CONSOLE, CONTAINER, HARDWARE_PLANT_NODES, OWN_PROCESS,
                                         RIG_NODES)
 from hb_experiments.processes import NodeFailed, NodeProcess, ros_args
@@ -50,7 +52,7 @@ __all__ = ["APPLIED_LISTENERS", "ARM_PATIENCE", "CONSOLE", "CONTAINER", "DISCOVE
            "DOMAIN_VARIABLE", "GRAPH_CHECK_PERIOD", "GRAPH_NODE_NAMES", "GRAPH_TOPICS", "HARDWARE_PLANT_NODES",
            "HARDWARE_PRIORITY", "MAX_OCCUPIED_LEASES", "OWN_PROCESS", "PROCESS_CHECK_PERIOD", "RESTART_ENVIRONMENT",
            "RIG_NODES", "RUNNER_PRIORITY", "TRANSITION_GOALS", "GraphMonitor", "Readiness", "RepeatedCall",
-           "RigGraph", "RunFailed", "RunResult", "explicit_domain", "other_graph", "other_graph_message",
+           "RigGraph", "RigOptions", "RunFailed", "RunResult", "explicit_domain", "other_graph", "other_graph_message",
            "private_domain", "run_domain", "run_graph"]
 
 RUNNER_PRIORITY = 40
@@ -96,56 +98,26 @@ class RigGraph:
         out_dir: where the bag (``bag/``), the node logs (``logs/``) and the run's
             parameter file go.
         params_files: YAML parameter files given to every node, in order.
-        plant_parameters: values for the plant that override the files.
-        record: record a bag.
-        timing_mode: "lockstep" (plant owns /clock, the others on simulated time) or
-            "realtime" (everyone on wall time).
-        timeout: wall-time limit of the whole run (s).
-        env: environment of the node processes (default: this process's). Its ``ROS_DOMAIN_ID`` is the run's
-            domain, checked free of another graph before any node starts (``run_domain``); without one the
-            run leases a domain of its own (``private_domain``) and gives it to every node process.
-        nodes: (package, executable) of the node processes (default: the rig graph).
-        record_topics: topics the recorder records (default: every rig topic, /clock and
-            /diagnostics in lockstep); the run starts once each has a matched publisher.
-        experiment: the experiment's description and parameters, stored with the bag
-            (metadata.yaml ``custom_data["hbrig.experiment"]``, YAML) and as ``experiment.yaml``.
-        driver: the node that drives the run: has ``~/start`` and reports ``complete``
-            (the plant, or ``bag_replay`` when replaying).
-        plant: "sim" (sim_plant) or "hardware" (hardware_plant + rig_emulator, real time only;
-            ``plant_parameters`` then go to the emulator, which owns ``~/start`` and ``complete``,
-            and the runner configures and activates the hardware plant).
-        composed: run the rig nodes in one process with one executor (``rig_container``) instead of
-            one process each; the emulated I/O target keeps its own process. Topics, node names,
-            parameters and services are the same either way. None: composed with the hardware plant
-            (the deployment that holds, as ``plant:=hardware`` launches it), one process each with sim_plant.
-        thread_priority: the rig nodes' (and the emulated target's) ``thread_priority`` (SCHED_FIFO of their
-            real-time threads). None: ``HARDWARE_PRIORITY`` with the hardware plant unless a ``prefix`` is
-            given (it then sets the scheduling), 0 with sim_plant.
-        prefix: command put before every node process (launch_ros's ``prefix``, e.g. ``["chrt", "-f", "50"]``:
-            every thread of the process, the middleware's too, at SCHED_FIFO 50).
-        node_prefix: a command put before ``prefix`` for the nodes named, which keep a process of their own
-            when composed, e.g. ``{"sim_plant": ["ip", "netns", "exec", "plant_host"]}``: that node on another
-            (network) host.
-        runner_priority: SCHED_FIFO priority of the calling thread, and of the middleware threads the runner
-            starts, for the run (0: as it is); e.g. ``RUNNER_PRIORITY`` beside a real-time ``prefix``.
-        console: also start the Foxglove console (``hb_console``, its own process, never prefixed) on
-            ``console_port`` of localhost; its start_run action calls the driver's ``~/start``.
+        options: how the graph runs (``RigOptions``; default: ``RigOptions()``).
+        kwargs: ``RigOptions`` fields, put in ``options`` (``RigGraph(out, files, timing_mode="realtime")``
+            is ``RigGraph(out, files, RigOptions(timing_mode="realtime"))``).
 
     Raises:
-        ValueError: an invalid argument, or an invalid ``ROS_DOMAIN_ID``.
+        ValueError: an invalid option, or an invalid ``ROS_DOMAIN_ID``.
+        TypeError: a keyword argument that is not a ``RigOptions`` field.
         RunFailed: another graph is on the run's domain, or no domain could be leased.
     """
 
-    def __init__(self, out_dir: Path, params_files: Sequence[Path], *,
-                 plant_parameters: dict[str, object] | None = None, record: bool = True,
-                 timing_mode: str = "lockstep", timeout: float = 120.0,
-                 env: dict[str, str] | None = None, nodes: Sequence[tuple[str, str]] | None = None,
-                 record_topics: Sequence[str] | None = None,
-                 experiment: dict[str, object] | None = None, driver: str | None = None,
-                 plant: str = "sim", composed: bool | None = None, prefix: Sequence[str] = (),
-                 thread_priority: int | None = None,
-                 node_prefix: Mapping[str, Sequence[str]] | None = None, runner_priority: int = 0,
-                 console: bool = False, console_port: int = 8765) -> None:
+    def __init__(self, out_dir: Path, params_files: Sequence[Path], options: RigOptions | None = None,
+                 **kwargs: Any) -> None:
+        o = dataclasses.replace(options or RigOptions(), **kwargs)
+        self.options = o
+        """how the graph runs: ``options`` with ``kwargs`` put in"""
+        plant_parameters, record, timing_mode, timeout, env = (o.plant_parameters, o.record, o.timing_mode,
+                                                                o.timeout, o.env)
+        nodes, record_topics, experiment, driver, plant = o.nodes, o.record_topics, o.experiment, o.driver, o.plant
+        composed, prefix, thread_priority, node_prefix = o.composed, o.prefix, o.thread_priority, o.node_prefix
+        runner_priority, console, console_port = o.runner_priority, o.console, o.console_port
         if plant not in ("sim", "hardware") or (plant == "hardware" and timing_mode != "realtime"):
             raise ValueError(f"plant {plant!r} with timing_mode {timing_mode!r}: allowed 'sim', or 'hardware' "
                              f"in 'realtime'")
@@ -471,20 +443,17 @@ class RigGraph:
             raise RunFailed("; ".join(failures))
 
 
-def run_graph(out_dir: Path, params_files: Sequence[Path], steps: int, *,
-              plant_parameters: dict[str, object] | None = None, record: bool = True,
-              timeout: float = 120.0, env: dict[str, str] | None = None,
-              experiment: dict[str, object] | None = None, composed: bool | None = None,
-              timing_mode: str = "lockstep", prefix: Sequence[str] = (), console: bool = False,
-              console_port: int = 8765) -> RunResult:
+def run_graph(out_dir: Path, params_files: Sequence[Path], steps: int, options: RigOptions | None = None,
+              **kwargs: Any) -> RunResult:
     """Run the rig graph for ``steps`` steps (the plant's ``duration`` must match): lockstep, or in real time
     (``timing_mode="realtime"``; ``RunResult.plant_status`` then holds the plant's timing figures).
 
+    ``options`` and ``kwargs`` (``RigOptions`` fields) are ``RigGraph``'s.
+
     Raises:
+        TypeError: a keyword argument that is not a ``RigOptions`` field.
         RunFailed: a node died, would not start, or the run did not finish in time.
     """
-    with RigGraph(out_dir, params_files, plant_parameters=plant_parameters, record=record,
-                  timeout=timeout, env=env, experiment=experiment, composed=composed, timing_mode=timing_mode,
-                  prefix=prefix, console=console, console_port=console_port) as graph:
+    with RigGraph(out_dir, params_files, options, **kwargs) as graph:
         graph.start()
         return graph.wait_complete(steps)
