@@ -213,101 +213,180 @@ def run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str] = (), timeou
 def _run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str], timeout: float, composed: bool,
                node_prefix: Mapping[str, Sequence[str]] | None, set_link: Callable[[bool], None] | None
                ) -> FaultResult:
+    """``run_fault``, stage by stage: start and arm, inject, the path to safe, restore, resumed, the bag."""
     with RigGraph(out_dir / "run", fault_files(out_dir), timing_mode="realtime", plant="hardware",
                   prefix=prefix, timeout=timeout, composed=composed, node_prefix=node_prefix,
                   env={**os.environ, **RESTART_ENVIRONMENT},
                   runner_priority=RUNNER_PRIORITY if prefix else 0) as graph:
-        monitor = graph.monitor
-        target = "/rig_emulator"
-        history_client = monitor.create_client(Trigger, f"{target}/output_history")
-
-        def fresh(node: str) -> dict[str, str]:
-            """The next /diagnostics report of ``node`` from now on."""
-            monitor.status.pop(node, None)
-            graph.spin_until(lambda: node in monitor.status, f"a report of {node}")
-            return monitor.status[node]
-
-        def target_int(key: str) -> int:
-            return int(monitor.status[target][key])
-        graph.start()
-        # the host has had the valves for a while
-        graph.spin_until(lambda: fresh(target)["output_safe"] == "False" and target_int("step") > 600,
-                         "the host driving the loaded rig")
-        stale_before = target_int("stale_answers")
+        watch = _TargetWatch(graph)
+        _start_and_arm(watch)
+        stale_before = watch.target_int("stale_answers")
         recorder = graph.recorder
         assert recorder is not None
         recorded_before = dict(recorder.counts)
-        for node, _ in case.observers:     # forget reports from before the fault
-            monitor.status.pop(node, None)
-        wall = time.time_ns()
-        if case.victim:
-            sent = graph.signal(case.victim, case.signum)
-        else:
-            assert set_link is not None, f"{case.name}: run_fault needs set_link"
-            sent = time.monotonic_ns()
-            set_link(False)
-        reported: dict[str, tuple[float, str]] = {}
-
-        def observed() -> bool:
-            for node, text in case.observers:
-                s = monitor.status.get(node)
-                if (node not in reported and s is not None and text in s["message"]
-                        and monitor.stamps[node] >= wall):
-                    reported[node] = ((monitor.stamps[node] - wall) / 1e9, s["message"])
-            return len(reported) == len(case.observers)
-        resume_ns: int | None = None
-        if case.freeze_s or case.link_down_s:
-            graph.spin_until(lambda: time.monotonic_ns() - sent >= (case.freeze_s or case.link_down_s) * 1e9,
-                             "the fault's duration")
-            if case.victim:
-                resume_ns = graph.signal(case.victim, signal.SIGCONT)
-            else:
-                assert set_link is not None
-                resume_ns = time.monotonic_ns()
-                set_link(True)
-        graph.spin_until(lambda: observed() or time.monotonic_ns() - sent > SILENCE_REPORT_BOUND_S * 2e9,
-                         f"the reports of {[n for n, _ in case.observers]}")
+        wall, sent, resume_ns = _inject(graph, case, set_link)
+        reported = _reports_after(graph, case, wall, sent)
         until = resume_ns if resume_ns is not None else time.monotonic_ns()
-        def output_history() -> dict[str, list[Any]]:
-            return json.loads(graph.call_idempotent(history_client, Trigger.Request(),
-                                                    "reading the target's output history").message)
-        history = output_history()
-        to_safe, flaps = time_to_safe([(int(t), bool(safe)) for t, safe in history["transitions"]], sent, until)
-        if to_safe is None:
-            raise RunFailed(f"{case.name}: the valves were not safe {(until - sent) / 1e9:.3f} s after the fault; "
-                            f"target: {monitor.status.get(target)}")
+        to_safe, flaps = _path_to_safe(watch, case, sent, until)
         result = FaultResult(case, to_safe, reported, recorded_before=recorded_before, fault_wall_ns=wall,
                              safe_episodes_during=flaps)
-
-        def host_back() -> bool:
-            return fresh(target)["output_safe"] == "False" and target_int("host_since_ns") > resume_ns
         if case.restart:
-            resume_ns = graph.restart(case.victim)
-            # an operator's remedy for Fast DDS's matched-but-deaf restart (graph_run.RigGraph.restart):
-            # the restarted node heard no input at all in DEAF_RESTART_S, so it is started once more
-            while result.deaf_restarts < MAX_DEAF_RESTARTS:
-                given_up = time.monotonic() + DEAF_RESTART_S
-                graph.spin_until(lambda until=given_up: host_back() or time.monotonic() > until, "the restarted node")
-                if fresh(f"/{case.victim}").get("commands") != "0":      # it hears: the host is back or will be
-                    break
-                result.deaf_restarts += 1
-                graph.signal(case.victim, signal.SIGKILL)
-                resume_ns = graph.restart(case.victim)
-        if resume_ns is not None:
-            graph.spin_until(host_back, "the host taking over again")
-            # the hand-over figure covers 50 cycles; then 0.5 s more to see the shaft settle
-            settle_from = target_int("step")
-            graph.spin_until(lambda: int(fresh(target)["step"]) > settle_from + 500, "settling")
-            resumed, running = host_runs_around(output_history()["host_runs"], sent, resume_ns)
-            result.resumed_s = (resumed[0] - resume_ns) / 1e9
-            result.handover_step_v = resumed[1]
-            result.running_step_v = running[2] if running is not None else None
-        else:
-            later = target_int("step") + 300
-            graph.spin_until(lambda: int(fresh(target)["step"]) > later, "the run going on")
-        result.stale_answers_after = target_int("stale_answers") - stale_before
+            resume_ns = _restore(watch, case, result)
+        _check_resumed(watch, result, sent, resume_ns)
+        result.stale_answers_after = watch.target_int("stale_answers") - stale_before
         final_counts = dict(recorder.counts)
-    bag = read_series(out_dir / "run" / "bag")
+    _read_back(out_dir / "run" / "bag", result, wall, final_counts)
+    return result
+
+
+class _TargetWatch:
+    """What the runner reads of the emulated target (``/rig_emulator``) and of the nodes during a fault run."""
+
+    TARGET = "/rig_emulator"
+
+    def __init__(self, graph: RigGraph) -> None:
+        self.graph, self.monitor = graph, graph.monitor
+        self.history_client = self.monitor.create_client(Trigger, f"{self.TARGET}/output_history")
+
+    def fresh(self, node: str) -> dict[str, str]:
+        """The next /diagnostics report of ``node`` from now on (its key -> value). Raises RunFailed (timeout)."""
+        self.monitor.status.pop(node, None)
+        self.graph.spin_until(lambda: node in self.monitor.status, f"a report of {node}")
+        return self.monitor.status[node]
+
+    def target_int(self, key: str) -> int:
+        """The integer ``key`` of the target's latest report."""
+        return int(self.monitor.status[self.TARGET][key])
+
+    def output_history(self) -> dict[str, list[Any]]:
+        """The target's ``~/output_history``: ``transitions`` [(ns, safe)] and ``host_runs`` (``host_runs_around``)."""
+        return json.loads(self.graph.call_idempotent(self.history_client, Trigger.Request(),
+                                                     "reading the target's output history").message)
+
+    def host_back(self, resume_ns: int) -> bool:
+        """True once the target applies host voltages again from a run begun after ``resume_ns`` (steady ns)."""
+        return self.fresh(self.TARGET)["output_safe"] == "False" and self.target_int("host_since_ns") > resume_ns
+
+
+def _start_and_arm(watch: _TargetWatch) -> None:
+    """Start the run (the hardware plant armed, ``RigGraph.start``) and wait until the host has driven the
+    valves for 600 target cycles. Raises RunFailed (not in the run's time)."""
+    watch.graph.start()
+    watch.graph.spin_until(lambda: watch.fresh(watch.TARGET)["output_safe"] == "False"
+                           and watch.target_int("step") > 600, "the host driving the loaded rig")
+
+
+def _inject(graph: RigGraph, case: FaultCase, set_link: Callable[[bool], None] | None
+            ) -> tuple[int, int, int | None]:
+    """Inject ``case``: signal its victim (or take the link down with ``set_link(False)``); a freeze or a pulled
+    link is ended after its duration (SIGCONT, ``set_link(True)``). Observers' earlier reports are forgotten first.
+
+    Returns:
+        (system time of the fault (ns), steady time of the fault (ns), steady time of its end (ns) or None
+        when the fault does not end by itself).
+    """
+    for node, _ in case.observers:     # forget reports from before the fault
+        graph.monitor.status.pop(node, None)
+    wall = time.time_ns()
+    if case.victim:
+        sent = graph.signal(case.victim, case.signum)
+    else:
+        assert set_link is not None, f"{case.name}: run_fault needs set_link"
+        sent = time.monotonic_ns()
+        set_link(False)
+    resume_ns: int | None = None
+    if case.freeze_s or case.link_down_s:
+        graph.spin_until(lambda: time.monotonic_ns() - sent >= (case.freeze_s or case.link_down_s) * 1e9,
+                         "the fault's duration")
+        if case.victim:
+            resume_ns = graph.signal(case.victim, signal.SIGCONT)
+        else:
+            assert set_link is not None
+            resume_ns = time.monotonic_ns()
+            set_link(True)
+    return wall, sent, resume_ns
+
+
+def _reports_after(graph: RigGraph, case: FaultCase, wall: int, sent: int) -> dict[str, tuple[float, str]]:
+    """Each observer's first /diagnostics report, stamped at or after ``wall`` (system ns), whose message holds
+    its text, waited for up to ``2 SILENCE_REPORT_BOUND_S`` s after ``sent`` (steady ns).
+
+    Returns:
+        observer -> (s from the fault to the report's stamp, the message); an observer that said nothing is absent.
+    """
+    monitor = graph.monitor
+    reported: dict[str, tuple[float, str]] = {}
+
+    def observed() -> bool:
+        for node, text in case.observers:
+            s = monitor.status.get(node)
+            if (node not in reported and s is not None and text in s["message"]
+                    and monitor.stamps[node] >= wall):
+                reported[node] = ((monitor.stamps[node] - wall) / 1e9, s["message"])
+        return len(reported) == len(case.observers)
+    graph.spin_until(lambda: observed() or time.monotonic_ns() - sent > SILENCE_REPORT_BOUND_S * 2e9,
+                     f"the reports of {[n for n, _ in case.observers]}")
+    return reported
+
+
+def _path_to_safe(watch: _TargetWatch, case: FaultCase, sent: int, until: int) -> tuple[float, int]:
+    """(s from ``sent`` until the valves went safe for good, safe episodes in between: ``time_to_safe``), from
+    the target's output history up to ``until`` (steady ns). Raises RunFailed: not safe at ``until``."""
+    history = watch.output_history()
+    to_safe, flaps = time_to_safe([(int(t), bool(safe)) for t, safe in history["transitions"]], sent, until)
+    if to_safe is None:
+        raise RunFailed(f"{case.name}: the valves were not safe {(until - sent) / 1e9:.3f} s after the fault; "
+                        f"target: {watch.monitor.status.get(watch.TARGET)}")
+    return to_safe, flaps
+
+
+def _restore(watch: _TargetWatch, case: FaultCase, result: FaultResult) -> int:
+    """Start the killed victim again; one restarted but deaf (no command in ``DEAF_RESTART_S`` s) is killed and
+    started once more, up to ``MAX_DEAF_RESTARTS`` times (counted in ``result.deaf_restarts``).
+
+    Returns:
+        The steady time (ns) of the last start. Raises RunFailed (the run's time is up).
+    """
+    graph = watch.graph
+    resume_ns = graph.restart(case.victim)
+    # an operator's remedy for Fast DDS's matched-but-deaf restart (graph_run.RigGraph.restart):
+    # the restarted node heard no input at all in DEAF_RESTART_S, so it is started once more
+    while result.deaf_restarts < MAX_DEAF_RESTARTS:
+        given_up = time.monotonic() + DEAF_RESTART_S
+        graph.spin_until(lambda until=given_up, since=resume_ns: watch.host_back(since) or time.monotonic() > until,
+                         "the restarted node")
+        if watch.fresh(f"/{case.victim}").get("commands") != "0":      # it hears: the host is back or will be
+            break
+        result.deaf_restarts += 1
+        graph.signal(case.victim, signal.SIGKILL)
+        resume_ns = graph.restart(case.victim)
+    return resume_ns
+
+
+def _check_resumed(watch: _TargetWatch, result: FaultResult, sent: int, resume_ns: int | None) -> None:
+    """With a resume at ``resume_ns`` (steady ns): wait for the host to drive the valves again and 500 cycles
+    more, and put the resume time (s) and the hand-over and running voltage steps (V) in ``result``. Without
+    one: wait 300 target cycles of the run going on. Raises RunFailed (not in the run's time, no host run)."""
+    graph = watch.graph
+    if resume_ns is not None:
+        graph.spin_until(lambda: watch.host_back(resume_ns), "the host taking over again")
+        # the hand-over figure covers 50 cycles; then 0.5 s more to see the shaft settle
+        settle_from = watch.target_int("step")
+        graph.spin_until(lambda: int(watch.fresh(watch.TARGET)["step"]) > settle_from + 500, "settling")
+        resumed, running = host_runs_around(watch.output_history()["host_runs"], sent, resume_ns)
+        result.resumed_s = (resumed[0] - resume_ns) / 1e9
+        result.handover_step_v = resumed[1]
+        result.running_step_v = running[2] if running is not None else None
+    else:
+        later = watch.target_int("step") + 300
+        graph.spin_until(lambda: int(watch.fresh(watch.TARGET)["step"]) > later, "the run going on")
+
+
+def _read_back(bag_path: Path, result: FaultResult, wall: int, final_counts: Mapping[str, int]) -> None:
+    """Read the run's bag into ``result``: messages per topic, non-finite values, shaft eccentricity (m) before
+    and after the fault at ``wall`` (system ns) and at the end. Raises RunFailed: the bag holds fewer messages
+    of a topic than the recorder received (``final_counts``)."""
+    bag = read_series(bag_path)
     result.in_bag = {t: len(bag[t].stamp) for t in (STATE, PRESSURE, LOAD, COMMAND, VOLTAGE) if t in bag}
     finite = [np.isfinite(bag[t].values).all(axis=1) for t in (PRESSURE, LOAD, COMMAND, VOLTAGE) if t in bag]
     finite.append(np.isfinite(bag[STATE].values[:, [0, 2]]).all(axis=1))
@@ -320,7 +399,6 @@ def _run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str], timeout: f
     missing = {t: n for t, n in final_counts.items() if t in result.in_bag and result.in_bag[t] < n}
     if missing:
         raise RunFailed(f"the bag holds fewer messages than the recorder received: {missing} vs {result.in_bag}")
-    return result
 
 
 def summarise(results: Sequence[FaultResult]) -> list[str]:
