@@ -1,0 +1,25 @@
+from setuptools import find_packages, setup
+
+package_name = 'hb_core'
+
+setup(
+    name=package_name,
+    version='0.1.0',
+    packages=find_packages(exclude=['test', 'test.*']),
+    package_data={package_name: ['py.typed']},
+    data_files=[
+        ('share/ament_index/resource_index/packages', ['resource/' + package_name]),
+        ('share/' + package_name, ['package.xml']),
+    ],
+    install_requires=['setuptools'],
+    extras_require={'test': ['pytest']},
+    zip_safe=True,
+    maintainer='hbrig maintainers',
+    maintainer_email='maintainers@hbrig.invalid',
+    description="The rig's logic without ROS: parameter tables and files, the shared rig values, the last gate before the valves, real-time bookkeeping, domain leases.",
+    license='Apache-2.0',
+    entry_points={
+        'console_scripts': [
+        ],
+    },
+)
