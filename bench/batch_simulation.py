@@ -16,7 +16,7 @@ import os
 import time
 
 import numpy as np
-from hb_common.param_files import node_parameters
+from hb_core.param_files import node_parameters
 from hb_analysis.batch_simulation import BatchLoop, PlantBatch
 from hb_analysis.reference import run_in_process
 from hb_analysis.robustness import SPEC, cores_from_parameters

@@ -27,7 +27,7 @@ from pathlib import Path
 import numpy as np
 from hb_analysis.reference import run_in_process
 from hb_bringup.config_files import step_load_files
-from hb_common.param_files import node_parameters
+from hb_core.param_files import node_parameters
 from hb_controller.config import CONTROLLER_PARAMETERS, FILM_FROM_PARAMETERS, design_from_parameters
 from hb_model.bearing import BearingParameters, FilmCoefficients, bearing_model
 from hb_plant.config import PLANT_PARAMETERS

@@ -43,7 +43,7 @@ from pathlib import Path
 
 from hb_bringup.config_files import hardware_files, step_load_files
 from hb_common import topics
-from hb_common.cpu_steal import cpu_times, steal_share
+from hb_core.cpu_steal import cpu_times, steal_share
 from hb_experiments.graph_run import RUNNER_PRIORITY, RigGraph
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "support"))

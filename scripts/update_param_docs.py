@@ -14,7 +14,7 @@ from pathlib import Path
 
 from hb_bag.recorder_node import RECORDER_PARAMETERS
 from hb_bag.replay_node import REPLAY_PARAMETERS
-from hb_common.param_spec import REALTIME_PARAMETERS, SHARED_PARAMETERS, markdown_table
+from hb_core.param_spec import REALTIME_PARAMETERS, SHARED_PARAMETERS, markdown_table
 from hb_console.config import CONSOLE_PARAMETERS
 from hb_controller.config import CONTROLLER_PARAMETERS
 from hb_plant.config import PLANT_PARAMETERS
@@ -31,7 +31,7 @@ TABLES = {"sim_plant": PLANT_PARAMETERS, "sfc_controller": CONTROLLER_PARAMETERS
 GROUPS = {"shared": (SHARED_PARAMETERS, "every rig node (set once under `/**` in `rig.yaml`)"),
           "calibration": (CALIBRATION_PARAMETERS, "`hardware_plant` and `rig_emulator` (`hardware.yaml`)"),
           "realtime": (REALTIME_PARAMETERS, "every rig node: scheduling of its real-time threads and the garbage "
-                                            "collector after start-up (`hb_common.realtime`, docs/realtime.md)")}
+                                            "collector after start-up (`hb_core.realtime`, docs/realtime.md)")}
 DOC = Path(__file__).resolve().parent.parent / "docs" / "parameters.md"
 
 INTRO = """\

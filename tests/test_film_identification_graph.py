@@ -15,7 +15,7 @@ import subprocess
 import numpy as np
 import pytest
 import yaml
-from hb_common.param_spec import FILM_PARAMETERS, check_all, defaults
+from hb_core.param_spec import FILM_PARAMETERS, check_all, defaults
 from hb_controller.config import CONTROLLER_PARAMETERS, design_from_parameters
 from hb_experiments.film_experiment import run_film_experiment
 from hb_experiments.processes import executable

@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hb_common.param_spec import FILM_PARAMETERS, check_all, defaults
-from hb_common.rig_parameters import bearing_from_parameters, film_from_parameters, film_summary
+from hb_core.param_spec import FILM_PARAMETERS, check_all, defaults
+from hb_core.rig_parameters import bearing_from_parameters, film_from_parameters, film_summary
 from hb_controller.config import CONTROLLER_PARAMETERS, design_from_parameters
 from hb_model.bearing import PAPER_FILM, BearingParameters, FilmCoefficients, bearing_model
 from hb_model.errors import ParameterError

@@ -16,7 +16,7 @@ import yaml
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from hb_bringup.config_files import step_load_files
-from hb_common.domain_lease import lease_domain
+from hb_core.domain_lease import lease_domain
 from hb_experiments.graph_run import RigGraph, RunFailed
 from hb_experiments.processes import NodeProcess, ros_args
 

@@ -25,12 +25,12 @@ import pytest
 import yaml
 from hb_bag.recorder_node import RECORDER_PARAMETERS
 from hb_bringup.config_files import config_dir, step_load_files
-from hb_common.param_files import node_parameters
+from hb_core.param_files import node_parameters
 from hb_controller.config import CONTROLLER_PARAMETERS
 from hb_experiments.processes import NodeProcess, ros_args
 from hb_plant.io_link import free_udp_ports
 from hb_plant.config import PLANT_PARAMETERS
-from hb_common.param_spec import defaults
+from hb_core.param_spec import defaults
 from hb_model.errors import ParameterError
 from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS, RIG_EMULATOR_PARAMETERS
 from hb_plant.link_key import write_link_key

@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 import yaml
 from hb_common import qos, topics
-from hb_common.cpu_steal import NOTICEABLE_STEAL
+from hb_core.cpu_steal import NOTICEABLE_STEAL
 from hb_msgs.msg import RecessPressure, ShaftState
 from hb_experiments.graph_run import RigGraph
 from mcap_reading import mcap_messages

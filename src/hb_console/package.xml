@@ -12,6 +12,7 @@
   <exec_depend>hb_msgs</exec_depend>
   <exec_depend>hb_common</exec_depend>
   <exec_depend>hb_model</exec_depend>
+  <exec_depend>hb_core</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>lifecycle_msgs</exec_depend>

@@ -11,6 +11,7 @@
   <exec_depend>hb_msgs</exec_depend>
   <exec_depend>hb_common</exec_depend>
   <exec_depend>hb_model</exec_depend>
+  <exec_depend>hb_core</exec_depend>
   <exec_depend>hb_plant</exec_depend>
   <exec_depend>hb_controller</exec_depend>
   <exec_depend>hb_valve_driver</exec_depend>

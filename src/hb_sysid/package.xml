@@ -11,6 +11,7 @@
   <exec_depend>hb_msgs</exec_depend>
   <exec_depend>hb_common</exec_depend>
   <exec_depend>hb_model</exec_depend>
+  <exec_depend>hb_core</exec_depend>
   <exec_depend>hb_bag</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
 

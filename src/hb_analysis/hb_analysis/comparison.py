@@ -32,7 +32,7 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-from hb_common.param_files import node_parameters
+from hb_core.param_files import node_parameters
 from hb_plant.config import PLANT_PARAMETERS
 from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS
 from numpy.typing import NDArray

@@ -13,7 +13,7 @@ from pathlib import Path
 from typing import Any, Callable, Mapping, Sequence
 
 import numpy as np
-from hb_common.param_files import node_parameters
+from hb_core.param_files import node_parameters
 from hb_controller.config import CONTROLLER_PARAMETERS, controller_from_parameters
 from hb_controller.control_law import StateFeedbackController
 from hb_model.units import PA_PER_BAR

@@ -34,7 +34,7 @@ from typing import Any, Mapping, Sequence
 import control
 import numpy as np
 import yaml
-from hb_common.param_files import node_parameters
+from hb_core.param_files import node_parameters
 from hb_controller.config import CONTROLLER_PARAMETERS, controller_from_parameters
 from hb_controller.design_models import MAX_DELAY
 from hb_model.bearing import load_components

@@ -9,7 +9,7 @@ import control
 import numpy as np
 import pytest
 import yaml
-from hb_common.param_files import node_parameters
+from hb_core.param_files import node_parameters
 from hb_analysis.batch_simulation import BatchLoop, PlantBatch
 from hb_analysis.cases import DESIGNS
 from hb_analysis.reference import run_in_process

@@ -25,7 +25,7 @@ from hb_common import qos, topics
 from hb_common.clock import ros_now_ns
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, StatusReport
 from hb_common.node_main import run_node
-from hb_common.param_spec import ParamSpec
+from hb_core.param_spec import ParamSpec
 from hb_common.params import declare_parameters
 from hb_model.errors import ParameterError
 from rclpy.clock import Clock, ClockType

@@ -16,10 +16,10 @@ from hb_common import messages, qos, topics
 from hb_common.messages import TOPIC_TYPES
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, StatusReport
 from hb_common.node_main import run_node
-from hb_common.param_spec import ParamSpec
+from hb_core.param_spec import ParamSpec
 from hb_common.params import declare_parameters
 from hb_common.readiness import ReadinessService, input_waits, links_ready, output_waits, waiting_for
-from hb_common.run_span import RunSpan
+from hb_core.run_span import RunSpan
 from hb_model.errors import ParameterError
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node

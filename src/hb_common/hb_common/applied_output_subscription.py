@@ -1,4 +1,4 @@
-"""A node's subscription to /rig/outputs_applied (``hb_common.applied_output`` is the pure part)."""
+"""A node's subscription to /rig/outputs_applied (``hb_core.applied_output`` is the pure part)."""
 
 from __future__ import annotations
 
@@ -7,7 +7,7 @@ from rclpy.node import Node
 from std_msgs.msg import Bool
 
 from hb_common import qos, topics
-from hb_common.applied_output import AppliedOutput
+from hb_core.applied_output import AppliedOutput
 
 REPORTERS_CHECK_PERIOD = 0.25
 """Wall time between looks at how many publishers /rig/outputs_applied has (s)."""

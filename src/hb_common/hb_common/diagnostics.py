@@ -9,7 +9,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from hb_common import qos, topics
-from hb_common.realtime import ThreadSettings
+from hb_core.realtime import ThreadSettings
 
 OK, WARN, ERROR, STALE = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR, DiagnosticStatus.STALE
 
@@ -42,7 +42,7 @@ class DiagnosticsPublisher:
         self._hardware_id = hardware_id
         self.thread_settings: list[ThreadSettings] = []
         """What ``thread_priority`` / ``cpu_affinity`` gave each real-time thread of the node (see
-        ``hb_common.realtime``): reported with every status; a refused setting raises the level to WARN."""
+        ``hb_core.realtime``): reported with every status; a refused setting raises the level to WARN."""
         self._pub = node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._timer = node.create_timer(period, self.publish, clock=steady)

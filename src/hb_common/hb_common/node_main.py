@@ -18,7 +18,7 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
 from hb_common import in_process
-from hb_common.realtime import apply_thread_settings, freeze_garbage_collector, requested
+from hb_core.realtime import apply_thread_settings, freeze_garbage_collector, requested
 
 
 def make_executor(context: rclpy.context.Context | None = None) -> Executor:

@@ -20,7 +20,7 @@ from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescri
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from hb_common.param_spec import ParamSnapshot, ParamSpec, snapshot
+from hb_core.param_spec import ParamSnapshot, ParamSpec, snapshot
 
 
 def descriptor(spec: ParamSpec) -> ParameterDescriptor:

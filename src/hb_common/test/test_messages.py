@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
 from hb_common import messages
-from hb_common.applied_output import AppliedOutput
+from hb_core.applied_output import AppliedOutput
 from hb_msgs.msg import RecessPressure, ShaftState
 from rclpy.serialization import serialize_message
 

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from hb_common.param_spec import ParamSpec
+from hb_core.param_spec import ParamSpec
 from hb_common.topics import DIAGNOSTICS, OUTPUTS_APPLIED
 
 CONSOLE_PARAMETERS = (

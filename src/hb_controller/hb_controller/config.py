@@ -6,9 +6,9 @@ from dataclasses import dataclass, replace
 from typing import Any, Mapping
 
 import numpy as np
-from hb_common.param_spec import (FILM_PARAMETERS, REALTIME_PARAMETERS, SHARED_PARAMETERS, STALE_PARAMETER,
+from hb_core.param_spec import (FILM_PARAMETERS, REALTIME_PARAMETERS, SHARED_PARAMETERS, STALE_PARAMETER,
                                   ParamSpec)
-from hb_common.rig_parameters import bearing_from_parameters, valve_from_parameters
+from hb_core.rig_parameters import bearing_from_parameters, valve_from_parameters
 from hb_model.bearing import bearing_model
 from hb_model.uncertainty import DESIGN_FILMS, design_film
 from numpy.typing import NDArray

@@ -79,7 +79,7 @@ class StateFeedbackController:
                applied: bool = True) -> PressureCommand:
         """One control step for measured x (m, m/s) and load (W (N), theta (rad)).
 
-        ``applied``: whether the rig applies this command (``hb_common.applied_output``). When it
+        ``applied``: whether the rig applies this command (``hb_core.applied_output``). When it
         does not, the rig holds the bias pressure on every recess (safe voltages); the command is
         then that safe one, the integrators stand still and the model is predicted with it, so
         nothing winds up and the first applied command starts from the present state.

@@ -19,8 +19,8 @@ from typing import Any, Sequence
 
 import numpy as np
 import yaml
-from hb_common.param_files import node_parameters
-from hb_common.param_spec import SHARED_PARAMETERS
+from hb_core.param_files import node_parameters
+from hb_core.param_spec import SHARED_PARAMETERS
 from hb_model.errors import ParameterError
 from numpy.typing import NDArray
 

@@ -6,7 +6,7 @@ import itertools
 
 import numpy as np
 import pytest
-from hb_common.param_spec import defaults
+from hb_core.param_spec import defaults
 from hb_controller.config import CONTROLLER_PARAMETERS, controller_from_parameters, design_from_parameters
 from hb_controller.design import EARLIER_LQR, DesignSpec, LqrWeights, design
 from hb_controller.design_models import design_model, uncontrollable_modes, unobservable_modes

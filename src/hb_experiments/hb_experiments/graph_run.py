@@ -7,7 +7,7 @@ every node reports on /diagnostics that its links are matched, calls the plant's
 recorder holds every message of it. Any node that dies is named with its last output.
 
 One graph per run: without ``ROS_DOMAIN_ID`` in its environment a run leases a domain no
-other hbrig run on the machine holds (``hb_common.domain_lease``); on a domain it is given
+other hbrig run on the machine holds (``hb_core.domain_lease``); on a domain it is given
 it first listens for another graph (a rig node's name, a publisher on a rig topic) and
 refuses to start beside one. While it runs, a second node of one of its nodes' names
 ends it too. Either way no other graph's message gets into its bag.
@@ -28,11 +28,11 @@ import rclpy
 import yaml
 from diagnostic_msgs.msg import DiagnosticArray
 from hb_common import qos, topics
-from hb_common.domain_lease import DomainLease, DomainsExhausted, lease_domain
+from hb_core.domain_lease import DomainLease, DomainsExhausted, lease_domain
 from hb_common.messages import stamp_to_ns
 from hb_common.node_main import make_executor
 from hb_common.readiness import READY_SERVICE
-from hb_common.run_span import RunSpan
+from hb_core.run_span import RunSpan
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 from rclpy.node import Node
@@ -180,7 +180,7 @@ def other_graph_message(domain_id: int, found: Sequence[str]) -> str:
 
 
 def private_domain(check: bool = True) -> int:
-    """This process's own domain: leased once (``hb_common.domain_lease``) and held until the process ends.
+    """This process's own domain: leased once (``hb_core.domain_lease``) and held until the process ends.
 
     With ``check``, the domain is also listened to once (``other_graph``); one found occupied by a process
     that does not lease is kept leased, so no run takes it, and the next is tried.

@@ -17,7 +17,7 @@ from dataclasses import replace
 from pathlib import Path
 
 from hb_bringup.config_files import step_load_files
-from hb_common.param_files import node_parameters
+from hb_core.param_files import node_parameters
 from hb_plant.config import PLANT_PARAMETERS
 
 from hb_analysis.step_metrics import plot_step_run, step_metrics, write_metrics

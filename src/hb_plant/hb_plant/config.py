@@ -10,9 +10,9 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any, Callable, Mapping
 
-from hb_common.param_spec import FILM_PARAMETERS, REALTIME_PARAMETERS, SHARED_PARAMETERS, ParamSpec
+from hb_core.param_spec import FILM_PARAMETERS, REALTIME_PARAMETERS, SHARED_PARAMETERS, ParamSpec
 import numpy as np
-from hb_common.rig_parameters import bearing_from_parameters, parameter_names, valve_from_parameters
+from hb_core.rig_parameters import bearing_from_parameters, parameter_names, valve_from_parameters
 from hb_model.errors import ParameterError
 from hb_model.load_profiles import LOAD_PROFILES, LoadProfile, LoadSettings, StepLoad, make_load_profile
 from hb_model.units import deg_to_rad, rpm_to_rad_per_s

@@ -7,7 +7,7 @@ plays the I/O target) read the same values from the same YAML, so the two ends a
 from __future__ import annotations
 
 
-from hb_common.param_spec import (REALTIME_PARAMETERS, SHARED_PARAMETERS, STALE_PARAMETER, VOLTAGE_LIMIT_PARAMETERS,
+from hb_core.param_spec import (REALTIME_PARAMETERS, SHARED_PARAMETERS, STALE_PARAMETER, VOLTAGE_LIMIT_PARAMETERS,
                                   ParamSpec)
 
 from hb_plant.config import PLANT_PARAMETERS

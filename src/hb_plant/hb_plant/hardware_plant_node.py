@@ -31,14 +31,14 @@ from typing import Any, Callable
 
 from hb_common import messages, qos, topics
 from hb_common.clock import ros_now_ns
-from hb_common.cpu_steal import StealMeter, steal_note
+from hb_core.cpu_steal import StealMeter, steal_note
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.in_process import LINKS, heard, link_values
-from hb_common.latency import LatencyStats
+from hb_core.latency import LatencyStats
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
 from hb_common.readiness import ReadinessService, input_waits, links_ready, output_waits, waiting_for
-from hb_common.realtime import NO_AFFINITY, apply_thread_settings, name_this_thread, requested
+from hb_core.realtime import NO_AFFINITY, apply_thread_settings, name_this_thread, requested
 from hb_model.errors import ParameterError
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
 from rclpy.clock import Clock, ClockType

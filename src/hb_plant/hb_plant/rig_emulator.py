@@ -29,7 +29,7 @@ from dataclasses import dataclass
 from typing import Any, Mapping
 
 import numpy as np
-from hb_common.run_span import RunSpan
+from hb_core.run_span import RunSpan
 from hb_model.load_profiles import LoadProfile
 from numpy.typing import NDArray
 

@@ -18,10 +18,10 @@ from typing import Any
 
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, StatusReport
 from hb_common.node_main import run_node
-from hb_common.param_spec import ParamSnapshot
+from hb_core.param_spec import ParamSnapshot
 from hb_common.params import declare_parameters
 from hb_common.readiness import ReadinessService, links_ready, waiting_for
-from hb_common.realtime import NO_AFFINITY, apply_thread_settings, name_this_thread, requested
+from hb_core.realtime import NO_AFFINITY, apply_thread_settings, name_this_thread, requested
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 

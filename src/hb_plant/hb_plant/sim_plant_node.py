@@ -13,15 +13,15 @@ import time
 import numpy as np
 from hb_common import messages, qos, topics
 from hb_common.clock import ros_now_ns
-from hb_common.cpu_steal import StealMeter, steal_note
+from hb_core.cpu_steal import StealMeter, steal_note
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.in_process import LINKS, heard, link_values
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
 from hb_common.readiness import ReadinessService, input_waits, links_ready, output_waits, waiting_for
-from hb_common.realtime import NO_AFFINITY, apply_thread_settings, name_this_thread, requested
-from hb_common.rig_parameters import film_summary
-from hb_common.run_span import RunSpan
+from hb_core.realtime import NO_AFFINITY, apply_thread_settings, name_this_thread, requested
+from hb_core.rig_parameters import film_summary
+from hb_core.run_span import RunSpan
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node

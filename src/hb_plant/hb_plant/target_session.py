@@ -32,8 +32,8 @@ from hb_plant.io_layout import (N_VALVES, Command, RawMeasurement, decode_measur
                                 sequence_newer)
 from hb_plant.io_link import Address, DatagramFilter, LinkMonitor, PeerBinding
 from hb_plant.link_key import link_key_from_parameters
-from hb_common.output_gate import OutputGate
-from hb_common.rig_parameters import safe_voltage, voltage_range_from_parameters
+from hb_core.output_gate import OutputGate
+from hb_core.rig_parameters import safe_voltage, voltage_range_from_parameters
 from hb_plant.velocity_estimate import VelocityEstimator
 
 REJECT_WARN_HOLD_NS = 1_000_000_000

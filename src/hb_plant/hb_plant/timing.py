@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from hb_common.latency import LatencyStats, late_loop_warning
+from hb_core.latency import LatencyStats, late_loop_warning
 from hb_model.errors import require_range
 
 

@@ -6,7 +6,7 @@ import zlib
 
 import numpy as np
 import pytest
-from hb_common.param_spec import defaults
+from hb_core.param_spec import defaults
 from hb_model.errors import ParameterError
 from hb_model.valve import ValveModel
 from hb_plant.calibration import calibration_from_parameters
@@ -16,7 +16,7 @@ from hb_plant.io_layout import (COMMAND_SIZE, COMMAND_SIZE_V2, MEASUREMENT_SIZE,
                                 decode_measurement, encode_command, encode_measurement, sequence_newer)
 from hb_plant.io_link import DatagramFilter, LinkMonitor, PeerBinding, sequence_window
 from hb_plant.link_key import load_link_key, write_link_key
-from hb_common.output_gate import OutputGate
+from hb_core.output_gate import OutputGate
 from hb_plant.target_session import TargetSession
 from hb_plant.velocity_estimate import VelocityEstimator
 

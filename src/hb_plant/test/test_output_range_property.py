@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from hb_common import messages
-from hb_common.param_spec import defaults
+from hb_core.param_spec import defaults
 from hb_msgs.msg import ValveVoltage
 from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS
 from hb_plant.io_layout import RawMeasurement, decode_command, encode_measurement

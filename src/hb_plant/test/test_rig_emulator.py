@@ -4,7 +4,7 @@ import threading
 import time
 
 import numpy as np
-from hb_common.param_spec import defaults
+from hb_core.param_spec import defaults
 from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS, RIG_EMULATOR_PARAMETERS
 from hb_plant.io_layout import Command, LinkKey, encode_command
 from hb_plant.io_link import UdpEndpoint

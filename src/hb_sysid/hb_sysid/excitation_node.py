@@ -15,10 +15,10 @@ import numpy as np
 from hb_common import messages, qos, topics
 from hb_common.diagnostics import OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.node_main import run_node
-from hb_common.param_spec import ParamSpec
+from hb_core.param_spec import ParamSpec
 from hb_common.params import declare_parameters
 from hb_common.readiness import ReadinessService, input_waits, links_ready, output_waits, waiting_for
-from hb_common.replies import ReplyCache, Verdict
+from hb_core.replies import ReplyCache, Verdict
 from hb_model.errors import ParameterError
 from hb_msgs.msg import ShaftState, ValveVoltage
 from rclpy.node import Node

@@ -4,9 +4,9 @@ from __future__ import annotations
 
 from typing import Any, Mapping
 
-from hb_common.param_spec import (REALTIME_PARAMETERS, SHARED_PARAMETERS, STALE_PARAMETER, VOLTAGE_LIMIT_PARAMETERS,
+from hb_core.param_spec import (REALTIME_PARAMETERS, SHARED_PARAMETERS, STALE_PARAMETER, VOLTAGE_LIMIT_PARAMETERS,
                                    ParamSpec)
-from hb_common.rig_parameters import valve_from_parameters, voltage_range_from_parameters
+from hb_core.rig_parameters import valve_from_parameters, voltage_range_from_parameters
 
 from hb_valve_driver.inverse_valve import INVERSE_MODELS, InverseValveBank
 

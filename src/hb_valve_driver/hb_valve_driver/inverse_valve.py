@@ -106,7 +106,7 @@ class InverseValveBank:
         """Voltages (V, 4) for this period's pressure command (Pa, 4), and whether any was clamped.
 
         The first command settles the filters on itself, so start-up has no transient.
-        With ``applied`` false (the rig holds its safe voltages, ``hb_common.applied_output``)
+        With ``applied`` false (the rig holds its safe voltages, ``hb_core.applied_output``)
         the filters are held settled on ``pressure`` instead, which the controller then makes
         the safe (bias) pressure: they track the output the valves actually get.
         The caller guarantees a finite 4-vector.

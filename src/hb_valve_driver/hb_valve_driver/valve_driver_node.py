@@ -18,15 +18,15 @@ from hb_common import messages, qos, topics
 from hb_common.applied_output_subscription import subscribe_applied_output
 from hb_common.clock import ros_now_ns
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
-from hb_common.freshness import InputFreshness
+from hb_core.freshness import InputFreshness
 from hb_common.in_process import LINKS, link_values
 from hb_common.node_main import run_node
-from hb_common.output_gate import OutputGate
-from hb_common.param_spec import ParamSnapshot
+from hb_core.output_gate import OutputGate
+from hb_core.param_spec import ParamSnapshot
 from hb_common.params import declare_parameters
 from hb_common.readiness import ReadinessService, input_waits, links_ready, output_waits, waiting_for
-from hb_common.replies import ReplyCache, Verdict
-from hb_common.rig_parameters import safe_voltage
+from hb_core.replies import ReplyCache, Verdict
+from hb_core.rig_parameters import safe_voltage
 from hb_msgs.msg import RecessPressure, ValveVoltage
 from rclpy.node import Node
 

@@ -3,7 +3,7 @@
 import control
 import numpy as np
 import pytest
-from hb_common.param_spec import defaults
+from hb_core.param_spec import defaults
 from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS, valve_bank_from_parameters
 from hb_model.errors import ParameterError
 from hb_model.valve import ValveModel

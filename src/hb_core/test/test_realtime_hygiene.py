@@ -8,10 +8,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hb_common.cpu_steal import NOTICEABLE_STEAL, REPORT_KEY, StealMeter, cpu_times, steal_note, steal_share
-from hb_common.freshness import InputFreshness
-from hb_common.latency import LATE_LOOP_SHARE, LatencyStats, late_loop_warning
-from hb_common.realtime import NO_AFFINITY, apply_thread_settings, name_this_thread, requested
+from hb_core.cpu_steal import NOTICEABLE_STEAL, REPORT_KEY, StealMeter, cpu_times, steal_note, steal_share
+from hb_core.freshness import InputFreshness
+from hb_core.latency import LATE_LOOP_SHARE, LatencyStats, late_loop_warning
+from hb_core.realtime import NO_AFFINITY, apply_thread_settings, name_this_thread, requested
 
 T = 1_000_000   # 1 ms in ns
 

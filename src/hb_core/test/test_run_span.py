@@ -2,7 +2,7 @@
 
 import time
 
-from hb_common.run_span import RunSpan
+from hb_core.run_span import RunSpan
 
 
 def test_the_span_is_reported_only_once_over_and_its_ends_are_noted_once():

@@ -11,7 +11,7 @@ from typing import Any, Sequence
 
 import yaml
 
-from hb_common.param_spec import ParamSpec, defaults
+from hb_core.param_spec import ParamSpec, defaults
 
 
 def node_parameters(files: Sequence[Path], node: str, specs: Sequence[ParamSpec],

@@ -17,7 +17,7 @@ from __future__ import annotations
 
 from typing import Callable
 
-from hb_common.latency import LatencyStats
+from hb_core.latency import LatencyStats
 
 
 SILENCE_REPORT_NS = 250_000_000

@@ -178,7 +178,7 @@ REALTIME_PARAMETERS = (
               "after start-up, collect once and freeze the garbage collector's generations (gc.freeze), so "
               "the collections the loop triggers never walk the start-up objects"),
 )
-"""Timing hygiene of every rig node (``hb_common.realtime``)."""
+"""Timing hygiene of every rig node (``hb_core.realtime``)."""
 
 STALE_PARAMETER = ParamSpec(
     "max_sample_age_periods", 5.0,

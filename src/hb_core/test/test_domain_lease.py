@@ -6,12 +6,12 @@ import textwrap
 
 import pytest
 
-from hb_common.domain_lease import DOMAIN_IDS, DomainsExhausted, lease_domain, try_lease
+from hb_core.domain_lease import DOMAIN_IDS, DomainsExhausted, lease_domain, try_lease
 
 HOLDER = textwrap.dedent("""
     import sys
     from pathlib import Path
-    from hb_common.domain_lease import lease_domain
+    from hb_core.domain_lease import lease_domain
     lease = lease_domain(Path(sys.argv[1]))
     print(lease.domain_id, flush=True)
     sys.stdin.read()            # hold it until the test closes our stdin or kills us

@@ -3,8 +3,8 @@
 import math
 
 import pytest
-from hb_common.param_spec import SHARED_PARAMETERS, ParamSpec, defaults
-from hb_common.replies import ReplyCache, Verdict
+from hb_core.param_spec import SHARED_PARAMETERS, ParamSpec, defaults
+from hb_core.replies import ReplyCache, Verdict
 from hb_model.errors import ParameterError
 
 
@@ -42,7 +42,7 @@ def test_reply_cache_answers_each_stamp_once():
 
 
 def test_a_core_error_in_its_own_terms_is_told_under_the_parameter_name():
-    from hb_common.rig_parameters import parameter_names
+    from hb_core.rig_parameters import parameter_names
     from hb_model.load_profiles import UnbalanceLoad
     with pytest.raises(ParameterError, match="'speed'") as core:       # the core: rad/s, its own name
         UnbalanceLoad(speed=-10.0)
@@ -56,7 +56,7 @@ def test_a_core_error_in_its_own_terms_is_told_under_the_parameter_name():
 
 
 def test_snapshots_are_frozen_typed_and_take_list_defaults():
-    from hb_common.param_spec import snapshot
+    from hb_core.param_spec import snapshot
     specs = (ParamSpec("gains", [1.0, 2.0], "a list default"), ParamSpec("mode", "a", "d", choices=("a", "b")))
     snap = snapshot(specs, {"gains": [1.0, 2.0], "mode": "a"}, "Demo")
     assert snap.gains == [1.0, 2.0] and snap["mode"] == "a" and dict(snap) == {"gains": [1.0, 2.0], "mode": "a"}
