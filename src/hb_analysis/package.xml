@@ -14,7 +14,7 @@
   <exec_depend>hb_controller</exec_depend>
   <exec_depend>hb_valve_driver</exec_depend>
   <exec_depend>hb_bag</exec_depend>
-  <exec_depend>hb_bringup</exec_depend>
+  <exec_depend>hb_bringup</exec_depend>  <!-- its config files, found through the ament index -->
 
   <test_depend>python3-pytest</test_depend>
 

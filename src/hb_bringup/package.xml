@@ -12,6 +12,7 @@
   <exec_depend>hb_controller</exec_depend>
   <exec_depend>hb_valve_driver</exec_depend>
   <exec_depend>hb_console</exec_depend>
+  <exec_depend>hb_core</exec_depend>
   <exec_depend>hb_common</exec_depend>
   <exec_depend>rclpy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>

@@ -433,7 +433,7 @@ def step_responses() -> dict[str, dict[str, float | None]]:
     Figures: peak_um, offset_um (|delta| at load off), settle_to_offset_s (2 % band, None if
     no offset), back_to_centre_s (within 1 um under load, None if never), back_after_removal_s.
     """
-    from hb_bringup.config_files import step_load_files
+    from hb_core.param_files import step_load_files
     files, load, steps = step_load_files(), StepLoad(), round(1.0 / PAPER_PERIOD)
     return {name: _step_run(files, c, steps, load) for name, c in STEP_CASES.items()}
 

@@ -5,20 +5,10 @@ from __future__ import annotations
 from pathlib import Path
 
 import yaml
-from ament_index_python.packages import get_package_share_directory
+from hb_core.param_files import config_dir, step_load_files
 from hb_plant.io_link import free_udp_ports
 
 __all__ = ["config_dir", "hardware_files", "step_load_files"]
-
-
-def config_dir() -> Path:
-    """``share/hb_bringup/config`` of the installed workspace: rig.yaml, hardware.yaml, step_load.yaml."""
-    return Path(get_package_share_directory("hb_bringup")) / "config"
-
-
-def step_load_files() -> list[Path]:
-    """rig.yaml, then step_load.yaml: the paper's step-load experiment (Figure 7), as installed."""
-    return [config_dir() / "rig.yaml", config_dir() / "step_load.yaml"]
 
 
 def hardware_files(out_dir: Path, plant: dict[str, object] | None = None,

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import yaml
+from ament_index_python.packages import get_package_share_directory
 
 from hb_core.param_spec import ParamSpec, defaults
 
@@ -30,3 +31,17 @@ def node_parameters(files: Sequence[Path], node: str, specs: Sequence[ParamSpec]
             values.update({k: v for k, v in params.items() if k in known})
     values.update(overrides)
     return defaults(specs, **values)
+
+
+def config_dir() -> Path:
+    """``share/hb_bringup/config`` of the installed workspace: rig.yaml, hardware.yaml, step_load.yaml.
+
+    Raises:
+        PackageNotFoundError: hb_bringup is not installed (ament index).
+    """
+    return Path(get_package_share_directory("hb_bringup")) / "config"
+
+
+def step_load_files() -> list[Path]:
+    """rig.yaml, then step_load.yaml: the paper's step-load experiment (Figure 7), as installed."""
+    return [config_dir() / "rig.yaml", config_dir() / "step_load.yaml"]

@@ -4,11 +4,35 @@ Public API: ``RigGraph`` / ``run_graph`` (the graph as processes, recorded, unti
 lockstep run ends), ``NodeProcess`` / ``executable`` / ``ros_args`` (a node started the
 way ``ros2 run`` starts it). The commands (step_load_experiment, valve_identification_
 experiment, controller_replay, dds_cross_check, bag_report) are modules of their own.
+
+The API is imported when first asked for (PEP 562), so that ``import hb_experiments.bag_report``
+(post-processing, no ROS) does not load rclpy with ``graph_run``.
 """
 
 from __future__ import annotations
 
-from hb_experiments.graph_run import RigGraph, RunFailed, RunResult, run_graph
-from hb_experiments.processes import NodeFailed, NodeProcess, executable, ros_args
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from hb_experiments.graph_run import RigGraph, RunFailed, RunResult, run_graph
+    from hb_experiments.processes import NodeFailed, NodeProcess, executable, ros_args
+
+_HOMES = {"RigGraph": "graph_run", "RunFailed": "graph_run", "RunResult": "graph_run", "run_graph": "graph_run",
+          "NodeFailed": "processes", "NodeProcess": "processes", "executable": "processes", "ros_args": "processes"}
+"""Each name of the API and the module of this package that defines it."""
 
 __all__ = ["NodeFailed", "NodeProcess", "RigGraph", "RunFailed", "RunResult", "executable", "ros_args", "run_graph"]
+
+
+def __getattr__(name: str) -> Any:
+    """The API name ``name``, imported from its module on first use.
+
+    Raises:
+        AttributeError: ``name`` is not in ``__all__``.
+    """
+    if name not in _HOMES:
+        raise AttributeError(f"module 'hb_experiments' has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"hb_experiments.{_HOMES[name]}"), name)
+    globals()[name] = value
+    return value
