@@ -1,15 +1,12 @@
-"""The project's static checks: ruff on every Python file (ruff.toml), mypy on the pure cores (mypy.ini)."""
+"""The project's static checks: ruff on every Python file (ruff.toml), mypy on the declared pure modules (mypy.ini)."""
 
-import ast
 import subprocess
 import sys
 from pathlib import Path
 
+from test_layers import declared_pure, scan
+
 ROOT = Path(__file__).resolve().parent.parent
-ROS_MODULES = ("rclpy", "launch", "launch_ros", "hb_msgs", "rcl_interfaces", "diagnostic_msgs", "lifecycle_msgs",
-               "std_srvs", "rosgraph_msgs", "builtin_interfaces")
-"""Modules only a node needs; a core imports none of them."""
-RUNNER_PACKAGES = ("hb_experiments", "hb_bringup")
 
 
 def test_ruff_finds_nothing():
@@ -18,25 +15,15 @@ def test_ruff_finds_nothing():
     assert out.returncode == 0, out.stdout + out.stderr
 
 
-def _imports(path: Path) -> set[str]:
-    names = set()
-    for node in ast.walk(ast.parse(path.read_text())):
-        if isinstance(node, ast.Import):
-            names.update(a.name.split(".")[0] for a in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.module and node.level == 0:
-            names.add(node.module.split(".")[0])
-    return names
-
-
 def pure_cores() -> list[Path]:
-    """Every module that imports no ROS runtime module, outside the runner packages (which start processes)."""
-    return [p for p in sorted(ROOT.glob("src/hb_*/hb_*/*.py"))
-            if p.name != "__init__.py" and p.parts[-3] not in RUNNER_PACKAGES and not _imports(p) & set(ROS_MODULES)]
+    """The files of the pure modules tests/test_layers.py declares (and checks load no ROS)."""
+    modules = scan(ROOT / "src")
+    return [modules[name].path for name in declared_pure(modules)]
 
 
 def test_the_pure_cores_type_check():
     cores = pure_cores()
-    assert len(cores) > 40 and not any(p.name.endswith("_node.py") for p in cores), [p.name for p in cores]
+    assert ROOT / "src/hb_controller/hb_controller/control_law.py" in cores
     out = subprocess.run([sys.executable, "-m", "mypy", "--config-file", str(ROOT / "mypy.ini"), *map(str, cores)],
                          cwd=ROOT, capture_output=True, text=True)
     assert out.returncode == 0, out.stdout + out.stderr
