@@ -90,16 +90,18 @@ def test_ament_python_layout(pkg, pkg_dir):
         assert os.access(interpreter, os.X_OK), f'{path}: interpreter {interpreter} missing'
 
 
-def test_hb_common_executables_run():
-    lib = INSTALL / 'hb_common' / 'lib' / 'hb_common'
-    exes = _installed_console_scripts('hb_common')
-    assert 'layout_probe' in exes
-    # layout_probe is the one hb_common executable that exits by itself; it is run the way
-    # `ros2 run hb_common layout_probe` runs it: <prefix>/lib/<pkg>/<exe>, no shell.
-    out = subprocess.run([str(lib / 'layout_probe')], capture_output=True, text=True,
-                         timeout=60)
+def test_an_installed_executable_runs_the_way_ros2_run_runs_it():
+    # `ros2 run hb_bag bag_recover` runs <prefix>/lib/<pkg>/<exe>, no shell; --help exits by itself.
+    exe = INSTALL / 'hb_bag' / 'lib' / 'hb_bag' / 'bag_recover'
+    out = subprocess.run([str(exe), '--help'], capture_output=True, text=True, timeout=60)
     assert out.returncode == 0, out.stderr
-    assert out.stdout.strip() == 'hb_common layout ok'
+    assert out.stdout.startswith('usage: bag_recover'), out.stdout
+    # the interpreter of that executable imports hb_common from install/, not from src/
+    interpreter = exe.read_text().splitlines()[0][2:].split()[0]
+    probe = subprocess.run([interpreter, str(pathlib.Path(__file__).parent / 'layout_probe.py')],
+                           capture_output=True, text=True, timeout=60)
+    assert probe.returncode == 0, probe.stderr
+    assert pathlib.Path(probe.stdout.strip()).is_relative_to(INSTALL / 'hb_common'), probe.stdout
 
 
 def test_hb_msgs_layout_and_roundtrip():

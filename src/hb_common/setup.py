@@ -19,7 +19,6 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'layout_probe = hb_common.layout_probe:main',
         ],
     },
 )
