@@ -13,6 +13,8 @@ Read from the ast of every module under ``src/<pkg>/<pkg>/`` (no import runs). T
 from __future__ import annotations
 
 import ast
+import importlib
+import importlib.util
 import subprocess
 import sys
 from dataclasses import dataclass, field
@@ -248,3 +250,20 @@ def test_importing_a_pure_module_in_a_fresh_interpreter_loads_none_of(module, ab
     code = f"import sys, {module}; print(sorted(m for m in sys.modules if m.split('.')[0] in {absent!r}))"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert (out.returncode, out.stdout.strip()) == (0, "[]"), out.stderr
+
+
+PYTHON_PACKAGES = sorted(p.parent.name for p in ROOT.glob("src/*/*/__init__.py")
+                         if p.parent.name == p.parent.parent.name)
+"""Every Python package of the workspace (all but hb_msgs)."""
+
+
+@pytest.mark.parametrize("package", PYTHON_PACKAGES)  # 12: every package but hb_msgs
+def test_every_name_in_a_packages_all_exists(package):
+    init = ROOT / "src" / package / package / "__init__.py"
+    declared = [node for node in ast.parse(init.read_text()).body
+                if isinstance(node, ast.Assign) and any(getattr(t, "id", None) == "__all__" for t in node.targets)]
+    assert declared, f"{init}: no __all__"
+    module = importlib.import_module(package)
+    missing = [name for name in module.__all__
+               if not hasattr(module, name) and importlib.util.find_spec(f"{package}.{name}") is None]
+    assert missing == [], f"{package}.__all__ names what it does not have"

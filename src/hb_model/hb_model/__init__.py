@@ -3,3 +3,6 @@
 Pure Python (numpy, scipy, python-control); no ROS imports, so it runs in tests,
 benchmarks and notebooks unchanged.
 """
+
+# the public modules; none is imported here, so importing one loads only what it needs
+__all__ = ["bearing", "errors", "limits", "load_profiles", "sampling", "uncertainty", "units", "valve"]
