@@ -267,3 +267,38 @@ def test_every_name_in_a_packages_all_exists(package):
     missing = [name for name in module.__all__
                if not hasattr(module, name) and importlib.util.find_spec(f"{package}.{name}") is None]
     assert missing == [], f"{package}.__all__ names what it does not have"
+
+
+def _declared_depends(package_xml: Path) -> set[str]:
+    import xml.etree.ElementTree as ET
+    return {e.text.strip() for e in ET.parse(package_xml).getroot()
+            if e.tag.endswith("depend") and e.text}
+
+
+def undeclared_test_imports(package_dir: Path) -> list[str]:
+    """``"test/x.py: name"`` for each hb_* or ROS package a test of the package imports that its
+    package.xml does not declare (any ``*depend``), its own package aside."""
+    declared = _declared_depends(package_dir / "package.xml") | {package_dir.name}
+    missing = set()
+    for path in sorted((package_dir / "test").glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import) else
+                     [node.module] if isinstance(node, ast.ImportFrom) and node.module and not node.level else [])
+            for top in {n.split(".")[0] for n in names}:
+                if (top.startswith("hb_") or is_ros(top) or top == "ament_index_python") and top not in declared:
+                    missing.add(f"test/{path.name}: {top}")
+    return sorted(missing)
+
+
+@pytest.mark.parametrize("package", PYTHON_PACKAGES)
+def test_a_packages_tests_import_only_what_its_package_xml_declares(package):
+    assert undeclared_test_imports(ROOT / "src" / package) == []
+
+
+def test_an_undeclared_test_import_is_reported(tmp_path):
+    (tmp_path / "test").mkdir()
+    (tmp_path / "package.xml").write_text("<package><exec_depend>hb_model</exec_depend>"
+                                          "<test_depend>rclpy</test_depend></package>")
+    (tmp_path / "test" / "test_x.py").write_text("import numpy, rclpy\nfrom hb_model import bearing\n"
+                                                 "def test_y():\n    from hb_bag.bag import read_series\n")
+    assert undeclared_test_imports(tmp_path) == ["test/test_x.py: hb_bag"]

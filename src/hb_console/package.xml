@@ -21,6 +21,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>hb_bag</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

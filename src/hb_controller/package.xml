@@ -15,6 +15,8 @@
   <exec_depend>hb_core</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>hb_plant</test_depend>
+  <test_depend>hb_valve_driver</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -16,6 +16,10 @@
   <exec_depend>diagnostic_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>hb_analysis</test_depend>
+  <test_depend>hb_bringup</test_depend>
+  <test_depend>hb_plant</test_depend>
+  <test_depend>rosgraph_msgs</test_depend>
 
   <export>
     <build_type>ament_python</build_type>
