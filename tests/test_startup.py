@@ -33,7 +33,7 @@ def test_a_rig_node_module_does_not_load_python_control(module):
 def test_the_controller_designs_its_default_gain_without_python_control():
     code = ("import sys, hb_controller.sfc_controller_node\n"
             "from hb_controller.config import CONTROLLER_PARAMETERS, controller_from_parameters\n"
-            "from hb_common.param_spec import defaults\n"
+            "from hb_core.param_spec import defaults\n"
             "law = controller_from_parameters(defaults(CONTROLLER_PARAMETERS))\n"
             "print(sorted(m for m in ('control', 'scipy.signal') if m in sys.modules), law.gains.K.shape)")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=DEADLINE)

@@ -13,10 +13,12 @@
   <exec_depend>rosgraph_msgs</exec_depend>
   <exec_depend>hb_msgs</exec_depend>
   <exec_depend>hb_model</exec_depend>
+  <exec_depend>hb_core</exec_depend>
 
   <exec_depend>std_srvs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>builtin_interfaces</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

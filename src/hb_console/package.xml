@@ -12,6 +12,7 @@
   <exec_depend>hb_msgs</exec_depend>
   <exec_depend>hb_common</exec_depend>
   <exec_depend>hb_model</exec_depend>
+  <exec_depend>hb_core</exec_depend>
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>std_srvs</exec_depend>
   <exec_depend>lifecycle_msgs</exec_depend>
@@ -20,6 +21,7 @@
   <exec_depend>diagnostic_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>hb_bag</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

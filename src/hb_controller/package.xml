@@ -12,8 +12,11 @@
   <exec_depend>std_msgs</exec_depend>
   <exec_depend>hb_common</exec_depend>
   <exec_depend>hb_model</exec_depend>
+  <exec_depend>hb_core</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
+  <test_depend>hb_plant</test_depend>
+  <test_depend>hb_valve_driver</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

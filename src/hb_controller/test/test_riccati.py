@@ -9,8 +9,8 @@ from hb_controller.config import CONTROLLER_PARAMETERS
 from hb_controller.design import augmented
 from hb_controller.design_models import design_model
 from hb_controller.riccati import dlqr
-from hb_common.param_spec import defaults
-from hb_common.rig_parameters import bearing_from_parameters, valve_from_parameters
+from hb_core.param_spec import defaults
+from hb_core.rig_parameters import bearing_from_parameters, valve_from_parameters
 from hb_model.bearing import bearing_model
 
 

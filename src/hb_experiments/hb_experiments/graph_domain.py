@@ -1,7 +1,7 @@
 """The ROS domain of a run: the one the environment sets, checked free of another graph, or one leased.
 
 One graph per run: without ``ROS_DOMAIN_ID`` in its environment a run leases a domain no
-other hbrig run on the machine holds (``hb_common.domain_lease``); on a domain it is given
+other hbrig run on the machine holds (``hb_core.domain_lease``); on a domain it is given
 it first listens for another graph (a rig node's name, a publisher on a rig topic) and
 refuses to start beside one.
 """
@@ -15,7 +15,7 @@ from typing import Mapping, Sequence
 
 import rclpy
 from hb_common import topics
-from hb_common.domain_lease import DomainLease, DomainsExhausted, lease_domain
+from hb_core.domain_lease import DomainLease, DomainsExhausted, lease_domain
 from rclpy.node import Node
 
 from hb_experiments.graph_nodes import HARDWARE_PLANT_NODES, RIG_NODES
@@ -118,7 +118,7 @@ def other_graph_message(domain_id: int, found: Sequence[str]) -> str:
 
 
 def private_domain(check: bool = True) -> int:
-    """This process's own domain: leased once (``hb_common.domain_lease``) and held until the process ends.
+    """This process's own domain: leased once (``hb_core.domain_lease``) and held until the process ends.
 
     With ``check``, the domain is also listened to once (``other_graph``); one found occupied by a process
     that does not lease is kept leased, so no run takes it, and the next is tried.
