@@ -18,7 +18,8 @@ if TYPE_CHECKING:
     from hb_experiments.graph_run import RigGraph, RigOptions, RunFailed, RunResult, run_graph
     from hb_experiments.processes import NodeFailed, NodeProcess, executable, ros_args
 
-_HOMES = {"RigGraph": "graph_run", "RigOptions": "graph_run", "RunFailed": "graph_run", "RunResult": "graph_run", "run_graph": "graph_run",
+_HOMES = {"RigGraph": "graph_run", "RigOptions": "graph_run", "RunFailed": "graph_run",
+          "RunResult": "graph_run", "run_graph": "graph_run",
           "NodeFailed": "processes", "NodeProcess": "processes", "executable": "processes", "ros_args": "processes"}
 """Each name of the API and the module of this package that defines it."""
 
