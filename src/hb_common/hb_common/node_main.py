@@ -68,8 +68,10 @@ def run_nodes(make_nodes: Sequence[Callable[[], Node]], args: list[str] | None =
     """Create the nodes in one process, spin them in one executor until Ctrl-C or shutdown.
 
     The shape of rclcpp_components' component container: one executor, one thread for
-    every node's callbacks; the topics between the nodes are still DDS topics (Fast DDS
-    delivers them inside the process), so every other process sees them as before.
+    every node's callbacks. With more than one node the control path between them is handed
+    over in the publishing call (``in_process``, like rclcpp's intra-process communication;
+    ``HB_IN_PROCESS=off`` leaves it to DDS), and every topic is still published over DDS, so
+    every other process sees them as before.
 
     A parameter refused at start-up ends the process with status 2 and a message
     naming the parameter and its allowed range. The loop is ``spin_once`` while the

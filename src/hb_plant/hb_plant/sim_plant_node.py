@@ -137,7 +137,7 @@ class SimPlant(Node):
         So composed, with no /clock reader outside this process's nodes (``clock_every_sample``), /clock goes
         out once a batch, after its last sample and with that sample's time: what the nodes here read at the
         executor's turn anyway. A /clock publish over DDS to the nodes' time sources was a sixth of composed
-        lockstep's main thread (2026-12-21: 4,194 against 3,312 steps/s, five alternating pairs). A recorder
+        lockstep's main thread (docs/benchmarks.md, lockstep). A recorder
         or any other reader outside gets /clock with every sample, as before."""
         every_sample = self.clock_every_sample()
         try:
