@@ -35,7 +35,11 @@ DEFAULT_TOLERATED_DELAY = 2
 FILM_FROM_PARAMETERS = "parameters"
 """design_film value: design on film_stiffness / film_damping (an identified film)."""
 
-CONTROLLER_PARAMETERS = SHARED_PARAMETERS + FILM_PARAMETERS + (
+RUNTIME_FILM_PARAMETERS = tuple(replace(s, read_only=False) for s in FILM_PARAMETERS)
+"""The film as the controller takes it: settable while running (a redesign on an identified film, switched
+bumplessly: ``StateFeedbackController.retune``); the plant's film stays fixed."""
+
+CONTROLLER_PARAMETERS = SHARED_PARAMETERS + RUNTIME_FILM_PARAMETERS + (
     ParamSpec("design_method", "lqr", "how the gain is designed (discrete, at control_period)",
               choices=DESIGN_METHODS, read_only=False),
     ParamSpec("design_model", "bearing",
@@ -50,7 +54,7 @@ CONTROLLER_PARAMETERS = SHARED_PARAMETERS + FILM_PARAMETERS + (
               "film of the design model: paper (derived from the paper's poles, principal axes at 45 deg), "
               "isotropic_soft (the soft principal axis in every direction: a gain that does not depend on "
               "where the real film's axes lie) or parameters (film_stiffness / film_damping, e.g. an "
-              "identified film)", choices=(*DESIGN_FILMS, "parameters")),
+              "identified film)", choices=(*DESIGN_FILMS, "parameters"), read_only=False),
     ParamSpec("state_source", "measured",
               "measured: the bearing state of /bearing/state (needs its velocity); estimated: a Kalman "
               "filter on the measured displacements only", choices=STATE_SOURCES),
@@ -87,10 +91,11 @@ CONTROLLER_PARAMETERS = SHARED_PARAMETERS + FILM_PARAMETERS + (
               read_only=False),
     STALE_PARAMETER,
 ) + REALTIME_PARAMETERS
-"""``integral_action``, ``design_model``, ``design_film``, ``design_delay``, ``state_source`` and
-``load_feedforward`` change the
-controller's structure and are fixed at start-up; the design parameters can be set at run
-time (the gain is recomputed, and a request the design refuses is refused)."""
+"""``integral_action``, ``design_model``, ``design_delay``, ``state_source`` and ``load_feedforward`` change
+the controller's structure and are fixed at start-up. The design parameters and the design film
+(``design_film``, ``film_stiffness``, ``film_damping``) can be set at run time: the gain is recomputed and
+switched to at a sample boundary without a bump (``StateFeedbackController.retune``); a request the
+design refuses is refused and the running gain kept."""
 
 
 @dataclass(frozen=True)

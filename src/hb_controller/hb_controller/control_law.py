@@ -15,6 +15,16 @@ from hb_model.limits import clip_floats
 
 
 @dataclass(frozen=True)
+class GainSwitch:
+    """What a switch of gains did to the differential pressures [dp_x, dp_y] at the present estimate (Pa)."""
+
+    gap: float
+    """the largest change that swapping the gains alone would have made"""
+    bump: float
+    """the largest change left after the integrals took it up (0: bumpless)"""
+
+
+@dataclass(frozen=True)
 class PressureCommand:
     pressure: NDArray[np.float64]
     """P_s1..P_s4 (Pa), inside [0, P_s]"""
@@ -68,12 +78,32 @@ class StateFeedbackController:
         self._feedback_input[:] = 0.0
         self.estimator.reset()
 
-    def retune(self, gains: StateFeedbackDesign, estimator_gain: NDArray[np.float64] | None) -> None:
-        """New gains for the same model; the estimate and the integrals carry over."""
+    def retune(self, gains: StateFeedbackDesign, estimator_gain: NDArray[np.float64] | None) -> GainSwitch:
+        """Switch to ``gains`` between two samples, bumplessly: the next command is the one the old gains would give.
+
+        The estimate carries over (the estimator predicts with the new design model from now on). The
+        integrals are re-initialised so that the integral term takes up the whole difference at the
+        present estimate: K_z' z' = K_z z + (K_x - K_x') x_hat (least squares where K_z' is singular,
+        e.g. without integral action; the rest is then the bump). Call it with nothing updating at the
+        same time (the node holds its lock).
+
+        Returns:
+            the change the switch would have made and the one it made (``GainSwitch``).
+
+        Raises:
+            ValueError: ``gains`` is a design on a model of another state size.
+        """
         if gains.model.n != self.gains.model.n:
-            raise ValueError("retune needs a design on the same model")
+            raise ValueError("retune needs a design on a model of the same state size")
+        n, s = self.gains.model.n, self._feedback_input
+        before = self._feedback.dot(s)
         self._set_gains(gains)
-        self.estimator.set_gain(estimator_gain)
+        self.estimator.set_model(gains.model, estimator_gain)
+        gap = before - self._feedback.dot(s)                      # what the new gains would change now
+        if np.any(gains.K_z):
+            # -K_z' dz = gap: the integrals absorb it
+            s[n:n + 2] += np.linalg.lstsq(-gains.K_z, gap, rcond=None)[0]
+        return GainSwitch(gap=float(np.abs(gap).max()), bump=float(np.abs(before - self._feedback.dot(s)).max()))
 
     def update(self, x: NDArray[np.float64], load: tuple[float, float] | None = None,
                applied: bool = True) -> PressureCommand:

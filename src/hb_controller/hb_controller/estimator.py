@@ -124,6 +124,18 @@ class StateEstimator:
     def reset(self) -> None:
         self.x_prior = np.zeros(self.model.n)
 
+    def set_model(self, model: DesignModel, gain: NDArray[np.float64] | None) -> None:
+        """Predict with ``model`` (same state size: e.g. another film) and ``gain`` from now on; keep the estimate.
+
+        Raises:
+            ValueError: ``model`` has another state size.
+        """
+        if model.n != self.model.n:
+            raise ValueError(f"a model of {model.n} states cannot take over an estimate of {self.model.n}")
+        self.model = model
+        self._predictor = np.hstack([model.Phi, model.Gamma_u, model.Gamma_w])
+        self.set_gain(gain)
+
     def set_gain(self, gain: NDArray[np.float64] | None) -> None:
         """Switch gain (same model) and keep the estimate."""
         self.gain = gain

@@ -42,6 +42,8 @@ class SfcController(Node):
         self.law = controller_from_parameters(self.p)
         self.needs_velocity = self.p.state_source == "measured"
         self.redesigns = 0
+        self.switch_bump_pa = 0.0
+        """the last redesign's bump: the change of a differential pressure it made at once (Pa; 0: bumpless)"""
         self.pairer: StampPairer[NDArray[np.float64], tuple[float, float]] = StampPairer()
         self.dropped = DropCounter()
         self.commands = 0
@@ -90,12 +92,15 @@ class SfcController(Node):
         else:
             d = design_from_parameters(new)
         self._candidate = None
-        with self._lock:
-            self.law.retune(d.gains, d.estimator_gain)
+        with self._lock:        # between two samples: no update runs while the gains change
+            switch = self.law.retune(d.gains, d.estimator_gain)
+            self.switch_bump_pa = switch.bump
             self.p = new
         self.pub_tolerated.publish(UInt32(data=new.tolerated_delay))
         self.redesigns += 1
         self.log_design()
+        self.get_logger().info(f"sfc_controller: switched to the new design at a sample boundary: the integrals "
+                               f"took up {switch.gap:.3g} Pa, bump {switch.bump:.3g} Pa")
 
     def on_state(self, msg: ShaftState) -> None:
         with self._lock:
@@ -152,7 +157,8 @@ class SfcController(Node):
     def report(self) -> StatusReport:
         values = {"commands": self.commands, "saturated_commands": self.saturations, "repeats": self.replies.repeats,
                   "design": f"{self.p.design_method} on {self.p.design_model}, state {self.p.state_source}",
-                  "redesigns": self.redesigns, "outputs_applied": self.outputs.applied(),
+                  "redesigns": self.redesigns, "switch_bump_pa": self.switch_bump_pa,
+                  "outputs_applied": self.outputs.applied(),
                   "tolerated_delay_samples": self.p.tolerated_delay,
                   "samples_held_safe": self.held,
                   "links_matched": self.links_matched(), **self.dropped.values("input"),

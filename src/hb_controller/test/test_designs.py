@@ -129,7 +129,7 @@ def test_kalman_estimate_converges_on_noisy_displacements():
     assert v_err < 0.2 * v_difference_err
 
 
-def test_retune_keeps_the_estimate_and_integrals():
+def test_retune_to_the_same_gains_keeps_the_estimate_and_integrals():
     law = controller_from_parameters(params(state_source="estimated"))
     for _ in range(5):
         law.update(np.array([1e-7, np.nan, -1e-7, np.nan]), (100.0, 0.6))
