@@ -1,0 +1,123 @@
+"""Commissioning's stage runner and its first stage's criteria (pure: no node process)."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from hb_model.bearing import load_xy
+from hb_plant.simulator import BearingSimulator, SensorNoise
+
+from hb_experiments.commissioning import (RECORD_FILE, STAGES, CommissioningRecord, Figure, StageOutcome, Verdict,
+                                          run_stages)
+from hb_experiments.sensor_check import SensorRecord, check_sensors
+
+T, P0 = 1e-3, 1.5e6
+
+
+class Rig:
+    """Stands in for the rig's stage implementations: records the calls, and which stage fails or is interrupted."""
+
+    def __init__(self, fail: str = "", interrupt: str = "", raise_in: str = "") -> None:
+        self.calls: list[str] = []
+        self.safe = 0
+        self.fail, self.interrupt, self.raise_in = fail, interrupt, raise_in
+
+    def runs(self):
+        def run(key):
+            def stage(record):
+                self.calls.append(key)
+                if key == self.interrupt:
+                    raise KeyboardInterrupt
+                if key == self.raise_in:
+                    raise RuntimeError("valve 3 did not answer")
+                passed = key != self.fail
+                return StageOutcome.judged(key, {"x": Figure(1.0 if passed else 3.0, "m", 0.1, "<= 2 m", passed)})
+            return stage
+        return {s.key: run(s.key) for s in STAGES}
+
+    def make_safe(self) -> None:
+        self.safe += 1
+
+
+def test_every_stage_runs_in_order_and_the_record_says_so(tmp_path):
+    rig, lines = Rig(), []
+    assert run_stages(CommissioningRecord(tmp_path), rig.runs(), rig.make_safe, progress=lines.append) is None
+    assert rig.calls == [s.key for s in STAGES] and rig.safe == 0
+    saved = CommissioningRecord.load(tmp_path)
+    assert [o.stage for o in saved.outcomes] == rig.calls and all(o.passed for o in saved.outcomes)
+    assert saved.next_stage() is None
+    assert "stage 1/7 sensors" in lines[0] and "rig time left about" in lines[0]
+
+
+def test_a_failing_stage_stops_at_safe_voltages_and_a_new_run_resumes_there(tmp_path):
+    rig = Rig(fail="film")
+    stopped = run_stages(CommissioningRecord(tmp_path), rig.runs(), rig.make_safe, progress=lambda _: None)
+    assert stopped is not None and stopped.stage == "film" and stopped.verdict == Verdict.FAILED
+    assert "x 3 m (needs <= 2 m)" in stopped.reason
+    assert rig.calls == ["sensors", "valves", "arm_default", "film"] and rig.safe == 1
+    again = Rig()
+    assert run_stages(CommissioningRecord.load(tmp_path), again.runs(), again.make_safe,
+                      progress=lambda _: None) is None
+    assert again.calls == ["film", "redesign", "switch", "acceptance"]     # the passed stages are not redone
+
+
+def test_ctrl_c_in_stage_4_makes_safe_records_it_and_resumes_at_stage_4(tmp_path):
+    rig = Rig(interrupt="film")
+    with pytest.raises(KeyboardInterrupt):
+        run_stages(CommissioningRecord(tmp_path), rig.runs(), rig.make_safe, progress=lambda _: None)
+    assert rig.safe == 1
+    record = CommissioningRecord.load(tmp_path)
+    assert record.latest("film").verdict == Verdict.INTERRUPTED and record.next_stage().key == "film"
+    again = Rig()
+    run_stages(record, again.runs(), again.make_safe, progress=lambda _: None)
+    assert again.calls[0] == "film"
+
+
+def test_a_stage_that_raises_ends_at_safe_voltages_with_the_error_named(tmp_path):
+    rig = Rig(raise_in="valves")
+    stopped = run_stages(CommissioningRecord(tmp_path), rig.runs(), rig.make_safe, progress=lambda _: None)
+    assert stopped.verdict == Verdict.ERROR and stopped.reason == "RuntimeError: valve 3 did not answer"
+    assert rig.safe == 1 and rig.calls == ["sensors", "valves"]
+
+
+def test_a_file_that_is_not_a_record_is_refused_by_name(tmp_path):
+    (tmp_path / RECORD_FILE).write_text(json.dumps({"stages": []}))
+    with pytest.raises(ValueError, match=RECORD_FILE):
+        CommissioningRecord.load(tmp_path)
+
+
+def lifted(seconds: float = 2.0, offset=(0.0, 0.0), pressure_noise: float = 2000.0, bias: float = P0,
+           delay_p99: float = 1.0) -> SensorRecord:
+    """The simulated rig lifted at the bias pressure with its valves at the safe voltage (nothing armed)."""
+    sim = BearingSimulator(T, bias, noise=SensorNoise(displacement=5e-8, pressure=pressure_noise, seed=4),
+                           initial_displacement=(1e-7, -1e-7))
+    rows = []
+    for _ in range(round(seconds / T)):
+        m = sim.measure()
+        rows.append((m.time, m.state[0] + offset[0], m.state[2] + offset[1], *m.pressure, *load_xy(*m.load)))
+        sim.step(np.full(4, sim.bias_voltage))
+    a = np.array(rows)
+    return SensorRecord(a[:, 0], a[:, 1:3], a[:, 3:7], a[:, 7:9], P0, T, delay_p99, 2)
+
+
+def test_a_lifted_shaft_with_sound_sensors_passes():
+    outcome = check_sensors(lifted())
+    assert outcome.passed, outcome.reason
+    assert outcome.figures["displacement_noise_x"].value == pytest.approx(5e-8, rel=0.2)
+    assert outcome.figures["pressure_noise_3"].value == pytest.approx(2000.0, rel=0.2)
+
+
+@pytest.mark.parametrize("record, names", [
+    (lifted(offset=(30e-6, 0.0)), ["displacement_offset_x"]),
+    (lifted(pressure_noise=3e4), ["pressure_noise_1", "pressure_noise_2", "pressure_noise_3", "pressure_noise_4"]),
+    (lifted(bias=1.2e6), ["pressure_offset_1", "pressure_offset_2", "pressure_offset_3", "pressure_offset_4"]),
+    (lifted(delay_p99=5.0), ["loop_delay_p99"]),
+    (lifted(seconds=0.5), ["record_duration"]),
+], ids=["offset", "noisy_pressure", "pressure_off_bias", "late_loop", "short"])
+def test_a_sensor_off_its_limits_fails_the_stage_naming_it(record, names):
+    outcome = check_sensors(record)
+    assert outcome.verdict == Verdict.FAILED
+    assert [k for k, f in outcome.figures.items() if f.passed is False] == names, outcome.reason
+    assert all(name in outcome.reason for name in names)
