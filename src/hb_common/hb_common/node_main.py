@@ -37,7 +37,7 @@ MAX_EXECUTOR_ERRORS = 100
 """Executor errors a running process survives (each loses one event) before it gives up."""
 
 TEARDOWN_LIMIT = 10.0
-"""Seconds a process may take to end once it stops spinning (``HB_TEARDOWN_LIMIT`` overrides). Past them it writes
+"""Seconds a process may take to end once it stops spinning. Past them it writes
 every thread's traceback to stderr and ends with status 1, rather than stay behind: Fast DDS 3.2 was seen to spin
 for good inside ``rmw_destroy_node`` (the participant's ``set_listener`` waiting for a discovery callback
 of another process leaving at the same moment), a rig process left running until it was killed by hand."""
@@ -159,7 +159,7 @@ def _spin_nodes(make_nodes: Sequence[Callable[[], Node]], args: list[str] | None
         except (KeyboardInterrupt, ExternalShutdownException):
             pass
         finally:
-            faulthandler.dump_traceback_later(float(os.environ.get("HB_TEARDOWN_LIMIT", TEARDOWN_LIMIT)), exit=True)
+            faulthandler.dump_traceback_later(TEARDOWN_LIMIT, exit=True)
             executor.shutdown()
             in_process.LINKS.clear()    # a node's own thread (the hardware plant's I/O) may still publish
             for node in reversed(nodes):

@@ -2,21 +2,28 @@
 
 from __future__ import annotations
 
-import os
 import signal
 import subprocess
 import sys
+import time
 
-STUCK_NODE = '''
+from hb_common.node_main import TEARDOWN_LIMIT
+
+LIMIT = 1.0
+"""The limit the stuck process runs with (s), set in that process: the shipped 10 s would make the test slow."""
+
+STUCK_NODE = f'''
 import threading
 
-from hb_common.node_main import run_node
+from hb_common import node_main
 from rclpy.node import Node
+
+node_main.TEARDOWN_LIMIT = {LIMIT}
 
 
 class StuckAtTeardown(Node):
-    """Stands in for a middleware teardown that never returns (Fast DDS spinning in rmw_destroy_node,
-    seen once in CI), which cannot be produced on demand."""
+    """Stands in for a middleware teardown that never returns (Fast DDS spinning in rmw_destroy_node),
+    which cannot be produced on demand."""
 
     def __init__(self):
         super().__init__("stuck_at_teardown")
@@ -32,21 +39,24 @@ class StuckAtTeardown(Node):
         threading.Event().wait()
 
 
-raise SystemExit(run_node(StuckAtTeardown))
+raise SystemExit(node_main.run_node(StuckAtTeardown))
 '''
 
 
 def test_a_teardown_that_hangs_ends_the_process_with_every_threads_traceback():
-    env = dict(os.environ, HB_TEARDOWN_LIMIT="1.0")
     process = subprocess.Popen([sys.executable, "-c", STUCK_NODE], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True, env=env)
+                               text=True)
     try:
         assert process.stdout is not None and process.stdout.readline().strip() == "spinning"
+        asked = time.monotonic()
         process.send_signal(signal.SIGINT)
         _, stderr = process.communicate(timeout=60)
+        took = time.monotonic() - asked
     finally:
         if process.poll() is None:
             process.kill()
             process.wait()
     assert process.returncode == 1, stderr
     assert "Timeout (0:00:01)!" in stderr and "in destroy_node" in stderr, stderr
+    # ended by the limit it was given: not before, and well before the shipped one
+    assert LIMIT <= took < TEARDOWN_LIMIT, took
