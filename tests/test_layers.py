@@ -51,7 +51,8 @@ PURE_MODULES = (
     "hb_sysid.excitation", "hb_sysid.film_fit", "hb_sysid.film_report", "hb_sysid.identify_film_cli",
     "hb_sysid.identify_valve_cli", "hb_sysid.srivc", "hb_sysid.valve_fit", "hb_sysid.valve_report",
     "hb_sysid.valve_validation",
-    "hb_experiments.bag_report", "hb_experiments.commissioning", "hb_experiments.sensor_check",
+    "hb_experiments.bag_report", "hb_experiments.commissioning", "hb_experiments.commissioning_report",
+    "hb_experiments.sensor_check",
 )
 """The pure modules of the packages that also hold nodes."""
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from html.parser import HTMLParser
 
 import numpy as np
 import pytest
@@ -11,6 +12,7 @@ from hb_plant.simulator import BearingSimulator, SensorNoise
 
 from hb_experiments.commissioning import (RECORD_FILE, STAGES, CommissioningRecord, Figure, StageOutcome, Verdict,
                                           run_stages)
+from hb_experiments.commissioning_report import REPORT_FILE, write_report
 from hb_experiments.sensor_check import SensorRecord, check_sensors
 
 T, P0 = 1e-3, 1.5e6
@@ -121,3 +123,48 @@ def test_a_sensor_off_its_limits_fails_the_stage_naming_it(record, names):
     assert outcome.verdict == Verdict.FAILED
     assert [k for k, f in outcome.figures.items() if f.passed is False] == names, outcome.reason
     assert all(name in outcome.reason for name in names)
+
+
+class Sections(HTMLParser):
+    """Each <section> of a report as its text, read back with the standard library's parser."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.sections: list[str] = []
+        self.images: list[str] = []
+        self._inside = False
+
+    def handle_starttag(self, tag, attrs):
+        if tag == "section":
+            self._inside = True
+            self.sections.append("")
+        elif tag == "img":
+            self.images.append(dict(attrs)["src"])
+
+    def handle_endtag(self, tag):
+        if tag == "section":
+            self._inside = False
+
+    def handle_data(self, data):
+        if self._inside:
+            self.sections[-1] += data + " "
+
+
+def test_the_report_has_a_section_a_stage_with_its_figures_and_what_stopped_the_run(tmp_path):
+    rig = Rig(fail="film")
+    record = CommissioningRecord(tmp_path)
+    run_stages(record, rig.runs(), rig.make_safe, progress=lambda _: None, after_stage=write_report)
+    page = Sections()
+    page.feed((tmp_path / REPORT_FILE).read_text())
+    assert len(page.sections) == len(STAGES)
+    assert "passed" in page.sections[0] and "<= 2 m" in page.sections[0]
+    assert "failed" in page.sections[3] and "x 3 m (needs <= 2 m)" in page.sections[3]
+    assert all("not run" in s for s in page.sections[4:])
+
+
+def test_a_stages_png_files_are_shown_relative_to_the_run_folder(tmp_path):
+    record = CommissioningRecord(tmp_path, [StageOutcome("valves", Verdict.PASSED, files=["valves/bode.png",
+                                                                                          "valves/fit.json"])])
+    page = Sections()
+    page.feed(write_report(record).read_text())
+    assert page.images == ["valves/bode.png"] and "valves/fit.json" in page.sections[1]
