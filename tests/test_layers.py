@@ -46,7 +46,7 @@ PURE_MODULES = (
     "hb_plant.velocity_estimate",
     "hb_controller.allocation", "hb_controller.config", "hb_controller.control_law", "hb_controller.design",
     "hb_controller.design_models", "hb_controller.design_tool", "hb_controller.estimator", "hb_controller.pairing",
-    "hb_valve_driver.config", "hb_valve_driver.inverse_valve",
+    "hb_valve_driver.command_excitation", "hb_valve_driver.config", "hb_valve_driver.inverse_valve",
     "hb_bag.bag", "hb_bag.load_table", "hb_bag.recording", "hb_bag.recovery", "hb_bag.replay",
     "hb_sysid.excitation", "hb_sysid.film_fit", "hb_sysid.film_report", "hb_sysid.identify_film_cli",
     "hb_sysid.identify_valve_cli", "hb_sysid.srivc", "hb_sysid.valve_fit", "hb_sysid.valve_report",

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from typing import Protocol
 
 from hb_model.errors import ParameterError, require_range
+from hb_model.prbs import PrbsPair
 
 
 class LoadProfile(Protocol):
@@ -155,17 +156,11 @@ class PrbsLoad:
     def __post_init__(self) -> None:
         require_range("load_magnitude", self.magnitude, 0.0, math.inf, high_open=True)
         require_range("load_frequency", self.frequency, 0.0, math.inf, low_open=True, high_open=True)
-        import numpy as np
-        from scipy.signal import max_len_seq
-        bits = 2.0 * max_len_seq(self.order)[0].astype(float) - 1.0
-        object.__setattr__(self, "_bits", (bits, np.roll(bits, bits.size // 2)))
+        object.__setattr__(self, "_pair", PrbsPair(self.frequency, self.start, self.duration, self.order))
 
     def at(self, t: float) -> tuple[float, float]:
-        if not self.start <= t < self.start + self.duration:
-            return 0.0, 0.0
-        bx, by = self._bits      # type: ignore[attr-defined]
-        k = math.floor((t - self.start) * self.frequency + 1e-9) % bx.size
-        wx, wy = self.magnitude * bx[k], self.magnitude * by[k]
+        bx, by = self._pair.at(t)     # type: ignore[attr-defined]
+        wx, wy = self.magnitude * bx, self.magnitude * by
         return math.hypot(wx, wy), math.atan2(wy, wx)
 
 

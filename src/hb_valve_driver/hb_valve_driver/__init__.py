@@ -3,4 +3,4 @@
 None is imported here, so importing one loads only what it needs.
 """
 
-__all__ = ["config", "inverse_valve", "valve_driver_node"]
+__all__ = ["command_excitation", "config", "inverse_valve", "valve_driver_node"]

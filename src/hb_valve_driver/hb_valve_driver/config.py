@@ -8,6 +8,7 @@ from hb_core.param_spec import (REALTIME_PARAMETERS, SHARED_PARAMETERS, STALE_PA
                                    ParamSpec)
 from hb_core.rig_parameters import valve_from_parameters, voltage_range_from_parameters
 
+from hb_valve_driver.command_excitation import EXCITATION_PARAMETERS
 from hb_valve_driver.inverse_valve import INVERSE_MODELS, InverseValveBank
 
 VALVE_DRIVER_PARAMETERS = SHARED_PARAMETERS + (
@@ -23,7 +24,7 @@ VALVE_DRIVER_PARAMETERS = SHARED_PARAMETERS + (
               "bias_pressure) is sent and /diagnostics reports an error (ROS time: simulated in lockstep)",
               "s", low=1.0e-3, high=10.0, read_only=False),
     STALE_PARAMETER,
-) + REALTIME_PARAMETERS
+) + EXCITATION_PARAMETERS + REALTIME_PARAMETERS
 
 
 def valve_bank_from_parameters(p: Mapping[str, Any]) -> InverseValveBank:

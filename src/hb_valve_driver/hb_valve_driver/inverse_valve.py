@@ -102,8 +102,12 @@ class InverseValveBank:
         self._input[:self._n_states] = np.outer(np.asarray(pressure, float), self._x_per_unit).ravel()
         self.initialised = True
 
-    def update(self, pressure: NDArray[np.float64], applied: bool = True) -> tuple[NDArray[np.float64], bool]:
+    def update(self, pressure: NDArray[np.float64], applied: bool = True,
+               added: NDArray[np.float64] | None = None) -> tuple[NDArray[np.float64], bool]:
         """Voltages (V, 4) for this period's pressure command (Pa, 4), and whether any was clamped.
+
+        ``added`` (V, 4): volts added to the inverse's output before the voltage limits (an
+        identification signal, ``command_excitation``); the filters do not see it.
 
         The first command settles the filters on itself, so start-up has no transient.
         With ``applied`` false (the rig holds its safe voltages, ``hb_core.applied_output``)
@@ -117,4 +121,4 @@ class InverseValveBank:
         u[k:] = pressure
         out = self._step.dot(u)
         u[:k] = out[N_VALVES:]
-        return self.voltage_limits.clip(out[:N_VALVES])
+        return self.voltage_limits.clip(out[:N_VALVES] if added is None else out[:N_VALVES] + added)

@@ -1,7 +1,8 @@
 """``ros2 run hb_valve_driver valve_driver``: pressure commands to valve voltages.
 
 Consumes /controller/pressure_command, publishes /valve/voltage_command with the
-stamp of the command it answers. Invalid commands (wrong length, non-finite) are
+stamp of the command it answers, plus the identification signal of the ``excitation_*``
+parameters while it is on (``command_excitation``). Invalid commands (wrong length, non-finite) are
 dropped and counted and never reach the valves; with no valid command for
 ``watchdog_timeout`` the driver sends the safe voltage, and reports an error once
 commands had been flowing (before the first one it is waiting, not a fault). The
@@ -30,6 +31,7 @@ from hb_core.rig_parameters import safe_voltage
 from hb_msgs.msg import RecessPressure, ValveVoltage
 from rclpy.node import Node
 
+from hb_valve_driver.command_excitation import excitation_from_parameters
 from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS, valve_bank_from_parameters
 from hb_valve_driver.inverse_valve import N_VALVES
 
@@ -39,6 +41,9 @@ class ValveDriver(Node):
         super().__init__("valve_driver")
         self.p = declare_parameters(self, VALVE_DRIVER_PARAMETERS, apply=self.apply_parameters)
         self.bank = valve_bank_from_parameters(self.p)
+        self.excitation = excitation_from_parameters(self.p)
+        self.excited = 0
+        """commands that carried the identification signal"""
         self.gate = OutputGate(self.bank.voltage_limits, safe_voltage(self.p), self.timeout_ns(self.p), N_VALVES)
         self.gate.arm()
         self.safe_voltage = self.gate.safe
@@ -77,6 +82,9 @@ class ValveDriver(Node):
         """Post-set: a new watchdog_timeout takes effect at once, in the gate and in the check period."""
         with self._lock:
             self.p = new
+            if any(name.startswith("excitation_") for name in changed):
+                self.excitation = excitation_from_parameters(new)
+                self.get_logger().info(f"identification signal: {self.excitation.summary()}")
         if "watchdog_timeout" in changed:
             self.gate.command_timeout_ns = self.timeout_ns(new)
             self._watchdog.timer_period_ns = self.timeout_ns(new) // 2
@@ -109,7 +117,10 @@ class ValveDriver(Node):
             self.tripped = False
             self.get_logger().info("valid pressure commands again: watchdog cleared")
         applied = self.outputs.applied()
-        voltage, clamped = self.bank.update(pressure, applied=applied)
+        # the identification signal only on commands the rig applies (else it holds its safe voltages)
+        added = self.excitation.at(stamp_ns * 1e-9) if applied and self.excitation.active else None
+        self.excited += added is not None
+        voltage, clamped = self.bank.update(pressure, applied=applied, added=added)
         self.clamped += clamped
         self.commands += 1
         self.gate.command(voltage, self.now_ns())
@@ -147,6 +158,7 @@ class ValveDriver(Node):
         values = {"commands": self.commands, "clamped_commands": self.clamped, "repeats": self.replies.repeats,
                   "watchdog_trips": self.watchdog_trips, "links_matched": self.links_matched(),
                   "outputs_applied": self.outputs.applied(),
+                  "excitation": self.excitation.summary(), "excited_commands": self.excited,
                   **self.dropped.values("command"),
                   **self.freshness.values("command", self.get_clock().now().nanoseconds),
                   **link_values("command", self.sub_command)}
