@@ -10,7 +10,7 @@ and, as the baseline in the same invocation, (d) the bare rclpy ring paced by it
 (bench/support/ring_baseline.py --pace answer): the rounds per second a three-hop Python
 ring with no project code closes here, in three processes and in one; and (e) the composed
 rows with the in-process links off (``HB_IN_PROCESS=off``: each hop over DDS inside the
-process, the version before lockstep was linked).
+process), which shows what the links save.
 Targets (issue 9): >= 2,000 steps/s three processes, >= 4,000 composed, >= 1,000 with the recorder.
 """
 

@@ -6,7 +6,7 @@ A probe node in this process subscribes to /diagnostics; each run starts one nod
 (``--ros-args --params-file rig.yaml``) and measures the wall time from just before the
 exec to the probe receiving that node's first report, then stops it with SIGINT. This
 build runs its installed executable (``hb_common.entry``); ``--baseline SRC`` (a source
-tree of the previous version, e.g. ``git worktree add /tmp/base bd6fac0``) runs the same
+tree of another version, e.g. ``git worktree add /tmp/base bd6fac0``) runs the same
 node's ``main`` from SRC's Python packages (``python -c``, PYTHONPATH first), with this
 build's interfaces and config, so only the Python code differs. Runs alternate between
 the two versions. Prints, per node and version, the median and the maximum (s), and the
@@ -77,7 +77,7 @@ def time_to_first_report(node: rclpy.node.Node, executor, seen: set[str], name: 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--runs", type=int, default=5, help="starts per node and version")
-    parser.add_argument("--baseline", type=Path, help="source tree of the previous version")
+    parser.add_argument("--baseline", type=Path, help="source tree of the version to compare with")
     parser.add_argument("--nodes", default=",".join(NODES), help="comma-separated nodes")
     options = parser.parse_args()
     versions: list[tuple[str, Path | None]] = [("this build", None)]

@@ -2,8 +2,8 @@
 
 The uncertainty study (``robustness``) runs the same controller and valve driver against
 a thousand members of the uncertainty set. Stepping them one by one through the node
-cores costs about 0.15 ms a step each; here all plants advance together, one numpy
-operation per stage and step. The loop is the one ``reference.run_in_process`` runs
+cores is far slower (docs/benchmarks.md, "Batch simulation"); here all plants advance
+together, one numpy operation per stage and step. The loop is the one ``reference.run_in_process`` runs
 (plant with its command delay and pressure limits, control law with its integrators,
 anti-windup, estimator and allocation, inverse valve with its voltage clamp); a test
 holds the two equal for the nominal plant. Everything is in deviations from the

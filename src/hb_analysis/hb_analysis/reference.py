@@ -64,7 +64,8 @@ def run_in_process(files: Sequence[Path], steps: int, *, controller: Mapping[str
     ``controller`` and ``valve_driver`` override those nodes' values, ``plant_overrides`` the plant's.
     ``outputs_applied(t)`` false: the rig gets the safe voltages at t, as behind a disarmed hardware
     plant; controller and driver are told so (``bumpless``) or, with ``bumpless=False``, left to
-    believe their output is applied (what they did before /rig/outputs_applied existed).
+    believe their output is applied (the case to compare with: they integrate and filter commands
+    nobody applies, and wind up).
     """
     sim, law, bank = rig_cores(files, controller=controller, valve_driver=valve_driver, **plant_overrides)
     rows: dict[str, list] = {k: [] for k in LoopRecord.__dataclass_fields__}

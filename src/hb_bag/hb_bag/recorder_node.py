@@ -118,7 +118,7 @@ class BagRecorder(Node):
             self.diagnostics.publish()
 
     def _writer_for(self, topic: str) -> Callable[[bytes], None]:
-        now_ns = ros_now_ns(self)       # real time: the system clock read directly (0.1 against 8 us)
+        now_ns = ros_now_ns(self)       # real time: the system clock read directly (hb_common.clock)
         write = self.writer.write
 
         def on_message(cdr: bytes) -> None:

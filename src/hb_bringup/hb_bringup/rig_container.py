@@ -9,8 +9,10 @@ built in this process and spun by one executor. Each node keeps its name, its
 parameters (its own YAML section; ``-p`` applies to all), its services and its topics:
 another process (the recorder, a monitor, ``ros2 topic echo``) sees the same graph as
 with one process per node. What composition saves is the hops between processes on
-the control path: a message between two nodes here is delivered by Fast DDS inside the
-process and handled by the same executor thread.
+the control path: a control-path message from one node here to another is handed over
+in the publishing call (``hb_common.in_process``, enabled by ``node_main.run_nodes``; DDS
+inside the process with ``HB_IN_PROCESS=off``), and goes over DDS only to readers outside
+the links.
 """
 
 from __future__ import annotations

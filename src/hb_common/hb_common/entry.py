@@ -3,7 +3,7 @@
 Importing a node module (rclpy, numpy, scipy, the node's cores) takes a good part of a
 start. A console script pointing at ``hb_plant.sim_plant_node:main`` would import all
 of it under Python's default SIGINT handler, so a Ctrl-C in that time (``ros2 launch``
-stopped while its nodes start) printed a KeyboardInterrupt traceback. Every node
+stopped while its nodes start) would print a KeyboardInterrupt traceback. Every node
 executable points here instead: this module imports only the standard library, makes
 SIGINT and SIGTERM end the process at once with status 0 (nothing has been created yet
 that needs closing), then imports the node module and runs its ``main``, which installs

@@ -174,8 +174,9 @@ class LinkedPublisher(Generic[MsgT]):
         """To the linked subscriptions first, then over DDS (their DDS copies expected before they can arrive).
 
         Handing over first keeps the DDS publish, and the executor wake-up its in-process copy causes, off
-        the chain: measured, publishing first cost about 0.2 ms at the median of the composed loop. So a
-        recording receives the commands answering a state before that state (its stamps say which is which).
+        the chain, which publishing first would lengthen (docs/realtime.md, "The hot path: which thread does
+        what"). So a recording receives the commands answering a state before that state (its stamps say
+        which is which).
         """
         local = self._links.subscribers(self.topic_name)
         if local:
@@ -240,10 +241,11 @@ class InProcessLinks:
         ``publish_owed`` when it has time: the hardware plant's I/O thread makes them once no datagram
         is waiting, so the next sample's command never waits behind this cycle's DDS side.
 
-        Each DDS publish costs 20 to 35 us and wakes the executor thread for its in-process copy, which then
-        takes the GIL whenever the chain lets go of it (a ``sendto``, a numpy call): measured in the hardware
-        plant's I/O thread, a ``sendto`` took 100 us on average. Deferred, the DDS side of the cycle follows
-        the valve command instead of delaying it. Nested chains publish with the outermost.
+        Each DDS publish costs tens of microseconds and wakes the executor thread for its in-process copy,
+        which then takes the GIL whenever the chain lets go of it (a ``sendto``, a numpy call), so the
+        chain's own calls take longer (docs/realtime.md, "The hot path: which thread does what"). Deferred, the
+        DDS side of the cycle follows the valve command instead of delaying it. Nested chains publish with
+        the outermost.
         """
         if not self.defer or getattr(self._chain, "queue", None) is not None:
             yield
@@ -325,7 +327,8 @@ class InProcessLinks:
 def heard(publisher: object) -> bool:
     """Whether a message published on ``publisher`` now would reach anyone. A plain rclpy publisher (a one-node
     process) always publishes; a linked one not while nobody listens (the pressures of a composed rig that
-    nothing records: building them was a twentieth of the loop's time)."""
+    nothing records: building them is a measurable share of the loop; docs/realtime.md, "The hot path: which
+    thread does what")."""
     return not isinstance(publisher, LinkedPublisher) or publisher.heard()
 
 

@@ -31,7 +31,8 @@ def stamp_to_ns(stamp: Time) -> int:
 
 
 def _stamped(msg: Any, stamp_ns: int) -> Any:
-    """``msg`` with its header filled in place (building a Time per message cost as much as the rest)."""
+    """``msg`` with its header filled in place: cheaper than a new Time per message (docs/realtime.md, "Message
+    conversion and the per-cycle graph query")."""
     header = msg.header
     header.stamp.sec, header.stamp.nanosec = divmod(stamp_ns, NS_PER_S)
     header.frame_id = FRAME_ID
@@ -39,14 +40,15 @@ def _stamped(msg: Any, stamp_ns: int) -> Any:
 
 
 def _floats(values: Sequence[float] | NDArray[np.float64]) -> list[float]:
-    """Python floats for a float64[] field (``tolist``: a fifth of the cost of converting each element)."""
+    """Python floats for a float64[] field: ``tolist``, cheaper than converting each element (docs/realtime.md,
+    "Message conversion and the per-cycle graph query")."""
     return np.asarray(values, dtype=float).tolist()
 
 
 def _finite_vector(values: Sequence[float], length: int, what: str) -> Checked:
     if len(values) != length:
         return None, f"{what} has {len(values)} elements, expected {length}"
-    if not all(map(math.isfinite, values)):     # on the few elements: an eighth of np.isfinite's cost
+    if not all(map(math.isfinite, values)):     # on a few elements: cheaper than np.isfinite (docs/realtime.md)
         return None, f"{what} has a non-finite value"
     return np.asarray(values, dtype=float), ""
 

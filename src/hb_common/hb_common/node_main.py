@@ -24,9 +24,9 @@ from hb_core.realtime import apply_thread_settings, freeze_garbage_collector, re
 def make_executor(context: rclpy.context.Context | None = None) -> Executor:
     """The executor every hbrig process spins.
 
-    rclpy's EventsExecutor by default: in a three-process lockstep ring it turns about
-    three times as many steps per second as the SingleThreadedExecutor on this kind of
-    machine. ``HB_EXECUTOR=single`` selects the SingleThreadedExecutor.
+    rclpy's EventsExecutor by default: in a three-process lockstep ring it turns several times
+    as many steps per second as the SingleThreadedExecutor (docs/benchmarks.md, "Costs behind the code's choices").
+    ``HB_EXECUTOR=single`` selects the SingleThreadedExecutor.
     """
     if os.environ.get("HB_EXECUTOR", "events") == "single":
         return SingleThreadedExecutor(context=context)
@@ -38,9 +38,9 @@ MAX_EXECUTOR_ERRORS = 100
 
 TEARDOWN_LIMIT = 10.0
 """Seconds a process may take to end once it stops spinning (``HB_TEARDOWN_LIMIT`` overrides). Past them it writes
-every thread's traceback to stderr and ends with status 1, rather than stay behind: Fast DDS 3.2 was seen to spin
-for good inside ``rmw_destroy_node`` (the participant's ``set_listener`` waiting for a discovery callback
-of another process leaving at the same moment), a rig process left running until it was killed by hand."""
+every thread's traceback to stderr and ends with status 1, rather than stay behind: Fast DDS 3.2 can block for good
+inside ``rmw_destroy_node`` (the participant's ``set_listener`` waiting for a discovery callback of another process
+leaving at the same moment), which would leave a rig process running until it is killed by hand."""
 
 
 def _executor_thread_settings(nodes: Sequence[Node]) -> None:
@@ -70,14 +70,14 @@ def run_nodes(make_nodes: Sequence[Callable[[], Node]], args: list[str] | None =
     The shape of rclcpp_components' component container: one executor, one thread for
     every node's callbacks. With more than one node the control path between them is handed
     over in the publishing call (``in_process``, like rclcpp's intra-process communication;
-    ``HB_IN_PROCESS=off`` leaves it to DDS), and every topic is still published over DDS, so
-    every other process sees them as before.
+    ``HB_IN_PROCESS=off`` leaves it to DDS), and every topic is still published over DDS to the
+    readers of other processes, which see the same messages as with one process per node.
 
     A parameter refused at start-up ends the process with status 2 and a message
-    naming the parameter and its allowed range. The loop is ``spin_once`` while the
-    context is valid (an EventsExecutor in ``spin()`` was seen to ignore SIGINT), and a
-    callback that fails only because Ctrl-C has just invalidated the context (a publish
-    racing the shutdown) is a normal shutdown, not an error. After start-up the executor
+    naming the parameter and its allowed range. The loop is ``spin_once`` until a stop is
+    asked for (below) or the context ends, and a callback that fails only because Ctrl-C has
+    just invalidated the context (a publish racing the shutdown) is a normal shutdown, not an
+    error. After start-up the executor
     thread takes the nodes' real-time settings and the garbage collector is frozen
     (``gc_freeze``).
 
@@ -146,9 +146,9 @@ def _spin_nodes(make_nodes: Sequence[Callable[[], Node]], args: list[str] | None
                     executor.spin_once(timeout_sec=0.1)
                 except RuntimeError as err:     # rclpy's RCLError included
                     # after shutdown (a publish racing Ctrl-C) no error. While running: the EventsExecutor
-                    # now and then fails to convert a callback argument ("Unable to convert call argument
-                    # '0' to Python object", seen under heavy load in about one run in ten); that event is
-                    # lost, the process goes on (a dead rig process is worse), unless it keeps happening.
+                    # can fail to convert a callback argument under heavy load ("Unable to convert call
+                    # argument '0' to Python object"); that event is lost, the process goes on (a dead rig
+                    # process is worse), unless it keeps happening (MAX_EXECUTOR_ERRORS).
                     if not rclpy.ok():
                         break
                     conversion_errors += 1

@@ -26,9 +26,9 @@ writer (a test injecting messages, a monitor, the valve driver's own watchdog on
 replaces the unread sample of step k, or, older by its source timestamp, is replaced by it. In
 lockstep exactly one message per step is in flight and nothing else moves the loop on, so a step
 whose message is replaced is lost, and the plant waits ``lockstep_retry_period`` (0.5 s) to send it
-again: that was the stall of the first depth-1 attempt (measured again: 40 bad messages injected one
-at a time into a 6,000-step run, 12 retransmissions, 6 s of 15 s stood still; 0 with depth 1000).
-In real time the same replacement costs one sample, which the next period brings anyway."""
+again: with depth 1, a run that a second writer disturbs stands still for much of its time
+(docs/realtime.md, "Why the first depth-1 attempt stalled the plant loop"). In real time the same
+replacement costs one sample, which the next period brings anyway."""
 
 
 def control_input(lockstep: bool) -> QoSProfile:

@@ -49,9 +49,9 @@ def output_waits(node: Node, publisher: _Writer, *, loop_peer: bool = False) -> 
     which only sends to readers it has matched: the first message of a run is then lost to it. So the
     writer's matched count must cover every reader this node's graph knows of. With ``loop_peer``, one of
     them must be the loop's next node (a node that itself writes a rig topic), not only a recorder or a
-    monitor that happened to be discovered first: that was the lockstep start-up race (step 0 lost, one
-    0.5 s retransmission). A linked publisher (``hb_common.in_process``) with linked readers has its loop
-    peer in this process.
+    monitor that happened to be discovered first: else step 0 of a lockstep run can be lost to the loop,
+    and the run waits one 0.5 s retransmission. A linked publisher (``hb_common.in_process``) with linked
+    readers has its loop peer in this process.
     """
     readers = node.get_subscriptions_info_by_topic(publisher.topic_name)
     matched = publisher.get_subscription_count()

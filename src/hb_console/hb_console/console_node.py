@@ -150,8 +150,8 @@ class FoxgloveConsole(Node):
     def _forwarder(self, topic: str) -> Callable[[bytes], None]:
         channel, limiter, queue = self.channels[topic], self.limiter, self.queue
         # one clock read per message: the log time is the admission instant on the wall clock (an offset
-        # fixed at start), so log times are spaced exactly as the limiter saw them (two reads of two clocks
-        # put two admitted messages 9.96 ms apart under a 100 Hz limit, once)
+        # fixed at start), so log times are spaced exactly as the limiter saw them (with a read of each of
+        # two clocks, two admitted messages could be logged closer together than 1/rate)
         wall_offset_ns = time.time_ns() - time.monotonic_ns()
 
         def forward(data: bytes) -> None:

@@ -69,8 +69,9 @@ class LqrWeights:
 
 EARLIER_LQR = {"lqr_displacement_weight": 1.0e13, "lqr_velocity_weight": 0.0, "lqr_integral_weight": 1.0e17,
                "lqr_pressure_weight": 1.0e-10}
-"""The LQR weights hbrig used before the robustness study (as parameters): fast on the model, but
-it relies on the film's 45-degree axes and has no margin for a sample of delay."""
+"""Fast LQR weights (as parameters), those of the ``lqr_*`` designs the comparison runs (``hb_analysis.cases``):
+fast on the model, but they rely on the film's 45-degree axes and leave no margin for a sample of delay
+(docs/robustness.md)."""
 
 
 @dataclass(frozen=True)

@@ -3,7 +3,8 @@
 ``control.dlqr(A, B, Q, R, method="scipy")`` is scipy's ``solve_discrete_are`` and one
 linear solve; this is the same computation, operation for operation (a test holds the two
 equal), so that a controller designing its default LQR gain at start-up does not import
-python-control and its plotting stack (about 2 s of a node's start on a small host).
+python-control and its plotting stack (a large part of a node's start: docs/benchmarks.md,
+"Start-up time").
 """
 
 from __future__ import annotations

@@ -1,9 +1,9 @@
 """The share of CPU time the hypervisor took from this machine (``steal`` in /proc/stat).
 
 On a virtual machine a stolen slice stalls whatever runs on that core, a real-time loop at
-any priority included, and no setting inside the machine prevents it: on the 2-core runner
-the composed loop's share answered within the period went from 99.83 % at 1.1 % steal to
-99.19 % at 7.2 % (docs/realtime.md, "Known limits"). The plants report it beside a late loop;
+any priority included, and no setting inside the machine prevents it: the composed loop's
+share answered within the period falls as the steal rises (docs/benchmarks.md, "Real time at
+1 kHz"; docs/realtime.md, "Known limits"). The plants report it beside a late loop;
 bench/realtime_loop.py prints it per row. On bare metal, and where /proc/stat is missing, there is none.
 """
 

@@ -8,7 +8,7 @@ default ``/tmp/hbrig-domains`` (``HBRIG_DOMAIN_LOCK_DIR`` to change it).
 
 The lock only keeps hbrig runs apart; a process that does not take it (``ros2 run`` by
 hand, an older checkout) may still be on a leased domain: the experiment runner checks
-the graph for that (``hb_experiments.graph_run``).
+the graph for that (``hb_experiments.graph_domain``).
 """
 
 from __future__ import annotations

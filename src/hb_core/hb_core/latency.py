@@ -15,9 +15,10 @@ class LatencyStats:
     a ring buffer for the worst latency over the last second. Nothing grows per cycle.
 
     The bins are also counted in blocks of ``BLOCK`` (``add`` counts both), so a percentile
-    sums the 41 block counts and one block, not all 40,001 bins: that sum took 0.5 ms of the
-    interpreter per percentile on a slow runner, twice per diagnostics report, with the
-    loop's timer lock held, and so made the plant's loop late twice a second.
+    sums the 41 block counts and one block, not all 40,001 bins: percentiles are taken twice
+    per diagnostics report with the loop's timer lock held, and a sum over every bin holds the
+    loop up long enough to make a cycle late (docs/realtime.md, "What the executor thread may
+    cost the loop").
 
     Args:
         period_ns: T (ns): an answer later than T is late.
@@ -102,10 +103,8 @@ class LatencyStats:
 LATE_LOOP_SHARE = 0.9
 """Below this share of the last second's samples answered within the period, a plant reports the loop late
 (WARN). The designs are checked for 0 to 2 samples of delay (docs/robustness.md); a loop whose answers come several
-periods late, or not at all, runs outside what they were checked for: in a four-process hardware run at normal
-priority on a loaded 2-core machine (every answer late, p50 4 ms at the target, two thirds of the samples
-superseded) the loop held a centred shaft only while nothing moved it, and ran away after the first
-disturbance (docs/faults.md)."""
+periods late, or not at all, runs outside what they were checked for: it may hold a centred shaft while nothing
+moves it and run away after the first disturbance (docs/faults.md, "What these runs do not show")."""
 
 
 def late_loop_warning(stats: LatencyStats, samples: int, now_ns: int) -> str | None:

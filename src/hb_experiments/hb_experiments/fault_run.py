@@ -101,8 +101,9 @@ LINK_PULLED = FaultCase("link between the hosts down 300 ms", "", 0, WATCHDOG_TI
 driver, runner) lose each other for 300 ms."""
 
 DEAF_RESTART_S = 20.0
-"""a node restarted after SIGKILL that has received no input this long after its start (it starts and designs
-in 2 to 6 s here) is matched but deaf: the runner kills and starts it once more (``MAX_DEAF_RESTARTS``)"""
+"""a node restarted after SIGKILL that has received no input this long after its start (a start and design
+takes 2 to 6 s on a 2-core machine) is matched but deaf: the runner kills and starts it once more
+(``MAX_DEAF_RESTARTS``)"""
 MAX_DEAF_RESTARTS = 2
 
 SILENCE_REPORT_BOUND_S = 1.0
@@ -200,7 +201,8 @@ def run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str] = (), timeou
     (the outputs never safe, a report never made, control never resumed).
 
     The rig processes talk over UDP only (``RESTART_ENVIRONMENT``): over Fast DDS's shared memory a
-    process killed while its peers wrote to its port held them up for about a second (docs/faults.md).
+    process killed while its peers write to its port can hold them up for about a second (docs/faults.md, "The
+    cases and their bounds").
 
     With a real-time ``prefix`` the runner runs at SCHED_FIFO ``graph_run.RUNNER_PRIORITY``.
     ``node_prefix``: as RigGraph's (nodes on another host);

@@ -27,7 +27,7 @@ DOMAIN_RANGE = (0, 232)
 
 DISCOVERY_WAIT = 3.5
 """s the runner listens for another graph on its domain before it starts a node. A participant already
-there is heard at its next announcement, every 3 s (Fast DDS's default; 0.1 to 2.7 s measured on localhost)."""
+there is heard at its next announcement, within 3 s (Fast DDS's default announcement period)."""
 
 GRAPH_NODE_NAMES = frozenset({exe for _, exe in RIG_NODES + HARDWARE_PLANT_NODES}
                              | {"hb_runner", "bag_recorder", "bag_replay", "valve_excitation", "hb_console"})

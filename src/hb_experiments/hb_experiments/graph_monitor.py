@@ -31,8 +31,9 @@ class GraphMonitor(Node):
         self.start_client = self.create_client(Trigger, start_service)
         self.lifecycle_client = self.create_client(ChangeState, "/hardware_plant/change_state")
         self.lifecycle_state_client = self.create_client(GetState, "/hardware_plant/get_state")
-        # No subscription to the loop's topics: a reader here made every cycle publish once more, to this
-        # process, and woke it (composed lockstep: a sixth of the rig's time). The plant times its run.
+        # No subscription to the loop's topics: a reader here makes every cycle publish once more, to this
+        # process, and wakes it (docs/realtime.md, "The hot path: which thread does what"). The plant
+        # times its run.
 
     def on_diagnostics(self, msg: DiagnosticArray) -> None:
         stamp_ns = stamp_to_ns(msg.header.stamp)

@@ -2,7 +2,7 @@
 
 The runner process holds the bag recorder and a small monitor node. It starts the
 controller, valve driver and plant as processes (``ros2 run`` paths), waits until
-every node reports on /diagnostics that its links are matched, calls the plant's
+every node's ``~/ready`` answers that its links are matched, calls the plant's
 ``~/start`` service, and waits until the plant reports the run complete and the
 recorder holds every message of it. Any node that dies is named with its last output.
 
@@ -58,7 +58,7 @@ __all__ = ["APPLIED_LISTENERS", "ARM_PATIENCE", "CONSOLE", "CONTAINER", "DISCOVE
 RUNNER_PRIORITY = 40
 """SCHED_FIFO priority for the runner (recorder, monitor) beside nodes under ``chrt -f 50``: below the loop,
 above everything else. At normal priority real-time node processes on two cores starve it: its service
-calls and the recorder fall seconds behind (the soak lost messages, the fault runs timed out)."""
+calls and the recorder fall seconds behind, so the recorder loses messages and the runner's waits time out."""
 
 ARM_PATIENCE = 10.0
 """s the runner waits for the hardware plant's loop-health gate to allow arming before it asks anyway."""
@@ -83,7 +83,8 @@ TRANSITION_GOALS = {Transition.TRANSITION_CONFIGURE: State.PRIMARY_STATE_INACTIV
 
 PROCESS_CHECK_PERIOD = 0.05
 """s between two looks at whether a node process has ended, while the runner spins. Not after every callback:
-with the recorder here that is thousands a second, and the poll took 8 % of this process's time."""
+with the recorder here that is thousands a second, and a look at every process each time is a sizeable share of
+this process's time (docs/benchmarks.md, "Costs behind the code's choices")."""
 
 
 class RigGraph:
@@ -286,9 +287,8 @@ class RigGraph:
 
         The restarted process talks over UDP only (``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``): Fast DDS's
         shared-memory port of a killed process can leave the process that takes it over matched but deaf
-        (eProsima/Fast-DDS#5053, #5469; seen once here: a valve driver restarted after SIGKILL matched the
-        controller's commands and received none for 60 s). Seen once since with UDPv4 too (a restarted valve
-        driver received no command for 100 s): ``fault_run`` then restarts it once more."""
+        (eProsima/Fast-DDS#5053, #5469). Over UDP a restarted node can still stay deaf, more rarely
+        (docs/faults.md, "The cases and their bounds"): ``fault_run`` then restarts it once more."""
         old = self.node_process(name)
         env = {**(old.env if old.env is not None else os.environ), **RESTART_ENVIRONMENT}
         self.restarts[name] = self.restarts.get(name, 0) + 1
@@ -304,9 +304,9 @@ class RigGraph:
     def transition_hardware_plant(self, transition: int, what: str) -> None:
         """Ask /hardware_plant for a lifecycle transition (lifecycle_msgs/Transition id); RunFailed if refused.
 
-        The answer is the ChangeState response or, should that response not arrive (seen now and
-        then on a loaded machine: the node had changed state, the reply never came), the node's own
-        lifecycle state from GetState, asked once a second.
+        The answer is the ChangeState response or, should that response not arrive (on a loaded
+        machine the node can change state and its reply never come), the node's own lifecycle state
+        from GetState, asked once a second.
         """
         client, state_client = self.monitor.lifecycle_client, self.monitor.lifecycle_state_client
         self.spin_until(client.service_is_ready, f"{what}: waiting for the lifecycle service")
@@ -349,8 +349,8 @@ class RigGraph:
             plant = self.monitor.readiness(["/hardware_plant"])
             self.spin_until(lambda: plant.all_ready() or self._hardware_fault(),
                             "waiting for the hardware plant to forward commands (~/ready)")
-            # and a controller or driver that has not yet heard so holds safe commands (a CI run's load met
-            # bias voltages throughout): the loop is closed once each says its outputs are applied
+            # and a controller or driver that has not yet heard so holds safe commands (a load started then
+            # would meet bias voltages): the loop is closed once each says its outputs are applied
             listeners = [f"/{exe}" for _, exe in self.nodes if exe in APPLIED_LISTENERS]
             self.spin_until(lambda: all(self.monitor.value(n, "outputs_applied") == "True" for n in listeners)
                             or self._hardware_fault(),
@@ -404,10 +404,10 @@ class RigGraph:
 
     def _record_final_reports(self, recorder: BagRecorder) -> None:
         """Wait until the bag holds a /diagnostics report of every rig node made after the run: its final counters.
-        A run can end within the nodes' 0.5 s report period from their start (a composed lockstep run of 1,000
-        steps took 0.5 s from the nodes' creation), and the bag then held no report of some node at all. The
-        recorder shares this process's participant with the monitor, so it receives every report the monitor
-        does; waiting for its count to catch up keeps the bag from closing on one still queued."""
+        A run can end within the nodes' 0.5 s report period from their start (a short composed lockstep run),
+        and the bag would then hold no report of some node at all. The recorder shares this process's
+        participant with the monitor, so it receives every report the monitor does; waiting for its count to
+        catch up keeps the bag from closing on one still queued."""
         monitor, rig = self.monitor, [f"/{exe}" for _, exe in self.nodes if exe not in self.down]
         before, arrays_before = dict(monitor.reports), monitor.arrays
         recorded_before = recorder.counts.get(topics.DIAGNOSTICS, 0)

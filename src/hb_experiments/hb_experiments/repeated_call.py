@@ -14,10 +14,10 @@ class RepeatedCall:
     of the asks is the answer.
 
     A reply can be lost when the request goes out while the server's reply writer is still discovering
-    us (``service_is_ready`` only says the request side matched): hence the new asks. The earlier asks
-    stay pending, because a reply can also just be late: on a loaded machine (a CI runner with two
-    SCHED_FIFO rig processes beside this one) replies took longer than ``REASK_AFTER``, and forgetting
-    each ask when making the next threw every reply away, for the whole run.
+    us (``service_is_ready`` only says the request side matched): hence the new asks. Every ask stays
+    pending (up to ``MAX_PENDING``), because a reply can also just be late: on a loaded machine (SCHED_FIFO
+    rig processes beside this one on two cores) replies can take longer than ``REASK_AFTER``, and
+    forgetting each ask when making the next would throw every reply away.
     """
 
     REASK_AFTER = 1.0

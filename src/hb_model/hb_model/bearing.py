@@ -6,7 +6,7 @@ Load W (N) at angle theta (rad) from +x; its force on the shaft is -W [cos, sin]
 
 Table 1 leaves the oil-film coefficients K_ij, C_ij as N/A but gives the open-loop
 poles. ``film_coefficients_from_poles`` derives a symmetric set that reproduces them
-exactly; see its docstring and the README for the reasoning.
+exactly; see its docstring and docs/model_and_control.md ("Film coefficients") for the reasoning.
 """
 
 from __future__ import annotations

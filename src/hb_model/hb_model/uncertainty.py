@@ -1,6 +1,6 @@
 """The uncertainty set a design must hold: the plants hbrig cannot tell from the paper's rig.
 
-Written down once, here (the README's "Robustness" section says the same in words):
+Written down once, in ``hb_model.uncertainty`` (``hb_analysis.robustness`` checks every design against it):
 
 - **Film.** Table 1 gives the film only through its open-loop poles. The derivation in
   ``bearing.film_coefficients_from_poles`` gives each principal axis of a reciprocal film

@@ -16,8 +16,8 @@ non-finite command each give safe voltages (the ones holding ``bias_pressure``) 
 next datagram and ERROR on /diagnostics. After a link loss the node deactivates itself:
 it forwards commands again only after the link is back and it is activated again.
 
-Stamps are the host's ROS time when the datagram was received: the graph's own time
-base, which the controller, the recorder and every watchdog compare against; the
+Stamps are the host's ROS time when the sample is published, once its datagram is read: the
+graph's own time base, which the controller, the recorder and every watchdog compare against; the
 target's clock is not synchronised with the host. The target's timestamps are used for
 what needs its exact sample spacing (the velocity estimate).
 """
@@ -347,7 +347,7 @@ class HardwarePlant(LifecycleNode):
         """Every output matched, the state to the controller, and a valve command arrived. A publisher in
         the graph is not enough: the run would start with the outputs safe ('no command yet') while the
         subscription is not yet matched on the wire, and the paced target would step on with
-        the safe datagrams, open loop under the load (seen after a stall at start-up)."""
+        the safe datagrams, open loop under the load."""
         return waiting_for(input_waits(self.sub_voltage), output_waits(self, self.pub_state, loop_peer=True),
                            output_waits(self, self.pub_load), output_waits(self, self.pub_pressure),
                            None if self.commands_heard else "a valve command")

@@ -188,7 +188,7 @@ class LoopHealth:
         """While armed: the reason to trip if the last window of samples was in sustained excess while the chain
         kept answering (at least ``ALIVE_SHARE`` of a window's samples' worth of commands in the window's span),
         else None. A chain that stopped answering is not a late loop: its commands age, and the plant holds
-        safe voltages until fresh ones come (``command_timeout``), as it always did."""
+        safe voltages until fresh ones come (``command_timeout``)."""
         with self._lock:
             if self._tolerated is None or len(self._recent) < self.window or \
                     self._beyond <= self.excess_share * self.window:

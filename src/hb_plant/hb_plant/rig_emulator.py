@@ -237,7 +237,7 @@ class RigEmulator:
         pacing: "realtime": steady 1/T loop with absolute deadlines (a real target);
             "answer": each step waits (at most ``command_timeout``, at least T since the last
             one) for the command answering the last sample, so the emulated rig runs slower
-            than the wall clock when the host cannot keep up (see the README).
+            than the wall clock when the host cannot keep up (docs/hardware.md).
         key: the rig's link key for layout version 2 (HMAC, nonces); None for version 1.
     """
 

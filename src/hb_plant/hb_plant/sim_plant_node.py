@@ -131,14 +131,14 @@ class SimPlant(Node):
         from here, up to ``lockstep_steps_per_task`` steps, and the batch after that starts as an executor
         task. So the loop never recurses, and the executor's other work (diagnostics, services, other
         processes' messages, the nodes' /clock subscriptions) runs between batches. Each turn of the
-        executor cost about a fifth of a step: the task, and one /clock callback in each node (their
+        executor costs a good part of a step: the task, and one /clock callback in each node (their
         best-effort depth-1 readers then take only the newest of the batch).
 
         So composed, with no /clock reader outside this process's nodes (``clock_every_sample``), /clock goes
         out once a batch, after its last sample and with that sample's time: what the nodes here read at the
-        executor's turn anyway. A /clock publish over DDS to the nodes' time sources was a sixth of composed
-        lockstep's main thread (docs/benchmarks.md, lockstep). A recorder
-        or any other reader outside gets /clock with every sample, as before."""
+        executor's turn anyway, without a DDS publish per sample to their time sources (docs/realtime.md,
+        "The hot path: which thread does what"). A recorder or any other reader outside gets /clock with
+        every sample."""
         every_sample = self.clock_every_sample()
         try:
             for _ in range(self.p.lockstep_steps_per_task):

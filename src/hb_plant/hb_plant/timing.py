@@ -53,9 +53,9 @@ class CycleTimer:
     _published_ns: dict[int, int] = field(default_factory=dict)
     latency: LatencyStats = field(init=False)
     _lock: threading.Lock = field(default_factory=threading.Lock, repr=False)
-    """``published`` runs in the loop (or I/O) thread, ``answered`` in the executor's, ``summary`` in a timer's:
-    unguarded, dropping the oldest stamp while another thread popped one raised 'dictionary changed size during
-    iteration' in the loop thread and ended it (seen once in CI, three processes in real time)."""
+    """Guards ``_published_ns``: ``published`` runs in the loop (or I/O) thread, ``answered`` in the executor's,
+    ``summary`` in a timer's. Unguarded, dropping the oldest stamp while another thread pops one raises
+    'dictionary changed size during iteration' in the loop thread, which ends the loop."""
 
     def __post_init__(self) -> None:
         require_range("period_ns", self.period_ns, 1.0, np.inf, high_open=True)
