@@ -7,32 +7,22 @@ d + 1: the hold already delays by one sample). Sampled the way the rig samples i
 held over [t_k, t_{k+1}) (ZOH, ``scipy.signal.cont2discrete``), y_k is measured at t_k,
 so y_k depends on u_0..u_{k-1-d}.
 
-What is estimated, and how (MATLAB's ``oe``/``tfest`` with ``InitialCondition='estimate'``
-and ``delayest``; CONTSID's SRIVC as the start):
+``fit_output_error`` estimates, as MATLAB's ``oe``/``tfest`` with ``InitialCondition='estimate'``
+and ``delayest`` do:
 
-- **Initial conditions.** The first d samples, which depend on inputs before the record,
-  are left out; from sample d on, the model's output is the ZOH response to u plus a
-  free response of the sampled model, an element of the n-dimensional space spanned by
-  the impulse responses of 1/F(q) started at samples 0..n-1 (the same space as
-  C Phi^k x0 over all initial states x0: a documented equivalent of estimating x0).
-  Its n coefficients are solved by linear least squares for every trial B, F (variable
-  projection), so the fit is anchored at no single noisy sample.
-- **Coefficients.** ``scipy.optimize.least_squares`` minimises the output error over
-  B and F (what MATLAB's ``oe`` minimises), from the better of two starts: SRIVC
-  (``hb_sysid.srivc``) and a discrete ARX fit carried to continuous time by the matrix
-  logarithm.
-- **Delay.** Given, or searched: ARX losses over 0..``max_delay`` (as ``delayest``)
-  pick a candidate, the output-error fit is run there and at both neighbours, and the
-  delay of the smallest loss is kept. Its uncertainty is a likelihood-ratio confidence
-  set: every delay whose loss exceeds the best by less than chi^2_1(95 %) = 3.84 in
-  N ln(V_d / V_best) (one integer: the delay is determined by the data).
-- **Standard errors.** s^2 (J^T P J)^-1 with J the Jacobian of the model output
-  w.r.t. the coefficients (central differences) and P the projection off the
-  initial-condition directions: the covariance of the coefficients with the initial
-  conditions estimated jointly. Poles, zeros, DC gain and the frequency response get
-  theirs from it by first-order propagation.
+- the coefficients of B and F: the output error minimised (``scipy.optimize.least_squares``)
+  from the better of two starts, SRIVC (``hb_sysid.srivc``) and a discrete ARX fit carried to
+  continuous time;
+- the initial conditions: a free response of the sampled model, solved by linear least
+  squares for every trial B, F (the first d samples left out);
+- the delay, unless given: output-error fits walk from the ARX choice (``valve_arx``) until
+  both neighbours are worse, and the delay of the smallest loss is kept, with its 95 %
+  likelihood-ratio confidence set (``DelayEstimate``);
+- the coefficients' standard errors with the initial conditions estimated jointly, carried to
+  poles, zeros, DC gain and frequency response to first order (``ValveFit``).
 
-Fit is MATLAB's ``compare`` figure, 100 (1 - NRMSE). ``h1_estimate`` is the
+The method step by step: docs/experiments.md, "Valve identification". Fit is MATLAB's ``compare``
+figure, 100 (1 - NRMSE). ``h1_estimate`` (re-exported from ``valve_frequency``) is the
 non-parametric frequency response S_uy / S_uu (``scipy.signal.csd``/``welch``).
 """
 
@@ -192,7 +182,8 @@ def _optimise(u: NDArray[np.float64], y: NDArray[np.float64], period: float, n_z
 
 def _covariance(u: NDArray[np.float64], y: NDArray[np.float64], period: float, n_zeros: int, delay: int,
                 theta: NDArray[np.float64], s2: float) -> NDArray[np.float64]:
-    """s^2 (J^T P J)^-1: coefficients with the initial conditions estimated jointly (see the module doc)."""
+    """s^2 (J^T P J)^-1, J the Jacobian of the model output (central differences), P the projection off the
+    initial-condition directions: the coefficients' covariance with the initial conditions estimated jointly."""
     num, den = _unpack(theta, n_zeros)
     fixed = response(num, den, u, y, period, delay)
     n = fixed.y.size
