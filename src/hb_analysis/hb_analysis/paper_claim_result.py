@@ -1,7 +1,7 @@
 """One checked claim of the paper: its verdict and record, and what every check shares (no ROS import).
 
 ``ClaimResult`` is what each ``claim_*`` check of ``hb_analysis.paper_claims`` returns;
-``PAPER_PERIOD`` is the paper's sampling interval the checks use; ``_poles_text`` writes
+``PAPER_PERIOD`` is the paper's sampling interval the checks use; ``poles_text`` writes
 poles the way the report shows them.
 """
 
@@ -13,11 +13,15 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+__all__ = ["PAPER_PERIOD", "ClaimResult", "Verdict", "poles_text"]
+
 PAPER_PERIOD = 1.0e-3
 """Sampling interval of the experiments, Section 4.2 (s)."""
 
 
 class Verdict(str, enum.Enum):
+    """Where a claim stands against the model."""
+
     HOLDS = "holds"
     FAILS = "does not hold"
     UNCHECKABLE = "cannot be checked"
@@ -48,8 +52,9 @@ class ClaimResult:
     details: tuple[str, ...] = field(default=())
 
 
-def _poles_text(poles: NDArray[np.complex128] | tuple[float, ...], digits: int = 4) -> str:
-    """Poles as '-84, -3 ± 2j, 41 + 3142j' text, by real part, `digits` significant digits.
+def poles_text(poles: NDArray[np.complex128] | tuple[float, ...], digits: int = 4) -> str:
+    """Poles (rad/s) as the report writes them: '-84, -3 ± 2j, 41 + 3142j', by real part, ``digits`` significant
+    digits.
 
     A conjugate pair is written once with ±; a complex value without its conjugate (ln z / T
     of a negative real z) is written alone.

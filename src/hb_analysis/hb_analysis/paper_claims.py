@@ -35,7 +35,7 @@ from hb_model.valve import ValveModel
 
 from hb_analysis.step_metrics import settling_time
 from hb_analysis.reference import run_in_process
-from hb_analysis.paper_claim_result import PAPER_PERIOD, ClaimResult, Verdict, _poles_text
+from hb_analysis.paper_claim_result import PAPER_PERIOD, ClaimResult, Verdict, poles_text
 from hb_analysis.paper_claims_gain import (LENGTH_UNITS, PAPER_GAIN_MATRIX, PRESSURE_UNITS, STATE_ORDERS, GainReading,
                                           claim_published_gain, gain_in_eq5_order, gain_readings, gain_variants,
                                           trace_scale)
@@ -73,7 +73,7 @@ def claim_open_loop_poles(model: BearingModel | None = None) -> ClaimResult:
     return ClaimResult(
         key="open_loop_poles", title="open-loop poles of the bearing", where="Section 4.1, with Eq. 5 and Table 1",
         paper="s = -3443.5, -144.7, -2.1, 0.3 rad/s",
-        model=f"s = {_poles_text(poles, 5)} rad/s ({'within' if rel < 1e-9 else 'off by more than'} 1e-9 relative)",
+        model=f"s = {poles_text(poles, 5)} rad/s ({'within' if rel < 1e-9 else 'off by more than'} 1e-9 relative)",
         verdict=Verdict.UNCHECKABLE,
         explanation=("Table 1 lists every K_ij and C_ij as N/A, so the poles cannot be computed from the paper's "
                      "data. The repository derives the film coefficients from these very poles (symmetric film, "

@@ -17,7 +17,7 @@ from hb_model.sampling import zoh
 from hb_model.units import PA_PER_BAR
 from numpy.typing import NDArray
 
-from hb_analysis.paper_claim_result import PAPER_PERIOD, ClaimResult, Verdict, _poles_text
+from hb_analysis.paper_claim_result import PAPER_PERIOD, ClaimResult, Verdict, poles_text
 
 PAPER_GAIN_MATRIX = 1.0e8 * np.array([
     [-3.73, 4.269, 4.375, 1.875],
@@ -146,13 +146,13 @@ def claim_published_gain() -> ClaimResult:
     table = ["| K variant | columns read as | K in | state in | sign | loop | closed-loop poles (rad/s) | mismatch |",
              "|---|---|---|---|---|---|---|---|"]
     table += [f"| {r.variant} | {r.state_order} | {r.pressure_unit} | {r.length_unit} | "
-              f"{'u = -Kx' if r.sign > 0 else 'u = +Kx'} | {r.domain} | {_poles_text(r.poles)} | {r.mismatch:.3g} |"
+              f"{'u = -Kx' if r.sign > 0 else 'u = +Kx'} | {r.domain} | {poles_text(r.poles)} | {r.mismatch:.3g} |"
               for r in readings[:12]]
     return ClaimResult(
         key="published_gain", title="Eq. 11's K places the stated poles", where="Section 4.1, Eq. 11",
         paper="K = 1e8 x [...] gives closed-loop poles -84, -84.001, -84.002, -84.003 rad/s",
         model=(f"no reading of {len(readings)} does; best ({best.variant}, K in {best.pressure_unit} per "
-               f"{best.length_unit}, {best.domain}): {_poles_text(best.poles)} rad/s; "
+               f"{best.length_unit}, {best.domain}): {poles_text(best.poles)} rad/s; "
                f"{n_stable} of {len(readings)} readings are stable at all"),
         verdict=Verdict.FAILS,
         explanation=("Tried: K as printed and with its two typos repaired either way; columns in Eq. 5's state "

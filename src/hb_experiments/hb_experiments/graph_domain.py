@@ -11,7 +11,8 @@ from __future__ import annotations
 import os
 import sys
 import time
-from typing import Mapping, Sequence
+from collections import Counter
+from typing import Container, Iterable, Mapping, Sequence
 
 import rclpy
 from hb_common import topics
@@ -110,6 +111,15 @@ NAMING_WAIT = 1.0
 
 def _full_name(name: str, namespace: str) -> str:
     return f"{namespace.rstrip('/')}/{name}"
+
+
+def repeated_names(names_and_namespaces: Iterable[tuple[str, str]], names: Iterable[str],
+                   passed: Container[str] = ()) -> list[str]:
+    """Those of ``names`` (full node names, ``"/sim_plant"``) that ``names_and_namespaces`` (a node's
+    ``get_node_names_and_namespaces()``) lists more than once, in ``names``' order, leaving out ``passed``:
+    a second node of one of a run's names is another graph's."""
+    on_domain = Counter(_full_name(name, ns) for name, ns in names_and_namespaces)
+    return [n for n in names if on_domain[n] > 1 and n not in passed]
 
 
 def other_graph_message(domain_id: int, found: Sequence[str]) -> str:

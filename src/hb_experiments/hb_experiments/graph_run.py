@@ -21,7 +21,6 @@ import os
 import signal
 import sys
 import time
-from collections import Counter
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -38,8 +37,8 @@ from std_srvs.srv import Trigger
 from hb_bag.recorder_node import DEFAULT_TOPICS, BagRecorder
 from hb_plant.loop_health import NO_TOLERANCE, NOT_YET
 from hb_experiments.graph_domain import (DISCOVERY_WAIT, DOMAIN_RANGE, DOMAIN_VARIABLE, GRAPH_NODE_NAMES, GRAPH_TOPICS,
-                                         MAX_OCCUPIED_LEASES, _full_name, explicit_domain, other_graph,
-                                         other_graph_message, private_domain, run_domain)
+                                         MAX_OCCUPIED_LEASES, explicit_domain, other_graph, other_graph_message,
+                                         private_domain, repeated_names, run_domain)
 from hb_experiments.graph_monitor import GraphMonitor
 from hb_experiments.graph_options import RigOptions
 from hb_experiments.graph_nodes import (APPLIED_LISTENERS, CONSOLE, CONTAINER, HARDWARE_PLANT_NODES, OWN_PROCESS,
@@ -255,9 +254,8 @@ class RigGraph:
     def _check_graph(self, what: str) -> None:
         """RunFailed if one of this graph's node names is on the domain twice: another graph's node joined.
         A node killed and restarted here is not counted: its dead self stays in the graph until its lease ends."""
-        on_domain = Counter(_full_name(n, ns) for n, ns in self.monitor.get_node_names_and_namespaces())
         passed = {f"/{name}" for name in (*self.restarts, *self.down)}
-        twice = [n for n in self.own_nodes if on_domain[n] > 1 and n not in passed]
+        twice = repeated_names(self.monitor.get_node_names_and_namespaces(), self.own_nodes, passed)
         if twice:
             raise RunFailed(f"{what}: " + other_graph_message(
                 self.domain_id, [f"a second {n}" for n in twice]))

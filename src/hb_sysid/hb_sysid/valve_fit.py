@@ -42,8 +42,8 @@ from scipy.stats import chi2
 from hb_sysid.valve_arx import arx_delay, arx_loss, arx_start
 from hb_sysid.valve_fit_result import DelayEstimate, ValveFit, model_response
 from hb_sysid.valve_frequency import FrequencyResponse, h1_estimate
-from hb_sysid.valve_structure import (IdentificationError, Response, _unpack, fit_percent, free_responses, response,
-                                      sampled, simulate)
+from hb_sysid.valve_structure import (IdentificationError, Response, fit_percent, free_responses, response, sampled,
+                                      simulate)
 
 __all__ = ["DELAY_CONFIDENCE", "LOOSE", "RECHECK", "DelayEstimate", "FrequencyResponse", "IdentificationError",
            "Response", "ValveFit", "arx_delay", "arx_loss", "arx_start", "check_data", "fit_output_error",
@@ -54,6 +54,12 @@ LOOSE = 1e-3
 """relative tolerance of the output-error fits that only compare delays"""
 RECHECK = 100.0
 """delays whose loosely fitted likelihood ratio is below this are refitted to full precision"""
+
+
+def _unpack(theta: NDArray[np.float64], n_zeros: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(numerator, monic denominator), highest power first, of the free coefficients
+    ``theta`` = [numerator (n_zeros + 1)..., denominator[1:]...]."""
+    return theta[:n_zeros + 1], np.concatenate([[1.0], theta[n_zeros + 1:]])
 
 
 def check_data(u: NDArray[np.float64], y: NDArray[np.float64], n_poles: int, n_zeros: int,

@@ -100,6 +100,3 @@ def response(numerator: NDArray[np.float64], denominator: NDArray[np.float64], u
     initial = initial / scale
     return Response(forced + initial @ basis, target, initial)
 
-
-def _unpack(theta: NDArray[np.float64], n_zeros: int) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    return theta[:n_zeros + 1], np.concatenate([[1.0], theta[n_zeros + 1:]])
