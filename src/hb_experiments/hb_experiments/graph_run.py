@@ -28,17 +28,16 @@ import rclpy
 import yaml
 from hb_common import topics
 from hb_common.node_main import make_executor
-from hb_core.run_span import RunSpan
-from lifecycle_msgs.msg import State, Transition
-from lifecycle_msgs.srv import ChangeState, GetState
+from lifecycle_msgs.msg import Transition
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
 from hb_bag.recorder_node import DEFAULT_TOPICS, BagRecorder
-from hb_plant.loop_health import NO_TOLERANCE, NOT_YET
+from hb_experiments import graph_completion, graph_hardware
 from hb_experiments.graph_domain import (DISCOVERY_WAIT, DOMAIN_RANGE, DOMAIN_VARIABLE, GRAPH_NODE_NAMES, GRAPH_TOPICS,
                                          MAX_OCCUPIED_LEASES, explicit_domain, other_graph, other_graph_message,
                                          private_domain, repeated_names, run_domain)
+from hb_experiments.graph_hardware import ARM_PATIENCE, TRANSITION_GOALS
 from hb_experiments.graph_monitor import GraphMonitor
 from hb_experiments.graph_options import RigOptions
 from hb_experiments.graph_nodes import (APPLIED_LISTENERS, CONSOLE, CONTAINER, HARDWARE_PLANT_NODES, OWN_PROCESS,
@@ -59,9 +58,6 @@ RUNNER_PRIORITY = 40
 above everything else. At normal priority real-time node processes on two cores starve it: its service
 calls and the recorder fall seconds behind, so the recorder loses messages and the runner's waits time out."""
 
-ARM_PATIENCE = 10.0
-"""s the runner waits for the hardware plant's loop-health gate to allow arming before it asks anyway."""
-
 HARDWARE_PRIORITY = 50
 """``thread_priority`` of the rig nodes with the hardware plant by default (as ``plant:=hardware`` launches them)."""
 
@@ -71,13 +67,6 @@ RESTART_ENVIRONMENT = {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
 
 GRAPH_CHECK_PERIOD = 1.0
 """s between two looks, while a run spins, for a second node of one of its nodes' names."""
-
-
-TRANSITION_GOALS = {Transition.TRANSITION_CONFIGURE: State.PRIMARY_STATE_INACTIVE,
-                    Transition.TRANSITION_ACTIVATE: State.PRIMARY_STATE_ACTIVE,
-                    Transition.TRANSITION_DEACTIVATE: State.PRIMARY_STATE_INACTIVE,
-                    Transition.TRANSITION_CLEANUP: State.PRIMARY_STATE_UNCONFIGURED}
-"""The primary state each transition the runner asks for ends in."""
 
 
 PROCESS_CHECK_PERIOD = 0.05
@@ -300,70 +289,19 @@ class RigGraph:
         return started
 
     def transition_hardware_plant(self, transition: int, what: str) -> None:
-        """Ask /hardware_plant for a lifecycle transition (lifecycle_msgs/Transition id); RunFailed if refused.
-
-        The answer is the ChangeState response or, should that response not arrive (on a loaded
-        machine the node can change state and its reply never come), the node's own lifecycle state
-        from GetState, asked once a second.
-        """
-        client, state_client = self.monitor.lifecycle_client, self.monitor.lifecycle_state_client
-        self.spin_until(client.service_is_ready, f"{what}: waiting for the lifecycle service")
-        future = client.call_async(ChangeState.Request(transition=Transition(id=transition)))
-        goal = TRANSITION_GOALS.get(transition)
-        asked: list[Any] = []
-        last_ask = [time.monotonic()]
-
-        def reached() -> bool:
-            if future.done():
-                return True
-            if asked and asked[-1].done():
-                if goal is not None and asked[-1].result().current_state.id == goal:
-                    return True
-                asked.clear()
-            if not asked and time.monotonic() - last_ask[0] > 1.0 and state_client.service_is_ready():
-                last_ask[0] = time.monotonic()
-                asked.append(state_client.call_async(GetState.Request()))
-            return False
-        self.spin_until(reached, what)
-        if future.done() and not future.result().success:
-            raise RunFailed(f"{what}: transition refused; node status: {self.monitor.status.get('/hardware_plant')}")
+        """Ask /hardware_plant for a lifecycle transition (lifecycle_msgs/Transition id); RunFailed if refused."""
+        graph_hardware.transition_hardware_plant(self, transition, what)
 
     def start(self) -> None:
         """Call the driver's ~/start: step 0 goes out (hardware: activate the hardware plant first)."""
         if self.plant == "hardware":
-            self.spin_until(lambda: self.monitor.value("/hardware_plant", "link_up") == "True",
-                            "waiting for the hardware plant's link")
-            # the loop-health gate judges the loop over its history: wait until it can, and then, as an operator
-            # would, up to ARM_PATIENCE s for it to allow arming (a start-up stall leaves the history); a loop
-            # still late then is refused, and the run fails with the gate's figures
-            self.spin_until(lambda: not str(self.monitor.value("/hardware_plant", "arming_refusal")).startswith(
-                (NOT_YET, NO_TOLERANCE, "None")), "waiting for the hardware plant's loop history")
-            patience = time.monotonic() + ARM_PATIENCE
-            self.spin_until(lambda: self.monitor.value("/hardware_plant", "arming_refusal") == "-"
-                            or time.monotonic() > patience, "waiting for the loop-health gate")
-            self.transition_hardware_plant(Transition.TRANSITION_ACTIVATE, "activating /hardware_plant")
-            # until its first command after arming, the plant answers the target with safe
-            # voltages itself: a load started then would meet an open loop
-            plant = self.monitor.readiness(["/hardware_plant"])
-            self.spin_until(lambda: plant.all_ready() or self._hardware_fault(),
-                            "waiting for the hardware plant to forward commands (~/ready)")
-            # and a controller or driver that has not yet heard so holds safe commands (a load started then
-            # would meet bias voltages): the loop is closed once each says its outputs are applied
-            listeners = [f"/{exe}" for _, exe in self.nodes if exe in APPLIED_LISTENERS]
-            self.spin_until(lambda: all(self.monitor.value(n, "outputs_applied") == "True" for n in listeners)
-                            or self._hardware_fault(),
-                            f"waiting for {', '.join(listeners)} to report outputs_applied (/rig/outputs_applied)")
+            graph_hardware.arm_hardware_plant(self)
         service = f"/{self.driver}/start"
         self.spin_until(self.monitor.start_client.service_is_ready, f"waiting for the {service} service")
         self.call_idempotent(self.monitor.start_client, Trigger.Request(), f"calling {service}")
 
     def _hardware_fault(self) -> bool:
-        """Raise RunFailed if the hardware plant reports a fault (it tripped: safe voltages, deactivated)."""
-        fault = self.monitor.value("/hardware_plant", "fault")
-        if fault not in (None, "-"):
-            raise RunFailed(f"/hardware_plant tripped after activation: {fault}; node status: "
-                            f"{self.monitor.status.get('/hardware_plant')}")
-        return False
+        return graph_hardware.hardware_fault(self)
 
     def call_idempotent(self, client: Any, request: Any, what: str) -> Any:
         """Call a service whose request may safely be repeated (``RepeatedCall``); returns the response."""
@@ -380,43 +318,10 @@ class RigGraph:
 
     def wait_complete(self, steps: int) -> RunResult:
         """Wait until the plant has done ``steps`` steps and (lockstep) every message of them is in."""
-        expected = [t for t in self.record_topics or topics.RIG_TOPICS + (topics.CLOCK,) if t != topics.DIAGNOSTICS]
-        rig = [self.monitor.resolve_topic_name(t) for t in expected]
-        recorder, monitor = self.recorder, self.monitor
-        lockstep = self.timing_mode == "lockstep"
-
-        driver = f"/{self.driver}"
-
-        def complete() -> bool:
-            # the plant reports its run's wall time once the last step is done (lockstep: its answer is in)
-            if monitor.value(driver, "complete") != "True" or monitor.value(driver, RunSpan.KEY) is None:
-                return False
-            return not lockstep or recorder is None or all(recorder.counts.get(t, 0) >= steps + 1 for t in rig)
-        self.spin_until(complete, f"running {steps} lockstep steps")
-        if recorder is not None and topics.DIAGNOSTICS in recorder.wanted:
-            self._record_final_reports(recorder)
-        status = dict(monitor.status.get(driver, {}))
-        return RunResult(bag=recorder.path if recorder else None, counts=recorder.counts if recorder else {},
-                         steps=steps, wall_time=float(status[RunSpan.KEY]), plant_status=status,
-                         node_logs={p.name: p.log_path for p in self.processes if p.log_path})
+        return graph_completion.wait_complete(self, steps)
 
     def _record_final_reports(self, recorder: BagRecorder) -> None:
-        """Wait until the bag holds a /diagnostics report of every rig node made after the run: its final counters.
-        A run can end within the nodes' 0.5 s report period from their start (a short composed lockstep run),
-        and the bag would then hold no report of some node at all. The recorder shares this process's
-        participant with the monitor, so it receives every report the monitor does; waiting for its count to
-        catch up keeps the bag from closing on one still queued."""
-        monitor, rig = self.monitor, [f"/{exe}" for _, exe in self.nodes if exe not in self.down]
-        before, arrays_before = dict(monitor.reports), monitor.arrays
-        recorded_before = recorder.counts.get(topics.DIAGNOSTICS, 0)
-
-        def in_bag() -> bool:
-            if recorder.writer.stopped:     # the bag was closed (disk full): nothing more goes in
-                return True
-            recorded = recorder.counts.get(topics.DIAGNOSTICS, 0) - recorded_before
-            return (all(monitor.reports.get(n, 0) > before.get(n, 0) for n in rig)
-                    and recorded >= monitor.arrays - arrays_before)
-        self.spin_until(in_bag, "every rig node's report after the run in the bag")
+        graph_completion.record_final_reports(self, recorder)
 
     def __exit__(self, *exc: object) -> None:
         failures = []

@@ -1,0 +1,89 @@
+"""The hardware plant as the runner drives it: lifecycle transitions, arming through the loop-health gate, trips."""
+
+from __future__ import annotations
+
+import time
+from typing import TYPE_CHECKING, Any
+
+from lifecycle_msgs.msg import State, Transition
+from lifecycle_msgs.srv import ChangeState, GetState
+
+from hb_experiments.graph_nodes import APPLIED_LISTENERS
+from hb_experiments.run_result import RunFailed
+from hb_plant.loop_health import NO_TOLERANCE, NOT_YET
+
+if TYPE_CHECKING:
+    from hb_experiments.graph_run import RigGraph
+
+ARM_PATIENCE = 10.0
+"""s the runner waits for the hardware plant's loop-health gate to allow arming before it asks anyway."""
+
+TRANSITION_GOALS = {Transition.TRANSITION_CONFIGURE: State.PRIMARY_STATE_INACTIVE,
+                    Transition.TRANSITION_ACTIVATE: State.PRIMARY_STATE_ACTIVE,
+                    Transition.TRANSITION_DEACTIVATE: State.PRIMARY_STATE_INACTIVE,
+                    Transition.TRANSITION_CLEANUP: State.PRIMARY_STATE_UNCONFIGURED}
+"""The primary state each transition the runner asks for ends in."""
+
+
+def transition_hardware_plant(self: RigGraph, transition: int, what: str) -> None:
+    """Ask /hardware_plant for a lifecycle transition (lifecycle_msgs/Transition id); RunFailed if refused.
+
+    The answer is the ChangeState response or, should that response not arrive (on a loaded
+    machine the node can change state and its reply never come), the node's own lifecycle state
+    from GetState, asked once a second.
+    """
+    client, state_client = self.monitor.lifecycle_client, self.monitor.lifecycle_state_client
+    self.spin_until(client.service_is_ready, f"{what}: waiting for the lifecycle service")
+    future = client.call_async(ChangeState.Request(transition=Transition(id=transition)))
+    goal = TRANSITION_GOALS.get(transition)
+    asked: list[Any] = []
+    last_ask = [time.monotonic()]
+
+    def reached() -> bool:
+        if future.done():
+            return True
+        if asked and asked[-1].done():
+            if goal is not None and asked[-1].result().current_state.id == goal:
+                return True
+            asked.clear()
+        if not asked and time.monotonic() - last_ask[0] > 1.0 and state_client.service_is_ready():
+            last_ask[0] = time.monotonic()
+            asked.append(state_client.call_async(GetState.Request()))
+        return False
+    self.spin_until(reached, what)
+    if future.done() and not future.result().success:
+        raise RunFailed(f"{what}: transition refused; node status: {self.monitor.status.get('/hardware_plant')}")
+
+
+def arm_hardware_plant(self: RigGraph) -> None:
+    self.spin_until(lambda: self.monitor.value("/hardware_plant", "link_up") == "True",
+                    "waiting for the hardware plant's link")
+    # the loop-health gate judges the loop over its history: wait until it can, and then, as an operator
+    # would, up to ARM_PATIENCE s for it to allow arming (a start-up stall leaves the history); a loop
+    # still late then is refused, and the run fails with the gate's figures
+    self.spin_until(lambda: not str(self.monitor.value("/hardware_plant", "arming_refusal")).startswith(
+        (NOT_YET, NO_TOLERANCE, "None")), "waiting for the hardware plant's loop history")
+    patience = time.monotonic() + ARM_PATIENCE
+    self.spin_until(lambda: self.monitor.value("/hardware_plant", "arming_refusal") == "-"
+                    or time.monotonic() > patience, "waiting for the loop-health gate")
+    self.transition_hardware_plant(Transition.TRANSITION_ACTIVATE, "activating /hardware_plant")
+    # until its first command after arming, the plant answers the target with safe
+    # voltages itself: a load started then would meet an open loop
+    plant = self.monitor.readiness(["/hardware_plant"])
+    self.spin_until(lambda: plant.all_ready() or self._hardware_fault(),
+                    "waiting for the hardware plant to forward commands (~/ready)")
+    # and a controller or driver that has not yet heard so holds safe commands (a load started then
+    # would meet bias voltages): the loop is closed once each says its outputs are applied
+    listeners = [f"/{exe}" for _, exe in self.nodes if exe in APPLIED_LISTENERS]
+    self.spin_until(lambda: all(self.monitor.value(n, "outputs_applied") == "True" for n in listeners)
+                    or self._hardware_fault(),
+                    f"waiting for {', '.join(listeners)} to report outputs_applied (/rig/outputs_applied)")
+
+
+def hardware_fault(self: RigGraph) -> bool:
+    """Raise RunFailed if the hardware plant reports a fault (it tripped: safe voltages, deactivated)."""
+    fault = self.monitor.value("/hardware_plant", "fault")
+    if fault not in (None, "-"):
+        raise RunFailed(f"/hardware_plant tripped after activation: {fault}; node status: "
+                        f"{self.monitor.status.get('/hardware_plant')}")
+    return False
