@@ -1,19 +1,23 @@
-"""The hardware plant as the runner drives it: lifecycle transitions, arming through the loop-health gate, trips."""
+"""The hardware plant as the runner drives it: lifecycle transitions, arming through the loop-health gate, trips.
+
+The functions spin the runner's executor through ``spin_until`` (``graph_monitor.Spin``) and read the nodes'
+reports and use the clients of the runner's ``GraphMonitor``.
+"""
 
 from __future__ import annotations
 
 import time
-from typing import TYPE_CHECKING, Any
+from typing import Any, Sequence
 
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
 
+from hb_experiments.graph_monitor import GraphMonitor, Spin
 from hb_experiments.graph_nodes import APPLIED_LISTENERS
 from hb_experiments.run_result import RunFailed
 from hb_plant.loop_health import NO_TOLERANCE, NOT_YET
 
-if TYPE_CHECKING:
-    from hb_experiments.graph_run import RigGraph
+__all__ = ["ARM_PATIENCE", "TRANSITION_GOALS", "arm_hardware_plant", "hardware_fault", "transition_hardware_plant"]
 
 ARM_PATIENCE = 10.0
 """s the runner waits for the hardware plant's loop-health gate to allow arming before it asks anyway."""
@@ -25,15 +29,15 @@ TRANSITION_GOALS = {Transition.TRANSITION_CONFIGURE: State.PRIMARY_STATE_INACTIV
 """The primary state each transition the runner asks for ends in."""
 
 
-def transition_hardware_plant(self: RigGraph, transition: int, what: str) -> None:
+def transition_hardware_plant(spin_until: Spin, monitor: GraphMonitor, transition: int, what: str) -> None:
     """Ask /hardware_plant for a lifecycle transition (lifecycle_msgs/Transition id); RunFailed if refused.
 
     The answer is the ChangeState response or, should that response not arrive (on a loaded
     machine the node can change state and its reply never come), the node's own lifecycle state
     from GetState, asked once a second.
     """
-    client, state_client = self.monitor.lifecycle_client, self.monitor.lifecycle_state_client
-    self.spin_until(client.service_is_ready, f"{what}: waiting for the lifecycle service")
+    client, state_client = monitor.lifecycle_client, monitor.lifecycle_state_client
+    spin_until(client.service_is_ready, f"{what}: waiting for the lifecycle service")
     future = client.call_async(ChangeState.Request(transition=Transition(id=transition)))
     goal = TRANSITION_GOALS.get(transition)
     asked: list[Any] = []
@@ -50,40 +54,47 @@ def transition_hardware_plant(self: RigGraph, transition: int, what: str) -> Non
             last_ask[0] = time.monotonic()
             asked.append(state_client.call_async(GetState.Request()))
         return False
-    self.spin_until(reached, what)
+    spin_until(reached, what)
     if future.done() and not future.result().success:
-        raise RunFailed(f"{what}: transition refused; node status: {self.monitor.status.get('/hardware_plant')}")
+        raise RunFailed(f"{what}: transition refused; node status: {monitor.status.get('/hardware_plant')}")
 
 
-def arm_hardware_plant(self: RigGraph) -> None:
-    self.spin_until(lambda: self.monitor.value("/hardware_plant", "link_up") == "True",
-                    "waiting for the hardware plant's link")
+def arm_hardware_plant(spin_until: Spin, monitor: GraphMonitor, nodes: Sequence[tuple[str, str]]) -> None:
+    """Activate the configured /hardware_plant once its link is up and its loop-health gate allows arming, then
+    wait until it forwards commands and every node of ``nodes`` ((package, executable)) that holds safe commands
+    until told (``APPLIED_LISTENERS``) reports its outputs applied: the loop is then closed.
+
+    Raises:
+        RunFailed: the transition refused, the plant tripped, or the run's time up (``spin_until``).
+    """
+    spin_until(lambda: monitor.value("/hardware_plant", "link_up") == "True",
+               "waiting for the hardware plant's link")
     # the loop-health gate judges the loop over its history: wait until it can, and then, as an operator
     # would, up to ARM_PATIENCE s for it to allow arming (a start-up stall leaves the history); a loop
     # still late then is refused, and the run fails with the gate's figures
-    self.spin_until(lambda: not str(self.monitor.value("/hardware_plant", "arming_refusal")).startswith(
+    spin_until(lambda: not str(monitor.value("/hardware_plant", "arming_refusal")).startswith(
         (NOT_YET, NO_TOLERANCE, "None")), "waiting for the hardware plant's loop history")
     patience = time.monotonic() + ARM_PATIENCE
-    self.spin_until(lambda: self.monitor.value("/hardware_plant", "arming_refusal") == "-"
-                    or time.monotonic() > patience, "waiting for the loop-health gate")
-    self.transition_hardware_plant(Transition.TRANSITION_ACTIVATE, "activating /hardware_plant")
+    spin_until(lambda: monitor.value("/hardware_plant", "arming_refusal") == "-"
+               or time.monotonic() > patience, "waiting for the loop-health gate")
+    transition_hardware_plant(spin_until, monitor, Transition.TRANSITION_ACTIVATE, "activating /hardware_plant")
     # until its first command after arming, the plant answers the target with safe
     # voltages itself: a load started then would meet an open loop
-    plant = self.monitor.readiness(["/hardware_plant"])
-    self.spin_until(lambda: plant.all_ready() or self._hardware_fault(),
-                    "waiting for the hardware plant to forward commands (~/ready)")
+    plant = monitor.readiness(["/hardware_plant"])
+    spin_until(lambda: plant.all_ready() or hardware_fault(monitor),
+               "waiting for the hardware plant to forward commands (~/ready)")
     # and a controller or driver that has not yet heard so holds safe commands (a load started then
     # would meet bias voltages): the loop is closed once each says its outputs are applied
-    listeners = [f"/{exe}" for _, exe in self.nodes if exe in APPLIED_LISTENERS]
-    self.spin_until(lambda: all(self.monitor.value(n, "outputs_applied") == "True" for n in listeners)
-                    or self._hardware_fault(),
-                    f"waiting for {', '.join(listeners)} to report outputs_applied (/rig/outputs_applied)")
+    listeners = [f"/{exe}" for _, exe in nodes if exe in APPLIED_LISTENERS]
+    spin_until(lambda: all(monitor.value(n, "outputs_applied") == "True" for n in listeners)
+               or hardware_fault(monitor),
+               f"waiting for {', '.join(listeners)} to report outputs_applied (/rig/outputs_applied)")
 
 
-def hardware_fault(self: RigGraph) -> bool:
-    """Raise RunFailed if the hardware plant reports a fault (it tripped: safe voltages, deactivated)."""
-    fault = self.monitor.value("/hardware_plant", "fault")
+def hardware_fault(monitor: GraphMonitor) -> bool:
+    """False, or RunFailed if the hardware plant reports a fault (it tripped: safe voltages, deactivated)."""
+    fault = monitor.value("/hardware_plant", "fault")
     if fault not in (None, "-"):
         raise RunFailed(f"/hardware_plant tripped after activation: {fault}; node status: "
-                        f"{self.monitor.status.get('/hardware_plant')}")
+                        f"{monitor.status.get('/hardware_plant')}")
     return False

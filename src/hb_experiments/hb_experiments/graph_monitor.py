@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Callable, Sequence
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -13,6 +13,10 @@ from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from hb_experiments.repeated_call import Readiness
+
+Spin = Callable[[Callable[[], bool], str], None]
+"""``spin_until(done, what)`` (``RigGraph.spin_until``): spin the runner's executor until ``done()``; RunFailed
+naming ``what`` if a node dies, another graph joins or the run's time is up meanwhile."""
 
 class GraphMonitor(Node):
     """Keeps the latest /diagnostics status of every node, by node name."""

@@ -289,19 +289,17 @@ class RigGraph:
         return started
 
     def transition_hardware_plant(self, transition: int, what: str) -> None:
-        """Ask /hardware_plant for a lifecycle transition (lifecycle_msgs/Transition id); RunFailed if refused."""
-        graph_hardware.transition_hardware_plant(self, transition, what)
+        """Ask /hardware_plant for a lifecycle transition (lifecycle_msgs/Transition id); RunFailed if refused
+        (``graph_hardware.transition_hardware_plant``)."""
+        graph_hardware.transition_hardware_plant(self.spin_until, self.monitor, transition, what)
 
     def start(self) -> None:
         """Call the driver's ~/start: step 0 goes out (hardware: activate the hardware plant first)."""
         if self.plant == "hardware":
-            graph_hardware.arm_hardware_plant(self)
+            graph_hardware.arm_hardware_plant(self.spin_until, self.monitor, self.nodes)
         service = f"/{self.driver}/start"
         self.spin_until(self.monitor.start_client.service_is_ready, f"waiting for the {service} service")
         self.call_idempotent(self.monitor.start_client, Trigger.Request(), f"calling {service}")
-
-    def _hardware_fault(self) -> bool:
-        return graph_hardware.hardware_fault(self)
 
     def call_idempotent(self, client: Any, request: Any, what: str) -> Any:
         """Call a service whose request may safely be repeated (``RepeatedCall``); returns the response."""
@@ -317,11 +315,14 @@ class RigGraph:
         return answer[0]
 
     def wait_complete(self, steps: int) -> RunResult:
-        """Wait until the plant has done ``steps`` steps and (lockstep) every message of them is in."""
-        return graph_completion.wait_complete(self, steps)
-
-    def _record_final_reports(self, recorder: BagRecorder) -> None:
-        graph_completion.record_final_reports(self, recorder)
+        """Wait until the plant has done ``steps`` steps and (lockstep) every message of them is in; the result
+        (``graph_completion.wait_complete``)."""
+        expected = [t for t in self.record_topics or topics.RIG_TOPICS + (topics.CLOCK,) if t != topics.DIAGNOSTICS]
+        return graph_completion.wait_complete(
+            self.spin_until, self.monitor, self.recorder, steps, driver=f"/{self.driver}",
+            lockstep=self.timing_mode == "lockstep", expected=expected,
+            rig_nodes=[f"/{exe}" for _, exe in self.nodes if exe not in self.down],
+            node_logs={p.name: p.log_path for p in self.processes if p.log_path})
 
     def __exit__(self, *exc: object) -> None:
         failures = []
