@@ -38,11 +38,12 @@ from hb_experiments.graph_domain import (DISCOVERY_WAIT, DOMAIN_RANGE, DOMAIN_VA
                                          MAX_OCCUPIED_LEASES, explicit_domain, other_graph, other_graph_message,
                                          private_domain, repeated_names, run_domain)
 from hb_experiments.graph_hardware import ARM_PATIENCE, TRANSITION_GOALS
+from hb_experiments.graph_launch import RESTART_ENVIRONMENT, node_processes, restarted_process, run_parameters
 from hb_experiments.graph_monitor import GraphMonitor
 from hb_experiments.graph_options import RigOptions
 from hb_experiments.graph_nodes import (APPLIED_LISTENERS, CONSOLE, CONTAINER, HARDWARE_PLANT_NODES, OWN_PROCESS,
                                         RIG_NODES)
-from hb_experiments.processes import NodeFailed, NodeProcess, ros_args
+from hb_experiments.processes import NodeFailed, NodeProcess
 from hb_experiments.repeated_call import Readiness, RepeatedCall
 from hb_experiments.run_result import RunFailed, RunResult
 
@@ -60,10 +61,6 @@ calls and the recorder fall seconds behind, so the recorder loses messages and t
 
 HARDWARE_PRIORITY = 50
 """``thread_priority`` of the rig nodes with the hardware plant by default (as ``plant:=hardware`` launches them)."""
-
-RESTART_ENVIRONMENT = {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
-"""Added to the environment of a restarted node: UDP only, no shared memory (``RigGraph.restart``)."""
-
 
 GRAPH_CHECK_PERIOD = 1.0
 """s between two looks, while a run spins, for a second node of one of its nodes' names."""
@@ -127,46 +124,20 @@ class RigGraph:
         self.record_topics = record_topics
         self.experiment = experiment
         self.timing_mode = timing_mode
-        sim_time = timing_mode == "lockstep"
         self.record = record
         self.timeout = timeout
         out_dir.mkdir(parents=True, exist_ok=True)
         logs = out_dir / "logs"
         logs.mkdir(exist_ok=True)
-        # Node-specific YAML sections outrank command-line -p values, so the run's own
-        # settings go in a last YAML file of their own.
         overrides = out_dir / "run_parameters.yaml"
-        plant_section = {**(plant_parameters or {}), "wait_for_start": True}
-        if plant == "sim":
-            plant_section["timing_mode"] = timing_mode
-        sections = {
-            self.plant_node: {"ros__parameters": plant_section},
-            **{exe: {"ros__parameters": {"use_sim_time": sim_time}} for _, exe in self.nodes
-               if exe != self.plant_node}}
-        if thread_priority:
-            for _, exe in self.nodes:
-                sections[exe]["ros__parameters"]["thread_priority"] = thread_priority
-        if self.driver != self.plant_node:
-            sections[self.driver] = {"ros__parameters": {"wait_for_start": True}}
-        if console:
-            sections["hb_console"] = {"ros__parameters": {"use_sim_time": sim_time, "port": console_port,
-                                                          "start_service": f"/{self.driver}/start"}}
-        overrides.write_text(yaml.safe_dump(sections))
+        overrides.write_text(yaml.safe_dump(run_parameters(
+            self.nodes, plant=plant, plant_node=self.plant_node, driver=self.driver, plant_parameters=plant_parameters,
+            timing_mode=timing_mode, thread_priority=thread_priority, console=console, console_port=console_port)))
         self.params_files = [*params_files, overrides]
         if experiment is not None:
             (out_dir / "experiment.yaml").write_text(yaml.safe_dump(experiment, sort_keys=False))
-        node_prefix = node_prefix or {}
-        separate = [(pkg, exe) for pkg, exe in self.nodes
-                    if not composed or exe in OWN_PROCESS or exe in node_prefix]
-        self.processes = [NodeProcess(pkg, exe, ros_args(self.params_files), log_path=logs / f"{exe}.log", env=env,
-                                      prefix=[*node_prefix.get(exe, ()), *prefix]) for pkg, exe in separate]
-        together = [exe for pkg, exe in self.nodes if (pkg, exe) not in separate]
-        if together:
-            self.processes.append(NodeProcess(*CONTAINER, ["--nodes", ",".join(together), *ros_args(self.params_files)],
-                                              log_path=logs / f"{CONTAINER[1]}.log", env=env, prefix=list(prefix)))
-        if console:
-            self.processes.append(NodeProcess(*CONSOLE, ros_args(self.params_files), log_path=logs / "hb_console.log",
-                                              env=env))
+        self.processes = node_processes(self.nodes, self.params_files, logs, env, composed=composed, prefix=prefix,
+                                        node_prefix=node_prefix, console=console)
         self.ready_nodes = [f"/{exe}" for _, exe in self.nodes] + (["/hb_console"] if console else [])
         self.own_nodes = [*self.ready_nodes, "/hb_runner", *(["/bag_recorder"] if record else [])]
         """the graph's node names: each is on the domain once, unless another graph's node has the name too"""
@@ -272,16 +243,13 @@ class RigGraph:
     def restart(self, name: str) -> int:
         """Start node ``name`` again, as it was started (its log: ``logs/<name>-restarted.log``); returns when (ns).
 
-        The restarted process talks over UDP only (``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``): Fast DDS's
-        shared-memory port of a killed process can leave the process that takes it over matched but deaf
-        (eProsima/Fast-DDS#5053, #5469). Over UDP a restarted node can still stay deaf, more rarely
-        (docs/faults.md, "The cases and their bounds"): ``fault_run`` then restarts it once more."""
+        The restarted process talks over UDP only (``graph_launch.restarted_process``). Over UDP a restarted
+        node can still stay deaf, more rarely (docs/faults.md, "The cases and their bounds"): ``fault_run`` then
+        restarts it once more."""
         old = self.node_process(name)
-        env = {**(old.env if old.env is not None else os.environ), **RESTART_ENVIRONMENT}
         self.restarts[name] = self.restarts.get(name, 0) + 1
         suffix = "" if self.restarts[name] == 1 else str(self.restarts[name])
-        new = NodeProcess(old.package, old.name, old.args,
-                          log_path=self.out_dir / "logs" / f"{name}-restarted{suffix}.log", env=env, prefix=old.prefix)
+        new = restarted_process(old, self.out_dir / "logs" / f"{name}-restarted{suffix}.log")
         self.processes[self.processes.index(old)] = new
         started = time.monotonic_ns()
         new.start()
