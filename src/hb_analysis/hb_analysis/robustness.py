@@ -166,8 +166,8 @@ def disk_margins_at_input(loop: BatchLoop, plant: int = 0, points: int = 600) ->
 
     ``NO_MARGIN`` if that plant's closed loop is unstable: python-control computes the margins from the
     frequency response alone, without checking that the loop they perturb is stable, and for an unstable
-    one gave figures that mean nothing (10 dB / 55 deg for a loop with an eigenvalue at 1.15, and different
-    figures on different machines)."""
+    one gives figures that mean nothing (e.g. 10 dB / 55 deg for a loop with an eigenvalue at 1.15, and
+    different figures on different machines)."""
     if loop.spectral_radius()[plant] > 1.0 + MARGINAL:
         return NO_MARGIN
     A, B, C = loop.loop_at_plant_input(plant)

@@ -14,7 +14,7 @@ published on a linked topic is
    the DDS side of a cycle follows the valve command instead of delaying it.
 
 A linked subscription also subscribes over DDS once its topic has a publisher outside the
-process, so that publisher is heard as before (a second host, a test injecting messages);
+process, so that publisher is heard as by a plain subscription (a second host, a test injecting messages);
 while every publisher is linked it does not, and the process receives no copies of its own
 messages. Once subscribed, the DDS copy of a message that was already handed over in
 process is recognised by its header stamp and dropped unconverted (``copies_dropped``):

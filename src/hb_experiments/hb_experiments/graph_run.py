@@ -11,6 +11,10 @@ other hbrig run on the machine holds (``hb_core.domain_lease``); on a domain it 
 it first listens for another graph (a rig node's name, a publisher on a rig topic) and
 refuses to start beside one. While it runs, a second node of one of its nodes' names
 ends it too. Either way no other graph's message gets into its bag.
+
+``RigGraph`` holds the run together; its parts are modules of their own: what it starts
+(``graph_launch``), the domain and the other graph (``graph_domain``), the hardware plant's
+lifecycle and arming (``graph_hardware``), the run's end and result (``graph_completion``).
 """
 
 
