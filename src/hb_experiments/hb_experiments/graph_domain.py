@@ -11,7 +11,8 @@ from __future__ import annotations
 import os
 import sys
 import time
-from typing import Mapping, Sequence
+from collections import Counter
+from typing import Container, Iterable, Mapping, Sequence
 
 import rclpy
 from hb_common import topics
@@ -27,7 +28,7 @@ DOMAIN_RANGE = (0, 232)
 
 DISCOVERY_WAIT = 3.5
 """s the runner listens for another graph on its domain before it starts a node. A participant already
-there is heard at its next announcement, every 3 s (Fast DDS's default; 0.1 to 2.7 s measured on localhost)."""
+there is heard at its next announcement, within 3 s (Fast DDS's default announcement period)."""
 
 GRAPH_NODE_NAMES = frozenset({exe for _, exe in RIG_NODES + HARDWARE_PLANT_NODES}
                              | {"hb_runner", "bag_recorder", "bag_replay", "valve_excitation", "hb_console"})
@@ -110,6 +111,15 @@ NAMING_WAIT = 1.0
 
 def _full_name(name: str, namespace: str) -> str:
     return f"{namespace.rstrip('/')}/{name}"
+
+
+def repeated_names(names_and_namespaces: Iterable[tuple[str, str]], names: Iterable[str],
+                   passed: Container[str] = ()) -> list[str]:
+    """Those of ``names`` (full node names, ``"/sim_plant"``) that ``names_and_namespaces`` (a node's
+    ``get_node_names_and_namespaces()``) lists more than once, in ``names``' order, leaving out ``passed``:
+    a second node of one of a run's names is another graph's."""
+    on_domain = Counter(_full_name(name, ns) for name, ns in names_and_namespaces)
+    return [n for n in names if on_domain[n] > 1 and n not in passed]
 
 
 def other_graph_message(domain_id: int, found: Sequence[str]) -> str:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from typing import Sequence
+from typing import Callable, Sequence
 
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
@@ -13,6 +13,10 @@ from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 from hb_experiments.repeated_call import Readiness
+
+Spin = Callable[[Callable[[], bool], str], None]
+"""``spin_until(done, what)`` (``RigGraph.spin_until``): spin the runner's executor until ``done()``; RunFailed
+naming ``what`` if a node dies, another graph joins or the run's time is up meanwhile."""
 
 class GraphMonitor(Node):
     """Keeps the latest /diagnostics status of every node, by node name."""
@@ -31,8 +35,9 @@ class GraphMonitor(Node):
         self.start_client = self.create_client(Trigger, start_service)
         self.lifecycle_client = self.create_client(ChangeState, "/hardware_plant/change_state")
         self.lifecycle_state_client = self.create_client(GetState, "/hardware_plant/get_state")
-        # No subscription to the loop's topics: a reader here made every cycle publish once more, to this
-        # process, and woke it (composed lockstep: a sixth of the rig's time). The plant times its run.
+        # No subscription to the loop's topics: a reader here makes every cycle publish once more, to this
+        # process, and wakes it (docs/realtime.md, "The hot path: which thread does what"). The plant
+        # times its run.
 
     def on_diagnostics(self, msg: DiagnosticArray) -> None:
         stamp_ns = stamp_to_ns(msg.header.stamp)

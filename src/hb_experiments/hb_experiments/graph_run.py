@@ -2,7 +2,7 @@
 
 The runner process holds the bag recorder and a small monitor node. It starts the
 controller, valve driver and plant as processes (``ros2 run`` paths), waits until
-every node reports on /diagnostics that its links are matched, calls the plant's
+every node's ``~/ready`` answers that its links are matched, calls the plant's
 ``~/start`` service, and waits until the plant reports the run complete and the
 recorder holds every message of it. Any node that dies is named with its last output.
 
@@ -11,6 +11,10 @@ other hbrig run on the machine holds (``hb_core.domain_lease``); on a domain it 
 it first listens for another graph (a rig node's name, a publisher on a rig topic) and
 refuses to start beside one. While it runs, a second node of one of its nodes' names
 ends it too. Either way no other graph's message gets into its bag.
+
+``RigGraph`` holds the run together; its parts are modules of their own: what it starts
+(``graph_launch``), the domain and the other graph (``graph_domain``), the hardware plant's
+lifecycle and arming (``graph_hardware``), the run's end and result (``graph_completion``).
 """
 
 
@@ -21,7 +25,6 @@ import os
 import signal
 import sys
 import time
-from collections import Counter
 from pathlib import Path
 from typing import Any, Callable, Sequence
 
@@ -29,22 +32,22 @@ import rclpy
 import yaml
 from hb_common import topics
 from hb_common.node_main import make_executor
-from hb_core.run_span import RunSpan
-from lifecycle_msgs.msg import State, Transition
-from lifecycle_msgs.srv import ChangeState, GetState
+from lifecycle_msgs.msg import Transition
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
 from hb_bag.recorder_node import DEFAULT_TOPICS, BagRecorder
-from hb_plant.loop_health import NO_TOLERANCE, NOT_YET
+from hb_experiments import graph_completion, graph_hardware
 from hb_experiments.graph_domain import (DISCOVERY_WAIT, DOMAIN_RANGE, DOMAIN_VARIABLE, GRAPH_NODE_NAMES, GRAPH_TOPICS,
-                                         MAX_OCCUPIED_LEASES, _full_name, explicit_domain, other_graph,
-                                         other_graph_message, private_domain, run_domain)
+                                         MAX_OCCUPIED_LEASES, explicit_domain, other_graph, other_graph_message,
+                                         private_domain, repeated_names, run_domain)
+from hb_experiments.graph_hardware import ARM_PATIENCE, TRANSITION_GOALS
+from hb_experiments.graph_launch import RESTART_ENVIRONMENT, node_processes, restarted_process, run_parameters
 from hb_experiments.graph_monitor import GraphMonitor
 from hb_experiments.graph_options import RigOptions
 from hb_experiments.graph_nodes import (APPLIED_LISTENERS, CONSOLE, CONTAINER, HARDWARE_PLANT_NODES, OWN_PROCESS,
                                         RIG_NODES)
-from hb_experiments.processes import NodeFailed, NodeProcess, ros_args
+from hb_experiments.processes import NodeFailed, NodeProcess
 from hb_experiments.repeated_call import Readiness, RepeatedCall
 from hb_experiments.run_result import RunFailed, RunResult
 
@@ -58,32 +61,19 @@ __all__ = ["APPLIED_LISTENERS", "ARM_PATIENCE", "CONSOLE", "CONTAINER", "DISCOVE
 RUNNER_PRIORITY = 40
 """SCHED_FIFO priority for the runner (recorder, monitor) beside nodes under ``chrt -f 50``: below the loop,
 above everything else. At normal priority real-time node processes on two cores starve it: its service
-calls and the recorder fall seconds behind (the soak lost messages, the fault runs timed out)."""
-
-ARM_PATIENCE = 10.0
-"""s the runner waits for the hardware plant's loop-health gate to allow arming before it asks anyway."""
+calls and the recorder fall seconds behind, so the recorder loses messages and the runner's waits time out."""
 
 HARDWARE_PRIORITY = 50
 """``thread_priority`` of the rig nodes with the hardware plant by default (as ``plant:=hardware`` launches them)."""
-
-RESTART_ENVIRONMENT = {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4"}
-"""Added to the environment of a restarted node: UDP only, no shared memory (``RigGraph.restart``)."""
-
 
 GRAPH_CHECK_PERIOD = 1.0
 """s between two looks, while a run spins, for a second node of one of its nodes' names."""
 
 
-TRANSITION_GOALS = {Transition.TRANSITION_CONFIGURE: State.PRIMARY_STATE_INACTIVE,
-                    Transition.TRANSITION_ACTIVATE: State.PRIMARY_STATE_ACTIVE,
-                    Transition.TRANSITION_DEACTIVATE: State.PRIMARY_STATE_INACTIVE,
-                    Transition.TRANSITION_CLEANUP: State.PRIMARY_STATE_UNCONFIGURED}
-"""The primary state each transition the runner asks for ends in."""
-
-
 PROCESS_CHECK_PERIOD = 0.05
 """s between two looks at whether a node process has ended, while the runner spins. Not after every callback:
-with the recorder here that is thousands a second, and the poll took 8 % of this process's time."""
+with the recorder here that is thousands a second, and a look at every process each time is a sizeable share of
+this process's time (docs/benchmarks.md, "Costs behind the code's choices")."""
 
 
 class RigGraph:
@@ -138,46 +128,20 @@ class RigGraph:
         self.record_topics = record_topics
         self.experiment = experiment
         self.timing_mode = timing_mode
-        sim_time = timing_mode == "lockstep"
         self.record = record
         self.timeout = timeout
         out_dir.mkdir(parents=True, exist_ok=True)
         logs = out_dir / "logs"
         logs.mkdir(exist_ok=True)
-        # Node-specific YAML sections outrank command-line -p values, so the run's own
-        # settings go in a last YAML file of their own.
         overrides = out_dir / "run_parameters.yaml"
-        plant_section = {**(plant_parameters or {}), "wait_for_start": True}
-        if plant == "sim":
-            plant_section["timing_mode"] = timing_mode
-        sections = {
-            self.plant_node: {"ros__parameters": plant_section},
-            **{exe: {"ros__parameters": {"use_sim_time": sim_time}} for _, exe in self.nodes
-               if exe != self.plant_node}}
-        if thread_priority:
-            for _, exe in self.nodes:
-                sections[exe]["ros__parameters"]["thread_priority"] = thread_priority
-        if self.driver != self.plant_node:
-            sections[self.driver] = {"ros__parameters": {"wait_for_start": True}}
-        if console:
-            sections["hb_console"] = {"ros__parameters": {"use_sim_time": sim_time, "port": console_port,
-                                                          "start_service": f"/{self.driver}/start"}}
-        overrides.write_text(yaml.safe_dump(sections))
+        overrides.write_text(yaml.safe_dump(run_parameters(
+            self.nodes, plant=plant, plant_node=self.plant_node, driver=self.driver, plant_parameters=plant_parameters,
+            timing_mode=timing_mode, thread_priority=thread_priority, console=console, console_port=console_port)))
         self.params_files = [*params_files, overrides]
         if experiment is not None:
             (out_dir / "experiment.yaml").write_text(yaml.safe_dump(experiment, sort_keys=False))
-        node_prefix = node_prefix or {}
-        separate = [(pkg, exe) for pkg, exe in self.nodes
-                    if not composed or exe in OWN_PROCESS or exe in node_prefix]
-        self.processes = [NodeProcess(pkg, exe, ros_args(self.params_files), log_path=logs / f"{exe}.log", env=env,
-                                      prefix=[*node_prefix.get(exe, ()), *prefix]) for pkg, exe in separate]
-        together = [exe for pkg, exe in self.nodes if (pkg, exe) not in separate]
-        if together:
-            self.processes.append(NodeProcess(*CONTAINER, ["--nodes", ",".join(together), *ros_args(self.params_files)],
-                                              log_path=logs / f"{CONTAINER[1]}.log", env=env, prefix=list(prefix)))
-        if console:
-            self.processes.append(NodeProcess(*CONSOLE, ros_args(self.params_files), log_path=logs / "hb_console.log",
-                                              env=env))
+        self.processes = node_processes(self.nodes, self.params_files, logs, env, composed=composed, prefix=prefix,
+                                        node_prefix=node_prefix, console=console)
         self.ready_nodes = [f"/{exe}" for _, exe in self.nodes] + (["/hb_console"] if console else [])
         self.own_nodes = [*self.ready_nodes, "/hb_runner", *(["/bag_recorder"] if record else [])]
         """the graph's node names: each is on the domain once, unless another graph's node has the name too"""
@@ -254,9 +218,8 @@ class RigGraph:
     def _check_graph(self, what: str) -> None:
         """RunFailed if one of this graph's node names is on the domain twice: another graph's node joined.
         A node killed and restarted here is not counted: its dead self stays in the graph until its lease ends."""
-        on_domain = Counter(_full_name(n, ns) for n, ns in self.monitor.get_node_names_and_namespaces())
         passed = {f"/{name}" for name in (*self.restarts, *self.down)}
-        twice = [n for n in self.own_nodes if on_domain[n] > 1 and n not in passed]
+        twice = repeated_names(self.monitor.get_node_names_and_namespaces(), self.own_nodes, passed)
         if twice:
             raise RunFailed(f"{what}: " + other_graph_message(
                 self.domain_id, [f"a second {n}" for n in twice]))
@@ -284,17 +247,13 @@ class RigGraph:
     def restart(self, name: str) -> int:
         """Start node ``name`` again, as it was started (its log: ``logs/<name>-restarted.log``); returns when (ns).
 
-        The restarted process talks over UDP only (``FASTDDS_BUILTIN_TRANSPORTS=UDPv4``): Fast DDS's
-        shared-memory port of a killed process can leave the process that takes it over matched but deaf
-        (eProsima/Fast-DDS#5053, #5469; seen once here: a valve driver restarted after SIGKILL matched the
-        controller's commands and received none for 60 s). Seen once since with UDPv4 too (a restarted valve
-        driver received no command for 100 s): ``fault_run`` then restarts it once more."""
+        The restarted process talks over UDP only (``graph_launch.restarted_process``). Over UDP a restarted
+        node can still stay deaf, more rarely (docs/faults.md, "The cases and their bounds"): ``fault_run`` then
+        restarts it once more."""
         old = self.node_process(name)
-        env = {**(old.env if old.env is not None else os.environ), **RESTART_ENVIRONMENT}
         self.restarts[name] = self.restarts.get(name, 0) + 1
         suffix = "" if self.restarts[name] == 1 else str(self.restarts[name])
-        new = NodeProcess(old.package, old.name, old.args,
-                          log_path=self.out_dir / "logs" / f"{name}-restarted{suffix}.log", env=env, prefix=old.prefix)
+        new = restarted_process(old, self.out_dir / "logs" / f"{name}-restarted{suffix}.log")
         self.processes[self.processes.index(old)] = new
         started = time.monotonic_ns()
         new.start()
@@ -302,70 +261,17 @@ class RigGraph:
         return started
 
     def transition_hardware_plant(self, transition: int, what: str) -> None:
-        """Ask /hardware_plant for a lifecycle transition (lifecycle_msgs/Transition id); RunFailed if refused.
-
-        The answer is the ChangeState response or, should that response not arrive (seen now and
-        then on a loaded machine: the node had changed state, the reply never came), the node's own
-        lifecycle state from GetState, asked once a second.
-        """
-        client, state_client = self.monitor.lifecycle_client, self.monitor.lifecycle_state_client
-        self.spin_until(client.service_is_ready, f"{what}: waiting for the lifecycle service")
-        future = client.call_async(ChangeState.Request(transition=Transition(id=transition)))
-        goal = TRANSITION_GOALS.get(transition)
-        asked: list[Any] = []
-        last_ask = [time.monotonic()]
-
-        def reached() -> bool:
-            if future.done():
-                return True
-            if asked and asked[-1].done():
-                if goal is not None and asked[-1].result().current_state.id == goal:
-                    return True
-                asked.clear()
-            if not asked and time.monotonic() - last_ask[0] > 1.0 and state_client.service_is_ready():
-                last_ask[0] = time.monotonic()
-                asked.append(state_client.call_async(GetState.Request()))
-            return False
-        self.spin_until(reached, what)
-        if future.done() and not future.result().success:
-            raise RunFailed(f"{what}: transition refused; node status: {self.monitor.status.get('/hardware_plant')}")
+        """Ask /hardware_plant for a lifecycle transition (lifecycle_msgs/Transition id); RunFailed if refused
+        (``graph_hardware.transition_hardware_plant``)."""
+        graph_hardware.transition_hardware_plant(self.spin_until, self.monitor, transition, what)
 
     def start(self) -> None:
         """Call the driver's ~/start: step 0 goes out (hardware: activate the hardware plant first)."""
         if self.plant == "hardware":
-            self.spin_until(lambda: self.monitor.value("/hardware_plant", "link_up") == "True",
-                            "waiting for the hardware plant's link")
-            # the loop-health gate judges the loop over its history: wait until it can, and then, as an operator
-            # would, up to ARM_PATIENCE s for it to allow arming (a start-up stall leaves the history); a loop
-            # still late then is refused, and the run fails with the gate's figures
-            self.spin_until(lambda: not str(self.monitor.value("/hardware_plant", "arming_refusal")).startswith(
-                (NOT_YET, NO_TOLERANCE, "None")), "waiting for the hardware plant's loop history")
-            patience = time.monotonic() + ARM_PATIENCE
-            self.spin_until(lambda: self.monitor.value("/hardware_plant", "arming_refusal") == "-"
-                            or time.monotonic() > patience, "waiting for the loop-health gate")
-            self.transition_hardware_plant(Transition.TRANSITION_ACTIVATE, "activating /hardware_plant")
-            # until its first command after arming, the plant answers the target with safe
-            # voltages itself: a load started then would meet an open loop
-            plant = self.monitor.readiness(["/hardware_plant"])
-            self.spin_until(lambda: plant.all_ready() or self._hardware_fault(),
-                            "waiting for the hardware plant to forward commands (~/ready)")
-            # and a controller or driver that has not yet heard so holds safe commands (a CI run's load met
-            # bias voltages throughout): the loop is closed once each says its outputs are applied
-            listeners = [f"/{exe}" for _, exe in self.nodes if exe in APPLIED_LISTENERS]
-            self.spin_until(lambda: all(self.monitor.value(n, "outputs_applied") == "True" for n in listeners)
-                            or self._hardware_fault(),
-                            f"waiting for {', '.join(listeners)} to report outputs_applied (/rig/outputs_applied)")
+            graph_hardware.arm_hardware_plant(self.spin_until, self.monitor, self.nodes)
         service = f"/{self.driver}/start"
         self.spin_until(self.monitor.start_client.service_is_ready, f"waiting for the {service} service")
         self.call_idempotent(self.monitor.start_client, Trigger.Request(), f"calling {service}")
-
-    def _hardware_fault(self) -> bool:
-        """Raise RunFailed if the hardware plant reports a fault (it tripped: safe voltages, deactivated)."""
-        fault = self.monitor.value("/hardware_plant", "fault")
-        if fault not in (None, "-"):
-            raise RunFailed(f"/hardware_plant tripped after activation: {fault}; node status: "
-                            f"{self.monitor.status.get('/hardware_plant')}")
-        return False
 
     def call_idempotent(self, client: Any, request: Any, what: str) -> Any:
         """Call a service whose request may safely be repeated (``RepeatedCall``); returns the response."""
@@ -381,44 +287,14 @@ class RigGraph:
         return answer[0]
 
     def wait_complete(self, steps: int) -> RunResult:
-        """Wait until the plant has done ``steps`` steps and (lockstep) every message of them is in."""
+        """Wait until the plant has done ``steps`` steps and (lockstep) every message of them is in; the result
+        (``graph_completion.wait_complete``)."""
         expected = [t for t in self.record_topics or topics.RIG_TOPICS + (topics.CLOCK,) if t != topics.DIAGNOSTICS]
-        rig = [self.monitor.resolve_topic_name(t) for t in expected]
-        recorder, monitor = self.recorder, self.monitor
-        lockstep = self.timing_mode == "lockstep"
-
-        driver = f"/{self.driver}"
-
-        def complete() -> bool:
-            # the plant reports its run's wall time once the last step is done (lockstep: its answer is in)
-            if monitor.value(driver, "complete") != "True" or monitor.value(driver, RunSpan.KEY) is None:
-                return False
-            return not lockstep or recorder is None or all(recorder.counts.get(t, 0) >= steps + 1 for t in rig)
-        self.spin_until(complete, f"running {steps} lockstep steps")
-        if recorder is not None and topics.DIAGNOSTICS in recorder.wanted:
-            self._record_final_reports(recorder)
-        status = dict(monitor.status.get(driver, {}))
-        return RunResult(bag=recorder.path if recorder else None, counts=recorder.counts if recorder else {},
-                         steps=steps, wall_time=float(status[RunSpan.KEY]), plant_status=status,
-                         node_logs={p.name: p.log_path for p in self.processes if p.log_path})
-
-    def _record_final_reports(self, recorder: BagRecorder) -> None:
-        """Wait until the bag holds a /diagnostics report of every rig node made after the run: its final counters.
-        A run can end within the nodes' 0.5 s report period from their start (a composed lockstep run of 1,000
-        steps took 0.5 s from the nodes' creation), and the bag then held no report of some node at all. The
-        recorder shares this process's participant with the monitor, so it receives every report the monitor
-        does; waiting for its count to catch up keeps the bag from closing on one still queued."""
-        monitor, rig = self.monitor, [f"/{exe}" for _, exe in self.nodes if exe not in self.down]
-        before, arrays_before = dict(monitor.reports), monitor.arrays
-        recorded_before = recorder.counts.get(topics.DIAGNOSTICS, 0)
-
-        def in_bag() -> bool:
-            if recorder.writer.stopped:     # the bag was closed (disk full): nothing more goes in
-                return True
-            recorded = recorder.counts.get(topics.DIAGNOSTICS, 0) - recorded_before
-            return (all(monitor.reports.get(n, 0) > before.get(n, 0) for n in rig)
-                    and recorded >= monitor.arrays - arrays_before)
-        self.spin_until(in_bag, "every rig node's report after the run in the bag")
+        return graph_completion.wait_complete(
+            self.spin_until, self.monitor, self.recorder, steps, driver=f"/{self.driver}",
+            lockstep=self.timing_mode == "lockstep", expected=expected,
+            rig_nodes=[f"/{exe}" for _, exe in self.nodes if exe not in self.down],
+            node_logs={p.name: p.log_path for p in self.processes if p.log_path})
 
     def __exit__(self, *exc: object) -> None:
         failures = []
