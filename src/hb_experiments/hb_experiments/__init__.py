@@ -4,7 +4,8 @@ Public API: ``RigGraph`` / ``run_graph`` (the graph as processes, recorded, unti
 lockstep run ends; ``RigOptions`` how), ``NodeProcess`` / ``executable`` / ``ros_args`` (a node started the
 way ``ros2 run`` starts it). The commands (step_load_experiment, valve_identification_
 experiment, controller_replay, dds_cross_check, bag_report) are modules of their own; so are the
-commissioning stages (``commissioning``: the stage runner and its record; ``sensor_check``: stage 1).
+commissioning stages (``commissioning``: the stage runner and its record; ``sensor_check``: stage 1's
+criteria; ``commission_stages``: the stages on the rig; ``commissioning_report``: the report).
 
 The API is imported when first asked for (PEP 562), so that ``import hb_experiments.bag_report``
 (post-processing, no ROS) does not load rclpy with ``graph_run``.

@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 
 from hb_experiments.commissioning import Figure, StageOutcome
 
-__all__ = ["SensorLimits", "SensorRecord", "check_sensors"]
+__all__ = ["LoopFigures", "SensorLimits", "SensorRecord", "check_sensors"]
 
 UM, BAR = 1e-6, 1e5
 
@@ -36,15 +36,26 @@ class SensorLimits:
     """N: |mean load cell reading| per axis with no load applied"""
     min_duration: float = 1.0
     """s of record needed"""
-    max_gap_periods: float = 3.0
-    """the longest gap between two samples, in control periods"""
+    min_samples: int = 500
+    """samples needed for the statistics (a loaded host may publish fewer than one a period: the control
+    path goes first, ``hardware_plant`` supersedes DDS publishes it has no time for)"""
+
+
+@dataclass(frozen=True)
+class LoopFigures:
+    """The hardware plant's loop-health figures (its /diagnostics): delay p99 in samples, the share of samples
+    beyond the design's tolerated delay, and why arming would be refused ("-": it would not be)."""
+
+    delay_p99: float
+    excess_share: float
+    arming_refusal: str
 
 
 @dataclass(frozen=True)
 class SensorRecord:
     """Samples of the configured, unarmed rig: stamps (s, n), displacements (m, n x 2), recess pressures
     (Pa, n x 4), load cell (N, n x 2 in x, y), the bias pressure (Pa), the control period (s), and the
-    loop's delay as the hardware plant reports it (p99 in samples) with the design's tolerated delay."""
+    loop's health as the hardware plant judges it."""
 
     time: NDArray[np.float64]
     displacement: NDArray[np.float64]
@@ -52,8 +63,7 @@ class SensorRecord:
     load: NDArray[np.float64]
     bias_pressure: float
     period: float
-    delay_p99: float
-    tolerated_delay: int
+    loop: LoopFigures
 
 
 def _detrended_std(t: NDArray[np.float64], y: NDArray[np.float64]) -> float:
@@ -77,8 +87,7 @@ def check_sensors(record: SensorRecord, limits: SensorLimits = SensorLimits()) -
                                          duration >= limits.min_duration)}
     if n < 10:
         return StageOutcome.judged("sensors", figures)
-    gap = float(np.diff(t).max() / record.period)
-    figures["longest_gap"] = _limited(gap, "periods", limits.max_gap_periods, "longest gap")
+    figures["samples"] = Figure(float(n), "", None, f">= {limits.min_samples}", n >= limits.min_samples)
     for i, axis in enumerate("xy"):
         d = record.displacement[:, i]
         noise = _detrended_std(t, d)
@@ -94,6 +103,11 @@ def check_sensors(record: SensorRecord, limits: SensorLimits = SensorLimits()) -
         figures[f"pressure_offset_{j + 1}"] = _limited(off, "Pa", limits.pressure_offset * record.bias_pressure,
                                                        "|mean - bias|", float(np.std(p)) / np.sqrt(n))
         figures[f"pressure_noise_{j + 1}"] = _limited(float(np.std(p, ddof=1)), "Pa", limits.pressure_noise, "std")
-    figures["loop_delay_p99"] = _limited(record.delay_p99, "samples", float(record.tolerated_delay),
-                                         "p99 delay (the design's tolerated delay)")
+    loop = record.loop
+    figures["loop_delay_p99"] = Figure(loop.delay_p99, "samples")
+    allowed = loop.arming_refusal == "-"
+    figures["loop_in_time"] = Figure(loop.excess_share, "share beyond the tolerated delay", None,
+                                     "the loop-health gate allows arming" + ("" if allowed else
+                                                                              f" (it says: {loop.arming_refusal})"),
+                                     allowed)
     return StageOutcome.judged("sensors", figures)

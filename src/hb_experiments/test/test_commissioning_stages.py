@@ -13,7 +13,7 @@ from hb_plant.simulator import BearingSimulator, SensorNoise
 from hb_experiments.commissioning import (RECORD_FILE, STAGES, CommissioningRecord, Figure, StageOutcome, Verdict,
                                           run_stages)
 from hb_experiments.commissioning_report import REPORT_FILE, write_report
-from hb_experiments.sensor_check import SensorRecord, check_sensors
+from hb_experiments.sensor_check import LoopFigures, SensorRecord, check_sensors
 
 T, P0 = 1e-3, 1.5e6
 
@@ -90,8 +90,12 @@ def test_a_file_that_is_not_a_record_is_refused_by_name(tmp_path):
         CommissioningRecord.load(tmp_path)
 
 
+IN_TIME = LoopFigures(delay_p99=2.0, excess_share=0.004, arming_refusal="-")
+LATE = LoopFigures(delay_p99=7.0, excess_share=0.4, arming_refusal="loop late: 40 % of samples beyond 2")
+
+
 def lifted(seconds: float = 2.0, offset=(0.0, 0.0), pressure_noise: float = 2000.0, bias: float = P0,
-           delay_p99: float = 1.0) -> SensorRecord:
+           loop: LoopFigures = IN_TIME) -> SensorRecord:
     """The simulated rig lifted at the bias pressure with its valves at the safe voltage (nothing armed)."""
     sim = BearingSimulator(T, bias, noise=SensorNoise(displacement=5e-8, pressure=pressure_noise, seed=4),
                            initial_displacement=(1e-7, -1e-7))
@@ -101,7 +105,7 @@ def lifted(seconds: float = 2.0, offset=(0.0, 0.0), pressure_noise: float = 2000
         rows.append((m.time, m.state[0] + offset[0], m.state[2] + offset[1], *m.pressure, *load_xy(*m.load)))
         sim.step(np.full(4, sim.bias_voltage))
     a = np.array(rows)
-    return SensorRecord(a[:, 0], a[:, 1:3], a[:, 3:7], a[:, 7:9], P0, T, delay_p99, 2)
+    return SensorRecord(a[:, 0], a[:, 1:3], a[:, 3:7], a[:, 7:9], P0, T, loop)
 
 
 def test_a_lifted_shaft_with_sound_sensors_passes():
@@ -115,12 +119,14 @@ def test_a_lifted_shaft_with_sound_sensors_passes():
     (lifted(offset=(30e-6, 0.0)), ["displacement_offset_x"]),
     (lifted(pressure_noise=3e4), ["pressure_noise_1", "pressure_noise_2", "pressure_noise_3", "pressure_noise_4"]),
     (lifted(bias=1.2e6), ["pressure_offset_1", "pressure_offset_2", "pressure_offset_3", "pressure_offset_4"]),
-    (lifted(delay_p99=5.0), ["loop_delay_p99"]),
-    (lifted(seconds=0.5), ["record_duration"]),
+    (lifted(loop=LATE), ["loop_in_time"]),
+    (lifted(seconds=0.4), ["record_duration", "samples"]),
 ], ids=["offset", "noisy_pressure", "pressure_off_bias", "late_loop", "short"])
 def test_a_sensor_off_its_limits_fails_the_stage_naming_it(record, names):
     outcome = check_sensors(record)
     assert outcome.verdict == Verdict.FAILED
+    if record.loop is LATE:
+        assert "it says: loop late" in outcome.reason
     assert [k for k, f in outcome.figures.items() if f.passed is False] == names, outcome.reason
     assert all(name in outcome.reason for name in names)
 
