@@ -1,19 +1,21 @@
-"""Shared fixtures of the cross-package tests: one recorded lockstep run of the step-load experiment."""
+"""Shared fixtures of the cross-package tests: one recorded lockstep run of the step-load experiment, and a
+probe node in the test process."""
 
 from __future__ import annotations
 
 import sys
-import time
 from pathlib import Path
 
 import pytest
 import rclpy
+from hb_bringup.config_files import step_load_files
+from hb_common.testing import TIMEOUT, rclpy_context, spin_until
+from hb_experiments.graph_run import run_graph
 from rcl_interfaces.msg import SetParametersResult
 from rcl_interfaces.srv import SetParameters
+from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from hb_experiments.graph_run import run_graph
-from hb_bringup.config_files import step_load_files
 
 # importlib import mode puts no test directory on sys.path: the tests' shared helper modules
 # (mcap_reading, the two-hosts runner) are imported from here
@@ -37,27 +39,26 @@ def composed_step_run(tmp_path_factory):
     return run_graph(out, step_load_files(), STEPS, timeout=240.0, composed=True)
 
 
-PROBE_TIMEOUT = 30.0
-"""s a probe waits for a condition before the test fails."""
-
-
 class Probe:
-    """A node in this process, spun until conditions hold (no sleeps)."""
+    """A node in this process on ``context``, spun until conditions hold (no sleeps)."""
 
-    def __init__(self) -> None:
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.node = Node("test_probe", context=self.context)
-        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+    def __init__(self, context: Context) -> None:
+        self.context = context
+        self.node = Node("test_probe", context=context)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=context)
         self.executor.add_node(self.node)
         self._parameter_clients: dict[str, object] = {}
 
-    def spin_until(self, done, what: str, proc) -> None:
-        deadline = time.monotonic() + PROBE_TIMEOUT
-        while not done():
-            self.executor.spin_once(timeout_sec=0.05)
-            proc.check_alive()
-            assert time.monotonic() < deadline, f"timed out {what}"
+    def spin_until(self, done, what: str, procs, timeout: float = TIMEOUT, **options) -> None:
+        """``hb_common.testing.spin_until`` on this probe's executor, failing as soon as one of ``procs`` (a
+        ``NodeProcess``, anything with ``check_alive()``, or a list of them) has died; ``options``: its
+        ``seen``, ``turn``."""
+        watched = procs if isinstance(procs, list) else [procs]
+
+        def alive() -> None:
+            for proc in watched:
+                proc.check_alive()
+        spin_until(self.executor, done, what, timeout, alive=alive, **options)
 
     def set_parameter(self, node: str, name: str, value, proc) -> SetParametersResult:
         """Set ``name`` on ``node`` (e.g. "/valve_driver") through its SetParameters service, as
@@ -65,20 +66,20 @@ class Probe:
         if node not in self._parameter_clients:
             self._parameter_clients[node] = self.node.create_client(SetParameters, f"{node}/set_parameters")
         client = self._parameter_clients[node]
-        self.spin_until(client.service_is_ready, f"for {node}'s parameter service", proc)
+        self.spin_until(client.service_is_ready, f"{node}'s parameter service", proc)
         future = client.call_async(SetParameters.Request(parameters=[Parameter(name, value=value).to_parameter_msg()]))
-        self.spin_until(future.done, f"for set_parameters {name}", proc)
+        self.spin_until(future.done, f"set_parameters {name} on {node}", proc)
         return future.result().results[0]
 
     def close(self) -> None:
         self.node.destroy_node()
         self.executor.shutdown()
-        rclpy.shutdown(context=self.context)
 
 
 @pytest.fixture
 def probe():
     """A node in the test process, on the test's DDS domain, closed after the test."""
-    p = Probe()
-    yield p
-    p.close()
+    with rclpy_context() as context:
+        p = Probe(context)
+        yield p
+        p.close()

@@ -25,12 +25,12 @@ from hb_bringup.config_files import hardware_files, step_load_files
 from hb_console.client import FoxgloveClient, decode, free_tcp_port
 from hb_console.layout import rig_topic_types
 from hb_console.services import CONSOLE_SERVICES
+from hb_common.testing import DiagnosticsProbe
 from hb_controller.config import CONTROLLER_PARAMETERS
 from hb_experiments.graph_run import CONSOLE, RigGraph
 from hb_experiments.processes import NodeProcess, ros_args
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
-from support import DiagnosticsProbe
 
 pytestmark = pytest.mark.graph     # starts node processes over DDS
 
@@ -177,9 +177,9 @@ def test_console_answers_at_once_for_a_free_running_sim_plant(tmp_path, probe):
             stack.enter_context(proc)
 
         def spin(done, what: str) -> None:
-            probe.spin_until(done, what, AllAlive(procs))
+            probe.spin_until(done, what, procs)
         probe.spin_until(lambda: "/hb_console/ready" in dict(probe.node.get_service_names_and_types()),
-                         "the console's services", AllAlive(procs))
+                         "the console's services", procs)
         client = FoxgloveClient(port, timeout=WAIT)
         try:
             client.wait_for(lambda: set(CONSOLE_SERVICES.values()) <= set(client.services), "the services", spin)
@@ -213,17 +213,6 @@ def test_console_answers_at_once_for_a_free_running_sim_plant(tmp_path, probe):
             client.close()
 
 
-class AllAlive:
-    """``check_alive`` of every process of a test (what ``Probe.spin_until`` checks between spins)."""
-
-    def __init__(self, procs: list[NodeProcess]) -> None:
-        self.procs = procs
-
-    def check_alive(self) -> None:
-        for proc in self.procs:
-            proc.check_alive()
-
-
 def test_a_node_on_wall_time_beside_a_lockstep_plant_names_use_sim_time(tmp_path, probe):
     """Bare `ros2 run` of the lockstep step load without use_sim_time:=true on the controller: the plant's
     simulated stamps are stale on its wall clock; it logs once how to start it instead (the valve driver, which
@@ -238,10 +227,10 @@ def test_a_node_on_wall_time_beside_a_lockstep_plant_names_use_sim_time(tmp_path
     with ExitStack() as stack:
         for proc in procs:
             stack.enter_context(proc)
-        probe.spin_until(lambda: hints(controller) > 0, "the controller's hint", AllAlive(procs))
+        probe.spin_until(lambda: hints(controller) > 0, "the controller's hint", procs)
         # the plant resends the step every lockstep_retry_period: later drops log nothing more
-        diagnostics = DiagnosticsProbe(probe.node)
-        probe.spin_until(lambda: (diagnostics.int_value("/sfc_controller", "state_stale_dropped") or 0) >= 3,
-                         "more stale states", AllAlive(procs))
+        reports = DiagnosticsProbe(probe.node).of("/sfc_controller")
+        probe.spin_until(lambda: reports.int_value("state_stale_dropped", 0) >= 3, "more stale states", procs,
+                         seen=lambda: reports)
     assert hints(controller) == 1, controller.output_tail()
     assert hints(plant) == 0

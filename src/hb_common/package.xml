@@ -16,6 +16,8 @@
   <exec_depend>hb_core</exec_depend>
 
   <exec_depend>std_srvs</exec_depend>
+  <!-- hb_common.testing, the test-support module the other packages' tests import (as launch_testing) -->
+  <exec_depend>python3-pytest</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>builtin_interfaces</test_depend>

@@ -5,6 +5,7 @@ import threading
 from hb_common import messages
 from hb_common.in_process import InProcessLinks, LinkedPublisher, LinkedSubscription, cdr_header_stamp_ns, heard
 from hb_common.node_main import make_executor
+from hb_common.testing import spin_until
 from hb_msgs.msg import RecessPressure
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
@@ -22,7 +23,7 @@ def test_the_stamp_is_read_from_cdr_in_either_byte_order():
 
 
 
-def test_a_linked_message_is_handed_over_at_once_and_its_dds_copy_dropped(context, spin_until):
+def test_a_linked_message_is_handed_over_at_once_and_its_dds_copy_dropped(context):
     links = InProcessLinks()
     links.enabled = True
     plant, driver, outsider = (Node(n, context=context) for n in ("plant", "driver", "outsider"))
@@ -63,7 +64,7 @@ def test_a_linked_message_is_handed_over_at_once_and_its_dds_copy_dropped(contex
         node.destroy_node()
 
 
-def test_a_linked_subscription_subscribes_over_dds_only_once_an_outside_publisher_appears(context, spin_until):
+def test_a_linked_subscription_subscribes_over_dds_only_once_an_outside_publisher_appears(context):
     links = InProcessLinks()
     links.enabled = True
     plant, driver = (Node(n, context=context) for n in ("plant", "driver"))
@@ -93,7 +94,7 @@ def test_a_linked_subscription_subscribes_over_dds_only_once_an_outside_publishe
         node.destroy_node()
 
 
-def test_a_message_is_heard_only_with_a_linked_subscription_or_a_reader_outside(context, spin_until):
+def test_a_message_is_heard_only_with_a_linked_subscription_or_a_reader_outside(context):
     links = InProcessLinks()
     links.enabled = True
     plant, driver = (Node(n, context=context) for n in ("plant", "driver"))
@@ -115,7 +116,7 @@ def test_a_message_is_heard_only_with_a_linked_subscription_or_a_reader_outside(
         node.destroy_node()
 
 
-def test_in_a_chain_the_hand_over_is_at_once_and_the_dds_publish_follows_the_chain(context, spin_until):
+def test_in_a_chain_the_hand_over_is_at_once_and_the_dds_publish_follows_the_chain(context):
     links = InProcessLinks()
     links.enabled = True
     plant, driver, monitor = (Node(n, context=context) for n in ("plant", "driver", "monitor"))
@@ -166,7 +167,7 @@ def test_in_a_chain_the_hand_over_is_at_once_and_the_dds_publish_follows_the_cha
         node.destroy_node()
 
 
-def test_disabled_links_are_plain_rclpy_endpoints(context, spin_until):
+def test_disabled_links_are_plain_rclpy_endpoints(context):
     node = Node("plain", context=context)
     links = InProcessLinks()
     assert not isinstance(links.publisher(node, RecessPressure, "/a", QOS), LinkedPublisher)

@@ -4,6 +4,7 @@
 from hb_common import topics
 from hb_common.node_main import make_executor
 from hb_common.readiness import input_waits, output_waits
+from hb_common.testing import spin_until
 from hb_msgs.msg import ShaftState, ValveVoltage
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
@@ -13,7 +14,7 @@ QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
 
 
 
-def test_an_output_read_only_by_a_monitor_waits_for_the_loops_next_node(context, spin_until):
+def test_an_output_read_only_by_a_monitor_waits_for_the_loops_next_node(context):
     driver, monitor, plant = (Node(n, namespace=NS, context=context) for n in ("driver", "monitor", "plant"))
     executor = make_executor(context)
     for node in (driver, monitor, plant):
@@ -31,7 +32,7 @@ def test_an_output_read_only_by_a_monitor_waits_for_the_loops_next_node(context,
     assert pub.get_subscription_count() == 2 and input_waits(sub) is None
 
 
-def test_a_known_reader_the_writer_has_not_matched_keeps_it_waiting(context, spin_until):
+def test_a_known_reader_the_writer_has_not_matched_keeps_it_waiting(context):
     driver, late = (Node(n, namespace=NS, context=context) for n in ("driver", "late"))
     executor = make_executor(context)
     for node in (driver, late):

@@ -1,7 +1,7 @@
 """The runner's repeated service call over real DDS: a reply slower than the re-ask interval is still taken.
 
-A CI run lost every reply to the emulator's ``~/start`` for 100 s: the runner forgot each ask when it made
-the next, and on that loaded machine the replies came later than the re-ask interval.
+``RepeatedCall`` keeps its earlier asks pending when it asks again, so the reply to any of them answers
+the call: a server slower than ``REASK_AFTER`` is answered, not asked again for ever.
 """
 
 from __future__ import annotations
@@ -9,23 +9,14 @@ from __future__ import annotations
 import threading
 import time
 
-import pytest
-import rclpy
 from hb_common.node_main import make_executor
+from hb_common.testing import spin_until
 from hb_experiments.graph_run import RepeatedCall
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from std_srvs.srv import Trigger
 
 SLOW_REPLY = 1.5 * RepeatedCall.REASK_AFTER
-
-
-@pytest.fixture
-def context():
-    ctx = rclpy.Context()
-    rclpy.init(context=ctx)
-    yield ctx
-    ctx.try_shutdown()
 
 
 def test_a_reply_later_than_the_reask_interval_answers_the_call(context):
@@ -54,12 +45,15 @@ def test_a_reply_later_than_the_reask_interval_answers_the_call(context):
     executor = make_executor(context)
     executor.add_node(client_node)
     call = RepeatedCall(client_node.create_client(Trigger, "/slow_server/slow"), Trigger.Request())
-    deadline = time.monotonic() + 20 * SLOW_REPLY
-    response = None
-    while response is None:
-        assert time.monotonic() < deadline, f"no answer after {call.asks} asks"
-        executor.spin_once(timeout_sec=0.05)
-        response = call.poll()
+    replies: list[Trigger.Response] = []
+
+    def answered() -> bool:
+        reply = call.poll()
+        if reply is not None:
+            replies.append(reply)
+        return bool(replies)
+    spin_until(executor, answered, "an answer to the slow call", 20 * SLOW_REPLY, seen=lambda: f"{call.asks} asks")
+    (response,) = replies
     # the first ask's reply came after the second ask went out, and it is the one taken
     assert call.asks >= 2 and response.success and response.message == "answer to ask 1"
     assert not call.pending

@@ -4,6 +4,7 @@ import threading
 import time
 
 import numpy as np
+from hb_common.testing import wait_until
 from hb_core.param_spec import defaults
 from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS, RIG_EMULATOR_PARAMETERS
 from hb_plant.io_layout import Command, LinkKey, encode_command
@@ -32,34 +33,39 @@ class Rig:
         self.samples = []
 
     def serve(self, n, answer=True, command=None):
-        """Receive until ``n`` samples are accepted (or the timeout), answering each (and, while the link
-        is not up, every datagram: the node's safe datagrams, which carry the v2 handshake)."""
-        deadline = time.monotonic() + TIMEOUT
-        got = 0
-        while got < n and time.monotonic() < deadline:
-            r = self.host.receive(0.05)
-            now = time.monotonic_ns()
-            if r is None:
-                continue
-            s = self.session.on_datagram(*r, now)
-            if s is None:
-                if answer and not self.session.link.up(now):     # as the node: keep the target fed while silent
-                    self.host.send(self.session.command_datagram(now))
-                continue
-            got += 1
-            self.samples.append(s)
-            if command is not None:
-                self.session.gate.command(command(s), now)
-            if answer:
-                self.host.send(self.session.command_datagram(time.monotonic_ns()))
-        assert got == n, f"only {got} of {n} samples accepted"
+        """Receive until ``n`` more samples are accepted, answering each (and, while the link is not up,
+        every datagram: the node's safe datagrams, which carry the v2 handshake)."""
+        want = len(self.samples) + n
+        wait_until(lambda: len(self.samples) >= want, f"{n} accepted samples", timeout=TIMEOUT,
+                   between=lambda: self._take_one(answer, command),
+                   seen=lambda: f"{n - want + len(self.samples)} accepted")
+
+    def _take_one(self, answer, command):
+        """One datagram (or 0.05 s without) through the host's session, as the node's I/O loop does."""
+        r = self.host.receive(0.05)
+        now = time.monotonic_ns()
+        if r is None:
+            return
+        s = self.session.on_datagram(*r, now)
+        if s is None:
+            if answer and not self.session.link.up(now):     # as the node: keep the target fed while silent
+                self.host.send(self.session.command_datagram(now))
+            return
+        self.samples.append(s)
+        if command is not None:
+            self.session.gate.command(command(s), now)
+        if answer:
+            self.host.send(self.session.command_datagram(time.monotonic_ns()))
 
     def drain(self, n):
         """Receive ``n`` datagrams without answering (the host silent for n periods)."""
-        deadline = time.monotonic() + TIMEOUT
-        for _ in range(n):
-            while self.host.receive(0.05) is None:
-                assert time.monotonic() < deadline, "the target stopped sending"
+        got = 0
+
+        def one_more():
+            nonlocal got
+            got += self.host.receive(0.05) is not None
+            return got >= n
+        wait_until(one_more, f"{n} datagrams from the target", timeout=TIMEOUT, seen=lambda: f"{got} received")
 
     def close(self):
         self.emulator.stop()
@@ -109,9 +115,8 @@ def test_injected_faults_are_seen_by_the_host_filter():
         rig.serve(20)
         assert rig.emulator.summary()["latency_p99_us"] > 3000
         rig.emulator.set_fault(FaultSettings("stop"))
-        t0 = time.monotonic()
-        while rig.host.receive(0.05) is not None:       # drain what was sent before the stop
-            assert time.monotonic() - t0 < TIMEOUT
+        # what was sent before the stop drains; then nothing comes
+        wait_until(lambda: rig.host.receive(0.05) is None, "the target to fall silent", timeout=TIMEOUT)
         assert rig.host.receive(0.1) is None
     finally:
         rig.close()
@@ -150,10 +155,8 @@ def test_target_takes_up_a_restarted_host_after_its_watchdog_and_refuses_stale_a
                                        answers=(rig.samples[-1].sequence - 100) % 2**32,
                                        voltage=np.full(4, 5.0), armed=True))
         rig.host.send(stale)
-        deadline = time.monotonic() + TIMEOUT
-        while rig.emulator.summary()["stale_answers"] == 0:
-            assert time.monotonic() < deadline, "stale command never seen by the target"
-            rig.serve(1, answer=False)
+        wait_until(lambda: rig.emulator.summary()["stale_answers"] > 0, "the target to see the stale command",
+                   between=lambda: rig.serve(1, answer=False), timeout=TIMEOUT)
         assert not np.allclose(rig.emulator._held, 5.0)
     finally:
         rig.close()
@@ -193,10 +196,11 @@ def test_layout_2_forged_replayed_and_wrong_key_commands_change_nothing_at_the_t
                                    LinkKey(b"not this rig's key at all"))
         for data in [*recorded, bytes(forged), other_key]:
             rig.host.send(data)
-        deadline = time.monotonic() + TIMEOUT
-        while rig.emulator.commands.rejected["replayed"] < 3 or rig.emulator.commands.rejected["unauthenticated"] < 2:
-            assert time.monotonic() < deadline, rig.emulator.commands.rejected
-            rig.serve(1, command=lambda s: np.array([3.5, 3.5, 3.5, 3.5]))
+        rejected = rig.emulator.commands.rejected
+        wait_until(lambda: rejected["replayed"] >= 3 and rejected["unauthenticated"] >= 2,
+                   "the target to refuse the 3 replayed and 2 unauthenticated commands", timeout=TIMEOUT,
+                   between=lambda: rig.serve(1, command=lambda s: np.array([3.5, 3.5, 3.5, 3.5])),
+                   seen=lambda: dict(rejected))
         rig.serve(10, command=lambda s: np.array([3.5, 3.5, 3.5, 3.5]))
         after = rig.emulator.summary()
         assert after["command_voltage_max"] == before["command_voltage_max"] == 4.0     # 9 V never taken
