@@ -10,9 +10,8 @@ from __future__ import annotations
 import pytest
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray
 from hb_bag.bag import COMMAND, STATE, VOLTAGE
-from hb_common import qos, topics
+from hb_common.testing import DiagnosticsProbe
 from hb_analysis.cases import CASES, DESIGNS
 from hb_experiments.cross_check import cross_check
 from hb_experiments.processes import NodeProcess, ros_args
@@ -35,11 +34,7 @@ def test_output_feedback_design_over_dds_matches_the_core_loop(tmp_path):
 
 
 def test_design_requests_at_run_time_are_refused_with_a_reason_or_redesign(tmp_path, probe):
-    reports: list[dict[str, str]] = []
-
-    def on_diagnostics(msg: DiagnosticArray) -> None:
-        reports.extend({kv.key: kv.value for kv in s.values} for s in msg.status if s.name == "/sfc_controller")
-    probe.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics, qos.DIAGNOSTICS)
+    controller = DiagnosticsProbe(probe.node).of("/sfc_controller")
     with NodeProcess("hb_controller", "sfc_controller", ros_args(step_load_files()[:1]),
                      log_path=tmp_path / "controller.log") as proc:
         def set_parameter(name: str, value):
@@ -55,7 +50,7 @@ def test_design_requests_at_run_time_are_refused_with_a_reason_or_redesign(tmp_p
         assert "positive definite" in weight.reason
         lqr = set_parameter("design_method", "lqr")
         assert lqr.successful, lqr.reason
-        n = len(reports)
-        probe.spin_until(lambda: any(r.get("design", "").startswith("lqr") for r in reports[n:]),
-                         "for the controller to report the LQR design", proc)
-        assert [r for r in reports[n:] if r.get("design", "").startswith("lqr")][-1]["redesigns"] == "2"
+        fresh = controller.fresh()
+        probe.spin_until(lambda: fresh() and controller.value("design", "").startswith("lqr"),
+                         "the controller to report the LQR design", proc, seen=lambda: controller)
+        assert controller.int_value("redesigns") == 2

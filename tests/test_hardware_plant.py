@@ -15,16 +15,14 @@ back with mcap-ros2-support, shows the shaft re-centred as with the simulated pl
 from __future__ import annotations
 
 import socket
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
-import rclpy
 import yaml
 from ament_index_python.packages import get_package_share_directory
-from diagnostic_msgs.msg import DiagnosticArray
 from hb_common import messages, qos, topics
+from hb_common.testing import DiagnosticsProbe, NodeReports
 from hb_experiments.graph_run import RigGraph
 from mcap_reading import mcap_messages
 from hb_experiments.processes import NodeProcess, real_time_prefix, ros_args
@@ -35,21 +33,20 @@ from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
-from rclpy.node import Node
 
 pytestmark = pytest.mark.graph     # starts node processes over DDS
 
-TIMEOUT = 30.0
 LINK_TIMEOUT = 0.05
-"""50 ms, not the shipped 20 ms: on this loaded shared machine a process is now and then
-stalled for more than 20 ms, which is a (correctly handled) link loss the test would trip on."""
+"""s, hardware_plant's link_timeout here: 2.5 times the shipped 20 ms, so that a test process held off
+its core for more than 20 ms is not taken for a lost link; the link losses the test makes are silences
+far longer than this."""
 COMMAND_TIMEOUT = 0.05
-"""hardware_plant's command_timeout (the shipped value, set here too so that the bound below is the run's)"""
+"""s, hardware_plant's command_timeout (the shipped value, set here too so that the bound below is the run's)"""
 SAFE_BOUND_MS = LINK_TIMEOUT * 1e3 + 80.0
-"""Bound asserted on link loss -> first safe datagram at the target: link_timeout + 1 period
-of detection + 1 of sending, plus scheduling; bench/hardware_link.py measured link_timeout
-+ 1.5..4 ms (README); the test allows 80 ms of scheduling on this shared, loaded machine."""
-
+"""ms, bound on link loss -> first safe datagram at the target: link_timeout, one period of detection and
+one of sending (bench/hardware_link.py measures these, docs/benchmarks.md), plus 80 ms for the scheduling
+of normal-priority processes on a machine shared with other jobs."""
+PLANT, TARGET = "/hardware_plant", "/rig_emulator"
 
 
 def hardware_files(tmp_path: Path, **plant: object) -> tuple[list[Path], int, int]:
@@ -66,30 +63,23 @@ def hardware_files(tmp_path: Path, **plant: object) -> tuple[list[Path], int, in
 
 
 class Operator:
-    """What an operator does from outside: lifecycle transitions, emulator faults, commands; sees diagnostics."""
+    """What an operator does from outside, on the test's probe node: lifecycle transitions, emulator faults,
+    commands; sees diagnostics (``plant``, ``target``: the two nodes' reports)."""
 
-    def __init__(self, procs: list[NodeProcess]) -> None:
+    def __init__(self, procs: list[NodeProcess], probe) -> None:
         self.procs = procs
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.node = Node("test_operator", context=self.context)
-        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
-        self.status: dict[str, dict[str, str]] = {}
+        self.probe = probe
+        node = probe.node
+        self.diagnostics = DiagnosticsProbe(node)
+        self.plant, self.target = self.diagnostics.of(PLANT), self.diagnostics.of(TARGET)
         self.states = 0
         self.last_state_ns: int | None = None
-        self.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.on_diagnostics, qos.DIAGNOSTICS)
-        self.node.create_subscription(ShaftState, topics.STATE, self.on_state, qos.RIG_DATA)
-        self.pub = self.node.create_publisher(ValveVoltage, topics.VOLTAGE_COMMAND, qos.RIG_DATA)
-        self.lifecycle = self.node.create_client(ChangeState, "/hardware_plant/change_state")
-        self.emulator_params = self.node.create_client(SetParameters, "/rig_emulator/set_parameters")
+        node.create_subscription(ShaftState, topics.STATE, self.on_state, qos.RIG_DATA)
+        self.pub = node.create_publisher(ValveVoltage, topics.VOLTAGE_COMMAND, qos.RIG_DATA)
+        self.lifecycle = node.create_client(ChangeState, "/hardware_plant/change_state")
+        self.emulator_params = node.create_client(SetParameters, "/rig_emulator/set_parameters")
         self.command: list[float] | None = [4.0, 4.0, 4.0, 4.0]
-        self.node.create_timer(0.005, self.send_command)
-
-    def on_diagnostics(self, msg: DiagnosticArray) -> None:
-        for s in msg.status:
-            self.status[s.name] = {"message": s.message, "level": int.from_bytes(s.level, "little"),
-                                   **{kv.key: kv.value for kv in s.values}}
+        node.create_timer(0.005, self.send_command)
 
     def on_state(self, msg: ShaftState) -> None:
         self.states += 1
@@ -100,45 +90,30 @@ class Operator:
         if self.command is not None and self.last_state_ns is not None:
             self.pub.publish(messages.voltage_msg(self.last_state_ns, np.array(self.command)))
 
-    def value(self, node: str, key: str):
-        return self.status.get(node, {}).get(key)
-
-    def plant(self, key: str):
-        return self.value("/hardware_plant", key)
-
-    def target(self, key: str):
-        return self.value("/rig_emulator", key)
+    def check_alive(self) -> None:
+        for p in self.procs:
+            p.check_alive()
 
     def spin_until(self, done, what: str) -> None:
-        deadline = time.monotonic() + TIMEOUT
-        while not done():
-            self.executor.spin_once(timeout_sec=0.02)
-            for p in self.procs:
-                p.check_alive()
-            assert time.monotonic() < deadline, f"timed out {what}; status {self.status}"
+        """Spin until ``done()``; fails naming ``what`` and both nodes' last status."""
+        self.probe.spin_until(done, what, self, seen=lambda: self.diagnostics)
 
-    def fresh_status(self, node: str) -> None:
-        """Wait for a /diagnostics report of ``node`` newer than now."""
-        self.status.pop(node, None)
-        self.spin_until(lambda: node in self.status, f"for a fresh report of {node}")
+    def fresh_status(self, reports: NodeReports) -> None:
+        """Wait for a /diagnostics report newer than now."""
+        self.spin_until(reports.fresh(), f"a fresh report of {reports.name}")
 
     def transition(self, transition_id: int) -> bool:
-        self.spin_until(self.lifecycle.service_is_ready, "for the lifecycle service")
+        self.spin_until(self.lifecycle.service_is_ready, "the lifecycle service")
         future = self.lifecycle.call_async(ChangeState.Request(transition=Transition(id=transition_id)))
-        self.spin_until(future.done, "for change_state")
+        self.spin_until(future.done, "change_state")
         return future.result().success
 
     def set_fault(self, fault: str) -> None:
-        self.spin_until(self.emulator_params.service_is_ready, "for the emulator's parameters")
+        self.spin_until(self.emulator_params.service_is_ready, "the emulator's parameters")
         future = self.emulator_params.call_async(SetParameters.Request(parameters=[ParameterMsg(
             name="fault", value=ParameterValue(type=ParameterType.PARAMETER_STRING, string_value=fault))]))
-        self.spin_until(future.done, "for set_parameters")
+        self.spin_until(future.done, "set_parameters")
         assert future.result().results[0].successful
-
-    def close(self) -> None:
-        self.node.destroy_node()
-        self.executor.shutdown()
-        rclpy.shutdown(context=self.context)
 
 
 def start(tmp_path: Path, **plant: object) -> tuple[list[NodeProcess], int]:
@@ -165,9 +140,9 @@ def assert_safe_not_before_a_timeout(op: Operator) -> float:
     counts from that sample going out) or ``command_timeout`` after the sample its last forwarded command
     answered (``last_answered_to_safe_ms``), whichever comes first. This test's operator answers every
     5 ms, so that sample can be up to 5 periods older than the last: with both timeouts 50 ms, the
-    command timeout can fire up to 5 ms before the link timeout (seen: 49.56 ms)."""
-    first_safe_ms = float(op.target("fault_to_safe_ms"))
-    from_answered_ms = float(op.target("last_answered_to_safe_ms"))
+    command timeout can fire up to 5 ms before the link timeout."""
+    first_safe_ms = op.target.float_value("fault_to_safe_ms")
+    from_answered_ms = op.target.float_value("last_answered_to_safe_ms")
     assert first_safe_ms >= LINK_TIMEOUT * 1e3 or from_answered_ms >= COMMAND_TIMEOUT * 1e3, \
         (first_safe_ms, from_answered_ms)
     assert first_safe_ms <= SAFE_BOUND_MS
@@ -175,126 +150,125 @@ def assert_safe_not_before_a_timeout(op: Operator) -> float:
 
 
 def armed_commands(op: Operator) -> int:
-    op.fresh_status("/rig_emulator")
-    return int(op.target("armed_commands"))
+    op.fresh_status(op.target)
+    return op.target.int_value("armed_commands")
 
 
 OPERATOR_SAMPLE_AGE_PERIODS = 50.0
-"""The hardware plant's stale limit where this test's operator (a normal-priority process) answers the samples:
-up to the command timeout (50 ms), as before the plant had a limit of its own. With the shipped 5 periods a
-loaded CI runner had 5,887 of 6,166 operator commands refused as stale, so the target was not applying armed
-voltages when the fault began, and the fault's figures (timed from armed outputs) never came."""
+"""The hardware plant's stale limit (max_sample_age_periods) where this test's operator answers the samples:
+50 periods, the command timeout. The operator is a normal-priority process answering every 5 ms, so its
+commands answer samples up to several periods old, later still when it is held off its core; with the
+shipped 5 periods the plant may refuse most of them, and the target would not be applying armed voltages
+when a fault begins, which the fault's figures (timed from armed outputs) need."""
 
 
-def test_outputs_are_safe_until_activated_and_link_loss_needs_a_new_activation(tmp_path):
+def test_outputs_are_safe_until_activated_and_link_loss_needs_a_new_activation(tmp_path, probe):
     procs, _ = start(tmp_path, max_sample_age_periods=OPERATOR_SAMPLE_AGE_PERIODS)
-    op = Operator(procs)
+    op = Operator(procs, probe)
     try:
         # unconfigured: no socket, the target hears nothing although commands are published
-        op.spin_until(lambda: op.plant("lifecycle_state") == "unconfigured" and op.target("cycles") is not None,
-                      "for both nodes to report")
-        assert op.target("commands") == "0"
+        op.spin_until(lambda: op.plant.value("lifecycle_state") == "unconfigured" and op.target.count > 0,
+                      "both nodes' reports")
+        assert op.target.int_value("commands") == 0
         assert op.transition(Transition.TRANSITION_ACTIVATE) is False        # not from unconfigured
         assert op.transition(Transition.TRANSITION_CONFIGURE)
         # configured: sensors published, only safe (unarmed) datagrams reach the target
-        op.spin_until(lambda: op.states > 50 and op.plant("link_up") == "True", "for published samples")
-        op.spin_until(lambda: int(op.target("commands")) > 100, "for commands at the target")
-        assert op.target("armed_commands") == "0" and op.target("applying_host_voltages") == "False"
-        assert op.plant("lifecycle_state") == "inactive"
+        op.spin_until(lambda: op.states > 50 and op.plant.flag("link_up"), "published samples")
+        op.spin_until(lambda: op.target.int_value("commands") > 100, "commands at the target")
+        assert op.target.int_value("armed_commands") == 0 and op.target.flag("applying_host_voltages") is False
+        assert op.plant.value("lifecycle_state") == "inactive"
         # active: the commanded 4 V reach the target
         assert op.transition(Transition.TRANSITION_ACTIVATE)
-        op.spin_until(lambda: int(op.target("armed_commands")) > 100, "for armed commands at the target")
-        assert float(op.target("command_voltage_max")) == 4.0
+        op.spin_until(lambda: op.target.int_value("armed_commands") > 100, "armed commands at the target")
+        assert op.target.float_value("command_voltage_max") == 4.0
         # link loss: the target stops sending; safe voltages within the bound, ERROR, inactive
         op.set_fault("stop")
-        op.spin_until(lambda: op.plant("lifecycle_state") == "inactive" and op.target("fault_to_safe_ms"),
-                      "for the plant to give up the link")
-        assert op.plant("fault").startswith("link lost") and op.status["/hardware_plant"]["level"] == 2
+        op.spin_until(lambda: op.plant.value("lifecycle_state") == "inactive" and op.target.value("fault_to_safe_ms"),
+                      "the plant to give up the link")
+        assert op.plant.value("fault").startswith("link lost") and op.plant.level == 2
         first_safe_ms = assert_safe_not_before_a_timeout(op)
         print(f"link loss (stop) -> first safe datagram at the target: {first_safe_ms:.2f} ms")
         # link back: still safe until activated again
         op.set_fault("none")
-        op.spin_until(lambda: op.plant("link_up") == "True", "for the link to come back")
+        op.spin_until(lambda: op.plant.flag("link_up"), "the link to come back")
         before = armed_commands(op)
-        op.spin_until(lambda: int(op.target("commands")) > int(op.target("armed_commands")) + 200,
-                      "for more commands after the link came back")
-        assert armed_commands(op) == before and op.target("applying_host_voltages") == "False"
+        op.spin_until(lambda: op.target.int_value("commands") > op.target.int_value("armed_commands") + 200,
+                      "more commands after the link came back")
+        assert armed_commands(op) == before and op.target.flag("applying_host_voltages") is False
         assert op.transition(Transition.TRANSITION_ACTIVATE)
-        op.spin_until(lambda: int(op.target("armed_commands")) > before + 100, "for armed commands again")
-        assert op.plant("fault") == "-"
+        op.spin_until(lambda: op.target.int_value("armed_commands") > before + 100, "armed commands again")
+        assert op.plant.value("fault") == "-"
         # corrupt datagrams: rejected, link lost, safe within the same bound
         op.set_fault("corrupt")
-        op.spin_until(lambda: op.plant("lifecycle_state") == "inactive" and op.target("fault_to_safe_ms"),
-                      "for corrupt datagrams to take the link down")
+        op.spin_until(lambda: op.plant.value("lifecycle_state") == "inactive" and op.target.value("fault_to_safe_ms"),
+                      "corrupt datagrams to take the link down")
         corrupt_ms = assert_safe_not_before_a_timeout(op)
         print(f"corrupt datagrams -> first safe datagram at the target: {corrupt_ms:.2f} ms")
-        assert int(op.plant("rejected_bad_layout")) > 0
+        assert op.plant.int_value("rejected_bad_layout") > 0
         op.set_fault("none")
-        op.spin_until(lambda: op.plant("link_up") == "True", "for the link to come back")
+        op.spin_until(lambda: op.plant.flag("link_up"), "the link to come back")
         assert op.transition(Transition.TRANSITION_ACTIVATE)
-        op.spin_until(lambda: op.target("applying_host_voltages") == "True", "for the target to apply commands")
+        op.spin_until(lambda: op.target.flag("applying_host_voltages"), "the target to apply commands")
         # deactivate: safe at once
         assert op.transition(Transition.TRANSITION_DEACTIVATE)
-        op.fresh_status("/rig_emulator")
-        op.fresh_status("/rig_emulator")
-        assert op.target("applying_host_voltages") == "False"
+        op.fresh_status(op.target)
+        op.fresh_status(op.target)
+        assert op.target.flag("applying_host_voltages") is False
         assert op.transition(Transition.TRANSITION_ACTIVATE)
-        op.spin_until(lambda: op.target("applying_host_voltages") == "True", "for the target to apply commands")
+        op.spin_until(lambda: op.target.flag("applying_host_voltages"), "the target to apply commands")
         # shutdown (Ctrl-C) of the plant: its last datagram is a safe one
         assert procs[1].stop() in (0, -2)
         op.procs = procs[:1]
-        op.fresh_status("/rig_emulator")
-        assert op.target("applying_host_voltages") == "False"
+        op.fresh_status(op.target)
+        assert op.target.flag("applying_host_voltages") is False
     finally:
-        op.close()
         stop(procs)
 
 
-def test_non_finite_stale_and_foreign_input_never_reach_the_target(tmp_path):
+def test_non_finite_stale_and_foreign_input_never_reach_the_target(tmp_path, probe):
     procs, host_port = start(tmp_path)
-    op = Operator(procs)
+    op = Operator(procs, probe)
     op.command = None
     try:
-        op.spin_until(lambda: op.plant("lifecycle_state") == "unconfigured", "for the plant")
+        op.spin_until(lambda: op.plant.value("lifecycle_state") == "unconfigured", "the plant")
         assert op.transition(Transition.TRANSITION_CONFIGURE)
-        op.spin_until(lambda: op.plant("link_up") == "True" and op.states > 50, "for the link")
+        op.spin_until(lambda: op.plant.flag("link_up") and op.states > 50, "the link")
         # a command publisher in the graph is not a matched link: only a command received is
-        op.fresh_status("/hardware_plant")
-        assert op.plant("commands_heard") == "0" and op.plant("links_matched") == "False"
+        op.fresh_status(op.plant)
+        assert op.plant.int_value("commands_heard") == 0 and op.plant.flag("links_matched") is False
         op.command = [4.0, 4.0, 4.0, 4.0]
-        op.spin_until(lambda: op.plant("links_matched") == "True", "for the plant to hear a command")
-        assert int(op.plant("commands_heard")) > 0
+        op.spin_until(lambda: op.plant.flag("links_matched"), "the plant to hear a command")
+        assert op.plant.int_value("commands_heard") > 0
         assert op.transition(Transition.TRANSITION_ACTIVATE)
-        op.spin_until(lambda: op.target("applying_host_voltages") == "True", "for armed commands")
+        op.spin_until(lambda: op.target.flag("applying_host_voltages"), "armed commands")
         # non-finite command: safe at once, ERROR; valid commands resume without re-activation
         op.command = [4.0, float("nan"), 4.0, 4.0]
-        op.spin_until(lambda: op.plant("safe_reason") == "invalid command" and op.target(
-            "applying_host_voltages") == "False", "for the non-finite command to give safe voltages")
-        assert op.status["/hardware_plant"]["level"] == 2 and int(op.plant("voltage_dropped")) > 0
-        assert np.isfinite(float(op.target("command_voltage_max")))
+        op.spin_until(lambda: op.plant.value("safe_reason") == "invalid command"
+                      and op.target.flag("applying_host_voltages") is False, "the non-finite command's safe voltages")
+        assert op.plant.level == 2 and op.plant.int_value("voltage_dropped") > 0
+        assert np.isfinite(op.target.float_value("command_voltage_max"))
         op.command = [12.0, -3.0, 4.0, 4.0]                    # out of range: clamped to [0, 10] V
-        op.spin_until(lambda: op.target("applying_host_voltages") == "True", "for commands to resume")
-        op.spin_until(lambda: float(op.target("command_voltage_max")) == 10.0, "for a clamped command")
-        assert float(op.target("command_voltage_min")) == 0.0
+        op.spin_until(lambda: op.target.flag("applying_host_voltages"), "commands to resume")
+        op.spin_until(lambda: op.target.float_value("command_voltage_max") == 10.0, "a clamped command")
+        assert op.target.float_value("command_voltage_min") == 0.0
         # the plant's report may predate the target's: each node reports on its own 1 s tick
-        op.spin_until(lambda: int(op.plant("clamped_commands")) > 0, "for the plant to report the clamping")
+        op.spin_until(lambda: op.plant.int_value("clamped_commands") > 0, "the plant to report the clamping")
         # stale: no more commands, safe after command_timeout, ERROR
         op.command = None
-        op.spin_until(lambda: op.plant("safe_reason") == "stale command" and op.target(
-            "applying_host_voltages") == "False", "for the stale command to give safe voltages")
-        assert op.status["/hardware_plant"]["level"] == 2 and op.plant("lifecycle_state") == "active"
+        op.spin_until(lambda: op.plant.value("safe_reason") == "stale command"
+                      and op.target.flag("applying_host_voltages") is False, "the stale command's safe voltages")
+        assert op.plant.level == 2 and op.plant.value("lifecycle_state") == "active"
         # a well-formed datagram from a foreign port is counted and not acted on
-        samples = int(op.plant("samples"))
+        samples = op.plant.int_value("samples")
         with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as intruder:
             intruder.bind(("127.0.0.2", 0))
             fake = RawMeasurement(sequence=2**31, target_time_ns=0, displacement=np.array([9.0, 9.0]),
                                   pressure=np.zeros(4), load=np.zeros(2))
             for _ in range(5):
                 intruder.sendto(encode_measurement(fake), ("127.0.0.1", host_port))
-        op.spin_until(lambda: int(op.plant("rejected_foreign_peer") or 0) >= 5, "for the intruder to be counted")
-        assert int(op.plant("samples")) > samples and op.plant("link_up") == "True"
+        op.spin_until(lambda: op.plant.int_value("rejected_foreign_peer", 0) >= 5, "the intruder to be counted")
+        assert op.plant.int_value("samples") > samples and op.plant.flag("link_up")
     finally:
-        op.close()
         assert all(code in (0, -2) for code in stop(procs))
 
 
@@ -340,14 +314,14 @@ VELOCITY_SOURCES = {
 
 @pytest.mark.parametrize("velocity", VELOCITY_SOURCES)
 def test_step_load_is_recentred_through_the_hardware_plant_and_emulator(tmp_path, velocity):
-    """The swap. The emulator runs paced by the host's answers (``pacing: answer``): on this
-    shared 2-core machine the DDS chain cannot answer within the 1 ms period (README,
-    Benchmarks), and the design tolerates about 3 periods of delay, so a free-running 1 kHz
-    target would see the loop run away. Paced, every sample is answered before the next
-    step, and the run shows what the graph computes through the hardware path. The
-    timeouts are widened past this machine's stalls (up to about 0.1 s seen), so that a
-    stall slows the run down instead of tripping a watchdog, and so is the age at which the
-    controller, the driver and the hardware plant drop an input as stale (in real time, 5 periods)."""
+    """The swap. The emulator runs paced by the host's answers (``pacing: answer``): a chain of
+    normal-priority processes over DDS need not answer within the 1 ms period (docs/realtime.md),
+    and the design tolerates about 3 periods of delay, so a free-running 1 kHz target could see
+    the loop run away. Paced, every sample is answered before the next step, and the run shows
+    what the graph computes through the hardware path. The timeouts (2 s) are far longer than a
+    process is held off its core on a shared machine, so that such a stall slows the run down
+    instead of tripping a watchdog, and so is the age at which the controller, the driver and the
+    hardware plant drop an input as stale (in real time, 5 periods)."""
     # paced by the host's answers, the emulator is no free-running target: the gate's figure (the delay a
     # free-running target would act with) does not apply, and is off
     files, _, _ = hardware_files(tmp_path, link_timeout=2.0, command_timeout=2.0, max_sample_age_periods=1000.0,
@@ -418,9 +392,9 @@ def test_step_load_is_held_against_the_free_running_target(tmp_path):
     the host has answered or not (``pacing: realtime``, its default), and the host side runs
     composed (hardware_plant, controller and valve driver in one rig_container process), both
     under ``chrt -f 50`` where permitted (``REAL_TIME_PREFIX``): the recommended deployment. A
-    command acts from the sample after it arrives: one sample of delay or more; on this shared
-    2-core machine the answers come 2 to 7 samples late (host latency p50 2.7 ms, p99 6.7 ms),
-    beyond the robust default's 0..2-sample set. The test therefore runs the design with the
+    command acts from the sample after it arrives: one sample of delay or more, and on a machine
+    shared with other jobs several (docs/benchmarks.md), beyond the robust default's 0..2-sample
+    set. The test therefore runs the design with the
     largest delay margin on the nominal plant (which the emulator is): pole placement on the
     paper's film, designed with one sample of delay (disk margin 11.8 dB / 61 deg against the
     default's 6.8 dB / 41 deg, docs/robustness.md). Asserted: the shaft is held and re-centred, the target applied the
@@ -455,38 +429,37 @@ def test_step_load_is_held_against_the_free_running_target(tmp_path):
     t = np.array([ns(m) for m in state])
     d = np.array([list(m.displacement) for m in state])
     ecc = np.hypot(d[:, 0], d[:, 1])
-    # the target applied the host's voltages throughout, and the link is up at the end. Not asserted against: a
-    # stall of this shared machine past the target's 20 ms watchdog (a safe sample now and then) or past the
-    # host's link_timeout (20 ms: a link loss, safe valves, then resumed; seen once in 7 runs on a slower runner)
+    # the target applied the host's voltages throughout, and the link is up at the end. Not asserted against:
+    # the host held off its cores past the target's 20 ms watchdog (a safe sample now and then) or past its
+    # link_timeout (20 ms: a link loss, safe valves, then resumed), which other jobs on the machine can cause
     assert int(target["armed_commands"]) > 500 and host["link_up"] == "True"
     print(f"link losses seen by the host: {host['link_losses']}")
     # composed: the I/O thread runs the chain in process (hb_common.in_process), the DDS copies are dropped
     assert int(host["voltage_in_process"]) > 500
     peak = ecc[(t >= loaded[0]) & (t <= loaded[-1])].max()
     # the load moved the shaft and the loop held it. Bound: the step specification the default is
-    # designed to (docs/robustness.md: peak <= 10 um): in process the default peaks at 0.54 / 0.80 /
-    # 1.23 um with 1 / 2 / 3 samples of delay, and on a loaded shared machine stalls past the target's
-    # watchdog add safe samples (seen 3.9 um at load average 5)
+    # designed to (docs/robustness.md: peak <= 10 um), not the in-process peak (0.54 / 0.80 / 1.23 um
+    # with 1 / 2 / 3 samples of delay): stalls past the target's watchdog add safe samples, which let
+    # the shaft move further
     assert 1e-8 < peak < 10e-6, peak
     # and re-centred by the end. Not asserted: the spec's "within 1 um 0.1 s after the load goes off",
-    # which the free-running path misses now and then on this machine (1.4 um seen at load average 7):
-    # that is the open real-time work (issue 9), measured by bench/realtime_loop.py
+    # which stalls past the target's watchdog can break on a shared machine; bench/realtime_loop.py
+    # measures it
     assert ecc[-100:].max() < 0.1e-6
     print(f"free-running swap: peak eccentricity {peak * 1e6:.3f} um, {len(state)} samples")
 
 
-def test_activation_is_refused_with_an_unpinned_target(tmp_path):
+def test_activation_is_refused_with_an_unpinned_target(tmp_path, probe):
     """target_source_port 0 would let any process on the target's address drive the valves."""
     procs, _ = start(tmp_path, target_source_port=0)
-    op = Operator(procs)
+    op = Operator(procs, probe)
     try:
         assert op.transition(Transition.TRANSITION_CONFIGURE)
-        op.spin_until(lambda: op.plant("link_up") == "True", "for the link")
+        op.spin_until(lambda: op.plant.flag("link_up"), "the link")
         assert op.transition(Transition.TRANSITION_ACTIVATE) is False
-        op.fresh_status("/hardware_plant")
-        op.fresh_status("/rig_emulator")
-        assert op.plant("lifecycle_state") == "inactive" and op.target("armed_commands") == "0"
+        op.fresh_status(op.plant)
+        op.fresh_status(op.target)
+        assert op.plant.value("lifecycle_state") == "inactive" and op.target.int_value("armed_commands") == 0
     finally:
-        op.close()
         stop(procs)
     assert "activate refused: target_source_port is 0" in (tmp_path / "hardware_plant.log").read_text()

@@ -23,9 +23,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 import yaml
-from diagnostic_msgs.msg import DiagnosticArray
 from hb_bringup.config_files import config_dir
 from hb_common import messages, qos, topics
+from hb_common.testing import DiagnosticsProbe
 from hb_experiments.processes import NodeProcess, ros_args
 from hb_plant.io_link import free_udp_ports
 from hb_msgs.msg import BearingLoad, ShaftState, ValveVoltage
@@ -207,33 +207,25 @@ def test_hardware_plant_speaks_the_documented_protocol(tmp_path, probe):
     files = [config_dir() / "rig.yaml", config_dir() / "hardware.yaml", overrides]
     plant = NodeProcess("hb_plant", "hardware_plant", ros_args(files), log_path=tmp_path / "hardware_plant.log")
     node = probe.node
-    status: dict[str, str] = {}
+    host = DiagnosticsProbe(node).of("/hardware_plant")
     states: list[ShaftState] = []
     loads: list[BearingLoad] = []
-
-    def on_diagnostics(msg: DiagnosticArray) -> None:
-        for s in msg.status:
-            if s.name == "/hardware_plant":
-                status.clear()
-                status.update({kv.key: kv.value for kv in s.values})
-
-    node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics, qos.DIAGNOSTICS)
     node.create_subscription(ShaftState, topics.STATE, states.append, qos.RIG_DATA)
     node.create_subscription(BearingLoad, topics.LOAD, loads.append, qos.RIG_DATA)
     valve = node.create_publisher(ValveVoltage, topics.VOLTAGE_COMMAND, qos.RIG_DATA)
     lifecycle = node.create_client(ChangeState, "/hardware_plant/change_state")
 
     def transition(tid: int) -> bool:
-        probe.spin_until(lifecycle.service_is_ready, "for the lifecycle service", plant)
+        probe.spin_until(lifecycle.service_is_ready, "the lifecycle service", plant)
         future = lifecycle.call_async(ChangeState.Request(transition=Transition(id=tid)))
-        probe.spin_until(future.done, "for change_state", plant)
+        probe.spin_until(future.done, "change_state", plant)
         return future.result().success
 
     plant.start()
     try:
         target.start(("127.0.0.1", host_port))
         assert transition(Transition.TRANSITION_CONFIGURE)
-        probe.spin_until(lambda: len(states) > 50 and len(target.snapshot()) > 50, "for samples and commands", plant)
+        probe.spin_until(lambda: len(states) > 50 and len(target.snapshot()) > 50, "samples and commands", plant)
 
         # configured: disarmed commands carrying the documented safe voltage, numbered from 1
         sent = target.snapshot()
@@ -255,21 +247,23 @@ def test_hardware_plant_speaks_the_documented_protocol(tmp_path, probe):
             seq = target.sequence
             target.sequence += 1
         target.send_now(target.measurement(seq, flags=0x1 | 0x8))
-        probe.spin_until(lambda: int(status.get("rejected_bad_layout", 0)) >= 1, "for the rejection", plant)
+        probe.spin_until(lambda: host.int_value("rejected_bad_layout", 0) >= 1, "the rejection", plant,
+                         seen=lambda: host)
 
         # active: a command answering a fresh sample goes out armed at once; one answering an old sample never
         assert transition(Transition.TRANSITION_ACTIVATE)
         old_stamp = messages.stamp_to_ns(states[-1].header.stamp)
         probe.spin_until(lambda: len(states) > 0 and messages.stamp_to_ns(states[-1].header.stamp) > old_stamp
-                         + 120_000_000, "for 120 ms of newer samples", plant)
+                         + 120_000_000, "120 ms of newer samples", plant)
         valve.publish(messages.voltage_msg(old_stamp, np.full(4, 7.0)))
-        probe.spin_until(lambda: int(status.get("commands_refused_stale_sample", 0))
-                         + int(status.get("commands_refused_out_of_order", 0)) >= 1, "for the refusal", plant)
+        probe.spin_until(lambda: host.int_value("commands_refused_stale_sample", 0)
+                         + host.int_value("commands_refused_out_of_order", 0) >= 1, "the refusal", plant,
+                         seen=lambda: host)
         for _ in range(200):
             fresh = messages.stamp_to_ns(states[-1].header.stamp)
             valve.publish(messages.voltage_msg(fresh, np.full(4, 4.0)))
             probe.executor.spin_once(timeout_sec=0.005)
-        probe.spin_until(lambda: sum(c["flags"] == 1 for c in target.snapshot()) > 20, "for armed commands", plant)
+        probe.spin_until(lambda: sum(c["flags"] == 1 for c in target.snapshot()) > 20, "armed commands", plant)
         armed = [c for c in target.snapshot() if c["flags"] == 1]
         assert all(c["voltage"] == (4.0, 4.0, 4.0, 4.0) for c in armed)       # never the 7 V of the old sample
         answered = [c["answers"] for c in armed]
@@ -277,14 +271,14 @@ def test_hardware_plant_speaks_the_documented_protocol(tmp_path, probe):
 
         # link loss and resynchronisation: silence, then a target that restarted at sequence 0
         target.sending.clear()
-        probe.spin_until(lambda: status.get("lifecycle_state") == "inactive" and status.get("link_up") == "False",
-                         "for the link loss", plant)
+        probe.spin_until(lambda: host.value("lifecycle_state") == "inactive" and host.flag("link_up") is False,
+                         "the link loss", plant, seen=lambda: host)
         with target.lock:
             target.sequence = 0
-        seen = len(states)
+        before = len(states)
         target.sending.set()
-        probe.spin_until(lambda: len(states) > seen + 50 and status.get("link_up") == "True",
-                         "for samples after the restart", plant)
+        probe.spin_until(lambda: len(states) > before + 50 and host.flag("link_up"), "samples after the restart",
+                         plant, seen=lambda: host)
         assert all(c["flags"] == 0 for c in target.snapshot()[-20:])         # inactive: disarmed again
     finally:
         target.close()
@@ -313,46 +307,32 @@ def test_hardware_plant_speaks_the_documented_authenticated_layout(tmp_path, pro
         "command_timeout": COMMAND_TIMEOUT, "max_sample_age_periods": 40.0, **NO_CONTROLLER}}}))
     files = [config_dir() / "rig.yaml", config_dir() / "hardware.yaml", overrides]
     plant = NodeProcess("hb_plant", "hardware_plant", ros_args(files), log_path=tmp_path / "hardware_plant.log")
-    status: dict[str, str] = {}
+    host = DiagnosticsProbe(probe.node).of("/hardware_plant")
     states: list[ShaftState] = []
-
-    def on_diagnostics(msg: DiagnosticArray) -> None:
-        for s in msg.status:
-            if s.name == "/hardware_plant":
-                status.clear()
-                status.update({kv.key: kv.value for kv in s.values})
-                status["level"], status["message"] = str(ord(s.level)), s.message
-    probe.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics, qos.DIAGNOSTICS)
     probe.node.create_subscription(ShaftState, topics.STATE, states.append, qos.RIG_DATA)
     valve = probe.node.create_publisher(ValveVoltage, topics.VOLTAGE_COMMAND, qos.RIG_DATA)
     lifecycle = probe.node.create_client(ChangeState, "/hardware_plant/change_state")
 
     def transition(tid: int) -> bool:
-        probe.spin_until(lifecycle.service_is_ready, "for the lifecycle service", plant)
+        probe.spin_until(lifecycle.service_is_ready, "the lifecycle service", plant)
         future = lifecycle.call_async(ChangeState.Request(transition=Transition(id=tid)))
-        probe.spin_until(future.done, "for change_state", plant)
+        probe.spin_until(future.done, "change_state", plant)
         return future.result().success
 
     answered = [0]
 
     def drive_until(done, what: str) -> None:
         """The controller's part: a valve command answering each new sample, until ``done()``."""
-        deadline = time.monotonic() + 30.0
-        while not done():
+        def answer_then_done() -> bool:
             stamp = messages.stamp_to_ns(states[-1].header.stamp) if states else 0
             if stamp > answered[0]:
                 valve.publish(messages.voltage_msg(stamp, np.full(4, 4.0)))
                 answered[0] = stamp
-            probe.executor.spin_once(timeout_sec=0.001)
-            plant.check_alive()
-            assert time.monotonic() < deadline, f"timed out {what}"
+            return done()
+        probe.spin_until(answer_then_done, what, plant, turn=0.001, seen=lambda: host)
 
     def counts(*keys: str) -> tuple[int, ...]:
-        return tuple(int(status.get(k, 0)) for k in keys)
-
-    def fresh_status() -> None:
-        status.clear()
-        probe.spin_until(lambda: "samples" in status, "for a new /diagnostics report", plant)
+        return tuple(host.int_value(k, 0) for k in keys)
 
     def next_sequences(n: int) -> int:
         with target.lock:
@@ -364,15 +344,15 @@ def test_hardware_plant_speaks_the_documented_authenticated_layout(tmp_path, pro
     try:
         target.start(("127.0.0.1", host_port))
         assert transition(Transition.TRANSITION_CONFIGURE)
-        probe.spin_until(lambda: len(states) > 50, "for samples after the handshake", plant)
+        probe.spin_until(lambda: len(states) > 50, "samples after the handshake", plant)
         sent = target.snapshot()
         assert all(c["version"] == 2 for c in sent)                 # every tag verified in command()
         host_nonce = sent[-1]["sender_nonce"]
         assert host_nonce != 0 and {c["sender_nonce"] for c in sent} == {host_nonce}
         assert sent[-1]["peer_nonce"] == target.nonce               # the host answers the target's connection
-        probe.spin_until(lambda: int(status.get("handshakes", 0)) >= 1, "for the handshake on /diagnostics", plant)
-        assert status.get("link_layout_version") == "2"
-        assert status.get("target_applying") == "False"             # configured: the target applies its own
+        probe.spin_until(lambda: host.int_value("handshakes", 0) >= 1, "the handshake on /diagnostics", plant)
+        assert host.int_value("link_layout_version") == 2
+        assert host.value("target_applying") == "False"             # configured: the target applies its own
 
         # the order of the checks: tag before nonces, flags before nonces, nonces before the sequence
         seq = next_sequences(1)
@@ -384,44 +364,44 @@ def test_hardware_plant_speaks_the_documented_authenticated_layout(tmp_path, pro
         target.send_now(measurement(seq, v2=(key, 0, host_nonce)))                       # sender nonce 0
         keys = ("rejected_unauthenticated", "rejected_bad_layout", "rejected_replayed", "rejected_stale_sequence",
                 "rejected_handshake_while_bound")
-        probe.spin_until(lambda: sum(counts(*keys)) >= 5, "for the five refusals", plant)
+        probe.spin_until(lambda: sum(counts(*keys)) >= 5, "the five refusals", plant, seen=lambda: host)
         assert counts(*keys) == (1, 3, 1, 0, 0)
-        assert status["link_up"] == "True" and int(status["handshakes"]) >= 1
+        assert host.flag("link_up") and host.int_value("handshakes") >= 1
 
         # armed, the target applying (flag bit 1): armed commands with the target's nonce
         assert transition(Transition.TRANSITION_ACTIVATE)
-        drive_until(lambda: status.get("target_applying") == "True" and status.get("armed") == "True",
-                    "for the host to see the target apply its voltages")
-        handshakes = int(status["handshakes"])
+        drive_until(lambda: host.value("target_applying") == "True" and host.flag("armed"),
+                    "the host to see the target apply its voltages")
+        handshakes = host.int_value("handshakes")
 
         # replayed handshakes while bound: this target's first contact, and another target connection's
         first = len(target.snapshot())
         for k in range(100):
             target.send_now(measurement(1000 + k, v2=(key, target.nonce if k % 2 else 0x0DD0_0000_0000_0001, 0)))
-        drive_until(lambda: counts("rejected_handshake_while_bound")[0] >= 100, "for the handshakes to be counted")
-        drive_until(lambda: sum(c["flags"] == 1 for c in target.snapshot()[first:]) > 50, "for armed commands")
+        drive_until(lambda: counts("rejected_handshake_while_bound")[0] >= 100, "the handshakes to be counted")
+        drive_until(lambda: sum(c["flags"] == 1 for c in target.snapshot()[first:]) > 50, "armed commands")
         after = target.snapshot()[first:]
         assert {c["peer_nonce"] for c in after} == {target.nonce}            # never the replayed nonce
-        assert int(status["handshakes"]) == handshakes and status["lifecycle_state"] == "active"
-        assert status["target_applying"] == "True"
+        assert host.int_value("handshakes") == handshakes and host.value("lifecycle_state") == "active"
+        assert host.value("target_applying") == "True"
 
         # a valid datagram 2^30 ahead: refused, counted, and the genuine stream goes on being accepted
         target.send_now(measurement(next_sequences(1) + 2**30, v2=(key, target.nonce, host_nonce)))
-        drive_until(lambda: counts("rejected_sequence_jump")[0] >= 1, "for the jump to be counted")
-        samples = int(status["samples"])
-        status.clear()              # a new report; driving on, so that the host stays armed into the next part
-        drive_until(lambda: int(status.get("samples", 0)) > samples + 100 and status["target_applying"] == "True",
-                    "for genuine samples after the jump")
+        drive_until(lambda: counts("rejected_sequence_jump")[0] >= 1, "the jump to be counted")
+        samples = host.int_value("samples")
+        fresh = host.fresh()        # a new report; driving on, so that the host stays armed into the next part
+        drive_until(lambda: fresh() and host.int_value("samples") > samples + 100
+                    and host.value("target_applying") == "True", "genuine samples after the jump")
         assert counts("rejected_stale_sequence", "rejected_sequence_jump") == (0, 1)
-        assert status["link_up"] == "True" and status["lifecycle_state"] == "active"
+        assert host.flag("link_up") and host.value("lifecycle_state") == "active"
 
         # a target that stops applying the host's voltages (flag bit 1 clear) while the host is armed: a trip
         with target.lock:
             target.never_apply = True
-        drive_until(lambda: status.get("lifecycle_state") == "inactive", "for the host to trip")
-        fresh_status()
-        assert status["level"] == "2" and "flag bit 1" in status["fault"] and "flag bit 1" in status["message"]
-        assert status["armed"] == "False" and status["link_up"] == "True"
+        drive_until(lambda: host.value("lifecycle_state") == "inactive", "the host to trip")
+        probe.spin_until(host.fresh(), "a new /diagnostics report", plant)
+        assert host.level == 2 and "flag bit 1" in host.value("fault") and "flag bit 1" in host.message
+        assert host.flag("armed") is False and host.flag("link_up")
         with target.lock:
             applied_sent = target.last_applying_sent_ns
             commands = list(target.commands)
@@ -432,7 +412,7 @@ def test_hardware_plant_speaks_the_documented_authenticated_layout(tmp_path, pro
                 if c["arrived_ns"] > applied_sent]
         runs = [r for i, r in enumerate(runs) if i == 0 or r[0] != runs[i - 1][0]]
         assert COMMAND_TIMEOUT <= (tripped - applied_sent) / 1e9 <= COMMAND_TIMEOUT + FAULT_ALLOWANCE, (
-            status["fault"], runs)
+            host.value("fault"), runs)
         print(f"target not applying -> first disarmed command at the target: {(tripped - applied_sent) / 1e6:.1f} ms "
               f"after the last measurement saying it applied (command_timeout {COMMAND_TIMEOUT * 1e3:g} ms)")
     finally:

@@ -7,15 +7,14 @@ import os
 import re
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
-import rclpy
 import yaml
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from hb_bringup.config_files import step_load_files
+from hb_common.testing import rclpy_context, spin_until
 from hb_core.domain_lease import lease_domain
 from hb_experiments.graph_run import RigGraph, RunFailed
 from hb_experiments.processes import NodeProcess, ros_args
@@ -75,21 +74,14 @@ def _foreign_plant(domain_id: int, log: Path) -> NodeProcess:
 
 def _wait_until_seen(domain_id: int, foreign: NodeProcess, timeout: float = 60.0) -> None:
     """Spin a node of its own on ``domain_id`` until the foreign plant publishes /bearing/state there."""
-    context = rclpy.Context()
-    rclpy.init(context=context, domain_id=domain_id)
-    try:
+    with rclpy_context(domain_id) as context:
         node = Node("test_foreign_watch", context=context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(node)
-        deadline = time.monotonic() + timeout
-        while node.count_publishers("/bearing/state") < 1:
-            executor.spin_once(timeout_sec=0.05)
-            foreign.check_alive()
-            assert time.monotonic() < deadline, "the foreign plant never showed on its domain"
+        spin_until(executor, lambda: node.count_publishers("/bearing/state") >= 1,
+                   f"the foreign plant's /bearing/state on domain {domain_id}", timeout, alive=foreign.check_alive)
         executor.shutdown()
         node.destroy_node()
-    finally:
-        rclpy.shutdown(context=context)
 
 
 def test_a_run_on_a_domain_where_another_rig_node_runs_stops_before_starting_a_node(tmp_path):

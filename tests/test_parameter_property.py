@@ -18,7 +18,6 @@ from __future__ import annotations
 import math
 import os
 import tempfile
-import time
 from pathlib import Path
 
 import pytest
@@ -26,6 +25,7 @@ import yaml
 from hb_bag.recorder_node import RECORDER_PARAMETERS
 from hb_bringup.config_files import config_dir, step_load_files
 from hb_core.param_files import node_parameters
+from hb_common.testing import rclpy_context, spin_until
 from hb_controller.config import CONTROLLER_PARAMETERS
 from hb_experiments.processes import NodeProcess, ros_args
 from hb_plant.io_link import free_udp_ports
@@ -40,6 +40,7 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 import rclpy
 from rcl_interfaces.srv import GetParameters, SetParameters
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import parameter_value_to_python
 
 graph = pytest.mark.graph     # starts node processes over DDS
@@ -180,19 +181,22 @@ def rig(tmp_path_factory):
 
 def _wait_for_parameter_services(procs: dict[str, NodeProcess], timeout: float = 120.0) -> None:
     """Discovery of six processes' services, once, before the examples (it is not what is tested)."""
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node("parameter_property_discovery", context=context)
-    try:
-        deadline = time.monotonic() + timeout
-        for name, proc in procs.items():
-            client = node.create_client(SetParameters, f"/{name}/set_parameters")
-            while not client.wait_for_service(timeout_sec=0.5):
+    with rclpy_context() as context:
+        node = rclpy.create_node("parameter_property_discovery", context=context)
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(node)
+        clients = {name: node.create_client(SetParameters, f"/{name}/set_parameters") for name in procs}
+
+        def missing() -> list[str]:
+            return [client.service_name for client in clients.values() if not client.service_is_ready()]
+
+        def alive() -> None:
+            for proc in procs.values():
                 proc.check_alive()
-                assert time.monotonic() < deadline, f"/{name}/set_parameters never appeared"
-    finally:
+        spin_until(executor, lambda: not missing(), "every node's set_parameters service", timeout, alive=alive,
+                   seen=lambda: f"not yet {missing()}")
+        executor.shutdown()
         node.destroy_node()
-        rclpy.shutdown(context=context)
 
 
 
@@ -230,9 +234,9 @@ def test_after_the_sets_every_node_runs_with_exactly_the_accepted_values(rig, pr
     assert counts["accepted"] > 0 and counts["refused"] > 0, counts     # both paths were exercised
     for node, want in expected.items():
         client = probe.node.create_client(GetParameters, f"/{node}/get_parameters")
-        probe.spin_until(client.service_is_ready, f"for {node}'s parameter service", procs[node])
+        probe.spin_until(client.service_is_ready, f"{node}'s parameter service", procs[node])
         future = client.call_async(GetParameters.Request(names=list(want)))
-        probe.spin_until(future.done, f"for {node}'s parameters", procs[node])
+        probe.spin_until(future.done, f"{node}'s parameters", procs[node])
         got = {n: parameter_value_to_python(v) for n, v in zip(want, future.result().values, strict=True)}
         for n, v in want.items():
             assert _same(list(got[n]) if isinstance(got[n], (list, tuple)) else got[n],

@@ -1,4 +1,4 @@
-"""Faults in real time (issue 11): a rig node killed or frozen mid-run, over DDS, real processes.
+"""Faults in real time: a rig node killed or frozen mid-run, over DDS, real processes.
 
 The hardware path (free-running emulated target, hardware_plant, controller, valve driver, one
 process each; the runner's recorder and monitor in this process) runs; ``hb_experiments.fault_run``
@@ -11,9 +11,9 @@ reached the valves, nothing recorded before the fault lost, nothing non-finite p
 
 Normal priority here, and no shaft figure asserted: four Python node processes closing
 1 kHz on a shared 2-core machine miss periods (docs/realtime.md; the recommended deployment
-is composed under SCHED_FIFO, where one node cannot die alone), and under ``chrt -f 50`` the
-four starve this runner. What is asserted is the safety path, which must hold whatever the
-timing.
+is composed under SCHED_FIFO, where one node cannot die alone), and under ``chrt -f 50`` four
+busy real-time processes would starve everything else on two cores. What is asserted is the
+safety path, which must hold whatever the timing.
 """
 
 from __future__ import annotations
@@ -24,21 +24,20 @@ from hb_experiments.fault_run import FAULT_CASES, SILENCE_REPORT_BOUND_S, run_fa
 pytestmark = pytest.mark.graph     # starts node processes over DDS
 
 HANDOVER_MARGIN_V = 0.05
-"""Frozen controller, no bump: the largest voltage step between two cycles over the first 50 after the host
+"""V. Frozen controller, no bump: the largest voltage step between two cycles over the first 50 after the host
 takes the valves back is at most the largest the running loop made before the fault, plus this. The
 controller resumes from the state it froze in (it ran no cycle: nothing wound up) and the driver's filters
 restart from the first new command, so the hand-over is the state feedback on a shaft that moved a
-fraction of a micrometre (seen 0.004 V on a held shaft). A wound-up integrator steps by volts."""
+fraction of a micrometre: millivolts on a held shaft. A wound-up integrator steps by volts."""
 
 
 HELD_BEFORE_M = 10e-6
-"""The shaft held before the fault: peak eccentricity over the second before it at most the step specification's
-peak (hb_analysis.robustness.StepSpec), at no load. Four Python processes at normal priority on a loaded 2-core
-machine now and then lose the loop before any fault (clean-clone CI: 55 um, the voltages stepping 0.8 V per
-cycle; a local run: 2.1 mm): the loop is late throughout there (0 % within the period, p50 4 ms at the target;
-the hardware plant reports "loop late", docs/faults.md) and holds only a shaft nothing disturbs. The bump after
-the hand-over then measures that loop, not the hand-over, and the test reports an expected failure (xfail) once
-the safety path above it has passed."""
+"""m. The shaft held before the fault: peak eccentricity over the second before it at most the step
+specification's peak (hb_analysis.robustness.StepSpec), at no load. Four Python processes at normal priority
+on a loaded 2-core machine can lose the loop before any fault: the loop is then late throughout (the hardware
+plant reports "loop late", docs/faults.md) and the shaft moves by tens of micrometres or more. The bump after
+the hand-over would then measure that loop, not the hand-over, so past this bound the test reports an expected
+failure (xfail) once the safety path above it has passed."""
 
 
 @pytest.mark.parametrize("case", FAULT_CASES, ids=[c.name.replace(" ", "_") for c in FAULT_CASES])
@@ -60,8 +59,8 @@ def test_fault_in_real_time_gives_safe_valves_in_time_and_loses_nothing(tmp_path
     if case.freeze_s:
         # no burst of stale commands on resume: not one armed command answering a sample older than the
         # target's timeout even reached it (the target would apply such a one as safe, and count it). Not
-        # asserted for the restarts: a node starting takes a core for seconds and now and then a command
-        # the hardware plant passed (its timeout is 50 ms) reaches the target older than its 20 ms.
+        # asserted for the restarts: a node starting takes a core for seconds, so a command the hardware
+        # plant passed (its timeout is 50 ms) can reach the target older than the target's 20 ms.
         assert r.stale_answers_after == 0
         assert r.handover_step_v is not None and r.running_step_v is not None
         if r.peak_before_m > HELD_BEFORE_M:

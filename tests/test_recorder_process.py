@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 from hb_common import qos, topics
 from hb_common.messages import TOPIC_TYPES
+from hb_common.testing import DiagnosticsProbe
 from hb_bag.recovery import recover_bag
 from hb_experiments.graph_run import RigGraph
 from hb_experiments.processes import NodeProcess, executable, ros_args
@@ -118,53 +119,39 @@ def test_recorder_processes_sigterm_complete_and_sigkill_recoverable(tmp_path):
     assert topics.DIAGNOSTICS in got
 
 
-def test_recorder_matches_best_effort_and_transient_local_publishers(tmp_path):
+def test_recorder_matches_best_effort_and_transient_local_publishers(tmp_path, probe):
     """A best-effort publisher (which a reliable reader would not match) and a latched one are both recorded."""
-    import rclpy
-    from diagnostic_msgs.msg import DiagnosticArray
-    from hb_common import messages, qos
+    from hb_common import messages
     from hb_msgs.msg import BearingLoad, ShaftState
     from rclpy.qos import DurabilityPolicy, QoSProfile, ReliabilityPolicy
 
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node("test_qos_publishers", context=context)
-    best_effort = node.create_publisher(ShaftState, "qos_test/best_effort", QoSProfile(
+    best_effort = probe.node.create_publisher(ShaftState, "qos_test/best_effort", QoSProfile(
         depth=100, reliability=ReliabilityPolicy.BEST_EFFORT))
-    latched = node.create_publisher(BearingLoad, "qos_test/latched", QoSProfile(
+    latched = probe.node.create_publisher(BearingLoad, "qos_test/latched", QoSProfile(
         depth=1, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL))
     latched.publish(messages.load_msg(123, (42.0, 0.5)))        # before the recorder exists
-    status: dict[str, str] = {}
-    node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, lambda m: status.update(
-        {kv.key: kv.value for s in m.status if s.name == "/bag_recorder" for kv in s.values}), qos.DIAGNOSTICS)
-    executor = rclpy.executors.SingleThreadedExecutor(context=context)
-    executor.add_node(node)
+    recorder = DiagnosticsProbe(probe.node).of("/bag_recorder")
     bag = tmp_path / "bag"
     rec = NodeProcess("hb_bag", "bag_recorder", ros_args(parameters={
         "output": str(bag), "topics": "[qos_test/best_effort, qos_test/latched]"}), log_path=tmp_path / "rec.log")
 
-    def spin_until(done, what: str) -> None:
-        deadline = time.monotonic() + 60.0
-        while not done():
-            assert time.monotonic() < deadline, f"{what}: {status} {rec.output_tail()}"
-            rec.check_alive()
-            executor.spin_once(timeout_sec=0.05)
+    def seen() -> str:
+        return f"{recorder} {rec.output_tail()}"
     try:
         rec.start()
-        spin_until(lambda: status.get("links_matched") == "True", "the recorder matching both publishers")
+        probe.spin_until(lambda: recorder.flag("links_matched"), "the recorder matching both publishers", rec, 60.0,
+                         seen=seen)
         for k in range(20):
             best_effort.publish(messages.state_msg(k, np.zeros(4)))
-            executor.spin_once(timeout_sec=0.01)       # pacing, so best effort is not a burst
-        spin_until(lambda: int(status.get("count /qos_test/best_effort", 0)) >= 15
-                   and status.get("count /qos_test/latched") == "1", "the recorder receiving the messages")
+            probe.executor.spin_once(timeout_sec=0.01)       # pacing, so best effort is not a burst
+        probe.spin_until(lambda: recorder.int_value("count /qos_test/best_effort", 0) >= 15
+                         and recorder.int_value("count /qos_test/latched") == 1, "the recorder receiving the messages",
+                         rec, 60.0, seen=seen)
         rec.process.send_signal(signal.SIGTERM)
         assert rec.process.wait(20) == 0
     finally:
         if rec.process is not None and rec.process.poll() is None:
             rec.process.kill()
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.shutdown(context=context)
     import yaml
     meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
     offered = {t["topic_metadata"]["name"]: t["topic_metadata"]["offered_qos_profiles"]

@@ -108,36 +108,23 @@ def test_report_of_a_closed_loop_bag_is_figure7_and_step_metrics(step_run, tmp_p
     assert metrics["message_counts"]["/bearing/state"] == STEPS + 1
 
 
-def test_timed_replay_publishes_every_message_in_order_at_the_recorded_pace(step_run, tmp_path):
+def test_timed_replay_publishes_every_message_in_order_at_the_recorded_pace(step_run, tmp_path, probe):
     import time
 
-    import rclpy
     from hb_common import qos, topics
     from hb_experiments.processes import NodeProcess, ros_args
     from hb_msgs.msg import ShaftState
 
     rate = 2.0
-    context = rclpy.Context()
-    rclpy.init(context=context)
-    node = rclpy.create_node("test_timed_replay", context=context)
     arrivals: list[tuple[float, int]] = []
-    node.create_subscription(ShaftState, topics.STATE, lambda m: arrivals.append(
+    probe.node.create_subscription(ShaftState, topics.STATE, lambda m: arrivals.append(
         (time.monotonic(), m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)), qos.RIG_DATA)
-    executor = rclpy.executors.SingleThreadedExecutor(context=context)
-    executor.add_node(node)
     replay = NodeProcess("hb_bag", "bag_replay", ros_args(parameters={
         "bag": str(step_run.bag), "mode": "timed", "rate": rate, "topics": "[bearing/state]"}),
         log_path=tmp_path / "bag_replay.log")
-    try:
-        with replay:
-            deadline = time.monotonic() + 60.0
-            while len(arrivals) < STEPS + 1 and time.monotonic() < deadline:
-                executor.spin_once(timeout_sec=0.05)
-                replay.check_alive()
-    finally:
-        executor.shutdown()
-        node.destroy_node()
-        rclpy.shutdown(context=context)
+    with replay:
+        probe.spin_until(lambda: len(arrivals) >= STEPS + 1, f"{STEPS + 1} replayed states", replay, 60.0,
+                         seen=lambda: f"{len(arrivals)} arrived")
     stamps = [s for _, s in arrivals]
     assert stamps == [k * 1_000_000 for k in range(STEPS + 1)]
     recorded_span = 1.0          # the bag's receive times are simulated time: 0 .. 1 s

@@ -11,9 +11,9 @@ import signal
 
 import pytest
 import yaml
-from diagnostic_msgs.msg import DiagnosticArray
 from hb_bringup.config_files import hardware_files
-from hb_common import qos, topics
+from hb_common import topics
+from hb_common.testing import DiagnosticsProbe
 from hb_experiments.processes import NodeProcess, ros_args
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
@@ -44,22 +44,16 @@ def test_one_signal_ends_every_rig_process_with_status_0(tmp_path, probe, sig):
         "bag_recorder": {"ros__parameters": {"output": str(tmp_path / "bag")}}}))
     files = [*hardware_files(tmp_path), extra]        # rig.yaml, hardware.yaml, free ports; then this run's
     procs = [NodeProcess(pkg, exe, ros_args(files), log_path=tmp_path / f"{exe}.log").start() for pkg, exe in NODES]
-    counts: dict[str, int] = {}
-
-    def on_diagnostics(msg: DiagnosticArray) -> None:
-        for s in msg.status:
-            if s.name == "/bag_recorder":
-                counts.update({kv.key: int(kv.value) for kv in s.values if kv.key.startswith("count ")})
-    probe.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics, qos.DIAGNOSTICS)
+    recorder = DiagnosticsProbe(probe.node).of("/bag_recorder")
     lifecycle = probe.node.create_client(ChangeState, "/hardware_plant/change_state")
     try:
-        probe.spin_until(lifecycle.service_is_ready, "for the hardware plant", procs[4])
+        probe.spin_until(lifecycle.service_is_ready, "the hardware plant's lifecycle service", procs[4])
         future = lifecycle.call_async(ChangeState.Request(transition=Transition(id=Transition.TRANSITION_CONFIGURE)))
-        probe.spin_until(future.done, "for configure", procs[4])
+        probe.spin_until(future.done, "configure", procs[4])
         assert future.result().success
         rig = [f"/{t}" for t in topics.RIG_TOPICS]
-        probe.spin_until(lambda: all(counts.get(f"count {t}", 0) > 200 for t in rig), "for traffic on every topic",
-                         procs[-1])
+        probe.spin_until(lambda: all(recorder.int_value(f"count {t}", 0) > 200 for t in rig), "traffic on every topic",
+                         procs[-1], seen=lambda: recorder)
     finally:
         for p in procs:
             if p.process is not None and p.process.poll() is None:
@@ -78,7 +72,8 @@ def test_one_signal_ends_every_rig_process_with_status_0(tmp_path, probe, sig):
 
 
 def test_only_a_teardown_stuck_in_rclpy_destroy_node_counts_as_the_fast_dds_spin():
-    """The dump the limit wrote in CI (2026-12-21), against a node stuck in its own teardown and a clean log."""
+    """A dump of the limit with rclpy's destroy_node innermost, against a node stuck in its own teardown and a
+    clean log."""
     head = "Timeout (0:00:10)!\nThread 0x00007f76ad4a5540 (most recent call first):\n"
     rest = '  File "/i/hb_common/node_main.py", line 145 in _spin_nodes\n'
     in_rclpy = f'{head}  File "/v/site-packages/rclpy/node.py", line 2082 in destroy_node\n{rest}'

@@ -12,9 +12,8 @@ import threading
 import time
 
 import pytest
-from diagnostic_msgs.msg import DiagnosticArray
 from hb_bringup.config_files import step_load_files
-from hb_common import qos, topics
+from hb_common.testing import DiagnosticsProbe, wait_until
 from hb_experiments.processes import executable, ros_args
 
 DEADLINE = 30.0
@@ -74,12 +73,16 @@ class Started:
             return False
         return bool(int(caught.split()[1], 16) & SIGTERM_CAUGHT)
 
+    def check_alive(self) -> None:
+        """Raises AssertionError, with the output so far, once the process has ended."""
+        assert self.proc.poll() is None, f"{self.name} ended ({self.proc.returncode}): {self.output()}"
+
     def wait_until(self, done, what: str) -> None:
-        deadline = time.monotonic() + DEADLINE
-        while not done():
-            assert self.proc.poll() is None, f"{self.name} ended ({self.proc.returncode}) {what}: {self.output()}"
-            assert time.monotonic() < deadline, f"timed out {what}"
+        """Wait (no ROS) until ``done()``; fails once the process ends, or after ``DEADLINE``."""
+        def alive_then_pause() -> None:
+            self.check_alive()
             self.first_line.wait(0.001)
+        wait_until(done, what, between=alive_then_pause, timeout=DEADLINE)
 
     def interrupt(self) -> int:
         self.proc.send_signal(signal.SIGINT)
@@ -104,18 +107,15 @@ NODES = [("hb_plant", "sim_plant"), ("hb_plant", "hardware_plant"), ("hb_control
 @pytest.mark.parametrize("package, name", NODES)
 @pytest.mark.parametrize("point", ["entry", "first_line", "random", "first_report"])
 def test_sigint_during_start_up_ends_with_status_0_and_no_traceback(package, name, point, probe):
-    reports: list[str] = []
-    probe.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS,
-                                   lambda m: reports.extend(s.name for s in m.status), qos.DIAGNOSTICS)
+    first_report = DiagnosticsProbe(probe.node).of(f"/{name}").fresh()
     node = Started(package, name)
-    node.wait_until(node.handles_stop_signals, "for the entry point's signal handling")
+    node.wait_until(node.handles_stop_signals, "the entry point's signal handling")
     if point == "first_line":
-        node.wait_until(node.first_line.is_set, "for the first line")
+        node.wait_until(node.first_line.is_set, "the first line")
     elif point == "random":     # anywhere in the first second (the import, the constructor, the first spin)
         time.sleep(random.uniform(0.0, 1.0))
     elif point == "first_report":
-        node.wait_until(lambda: probe.executor.spin_once(timeout_sec=0.01) or f"/{name}" in reports,
-                        "for the first /diagnostics report")
+        probe.spin_until(first_report, "the first /diagnostics report", node)
     code = node.interrupt()
     assert code == 0 and "Traceback" not in node.output(), f"{point}: status {code}\n{node.output()}"
 
@@ -124,19 +124,13 @@ def test_sigint_during_start_up_ends_with_status_0_and_no_traceback(package, nam
 def test_a_normal_start_of_the_three_rig_nodes_logs_no_error(probe):
     """sim_plant, controller and valve driver started by hand (lockstep: nothing steps before all are matched):
     each reports its links matched, the driver reports waiting or running, and no line says ERROR."""
-    matched: dict[str, str] = {}
-
-    def on_diagnostics(m: DiagnosticArray) -> None:
-        for s in m.status:
-            values = {kv.key: kv.value for kv in s.values}
-            matched[s.name] = values.get("links_matched", "")
-    probe.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics, qos.DIAGNOSTICS)
+    diagnostics = DiagnosticsProbe(probe.node)
     nodes = [Started("hb_plant", "sim_plant"), Started("hb_controller", "sfc_controller"),
              Started("hb_valve_driver", "valve_driver")]
     try:
-        names = ["/sim_plant", "/sfc_controller", "/valve_driver"]
-        nodes[0].wait_until(lambda: probe.executor.spin_once(timeout_sec=0.01) or all(
-            matched.get(n) == "True" for n in names), "for the three nodes to report their links matched")
+        reports = [diagnostics.of(n) for n in ("/sim_plant", "/sfc_controller", "/valve_driver")]
+        probe.spin_until(lambda: all(r.flag("links_matched") for r in reports),
+                         "the three nodes to report their links matched", nodes, seen=lambda: diagnostics)
     finally:
         codes = [n.interrupt() for n in nodes]
     for n, code in zip(nodes, codes, strict=True):

@@ -7,8 +7,8 @@ import time
 
 import pytest
 import yaml
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from hb_common import qos, topics
+from hb_common.testing import ERROR, OK, DiagnosticsProbe
 from hb_experiments.processes import NodeProcess, executable, ros_args
 from hb_bringup.config_files import step_load_files
 from hb_msgs.msg import RecessPressure, ValveVoltage
@@ -23,12 +23,9 @@ def test_watchdog_sends_safe_voltage_and_reports_error_then_recovers(tmp_path, p
     files = step_load_files()[:1]
     safe = ValveModel().voltage_for_pressure(1.5e6)
     voltages: list[list[float]] = []
-    statuses: list[DiagnosticStatus] = []
     probe.node.create_subscription(ValveVoltage, topics.VOLTAGE_COMMAND, lambda m: voltages.append(list(m.voltage)),
                                    qos.RIG_DATA)
-    probe.node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS,
-                                   lambda m: statuses.extend(s for s in m.status if s.name == "/valve_driver"),
-                                   qos.DIAGNOSTICS)
+    driver = DiagnosticsProbe(probe.node).of("/valve_driver")
     pub = probe.node.create_publisher(RecessPressure, topics.PRESSURE_COMMAND, qos.RIG_DATA)
 
     def send() -> None:
@@ -37,24 +34,25 @@ def test_watchdog_sends_safe_voltage_and_reports_error_then_recovers(tmp_path, p
         pub.publish(msg)
     with NodeProcess("hb_valve_driver", "valve_driver", ros_args(files), log_path=tmp_path / "vd.log") as proc:
         # No controller yet: the driver holds the bias pressure, waiting (OK), not tripped.
-        probe.spin_until(lambda: voltages and any("waiting" in s.message for s in statuses),
-                         "for the safe voltage while waiting", proc)
+        probe.spin_until(lambda: voltages and any("waiting" in s.message for s in driver.history),
+                         "the safe voltage while waiting", proc, seen=lambda: driver)
         assert all(abs(v - safe) < 1e-9 for v in voltages[-1])
-        assert all(s.level == DiagnosticStatus.OK for s in statuses), [s.message for s in statuses]
+        assert all(s.level == OK for s in driver.history), [s.message for s in driver.history]
         # Commands flow, then stop: after watchdog_timeout the watchdog trips (ERROR, bias pressure).
-        probe.spin_until(lambda: send() or any(s.level == DiagnosticStatus.OK and s.message == "running"
-                                               for s in statuses), "for the driver to run", proc)
-        probe.spin_until(lambda: any(s.level == DiagnosticStatus.ERROR for s in statuses),
-                         "for the watchdog to trip", proc)
-        probe.spin_until(lambda: all(abs(v - safe) < 1e-9 for v in voltages[-1]), "for the safe voltage", proc)
-        assert "watchdog" in [s for s in statuses if s.level == DiagnosticStatus.ERROR][-1].message
+        probe.spin_until(lambda: send() or any(s.level == OK and s.message == "running"
+                                               for s in driver.history), "the driver to run", proc,
+                         seen=lambda: driver)
+        probe.spin_until(lambda: any(s.level == ERROR for s in driver.history),
+                         "the watchdog to trip", proc, seen=lambda: driver)
+        probe.spin_until(lambda: all(abs(v - safe) < 1e-9 for v in voltages[-1]), "the safe voltage", proc)
+        assert "watchdog" in [s for s in driver.history if s.level == ERROR][-1].message
         # Valid commands again: the watchdog clears and the inverse valve drives the output.
-        n_before = len(statuses)
+        n_before = driver.count
 
         def send_and_cleared() -> bool:
             send()
-            return any(s.level == DiagnosticStatus.OK for s in statuses[n_before:])
-        probe.spin_until(send_and_cleared, "for the watchdog to clear", proc)
+            return any(s.level == OK for s in driver.since(n_before))
+        probe.spin_until(send_and_cleared, "the watchdog to clear", proc, seen=lambda: driver)
         assert voltages[-1][0] > voltages[-1][1] > voltages[-1][2]
 
 
@@ -112,12 +110,12 @@ def test_a_lowered_watchdog_timeout_trips_in_the_new_time(tmp_path, probe):
         pub.publish(msg)
     with NodeProcess("hb_valve_driver", "valve_driver", ros_args([*step_load_files()[:1], overrides]),
                      log_path=tmp_path / "vd.log") as proc:
-        probe.spin_until(lambda: send() or len(answers) > 5, "for the driver to answer commands", proc)
+        probe.spin_until(lambda: send() or len(answers) > 5, "the driver to answer commands", proc)
         assert probe.set_parameter("/valve_driver", "watchdog_timeout", 0.3, proc).successful
         send()
         last_command = time.monotonic()
         safe_at.clear()
-        probe.spin_until(lambda: bool(safe_at), "for the watchdog to trip at the lowered timeout", proc)
+        probe.spin_until(lambda: bool(safe_at), "the watchdog to trip at the lowered timeout", proc)
         elapsed = safe_at[0] - last_command
         print(f"watchdog tripped {elapsed:.3f} s after the last command (timeout 0.3 s, was 10 s)")
         # not before the new timeout; long before the old one or its 5 s check period
