@@ -15,6 +15,7 @@ from hb_common.testing import DiagnosticsProbe
 from hb_analysis.cases import CASES, DESIGNS
 from hb_experiments.cross_check import cross_check
 from hb_experiments.processes import NodeProcess, ros_args
+from hb_model.bearing import PAPER_FILM
 from hb_bringup.config_files import step_load_files
 
 pytestmark = pytest.mark.graph     # starts node processes over DDS
@@ -54,3 +55,12 @@ def test_design_requests_at_run_time_are_refused_with_a_reason_or_redesign(tmp_p
         probe.spin_until(lambda: fresh() and controller.value("design", "").startswith("lqr"),
                          "the controller to report the LQR design", proc, seen=lambda: controller)
         assert controller.int_value("redesigns") == 2
+        # a design on another film (e.g. one identified on the rig), switched to while running
+        film = set_parameter("film_stiffness", [PAPER_FILM.K_xx, PAPER_FILM.K_xy, PAPER_FILM.K_yx, PAPER_FILM.K_yy])
+        assert film.successful, film.reason
+        on_film = set_parameter("design_film", "parameters")
+        assert on_film.successful, on_film.reason
+        fresh = controller.fresh()
+        probe.spin_until(lambda: fresh() and controller.int_value("redesigns") == 4,
+                         "the controller to report the design on the given film", proc, seen=lambda: controller)
+        assert controller.float_value("switch_bump_pa") == 0.0       # nothing ran yet: nothing to take up

@@ -1,0 +1,57 @@
+"""Commissioning's stages on the hardware path: the emulated I/O target free-running at 1 kHz, the hardware
+plant composed at real-time priority (the default deployment), each stage judged from its own bag."""
+
+from __future__ import annotations
+
+import pytest
+from hb_experiments.commission_stages import acceptance_stage, arm_stage, sensor_stage
+from hb_experiments.commissioning import Verdict
+
+from test_hardware_plant import hardware_files
+
+pytestmark = pytest.mark.graph     # starts node processes over DDS
+
+NOISE = {"noise_displacement_std": 5e-8, "noise_pressure_std": 2000.0}
+"""the emulated sensors' noise, the rig's order"""
+
+
+def test_a_sound_rig_passes_with_its_figures_and_keeps_the_bag(tmp_path):
+    files, _, _ = hardware_files(tmp_path)
+    outcome = sensor_stage(tmp_path, files, target_parameters=NOISE)
+    assert outcome.passed, outcome.reason
+    f = outcome.figures
+    assert f["displacement_noise_x"].value == pytest.approx(5e-8, rel=0.3)
+    assert f["pressure_noise_2"].value == pytest.approx(2000.0, rel=0.3)
+    assert f["record_duration"].value >= 1.5 and f["loop_in_time"].passed
+    assert (tmp_path / outcome.files[0] / "metadata.yaml").exists()
+
+
+def test_a_displacement_offset_the_host_does_not_know_fails_the_stage_naming_it(tmp_path):
+    """The target's sensor sits 30 um off where the host's calibration says (a wrong displacement_offset)."""
+    files, _, _ = hardware_files(tmp_path)
+    outcome = sensor_stage(tmp_path, files, target_parameters={**NOISE, "displacement_offset": [30e-6, 0.0]})
+    assert outcome.verdict == Verdict.FAILED
+    assert [k for k, v in outcome.figures.items() if v.passed is False] == ["displacement_offset_x"], outcome.reason
+    assert outcome.figures["displacement_offset_x"].value == pytest.approx(30e-6, rel=0.05)
+
+
+def test_the_robust_default_arms_and_holds_the_shaft(tmp_path):
+    files, _, _ = hardware_files(tmp_path)
+    outcome = arm_stage(tmp_path, files, target_parameters=NOISE)
+    assert outcome.passed, outcome.reason
+    assert outcome.figures["held_eccentricity"].value < 1e-6 and outcome.figures["trips"].value == 0
+
+
+def test_acceptance_measures_the_papers_step_for_each_design(tmp_path):
+    """The default and a second design (the LQR with another integral weight) each run the paper's step in a
+    graph of their own; the figures say how each did."""
+    files, _, _ = hardware_files(tmp_path)
+    other = tmp_path / "pole_placement.yaml"
+    other.write_text("sfc_controller:\n  ros__parameters:\n    lqr_integral_weight: 1.0e13\n")
+    outcome = acceptance_stage(tmp_path, files, {"default": [], "other": [other]}, target_parameters=NOISE)
+    f = outcome.figures
+    assert f["default.back_within_band_after_load_on"].passed, outcome.reason
+    assert f["default.back_within_band_after_load_off"].passed, outcome.reason
+    assert 1e-8 < f["default.peak_eccentricity"].value < 5e-6
+    assert f["other.peak_eccentricity"].value != f["default.peak_eccentricity"].value    # its own run
+    assert outcome.files == ["7_acceptance_default/bag", "7_acceptance_other/bag"]
