@@ -13,20 +13,32 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
-from hb_bag.bag import Series, read_series, unique_by_stamp
+from hb_analysis.step_metrics import settling_time
+from hb_bag.bag import LOAD, STATE, Series, read_series, unique_by_stamp
 from hb_common import topics
 from hb_core.param_files import node_parameters
 from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS
 
-from hb_experiments.commissioning import StageOutcome
+from hb_model.bearing import SETTLING_BAND
+
+from hb_experiments.commissioning import Figure, StageOutcome, Verdict
 from hb_experiments.graph_hardware import ARM_PATIENCE
 from hb_experiments.graph_run import RigGraph
+from hb_experiments.run_result import RunFailed
 from hb_experiments.sensor_check import LoopFigures, SensorLimits, SensorRecord, check_sensors
 
-__all__ = ["SENSOR_WATCH", "sensor_record", "sensor_stage"]
+__all__ = ["ACCEPTANCE_STEP", "ARM_HOLD", "SENSOR_WATCH", "acceptance_stage", "arm_stage", "edges", "sensor_record",
+           "sensor_stage", "step_figures"]
 
 SENSOR_WATCH = 2.0
 """s the lifted shaft is watched in stage 1 (the loop-health gate needs 1 s of history to judge)"""
+ARM_HOLD = 2.0
+"""s the armed shaft is held in stage 3"""
+ACCEPTANCE_STEP = {"load_profile": "step", "load_magnitude": 100.0, "load_angle_deg": 35.0, "load_start": 0.1,
+                   "load_duration": 0.5, "duration": 1.0}
+"""the paper's step (Figure 7a: 100 N at 35 deg for 0.5 s from 0.1 s), as the rig's load device applies it"""
+SETTLE_LIMIT = 0.1
+"""s after each load edge by which the shaft is back within SETTLING_BAND for good"""
 
 
 def _on(series: Series, stamps: np.ndarray) -> np.ndarray:
@@ -81,3 +93,83 @@ def sensor_stage(folder: Path, files: Sequence[Path], *, watch: float = SENSOR_W
     outcome = check_sensors(record, limits or SensorLimits())
     outcome.files = ["1_sensors/bag"]
     return outcome
+
+
+def _graph(out: Path, files: Sequence[Path], target: Mapping[str, object], timeout: float, stage: str) -> RigGraph:
+    return RigGraph(out, files, plant="hardware", timing_mode="realtime", timeout=timeout,
+                    plant_parameters=dict(target), experiment={"kind": "commissioning", "stage": stage,
+                                                               "target": dict(target)})
+
+
+def arm_stage(folder: Path, files: Sequence[Path], *, hold: float = ARM_HOLD,
+              target_parameters: Mapping[str, object] | None = None, timeout: float = 120.0) -> StageOutcome:
+    """Stage 3: arm the design of ``files`` (the robust default unless they set another) through the
+    loop-health gate and hold the shaft, no load, for ``hold`` s: passed when it armed, did not trip, and
+    the shaft was within SETTLING_BAND of the centre over the hold's second half (the peak over the whole
+    record, arming included, is reported)."""
+    out = folder / "3_arm"
+    target = {**(target_parameters or {}), "load_profile": "none", "duration": hold}
+    try:
+        with _graph(out, files, target, timeout, "arm_default") as graph:
+            graph.start()
+            graph.wait_complete(round(hold * 1000))
+            host = dict(graph.monitor.status["/hardware_plant"])
+    except RunFailed as err:
+        return StageOutcome("arm_default", Verdict.FAILED, f"not armed and held: {err}", files=["3_arm"])
+    state = unique_by_stamp(read_series(out / "bag")[STATE])
+    ecc = np.hypot(state.values[:, 0], state.values[:, 2])
+    held = float(ecc[state.stamp >= state.stamp[-1] - hold / 2.0].max())
+    figures = {"peak_eccentricity": Figure(float(ecc.max()), "m"),
+               "held_eccentricity": Figure(held, "m", None, f"<= {SETTLING_BAND:g} m", held <= SETTLING_BAND),
+               "loop_delay_p99": Figure(float(host["loop_delay_p99_samples"]), "samples"),
+               "trips": Figure(float(host["loop_health_trips"]), "", None, "= 0", host["loop_health_trips"] == "0")}
+    return StageOutcome.judged("arm_default", figures, ["3_arm/bag"])
+
+
+def edges(load: Series, threshold: float) -> tuple[float, float]:
+    """(on, off): the stamps (s) of the first and of the one after the last sample with a load above
+    ``threshold`` (N)."""
+    s = unique_by_stamp(load)
+    on = np.flatnonzero(s.values[:, 0] > threshold)
+    if on.size == 0:
+        raise ValueError(f"no load above {threshold:g} N in the record")
+    return float(s.stamp[on[0]]), float(s.stamp[min(on[-1] + 1, s.stamp.size - 1)])
+
+
+def step_figures(series: dict[str, Series], magnitude: float) -> dict[str, Figure]:
+    """The step's figures from a record: peak eccentricity, and the time back within SETTLING_BAND for good
+    after each edge (limit SETTLE_LIMIT; found from the recorded load, half the step's ``magnitude``)."""
+    x = unique_by_stamp(series[STATE])
+    ecc = np.hypot(x.values[:, 0], x.values[:, 2])
+    on, off = edges(series[LOAD], magnitude / 2.0)
+    figures = {"peak_eccentricity": Figure(float(ecc.max()), "m")}
+    for name, begin, end in (("load_on", on, off), ("load_off", off, np.inf)):
+        settle = settling_time(x.stamp, ecc, begin, end, SETTLING_BAND)
+        value = np.inf if settle is None else settle
+        figures[f"back_within_band_after_{name}"] = Figure(value, "s", None, f"<= {SETTLE_LIMIT:g} s",
+                                                           value <= SETTLE_LIMIT)
+    return figures
+
+
+def acceptance_stage(folder: Path, files: Sequence[Path], designs: Mapping[str, Sequence[Path]], *,
+                     target_parameters: Mapping[str, object] | None = None,
+                     timeout: float = 120.0) -> StageOutcome:
+    """Stage 7: the paper's step (ACCEPTANCE_STEP, from the rig's load device) with each design of ``designs``
+    (name -> controller parameter files added to ``files``; e.g. "default": [], "commissioned": [yaml]),
+    one graph each. Figures per design (``step_figures``), named "<design>.<figure>"; passed when every
+    design armed and each is back within the band in time."""
+    target = {**(target_parameters or {}), **ACCEPTANCE_STEP}
+    figures: dict[str, Figure] = {}
+    kept: list[str] = []
+    for name, extra in designs.items():
+        out = folder / f"7_acceptance_{name}"
+        try:
+            with _graph(out, [*files, *extra], target, timeout, f"acceptance_{name}") as graph:
+                graph.start()
+                graph.wait_complete(round(float(ACCEPTANCE_STEP["duration"]) * 1000))
+        except RunFailed as err:
+            return StageOutcome("acceptance", Verdict.FAILED, f"design {name}: {err}", figures, kept)
+        kept.append(f"{out.name}/bag")
+        step = step_figures(read_series(out / "bag"), float(ACCEPTANCE_STEP["load_magnitude"]))
+        figures.update({f"{name}.{k}": v for k, v in step.items()})
+    return StageOutcome.judged("acceptance", figures, kept)
