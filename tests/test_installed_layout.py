@@ -90,6 +90,7 @@ def test_ament_python_layout(pkg, pkg_dir):
         assert os.access(interpreter, os.X_OK), f'{path}: interpreter {interpreter} missing'
 
 
+@pytest.mark.slow
 def test_an_installed_executable_runs_the_way_ros2_run_runs_it():
     # `ros2 run hb_bag bag_recover` runs <prefix>/lib/<pkg>/<exe>, no shell; --help exits by itself.
     exe = INSTALL / 'hb_bag' / 'lib' / 'hb_bag' / 'bag_recover'

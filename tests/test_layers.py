@@ -189,10 +189,12 @@ def test_every_package_has_a_layer():
     assert packages == set().union(*(members for _, members in LAYERS))
 
 
+@pytest.mark.slow
 def test_every_import_points_to_a_lower_layer():
     assert layer_violations(scan(ROOT / "src")) == []
 
 
+@pytest.mark.slow
 def test_the_pure_modules_load_no_ros():
     modules = scan(ROOT / "src")
     pure = declared_pure(modules)
@@ -243,6 +245,7 @@ def test_ros_reached_through_a_package_init_makes_a_pure_module_impure(tmp_path)
                                                 "pkg_lazy.node -> rclpy", "pkg_low.gone: no such module"]
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("module, absent", [
     ("hb_analysis.paper_claims", ("hb_bringup", "rclpy")),     # it finds rig.yaml through the ament index
     ("hb_experiments.bag_report", ("rclpy", "hb_msgs")),        # the package's API is imported lazily

@@ -1,5 +1,6 @@
 """The project's static checks: ruff on every Python file (ruff.toml), mypy on the declared pure modules (mypy.ini)."""
 
+import pytest
 import subprocess
 import sys
 from pathlib import Path
@@ -21,6 +22,7 @@ def pure_cores() -> list[Path]:
     return [modules[name].path for name in declared_pure(modules)]
 
 
+@pytest.mark.slow
 def test_the_pure_cores_type_check():
     cores = pure_cores()
     assert ROOT / "src/hb_controller/hb_controller/control_law.py" in cores

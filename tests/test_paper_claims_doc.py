@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 from pathlib import Path
 
 from hb_analysis.generated_text import differences
@@ -14,6 +15,7 @@ has near-coincident poles (-84, -84.001, ...): its pole-placement gain depends o
 (measured on two machines: offset 15.965 against 15.955 um, 2 % settling 87 against 88 ms)."""
 
 
+@pytest.mark.slow
 def test_committed_paper_claims_report_is_generated_from_the_code():
     committed = (ROOT / "docs" / "paper_claims.md").read_text()
     problems = differences(committed, render_markdown(all_claims()), FIGURE_TOLERANCE)

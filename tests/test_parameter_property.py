@@ -133,6 +133,7 @@ def _make_key(path: Path, content) -> None:
         os.chmod(path, mode)
 
 
+@pytest.mark.slow
 @settings(max_examples=200, deadline=None)
 @given(case=bad_link_parameters())
 def test_bad_link_and_key_parameters_are_refused_naming_them(case):

@@ -21,6 +21,7 @@ SIGTERM_CAUGHT = 1 << (signal.SIGTERM - 1)
 """SigCgt bit that hb_common.entry sets: the process runs the project's start-up code"""
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("module", ["hb_plant.sim_plant_node", "hb_plant.hardware_plant_node",
                                     "hb_plant.rig_emulator_node", "hb_valve_driver.valve_driver_node"])
 def test_a_rig_node_module_does_not_load_python_control(module):
@@ -29,6 +30,7 @@ def test_a_rig_node_module_does_not_load_python_control(module):
     assert out.returncode == 0 and out.stdout.strip() == "[]", out.stdout + out.stderr
 
 
+@pytest.mark.slow
 def test_the_controller_designs_its_default_gain_without_python_control():
     code = ("import sys, hb_controller.sfc_controller_node\n"
             "from hb_controller.config import CONTROLLER_PARAMETERS, controller_from_parameters\n"

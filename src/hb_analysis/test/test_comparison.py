@@ -74,6 +74,7 @@ def _line_problems(committed: str, generated: str) -> list[str]:
     return problems
 
 
+@pytest.mark.slow
 def test_docs_controller_comparison_is_generated_from_the_code(all_results):
     """Robustness columns included (over the comparison's smaller sample of the uncertainty set)."""
     problems = _line_problems((DOCS / "controller_comparison.md").read_text(),
@@ -90,6 +91,7 @@ def test_the_comparison_check_tells_a_changed_figure():
     assert _line_problems("paper_sfc,step,3.8,1\n", "paper_sfc,ramp,3.8,1\n")
 
 
+@pytest.mark.slow     # the module's step runs (6 s)
 @pytest.mark.parametrize("design", [d for d in DESIGNS if d.controller.get("integral_action", True)
                                     and d.name != VALVE_LAG_IGNORED and d.name not in FAST_LQR_ON_THE_BEARING],
                          ids=lambda d: d.name)
@@ -108,22 +110,26 @@ def _recentred(record):
     return all(e[(t >= edge + 0.1 - 1e-9) & (t < edge + 0.4)].max() < 1e-6 for edge in (0.1, 0.6))
 
 
+@pytest.mark.slow     # the module's step runs (6 s)
 @pytest.mark.parametrize("name", FAST_LQR_ON_THE_BEARING)
 def test_the_earlier_fast_lqr_on_the_bearing_does_not_survive_the_delay(step_results, name):
     assert not _recentred(step_results[name].record)
     assert _recentred(step_results["robust"].record)
 
 
+@pytest.mark.slow     # the module's step runs (6 s)
 def test_the_papers_pure_state_feedback_keeps_an_offset(step_results):
     m = step_results["paper_sfc"].metrics
     assert m["offset_um"] > 10.0 and m["peak_um"] > 10.0
 
 
+@pytest.mark.slow     # the module's step runs (6 s)
 def test_ignoring_the_valve_lag_at_lqr_gain_saturates(step_results):
     assert step_results[VALVE_LAG_IGNORED].metrics["saturated_ms"] > 100.0
     assert step_results["lqr_full_model"].metrics["saturated_ms"] == 0.0
 
 
+@pytest.mark.slow
 def test_docs_robustness_study_is_current_with_the_code():
     """docs/robustness.md (1,000 plants per design, too long to rerun here) ends with the figures of every
     design on a small study; recomputed here, they must be the same."""
@@ -159,6 +165,7 @@ def test_the_robustness_check_compares_margins_of_stable_designs_only():
     assert _check_line_problems("a 1.3491 0.67 4.4 0", "a 1.3491 0.67 4.4 10")
 
 
+@pytest.mark.slow
 def test_command_on_a_reduced_case_set_writes_the_expected_rows(tmp_path, capsys):
     assert main(["--out", str(tmp_path), "--case", "step", "--case", "ramp", "--no-plots", "--no-robustness"]) == 0
     with open(tmp_path / "controller_comparison.csv") as f:

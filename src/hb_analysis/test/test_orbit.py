@@ -27,6 +27,7 @@ def test_amplitude_spectrum_gives_a_sinusoid_its_amplitude_at_its_frequency():
     assert f[k] == pytest.approx(50.0) and amp[k] == pytest.approx(2e-6, rel=0.02)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("case", ["unbalance", "milling"])
 def test_a_periodic_load_has_its_frequency_and_the_shaft_answers_at_it(case, tmp_path):
     series = _series(case)

@@ -109,6 +109,7 @@ def test_gain_readings_recognise_a_gain_that_does_place_the_poles():
     assert pc.claim_assigned_poles_placeable().verdict is pc.Verdict.HOLDS
 
 
+@pytest.mark.slow
 def test_pure_sfc_leaves_an_offset_and_integral_action_removes_it():
     runs = pc.step_responses()
     pure, integral = runs[pc.PURE_SFC], runs["+ integral action (repo)"]
@@ -130,6 +131,7 @@ def results():
     return pc.all_claims()
 
 
+@pytest.mark.slow
 def test_every_claim_has_a_unique_key_and_a_verdict(results):
     assert len({r.key for r in results}) == len(results) == len(pc.CLAIMS)
     assert all(isinstance(r.verdict, pc.Verdict) and r.paper and r.model and r.explanation for r in results)
@@ -144,6 +146,7 @@ def test_report_has_a_summary_row_and_a_section_per_claim(results):
         assert summary[i - 1].endswith(f"**{r.verdict.value}** |")
 
 
+@pytest.mark.slow
 def test_main_writes_markdown_and_csv(tmp_path, results):
     md, table = tmp_path / "d" / "claims.md", tmp_path / "claims.csv"
     assert pc.main(["--output", str(md), "--csv", str(table)]) == 0

@@ -28,6 +28,7 @@ def default_assessment():
     return assess([], samples=SAMPLES, grid_angles=GRID_ANGLES)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("controller, driver, delay", [
     ({}, {}, 1),
     (PAPER_PP, {}, 0),
@@ -64,6 +65,7 @@ def test_the_spectral_radius_says_whether_the_linear_loop_grows():
     assert growth[0] < 1.0 and growth[1] > 1e6
 
 
+@pytest.mark.slow
 def test_the_default_holds_a_seeded_sample_of_the_set(default_assessment):
     a = default_assessment
     assert a.worst_spectral_radius < 1.0 and a.worst_spectral_radius_no_delay < 1.0
@@ -73,11 +75,13 @@ def test_the_default_holds_a_seeded_sample_of_the_set(default_assessment):
     assert a.passes()
 
 
+@pytest.mark.slow
 def test_the_papers_pole_placement_does_not_hold_the_set():
     a = assess([], PAPER_PP, samples=SAMPLES, grid_angles=GRID_ANGLES)
     assert a.worst_spectral_radius > 1.0 and a.spec_share < 0.5 and not a.passes()
 
 
+@pytest.mark.slow
 def test_disk_margins_shrink_with_the_delay():
     cores = cores_from_parameters([])
     loop = BatchLoop(PlantBatch.from_members([NOMINAL, replace(NOMINAL, delay=2)],
@@ -86,6 +90,7 @@ def test_disk_margins_shrink_with_the_delay():
     assert two[1] < one[1] and two[2] < one[2]
 
 
+@pytest.mark.slow
 def test_a_loop_unstable_on_the_nominal_plant_has_no_disk_margin():
     """python-control's margins come from the frequency response alone; for the LQR with integrators (unstable
     on the nominal plant with the rig's delay) they read as generous. Reported: none."""
@@ -102,6 +107,7 @@ def test_a_loop_unstable_on_the_nominal_plant_has_no_disk_margin():
     assert disk_margins_at_input(default, 0)[1] > REQUIREMENT.gain_margin_db      # a stable loop keeps its margins
 
 
+@pytest.mark.slow
 def test_robustness_command_exit_status_and_worst_plant_yaml(tmp_path, capsys):
     worst = tmp_path / "worst.yaml"
     small = ["--samples", "30", "--grid-angles", "4"]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 import signal
 import subprocess
 import sys
@@ -43,6 +44,7 @@ raise SystemExit(node_main.run_node(StuckAtTeardown))
 '''
 
 
+@pytest.mark.slow
 def test_a_teardown_that_hangs_ends_the_process_with_every_threads_traceback():
     process = subprocess.Popen([sys.executable, "-c", STUCK_NODE], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                                text=True)

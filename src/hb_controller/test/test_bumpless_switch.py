@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pytest
 import numpy as np
 from hb_core.param_spec import defaults
 from hb_controller.control_law import GainSwitch
@@ -65,6 +66,7 @@ def test_the_switch_step_in_pressure_and_voltage_is_within_one_samples_normal_ch
     assert report.gap > 5 * normal_change(pressure), (report, normal_change(pressure))
 
 
+@pytest.mark.slow
 def test_after_the_switch_the_loop_runs_the_new_design_and_holds_the_shaft():
     pressure, _, _ = run(True, steps=SWITCH_AT + 1500)
     kept, _, _ = run(False, steps=SWITCH_AT + 1500)

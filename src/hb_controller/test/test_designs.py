@@ -42,6 +42,7 @@ def test_every_design_stabilises_the_sampled_loop(method, model, source, film, d
         assert np.max(np.abs(d.estimator_poles)) < 1.0 and len(d.estimator_poles) == n
 
 
+@pytest.mark.slow
 def test_pole_placement_on_the_valve_model_places_spread_poles_and_refuses_the_papers_cluster():
     spread = params(design_method="pole_placement", design_model="bearing_valves", design_delay=0,
                     poles=[-50.0, -60.0, -70.0, -80.0],

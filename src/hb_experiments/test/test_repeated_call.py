@@ -6,6 +6,7 @@ the call: a server slower than ``REASK_AFTER`` is answered, not asked again for 
 
 from __future__ import annotations
 
+import pytest
 import threading
 import time
 
@@ -19,6 +20,7 @@ from std_srvs.srv import Trigger
 SLOW_REPLY = 1.5 * RepeatedCall.REASK_AFTER
 
 
+@pytest.mark.slow
 def test_a_reply_later_than_the_reask_interval_answers_the_call(context):
     server = Node("slow_server", context=context)
     asks: list[float] = []

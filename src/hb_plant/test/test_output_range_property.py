@@ -38,6 +38,7 @@ def link_files(tmp_path_factory):
     return {1: {}, 2: {"link_layout_version": 2, "link_key_file": str(key_file)}}
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("layout", [1, 2])
 @settings(max_examples=300, deadline=None)
 @given(limits=limits, bias=st.floats(1.0e5, 2.9e6), events=st.lists(event, max_size=40))

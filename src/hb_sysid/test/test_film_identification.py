@@ -33,6 +33,7 @@ def test_the_true_film_has_an_unstable_pole_and_differs_from_the_default():
     assert np.all(np.linalg.eigvalsh((TRUE.damping + TRUE.damping.T) / 2) > 0)
 
 
+@pytest.mark.slow
 def test_closed_loop_record_with_noise_gives_every_coefficient_within_2_percent():
     data = _record(10.0)
     ident = identify_film(data)
@@ -78,6 +79,7 @@ def test_the_command_delay_is_estimated_and_a_wrong_one_biases_the_fit(delay):
     assert np.max(np.abs(wrong.theta - truth) / wrong.std) > 4.0
 
 
+@pytest.mark.slow
 def test_dropping_the_intervals_after_load_changes_biases_the_fit_under_load_feedforward():
     """Why the quintic rule: the default controller's load feedforward cancels the load one sample after
     it acts, so the intervals right after a load change carry the information about K against C;
@@ -89,6 +91,7 @@ def test_dropping_the_intervals_after_load_changes_biases_the_fit_under_load_fee
     assert np.max(np.abs(dropped.theta - truth) / truth) > 5 * np.max(np.abs(kept.theta - truth) / truth)
 
 
+@pytest.mark.slow
 def test_least_squares_without_instruments_would_be_biased_by_the_closed_loop_noise():
     """The reason for instrumental variables: ordinary least squares on the same equation is far off."""
     data = _record(6.0, noise_displacement_std=2e-8)

@@ -45,6 +45,7 @@ def _relative_errors(fit):
     return np.abs(got - want) / want
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("excitation", [ChirpExcitation(3.0, 1.0, 0.05, 200.0, 20.0),
                                         PrbsExcitation(3.0, 1.0, 0.002, 13)], ids=["chirp", "prbs"])
 def test_broadband_excitation_recovers_eq12_within_2_percent_under_noise(excitation):
@@ -60,6 +61,7 @@ def test_broadband_excitation_recovers_eq12_within_2_percent_under_noise(excitat
     assert fit.valve_model().dc_gain == pytest.approx(5609.6 / 1132.7 * PA_PER_BAR, rel=0.02)
 
 
+@pytest.mark.slow
 def test_the_papers_sine_fits_over_99_percent_but_leaves_the_fast_pole_undetermined():
     u, y = valve_run_in_process(SineExcitation(3.0, 1.0, 0.25), 20.0, pressure_noise=2000.0, seed=1)
     fit = fit_output_error(u, y, T)
@@ -117,6 +119,7 @@ def _write_valve_bag(path, samples: int, topics=("/valve/voltage_command", "/bea
             sim.step(v)
 
 
+@pytest.mark.slow
 def test_a_bag_lacking_the_topic_or_with_too_few_samples_is_refused_by_name(tmp_path):
     from hb_bag.bag import read_series
     _write_valve_bag(tmp_path / "only_voltage", 500, topics=("/valve/voltage_command",))

@@ -29,6 +29,7 @@ def _data(u, y):
     return ValveData(np.arange(u.size) * T, u, y)
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("delay", [1, 3])
 def test_a_delayed_valve_is_identified_with_its_delay_and_coefficients(delay):
     u, y = valve_run_in_process(PrbsExcitation(3.0, 1.0, 0.002, 12), 10.0, pressure_noise=2000.0, seed=4,
@@ -56,6 +57,7 @@ def test_srivc_alone_recovers_noise_free_data_exactly_with_a_delay():
     assert np.allclose([*num, *den[1:]], TRUE, rtol=1e-5), (num, den)
 
 
+@pytest.mark.slow
 def test_standard_errors_match_the_spread_over_noise_seeds_within_30_percent():
     """30 noise seeds, 2 s each: the empirical spread of every coefficient against its mean reported error."""
     estimates, errors = [], []
@@ -70,6 +72,7 @@ def test_standard_errors_match_the_spread_over_noise_seeds_within_30_percent():
     assert np.all(np.abs(np.mean(estimates, axis=0) - TRUE) < 3 * np.mean(errors, axis=0) / np.sqrt(30) + 1e-9)
 
 
+@pytest.mark.slow
 def test_a_delay_left_out_is_caught_not_written():
     """The issue's case: one sample of delay fitted as none. The model is not accepted, and says why."""
     u, y = valve_run_in_process(PrbsExcitation(3.0, 1.0, 0.002, 12), 10.0, pressure_noise=2000.0, seed=2,
@@ -83,6 +86,7 @@ def test_a_delay_left_out_is_caught_not_written():
     assert right.validation_fit > 99.0 and right.fit.loss_bar2 < wrong.fit.loss_bar2
 
 
+@pytest.mark.slow
 def test_the_papers_sine_is_not_accepted_its_fast_pole_far_outside_the_excited_band():
     u, y = valve_run_in_process(SineExcitation(3.0, 1.0, 0.25), 20.0, pressure_noise=2000.0, seed=1, input_delay=1)
     ident = identify(_data(u, y))
@@ -94,6 +98,7 @@ def test_the_papers_sine_is_not_accepted_its_fast_pole_far_outside_the_excited_b
     assert any("not determined by the data" in r for r in given.reasons + ident.reasons)
 
 
+@pytest.mark.slow
 def test_residuals_of_the_right_model_are_white_those_of_a_too_small_one_are_not():
     u, y = valve_run_in_process(PrbsExcitation(3.0, 1.0, 0.002, 12), 10.0, pressure_noise=2000.0, seed=5,
                                 input_delay=1)
@@ -109,6 +114,7 @@ def test_residuals_of_the_right_model_are_white_those_of_a_too_small_one_are_not
     assert r.auto_bound == pytest.approx(2.5758 / np.sqrt(20000), rel=1e-3)
 
 
+@pytest.mark.slow
 def test_order_table_prefers_eq12s_structure():
     u, y = valve_run_in_process(PrbsExcitation(3.0, 1.0, 0.002, 12), 6.0, pressure_noise=2000.0, seed=6,
                                 input_delay=1)
@@ -122,6 +128,7 @@ def test_order_table_prefers_eq12s_structure():
     assert rows[(3, 2)].max_relative_std > rows[(2, 1)].max_relative_std
 
 
+@pytest.mark.slow
 def test_a_chirp_of_two_sweeps_estimates_on_one_and_validates_on_the_other():
     u, y = valve_run_in_process(ChirpExcitation(3.0, 1.0, 0.05, 200.0, 8.0), 16.0, pressure_noise=2000.0,
                                 seed=3, input_delay=2)
@@ -149,6 +156,7 @@ def _cli(*args):
                           capture_output=True, text=True, timeout=300)
 
 
+@pytest.mark.slow
 def test_identify_valve_command_writes_the_yaml_only_for_an_accepted_model(tmp_path):
     u, y = valve_run_in_process(PrbsExcitation(3.0, 1.0, 0.002, 12), 6.0, pressure_noise=2000.0, seed=8,
                                 input_delay=1)
@@ -176,6 +184,7 @@ def test_identify_valve_command_writes_the_yaml_only_for_an_accepted_model(tmp_p
     assert "relative_error_vs_eq12" in json.loads((tmp_path / "forced" / "identification.json").read_text())
 
 
+@pytest.mark.slow
 def test_figure11s_zoom_window_shows_about_40_transitions_of_any_signal():
     from hb_sysid.valve_report import zoom_window
     for ex, seconds in ((PrbsExcitation(3.0, 1.0, 0.002, 12), 20.0), (SineExcitation(3.0, 1.0, 0.25), 20.0)):
