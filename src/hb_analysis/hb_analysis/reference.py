@@ -58,6 +58,7 @@ def rig_cores(files: Sequence[Path], *, controller: Mapping[str, Any] | None = N
 def run_in_process(files: Sequence[Path], steps: int, *, controller: Mapping[str, Any] | None = None,
                    valve_driver: Mapping[str, Any] | None = None,
                    outputs_applied: Callable[[float], bool] | None = None, bumpless: bool = True,
+                   voltage_excitation: Callable[[float], NDArray[np.float64]] | None = None,
                    **plant_overrides: Any) -> LoopRecord:
     """Run plant, controller and valve driver cores for ``steps`` steps, as the lockstep graph does.
 
@@ -65,6 +66,9 @@ def run_in_process(files: Sequence[Path], steps: int, *, controller: Mapping[str
     ``outputs_applied(t)`` false: the rig gets the safe voltages at t, as behind a disarmed hardware
     plant; controller and driver are told so (``bumpless``) or, with ``bumpless=False``, left to
     believe their output is applied (what they did before /rig/outputs_applied existed).
+    ``voltage_excitation(t)``: a known signal (4 V) added to the driver's voltages at t (an
+    identification input, e.g. ``hb_sysid.excitation.ValveForceExcitation.at``); the record's
+    voltages include it.
     """
     sim, law, bank = rig_cores(files, controller=controller, valve_driver=valve_driver, **plant_overrides)
     rows: dict[str, list] = {k: [] for k in LoopRecord.__dataclass_fields__}
@@ -76,6 +80,8 @@ def run_in_process(files: Sequence[Path], steps: int, *, controller: Mapping[str
         voltage, _ = bank.update(command.pressure, applied=told)
         if not applied:
             voltage = np.full(4, sim.bias_voltage)
+        elif voltage_excitation is not None:
+            voltage = voltage + voltage_excitation(m.time)
         for key, value in (("time", m.time), ("state", m.state), ("true_state", sim.state),
                            ("recess_pressure", m.pressure),
                            ("load", m.load), ("pressure_command", command.pressure), ("voltage", voltage)):

@@ -1,9 +1,14 @@
-"""Excitation signals for open-loop identification of the valve channel (no ROS import).
+"""Excitation signals: open-loop valve identification, and the closed-loop film fit's valve excitation (no ROS import).
 
-An excitation is any object with ``at(t) -> V`` (valve voltage at time t, s -> V);
-``EXCITATIONS`` maps the names the ``signal`` parameter accepts to their classes, and
+An excitation of the valve channel is any object with ``at(t) -> V`` (valve voltage at time t,
+s -> V); ``EXCITATIONS`` maps the names the ``signal`` parameter accepts to their classes, and
 ``make_excitation`` builds one from the node's parameters. All signals are
 ``offset + amplitude * s(t)`` with |s| <= 1, and hold ``offset`` before ``start``.
+
+``ValveForceExcitation`` is of another kind: ``at(t) -> (4,) V`` to add to the four valve
+commands of the closed loop (push-pull on opposite valves), the known signal the film fit
+takes its instruments from when the rig has no load device the host drives
+(``hb_sysid.film_fit``, docs/film_identification.md).
 
 - ``sine``: the paper's identification input (0.25 Hz, 1 V; section 4.2, Figure 11).
 - ``chirp``: a logarithmic swept sine from ``f0`` to ``f1`` over ``duration`` (the
@@ -83,6 +88,43 @@ class PrbsExcitation:
         # the small epsilon keeps a sample on a bit edge (t = k T exactly) in its own bit
         k = math.floor((t - self.start) / self.bit_period + 1e-9) % self._bits.size
         return self.offset + self.amplitude * (2.0 * float(self._bits[k]) - 1.0)
+
+
+@dataclass(frozen=True)
+class ValveForceExcitation:
+    """Push-pull voltages (V) to add to the valve commands of the closed loop: a force on each axis.
+
+    Two independent maximum-length PRBS of +-1, one bit per ``bit_period`` s from ``start``
+    (the y sequence is the x one shifted by half its period): valve 3 (+x) gets
+    +``amplitude`` s_x and valve 1 (-x) -``amplitude`` s_x, valve 4 (+y) +``amplitude`` s_y and
+    valve 2 (-y) -``amplitude`` s_y; zero before ``start``. Opposite recesses move
+    opposite ways, so the force on the shaft changes (about 2 x amplitude x 3.5 bar/V x beta A_e,
+    140 N per axis at 0.25 V, above 2 rad/s) and the sum of the pressures does not.
+    """
+
+    amplitude: float = 0.25
+    """V on each valve"""
+    bit_period: float = 0.02
+    """s"""
+    order: int = 12
+    start: float = 0.0
+    _bits: tuple[NDArray[np.float64], NDArray[np.float64]] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        require_range("excitation_amplitude", self.amplitude, 0.0, math.inf, high_open=True)
+        require_range("bit_period", self.bit_period, 0.0, math.inf, low_open=True, high_open=True)
+        require_range("prbs_order", self.order, 2, 24)
+        bits = 2.0 * max_len_seq(int(self.order))[0].astype(float) - 1.0
+        object.__setattr__(self, "_bits", (bits, np.roll(bits, bits.size // 2)))
+
+    def at(self, t: float) -> NDArray[np.float64]:
+        """The four voltages (V) to add at time ``t`` (s), valves 1..4."""
+        if t < self.start:
+            return np.zeros(4)
+        bx, by = self._bits
+        k = math.floor((t - self.start) / self.bit_period + 1e-9) % bx.size
+        a = self.amplitude
+        return np.array([-a * bx[k], -a * by[k], a * bx[k], a * by[k]])
 
 
 EXCITATIONS: dict[str, type] = {"sine": SineExcitation, "chirp": ChirpExcitation, "prbs": PrbsExcitation}

@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import yaml
+from numpy.typing import NDArray
 from hb_model.bearing import BearingParameters, FilmCoefficients
 from hb_model.valve import ValveModel
 
@@ -16,6 +17,26 @@ from hb_sysid.film_fit import NAMES, FilmData, FilmFit, fit_film, validation_fit
 from hb_sysid.valve_fit import IdentificationError
 
 DEFAULT_VALIDATION_FRACTION = 0.3
+RUN_NOISE = {"noise_displacement_std": 5.0e-9, "noise_velocity_std": 1.0e-6, "noise_pressure_std": 500.0}
+"""m, m/s, Pa: the simulated plant's sensor noise in film runs (the fit faces noise as on the rig)"""
+
+
+class LoopArrays(Protocol):
+    """What ``loop_film_data`` reads (``hb_analysis.reference.LoopRecord`` has it): N rows each."""
+
+    time: NDArray[np.float64]
+    state: NDArray[np.float64]
+    recess_pressure: NDArray[np.float64]
+    load: NDArray[np.float64]
+    voltage: NDArray[np.float64]
+
+
+def loop_film_data(record: LoopArrays, excitation: NDArray[np.float64] | None = None) -> FilmData:
+    """The film fit's data from an in-process run: the load (W, theta) as [W cos theta, W sin theta];
+    ``excitation``: (N, 4) the known signal added to the voltages (V), if the run had one."""
+    W, theta = record.load[:, 0], record.load[:, 1]
+    return FilmData(record.time, record.state, record.recess_pressure,
+                    np.column_stack([W * np.cos(theta), W * np.sin(theta)]), record.voltage, excitation)
 
 
 def film_data(series: dict[str, Series]) -> FilmData:
@@ -53,13 +74,18 @@ class FilmIdentification:
 def identify_film(data: FilmData, *, valve: ValveModel = ValveModel(),
                   bearing: BearingParameters = BearingParameters(),
                   validation_fraction: float = DEFAULT_VALIDATION_FRACTION, lags: int = 20,
-                  command_delay: int | None = None) -> FilmIdentification:
-    """Fit on the first part of the record, validate on the rest (``command_delay``: None estimates it)."""
+                  command_delay: int | None = None, instrument: str | None = None) -> FilmIdentification:
+    """Fit on the first part of the record, validate on the rest (``command_delay``: None estimates it;
+    ``instrument``: ``fit_film``'s, None: the valve excitation if the record has one, else the load).
+
+    Raises:
+        IdentificationError: a validation fraction outside (0, 0.9], or what ``fit_film`` raises.
+    """
     if not 0.0 < validation_fraction <= 0.9:
         raise IdentificationError(f"validation fraction must be in (0, 0.9], got {validation_fraction}")
     cut = round(data.t.size * (1.0 - validation_fraction))
     fit = fit_film(data.part(0, cut), bearing=bearing, valve=valve if data.voltage is not None else None, lags=lags,
-                   command_delay=command_delay)
+                   command_delay=command_delay, instrument=instrument)
     val = validation_fit(fit, data.part(cut, data.t.size), valve if data.voltage is not None else None)
     return FilmIdentification(fit, val, f"the last {100 * validation_fraction:g} % of the record", cut)
 

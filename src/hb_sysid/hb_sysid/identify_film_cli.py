@@ -6,7 +6,9 @@ recorded voltages let the fit correct the pressures' bend inside a sample with t
 model (``--valve-params``: the rig's YAML, e.g. identify_valve's). Fits on the first
 70 % (two-stage least squares with load instruments, ``hb_sysid.film_fit``), validates
 on the rest, prints the eight coefficients with standard errors, the open-loop poles
-they imply and the command delay (estimated unless ``--command-delay``), and writes into
+they imply, the slow pair's 95 % intervals, whether the record determines the unstable
+pole (and if not, the record that would: docs/film_identification.md) and the command
+delay (estimated unless ``--command-delay``), and writes into
 ``--out`` (default: beside the bag) ``identified_film.yaml`` (``film_stiffness``,
 ``film_damping`` under ``/**``: give it after rig.yaml to sim_plant, sfc_controller and
 design_tool) and ``film_identification.json``.
@@ -20,12 +22,12 @@ import json
 import sys
 from pathlib import Path
 
-import numpy as np
 import yaml
 from hb_model.valve import ValveModel
 
 from hb_bag.bag import BagError, read_series
-from hb_sysid.film_fit import NAMES
+from hb_sysid.film_fit import INSTRUMENTS, NAMES
+from hb_sysid.film_fit_result import UnstablePole
 from hb_sysid.film_report import (DEFAULT_VALIDATION_FRACTION, FilmIdentification, film_data, film_metrics,
                                   identify_film, write_film_parameters)
 from hb_sysid.valve_fit import IdentificationError
@@ -52,15 +54,31 @@ def describe(ident: FilmIdentification) -> str:
     lines.append(f"soft principal axis at {soft['angle_deg']:.2f} deg: stiffness {soft['stiffness_N_per_m']:.4g} +- "
                  f"{soft['stiffness_std']:.2g} N/m, damping {soft['damping_N_s_per_m']:.4g} +- "
                  f"{soft['damping_std']:.2g} N s/m (sets the unstable pole)")
+    slow = fit.slow_poles()
+    (a, b), (c, d) = slow.lower_real_interval, slow.upper_real_interval
+    lines.append(f"slow poles, 95 % intervals of the real parts: [{a:.3g}, {b:.3g}] and [{c:.3g}, {d:.3g}] rad/s "
+                 f"(complex in {100 * slow.complex_share:.0f} % of the draws)")
+    lines.append(unstable_pole_line(fit.unstable_pole()))
     lines.append(f"fit of the integrated equation: x {fit.fit_percent_estimation[0]:.2f} %, "
                  f"y {fit.fit_percent_estimation[1]:.2f} % (estimation, {ident.estimation_samples} samples); "
                  f"x {ident.validation_fit[0]:.2f} %, y {ident.validation_fit[1]:.2f} % on {ident.validation_source}")
     search = ", ".join(f"d={d}: {e:.3g}" for d, e in fit.command_delay_search)
     lines.append(f"command delay: {fit.command_delay} samples (voltage to the interval it acts over), "
                  + (f"estimated; equation error rms {search}" if search else "given"))
-    lines.append(f"fit time {fit.fit_time_s:.2f} s; unstable open-loop poles: "
-                 f"{int(np.sum(poles.real > 0))}")
+    lines.append(f"instruments: the {fit.instrument.replace('_', ' ')}; fit time {fit.fit_time_s:.2f} s")
     return "\n".join(lines)
+
+
+def unstable_pole_line(u: UnstablePole) -> str:
+    """``FilmFit.unstable_pole`` in words, with the record that would determine it."""
+    line = (f"unstable open-loop pole: {u.verdict} (det K / stiff principal stiffness {u.stiffness:.4g} +- "
+            f"{u.stiffness_std:.2g} N/m, z = {u.z:.2f})")
+    if u.needed is not None:
+        n = u.needed
+        line += (f"; to resolve {n.resolve:.0f} N/m at 2 standard errors: a record {n.duration_factor:.3g} x as long "
+                 f"({n.duration_s:.0f} s of estimation data) at this excitation, or {n.amplitude_factor:.3g} x its "
+                 f"amplitude along the soft axis ({u.soft_axis_angle_deg:.0f} deg)")
+    return line
 
 
 def write_outputs(ident: FilmIdentification, out: Path) -> None:
@@ -82,12 +100,15 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--lags", type=int, default=20, help="instrument lags of each load component (default 20)")
     parser.add_argument("--command-delay", type=int,
                         help="samples from a recorded voltage to the interval it acts over (default: estimated, 0..3)")
+    parser.add_argument("--instrument", choices=INSTRUMENTS,
+                        help="the external signal the instruments come from (default: the valve excitation if the "
+                             "record has one, else the load)")
     args = parser.parse_args(argv)
     out = args.out or args.bag.resolve().parent
     try:
         ident = identify_film(film_data(read_series(args.bag)), valve=valve_of(args.valve_params),
                               validation_fraction=args.validation_fraction, lags=args.lags,
-                              command_delay=args.command_delay)
+                              command_delay=args.command_delay, instrument=args.instrument)
     except (BagError, IdentificationError, OSError) as err:
         print(f"identify_film: {err}", file=sys.stderr)
         return 1

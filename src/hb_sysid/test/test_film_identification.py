@@ -8,7 +8,7 @@ from hb_analysis.reference import run_in_process
 from hb_bringup.config_files import step_load_files
 from hb_model.bearing import BearingParameters, FilmCoefficients, bearing_model
 from hb_sysid.film_fit import FilmData, fit_film, settled_rows
-from hb_sysid.film_report import identify_film
+from hb_sysid.film_report import identify_film, loop_film_data
 from hb_sysid.valve_fit import IdentificationError
 
 # not symmetric (K_xy != K_yx), damping symmetric positive definite, one unstable open-loop pole (+1.5 rad/s);
@@ -20,10 +20,7 @@ NOISE = {"noise_displacement_std": 5e-9, "noise_velocity_std": 1e-6, "noise_pres
 def _record(seconds: float, seed: int = 2, **overrides) -> FilmData:
     plant = {"load_profile": "prbs", "load_magnitude": 200.0, "load_frequency": 200.0, "load_start": 0.0,
              "load_duration": 1e6, "noise_seed": seed, **NOISE, **TRUE.as_lists(), **overrides}
-    rec = run_in_process(step_load_files(), round(seconds * 1000), **plant)
-    W, th = rec.load[:, 0], rec.load[:, 1]
-    return FilmData(rec.time, rec.state, rec.recess_pressure, np.column_stack([W * np.cos(th), W * np.sin(th)]),
-                    rec.voltage)
+    return loop_film_data(run_in_process(step_load_files(), round(seconds * 1000), **plant))
 
 
 def test_the_true_film_has_an_unstable_pole_and_differs_from_the_default():
