@@ -9,7 +9,8 @@ unstable open-loop pole: the film of ``tests/test_film_identification_graph.py``
 a PRBS load of +-200 N per axis at 200 bits/s and sensor noise (5 nm, 1 um/s, 500 Pa);
 fits K and C (``hb_sysid.film_report.identify_film``: 70 % estimation, 30 % validation)
 and prints the fit time (target <= 2 s for 60 s at 1 kHz) with the load average, the
-eight coefficients against the truth, the implied open-loop poles and the soft axis.
+eight coefficients against the truth, the implied open-loop poles, the soft axis, the slow
+poles' intervals and the unstable-pole verdict.
 Then the lab's loop: the controller redesigned on the identified film (what
 ``design_tool --params-file identified_film.yaml`` writes) against the default design,
 both on the true plant under the demo's step load (step_load.yaml), with the design on
@@ -31,8 +32,9 @@ from hb_core.param_files import node_parameters
 from hb_controller.config import CONTROLLER_PARAMETERS, FILM_FROM_PARAMETERS, design_from_parameters
 from hb_model.bearing import BearingParameters, FilmCoefficients, bearing_model
 from hb_plant.config import PLANT_PARAMETERS
-from hb_sysid.film_fit import NAMES, FilmData
-from hb_sysid.film_report import identify_film
+from hb_sysid.film_fit import NAMES
+from hb_sysid.film_report import identify_film, loop_film_data
+from hb_sysid.identify_film_cli import unstable_pole_line
 
 TRUE = FilmCoefficients.of([77.499e6, 77.601e6, 77.401e6, 77.499e6], [525.4e3, 524.6e3, 524.6e3, 525.4e3])
 NOISE = {"noise_displacement_std": 5e-9, "noise_velocity_std": 1e-6, "noise_pressure_std": 500.0, "noise_seed": 7}
@@ -45,9 +47,7 @@ def main() -> None:
     args = parser.parse_args()
     rec = run_in_process(step_load_files(), round(args.seconds * 1000), load_profile="prbs", load_magnitude=200.0,
                          load_frequency=200.0, load_start=0.0, load_duration=1e6, **NOISE, **TRUE.as_lists())
-    W, th = rec.load[:, 0], rec.load[:, 1]
-    data = FilmData(rec.time, rec.state, rec.recess_pressure, np.column_stack([W * np.cos(th), W * np.sin(th)]),
-                    rec.voltage)
+    data = loop_film_data(rec)
     load_before = os.getloadavg()[0]
     began, cpu = time.perf_counter(), time.process_time()
     ident = identify_film(data)
@@ -63,6 +63,10 @@ def main() -> None:
     print("open-loop poles, truth:     ", np.round(bearing_model(BearingParameters(film=TRUE)).open_loop_poles, 3))
     print("open-loop poles, identified:", np.round(poles, 3), "std real", np.round(p_re, 3), "imag", np.round(p_im, 3))
     print("soft axis:", {k: round(v, 2) for k, v in fit.soft_axis().items()}, "(truth: 135 deg, -2000 N/m, 800 N s/m)")
+    slow = fit.slow_poles()
+    print(f"slow poles, 95 % intervals of the real parts: {np.round(slow.lower_real_interval, 2)}, "
+          f"{np.round(slow.upper_real_interval, 2)}")
+    print(unstable_pole_line(fit.unstable_pole()))
     print(f"fit of the integrated equation, validation: x {ident.validation_fit[0]:.2f} %, "
           f"y {ident.validation_fit[1]:.2f} %")
     print(f"command delay: {fit.command_delay} samples (estimated; equation error rms per delay "
