@@ -6,7 +6,7 @@ recorded voltages let the fit correct the pressures' bend inside a sample with t
 model (``--valve-params``: the rig's YAML, e.g. identify_valve's). Fits on the first
 70 % (two-stage least squares with load instruments, ``hb_sysid.film_fit``), validates
 on the rest, prints the eight coefficients with standard errors, the open-loop poles
-they imply, the slow pair's 95 % intervals, whether the record determines the unstable
+they imply (the slow pair with 95 % intervals), whether the record determines the unstable
 pole (and if not, the record that would: docs/film_identification.md) and the command
 delay (estimated unless ``--command-delay``), and writes into
 ``--out`` (default: beside the bag) ``identified_film.yaml`` (``film_stiffness``,
@@ -46,18 +46,17 @@ def describe(ident: FilmIdentification) -> str:
     lines = ["film coefficients (K: N/m, C: N s/m):"]
     lines += [f"  {n} = {v:.6g} +- {s:.2g} ({abs(s / v) * 100 if v else float('inf'):.2f} %)"
               for n, v, s in zip(NAMES, fit.theta, fit.std, strict=True)]
-    poles, p_re, p_im = fit.open_loop_poles()
-    lines.append("open-loop poles (rad/s): " + ", ".join(
-        f"({p.real:.5g} +- {sr:.2g}){p.imag:+.5g}j (+- {si:.2g})" if p.imag else f"{p.real:.5g} +- {sr:.2g}"
-        for p, sr, si in zip(poles, p_re, p_im, strict=True)))
+    poles, p_re, _ = fit.open_loop_poles()
+    slow = fit.slow_poles()
+    (a, b), (c, d) = slow.lower_real_interval, slow.upper_real_interval
+    lines.append(f"open-loop poles (rad/s): stiff {poles[0].real:.5g} +- {p_re[0]:.2g}, {poles[1].real:.5g} +- "
+                 f"{p_re[1]:.2g}; slow " + ", ".join(f"{p:.4g}" if p.imag else f"{p.real:.4g}" for p in slow.poles)
+                 + f", 95 % intervals of their real parts [{a:.3g}, {b:.3g}] and [{c:.3g}, {d:.3g}] "
+                 f"(a complex pair in {100 * slow.complex_share:.0f} % of the coefficients' draws)")
     soft = fit.soft_axis()
     lines.append(f"soft principal axis at {soft['angle_deg']:.2f} deg: stiffness {soft['stiffness_N_per_m']:.4g} +- "
                  f"{soft['stiffness_std']:.2g} N/m, damping {soft['damping_N_s_per_m']:.4g} +- "
                  f"{soft['damping_std']:.2g} N s/m (sets the unstable pole)")
-    slow = fit.slow_poles()
-    (a, b), (c, d) = slow.lower_real_interval, slow.upper_real_interval
-    lines.append(f"slow poles, 95 % intervals of the real parts: [{a:.3g}, {b:.3g}] and [{c:.3g}, {d:.3g}] rad/s "
-                 f"(complex in {100 * slow.complex_share:.0f} % of the draws)")
     lines.append(unstable_pole_line(fit.unstable_pole()))
     lines.append(f"fit of the integrated equation: x {fit.fit_percent_estimation[0]:.2f} %, "
                  f"y {fit.fit_percent_estimation[1]:.2f} % (estimation, {ident.estimation_samples} samples); "
