@@ -13,6 +13,7 @@
   <exec_depend>hb_model</exec_depend>
   <exec_depend>hb_core</exec_depend>
   <exec_depend>hb_bag</exec_depend>
+  <exec_depend>hb_valve_driver</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
 
   <test_depend>python3-pytest</test_depend>

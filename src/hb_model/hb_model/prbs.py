@@ -17,7 +17,10 @@ from numpy.typing import NDArray
 
 from hb_model.errors import require_range
 
-__all__ = ["PrbsPair"]
+__all__ = ["PRBS_ORDER", "PrbsPair"]
+
+PRBS_ORDER = 12
+"""the shift register's default length: 4,095 bits before the sequences repeat"""
 
 
 @dataclass(frozen=True)
@@ -30,7 +33,7 @@ class PrbsPair:
     rate: float = 200.0
     start: float = 0.0
     duration: float = math.inf
-    order: int = 12
+    order: int = PRBS_ORDER
     _bits: tuple[NDArray[np.float64], NDArray[np.float64]] = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:

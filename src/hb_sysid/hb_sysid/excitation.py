@@ -28,6 +28,8 @@ from numpy.typing import NDArray
 from scipy.signal import chirp, max_len_seq
 
 from hb_model.errors import ParameterError, require_range
+from hb_model.prbs import PRBS_ORDER, PrbsPair
+from hb_valve_driver.command_excitation import CommandExcitation
 
 
 @dataclass(frozen=True)
@@ -100,6 +102,9 @@ class ValveForceExcitation:
     valve 2 (-y) -``amplitude`` s_y; zero before ``start``. Opposite recesses move
     opposite ways, so the force on the shaft changes (about 2 x amplitude x 3.5 bar/V x beta A_e,
     140 N per axis at 0.25 V, above 2 rad/s) and the sum of the pressures does not.
+
+    The valve driver's identification signal in its film pattern (``hb_valve_driver.command_excitation``):
+    ``driver_parameters()`` are the driver's values that add this signal on the rig.
     """
 
     amplitude: float = 0.25
@@ -108,23 +113,37 @@ class ValveForceExcitation:
     """s"""
     order: int = 12
     start: float = 0.0
-    _bits: tuple[NDArray[np.float64], NDArray[np.float64]] = field(init=False, repr=False, compare=False)
+    _signal: CommandExcitation = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         require_range("excitation_amplitude", self.amplitude, 0.0, math.inf, high_open=True)
         require_range("bit_period", self.bit_period, 0.0, math.inf, low_open=True, high_open=True)
         require_range("prbs_order", self.order, 2, 24)
-        bits = 2.0 * max_len_seq(int(self.order))[0].astype(float) - 1.0
-        object.__setattr__(self, "_bits", (bits, np.roll(bits, bits.size // 2)))
+        a = self.amplitude
+        object.__setattr__(self, "_signal", CommandExcitation(
+            np.array([-a, 0.0, a, 0.0]), np.array([0.0, -a, 0.0, a]),
+            PrbsPair(1.0 / self.bit_period, self.start, math.inf, int(self.order))))
 
     def at(self, t: float) -> NDArray[np.float64]:
         """The four voltages (V) to add at time ``t`` (s), valves 1..4."""
-        if t < self.start:
-            return np.zeros(4)
-        bx, by = self._bits
-        k = math.floor((t - self.start) / self.bit_period + 1e-9) % bx.size
+        added = self._signal.at(t)
+        return np.zeros(4) if added is None else added
+
+    def series(self, t: NDArray[np.float64]) -> NDArray[np.float64]:
+        """The voltages added at each time of ``t`` (s, n): (n, 4)."""
+        return self._signal.series(t)
+
+    def driver_parameters(self, duration: float) -> dict[str, object]:
+        """The valve driver's ``excitation_*`` values that add this signal from ``start`` for ``duration`` s.
+
+        Only for the default order (12, the driver's).
+        """
+        if self.order != PRBS_ORDER:
+            raise ValueError(f"the valve driver's sequences are of order {PRBS_ORDER}, not {self.order}")
         a = self.amplitude
-        return np.array([-a * bx[k], -a * by[k], a * bx[k], a * by[k]])
+        return {"excitation_voltage_x": [-a, 0.0, a, 0.0], "excitation_voltage_y": [0.0, -a, 0.0, a],
+                "excitation_bit_rate": 1.0 / self.bit_period, "excitation_start": self.start,
+                "excitation_duration": duration}
 
 
 EXCITATIONS: dict[str, type] = {"sine": SineExcitation, "chirp": ChirpExcitation, "prbs": PrbsExcitation}

@@ -11,11 +11,14 @@ import numpy as np
 import pytest
 from hb_analysis.reference import run_in_process
 from hb_bringup.config_files import step_load_files
+from hb_core.param_spec import defaults
 from hb_model.bearing import BearingParameters, bearing_model
 from hb_model.uncertainty import NOMINAL_FILM_ANGLE, film
 from hb_sysid.excitation import ValveForceExcitation
 from hb_sysid.film_fit import fit_film, instrument_signal
 from hb_sysid.film_fit_result import UNDETERMINED
+from hb_valve_driver.command_excitation import excitation_from_parameters
+from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS
 from hb_sysid.film_report import RUN_NOISE, loop_film_data
 from hb_sysid.valve_fit import IdentificationError
 
@@ -114,3 +117,13 @@ def test_the_valve_instrument_needs_the_excitation_and_a_push_pull_on_both_axes(
     assert np.all(instrument_signal(same, "valve_excitation") == 0.0)
     with pytest.raises(IdentificationError, match="does not push and pull along x"):
         fit_film(same)
+
+
+def test_the_in_process_valve_excitation_is_the_signal_the_valve_driver_adds():
+    """What the bench and these tests excite with is, sample for sample, what the rig's valve driver adds
+    when given ``driver_parameters``: one signal, two callers."""
+    excitation = ValveForceExcitation(amplitude=0.3, bit_period=0.02, start=0.5)
+    driver = excitation_from_parameters(defaults(VALVE_DRIVER_PARAMETERS, **excitation.driver_parameters(30.0)))
+    t = np.arange(0.0, 20.0, 1e-3)
+    assert np.array_equal(excitation.series(t), driver.series(t))
+    assert np.array_equal(np.array([excitation.at(x) for x in t[::37]]), driver.series(t[::37]))
