@@ -334,8 +334,11 @@ def test_step_load_is_recentred_through_the_hardware_plant_and_emulator(tmp_path
     for node, values in VELOCITY_SOURCES[velocity].items():
         sections[node] = {**sections.get(node, {}), **values}
     pace.write_text(yaml.safe_dump({node: {"ros__parameters": values} for node, values in sections.items()}))
+    # normal priority, as the docstring says: three processes at SCHED_FIFO on two cores starve the runner's
+    # recorder (its DDS history then overwrites samples it has not taken: a state without its load)
     with RigGraph(tmp_path / "run", [*files, pace], plant_parameters={"duration": DURATION},
-                  timing_mode="realtime", plant="hardware", composed=False, timeout=120.0) as graph:
+                  timing_mode="realtime", plant="hardware", composed=False, thread_priority=0,
+                  timeout=120.0) as graph:
         graph.start()
         result = graph.wait_complete(round(DURATION * 1e3))
         target = dict(graph.monitor.status["/rig_emulator"])

@@ -38,7 +38,9 @@ def test_the_readme_names_exactly_the_two_commands():
 
 def test_make_test_runs_this_suites_runner():
     """`make test` (dry run: it would run this suite again) sets up and then runs scripts/run_tests.sh."""
-    dry = subprocess.run(["make", "-n", "test"], cwd=ROOT, capture_output=True, text=True, check=True).stdout
+    env = {k: v for k, v in os.environ.items() if not k.startswith("MAKE")}     # as from a shell, not from make
+    dry = subprocess.run(["make", "--no-print-directory", "-n", "test"], cwd=ROOT, env=env, capture_output=True,
+                         text=True, check=True).stdout
     assert dry.splitlines() == ["bash scripts/setup.sh", "bash scripts/run_tests.sh"], dry
 
 
