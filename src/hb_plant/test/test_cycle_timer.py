@@ -4,11 +4,14 @@ thread, which notes each answer: both at once must neither raise nor lose the bo
 import sys
 import threading
 
+import pytest
+
 from hb_plant.timing import CycleTimer
 
 N = 100_000
 
 
+@pytest.mark.slow
 def test_publishing_and_answering_from_two_threads_at_once():
     timer = CycleTimer(1_000_000)
     errors: list[BaseException] = []

@@ -50,6 +50,7 @@ def _valve_record(seconds: float, noise: dict[str, float], seed: int = 0, amplit
     return loop_film_data(rec, np.array([excitation.at(t) for t in rec.time]))
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("instrument, tolerance, soft_tolerance",
                          [("load", 5e-4, 20.0), ("valve_excitation", 1e-4, 2.0)])
 def test_noise_free_closed_loop_record_gives_k_and_c_tightly_with_either_instrument(instrument, tolerance,
@@ -69,6 +70,7 @@ def test_noise_free_closed_loop_record_gives_k_and_c_tightly_with_either_instrum
     assert fit.slow_poles().holds(bearing_model(BearingParameters(film=TRUE)).open_loop_poles) == (True, True)
 
 
+@pytest.mark.slow
 def test_over_seeds_the_soft_axis_error_stays_within_its_stated_standard_error():
     z, se = [], []
     for seed in (11, 12, 13, 14):
@@ -82,6 +84,7 @@ def test_over_seeds_the_soft_axis_error_stays_within_its_stated_standard_error()
     assert 200.0 < np.mean(se) < 1500.0                      # the soft axis is determined to hundreds of N/m
 
 
+@pytest.mark.slow
 def test_an_under_excited_record_is_reported_as_not_determined_with_the_record_that_would_be():
     fit = fit_film(_load_record(10.0, RUN_NOISE, seed=3), command_delay=1)
     u = fit.unstable_pole()
@@ -96,6 +99,7 @@ def test_an_under_excited_record_is_reported_as_not_determined_with_the_record_t
     assert slow.lower_real_interval[0] < -2.1 and slow.upper_real_interval[1] > 0.3    # wide, and honest
 
 
+@pytest.mark.slow
 def test_the_standard_error_scales_as_the_advice_says_with_duration_and_amplitude():
     """What ``ExcitationNeeded`` promises: the soft-axis error goes as 1/sqrt(duration) and 1/amplitude."""
     def soft_std(seconds: float, amplitude: float) -> float:
