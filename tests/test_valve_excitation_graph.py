@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 import yaml
 from hb_bringup.config_files import step_load_files
+from hb_common import messages
 from hb_core.param_files import node_parameters
 from hb_experiments.graph_run import run_graph
 from hb_valve_driver.command_excitation import excitation_from_parameters
@@ -23,7 +24,7 @@ SIGNAL = {"excitation_voltage_x": [-0.2, 0.0, 0.2, 0.0], "excitation_voltage_y":
 
 
 def _stamp(msg) -> float:
-    return msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
+    return messages.stamp_to_ns(msg.header.stamp) * 1e-9
 
 
 def test_the_recorded_voltages_carry_exactly_the_signal_the_stamps_give(tmp_path):

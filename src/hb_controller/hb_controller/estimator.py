@@ -106,10 +106,8 @@ class StateEstimator:
     """
 
     def __init__(self, model: DesignModel, gain: NDArray[np.float64] | None) -> None:
-        self.model = model
+        self._use_model(model)
         n = model.n
-        self._predictor = np.hstack([model.Phi, model.Gamma_u, model.Gamma_w])
-        """[Phi, Gamma_u, Gamma_w]: x_hat_{k+1|k} = this @ [x_hat_{k|k}, dp_k, w_k]"""
         self._prediction_input = np.zeros(n + 4)
         self._correction_input = np.zeros(n + 2)
         self.set_gain(gain)
@@ -132,9 +130,13 @@ class StateEstimator:
         """
         if model.n != self.model.n:
             raise ValueError(f"a model of {model.n} states cannot take over an estimate of {self.model.n}")
+        self._use_model(model)
+        self.set_gain(gain)
+
+    def _use_model(self, model: DesignModel) -> None:
         self.model = model
         self._predictor = np.hstack([model.Phi, model.Gamma_u, model.Gamma_w])
-        self.set_gain(gain)
+        """[Phi, Gamma_u, Gamma_w]: x_hat_{k+1|k} = this @ [x_hat_{k|k}, dp_k, w_k]"""
 
     def set_gain(self, gain: NDArray[np.float64] | None) -> None:
         """Switch gain (same model) and keep the estimate."""

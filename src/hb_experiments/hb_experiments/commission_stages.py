@@ -13,13 +13,12 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
-from hb_analysis.step_metrics import settling_time
+from hb_analysis.step_metrics import step_metrics
 from hb_bag.bag import LOAD, STATE, Series, read_series, unique_by_stamp
 from hb_common import topics
 from hb_core.param_files import node_parameters
-from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS
-
 from hb_model.bearing import SETTLING_BAND
+from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS
 
 from hb_experiments.commissioning import Figure, StageOutcome, Verdict
 from hb_experiments.graph_hardware import ARM_PATIENCE
@@ -58,6 +57,12 @@ def sensor_record(bag: Path, bias_pressure: float, period: float, loop: LoopFigu
                         period, loop)
 
 
+def _graph(out: Path, files: Sequence[Path], target: Mapping[str, object], timeout: float, stage: str) -> RigGraph:
+    return RigGraph(out, files, plant="hardware", timing_mode="realtime", timeout=timeout,
+                    plant_parameters=dict(target), experiment={"kind": "commissioning", "stage": stage,
+                                                               "target": dict(target)})
+
+
 def sensor_stage(folder: Path, files: Sequence[Path], *, watch: float = SENSOR_WATCH,
                  limits: SensorLimits | None = None, target_parameters: Mapping[str, object] | None = None,
                  timeout: float = 120.0) -> StageOutcome:
@@ -71,9 +76,7 @@ def sensor_stage(folder: Path, files: Sequence[Path], *, watch: float = SENSOR_W
         RunFailed: the graph did not come up (a node died, the link stayed down, time up).
     """
     out = folder / "1_sensors"
-    with RigGraph(out, files, plant="hardware", timing_mode="realtime", timeout=timeout,
-                  plant_parameters=dict(target_parameters or {}),
-                  experiment={"kind": "commissioning", "stage": "sensors", "watch_s": watch}) as graph:
+    with _graph(out, files, target_parameters or {}, timeout, "sensors") as graph:
         began = time.monotonic()
 
         def watched() -> bool:
@@ -93,12 +96,6 @@ def sensor_stage(folder: Path, files: Sequence[Path], *, watch: float = SENSOR_W
     outcome = check_sensors(record, limits or SensorLimits())
     outcome.files = ["1_sensors/bag"]
     return outcome
-
-
-def _graph(out: Path, files: Sequence[Path], target: Mapping[str, object], timeout: float, stage: str) -> RigGraph:
-    return RigGraph(out, files, plant="hardware", timing_mode="realtime", timeout=timeout,
-                    plant_parameters=dict(target), experiment={"kind": "commissioning", "stage": stage,
-                                                               "target": dict(target)})
 
 
 def arm_stage(folder: Path, files: Sequence[Path], *, hold: float = ARM_HOLD,
@@ -137,14 +134,14 @@ def edges(load: Series, threshold: float) -> tuple[float, float]:
 
 
 def step_figures(series: dict[str, Series], magnitude: float) -> dict[str, Figure]:
-    """The step's figures from a record: peak eccentricity, and the time back within SETTLING_BAND for good
-    after each edge (limit SETTLE_LIMIT; found from the recorded load, half the step's ``magnitude``)."""
-    x = unique_by_stamp(series[STATE])
-    ecc = np.hypot(x.values[:, 0], x.values[:, 2])
+    """The step's figures from a record (``hb_analysis.step_metrics``, its edges found from the recorded load at
+    half the step's ``magnitude``): peak eccentricity, and the time back within SETTLING_BAND for good after each
+    edge (limit SETTLE_LIMIT; infinite when it never came back)."""
     on, off = edges(series[LOAD], magnitude / 2.0)
-    figures = {"peak_eccentricity": Figure(float(ecc.max()), "m")}
-    for name, begin, end in (("load_on", on, off), ("load_off", off, np.inf)):
-        settle = settling_time(x.stamp, ecc, begin, end, SETTLING_BAND)
+    metrics = step_metrics(series, load_start=on, load_duration=off - on)
+    figures = {"peak_eccentricity": Figure(metrics["peak_eccentricity_m"], "m")}
+    for name in ("load_on", "load_off"):
+        settle = metrics[f"settling_time_{name}_s"]
         value = np.inf if settle is None else settle
         figures[f"back_within_band_after_{name}"] = Figure(value, "s", None, f"<= {SETTLE_LIMIT:g} s",
                                                            value <= SETTLE_LIMIT)
