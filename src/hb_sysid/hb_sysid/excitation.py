@@ -14,8 +14,9 @@ takes its instruments from when the rig has no load device the host drives
 - ``chirp``: a logarithmic swept sine from ``f0`` to ``f1`` over ``duration`` (the
   paper's planned swept-sine identification), via ``scipy.signal.chirp``, repeated
   (periodic), so that a record of two sweeps splits into estimation and validation data.
-- ``prbs``: a maximum-length pseudo-random binary sequence (``scipy.signal.max_len_seq``),
-  one bit per ``bit_period``: flat spectrum up to about 1 / (2 bit_period).
+- ``prbs``: a maximum-length pseudo-random binary sequence (the first of ``hb_model.prbs.PrbsPair``,
+  from ``scipy.signal.max_len_seq``), one bit per ``bit_period``: flat spectrum up to about
+  1 / (2 bit_period).
 """
 
 from __future__ import annotations
@@ -25,7 +26,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.signal import chirp, max_len_seq
+from scipy.signal import chirp
 
 from hb_model.errors import ParameterError, require_range
 from hb_model.prbs import PRBS_ORDER, PrbsPair
@@ -77,19 +78,16 @@ class PrbsExcitation:
     bit_period: float = 0.002
     order: int = 14
     start: float = 0.0
-    _bits: NDArray[np.int8] = field(init=False, repr=False, compare=False)
+    _pair: PrbsPair = field(init=False, repr=False, compare=False)
 
     def __post_init__(self) -> None:
         require_range("bit_period", self.bit_period, 0.0, math.inf, low_open=True, high_open=True)
         require_range("prbs_order", self.order, 2, 24)
-        object.__setattr__(self, "_bits", max_len_seq(int(self.order))[0])
+        object.__setattr__(self, "_pair", PrbsPair(1.0 / self.bit_period, self.start, math.inf, int(self.order)))
 
     def at(self, t: float) -> float:
-        if t < self.start:
-            return self.offset
-        # the small epsilon keeps a sample on a bit edge (t = k T exactly) in its own bit
-        k = math.floor((t - self.start) / self.bit_period + 1e-9) % self._bits.size
-        return self.offset + self.amplitude * (2.0 * float(self._bits[k]) - 1.0)
+        """``offset`` before ``start``, then ``offset`` +- ``amplitude`` (the first sequence of ``PrbsPair``)."""
+        return self.offset + self.amplitude * self._pair.at(t)[0]
 
 
 @dataclass(frozen=True)
