@@ -11,16 +11,46 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
 
 from hb_model.errors import require_range
 
-__all__ = ["PRBS_ORDER", "PrbsPair"]
+__all__ = ["MLS_TAPS", "PRBS_ORDER", "PrbsPair", "max_length_sequence"]
 
 PRBS_ORDER = 12
 """the shift register's default length: 4,095 bits before the sequences repeat"""
+
+MLS_TAPS = {2: (1,), 3: (2,), 4: (3,), 5: (3,), 6: (5,), 7: (6,), 8: (7, 6, 1), 9: (5,), 10: (7,), 11: (9,),
+            12: (11, 10, 4), 13: (12, 11, 8), 14: (13, 12, 2), 15: (14,), 16: (15, 13, 4)}
+"""feedback taps of a maximum-length sequence per register length (scipy.signal.max_len_seq's); longer
+registers are scipy's (made in Python, their 2**17 and more bits would take seconds)"""
+
+
+@lru_cache(maxsize=None)
+def max_length_sequence(order: int) -> tuple[int, ...]:
+    """The 0/1 maximum-length sequence of a register of ``order`` bits (2**order - 1 of them), bit for bit
+    scipy.signal.max_len_seq(order)'s. Here and not scipy's: a valve driver that starts an identification
+    signal while armed makes it in its control thread, where importing scipy.signal stalls the loop for about
+    a second.
+
+    Raises:
+        ValueError: an order scipy has no taps for.
+    """
+    if order not in MLS_TAPS:
+        from scipy.signal import max_len_seq
+        return tuple(int(b) for b in max_len_seq(order)[0])
+    taps, state, idx, seq = MLS_TAPS[order], [1] * order, 0, []
+    for _ in range(2 ** order - 1):
+        bit = state[idx]
+        seq.append(bit)
+        for tap in taps:
+            bit ^= state[(tap + idx) % order]
+        state[idx] = bit
+        idx = (idx + 1) % order
+    return tuple(seq)
 
 
 @dataclass(frozen=True)
@@ -39,8 +69,7 @@ class PrbsPair:
     def __post_init__(self) -> None:
         require_range("rate", self.rate, 0.0, math.inf, low_open=True, high_open=True)
         require_range("duration", self.duration, 0.0, math.inf)
-        from scipy.signal import max_len_seq     # scipy.signal only where a sequence is made
-        bits = 2.0 * max_len_seq(self.order)[0].astype(float) - 1.0
+        bits = 2.0 * np.array(max_length_sequence(self.order), dtype=float) - 1.0
         object.__setattr__(self, "_bits", (bits, np.roll(bits, bits.size // 2)))
 
     def at(self, t: float) -> tuple[float, float]:

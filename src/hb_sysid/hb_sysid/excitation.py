@@ -15,7 +15,7 @@ takes its instruments from when the rig has no load device the host drives
   paper's planned swept-sine identification), via ``scipy.signal.chirp``, repeated
   (periodic), so that a record of two sweeps splits into estimation and validation data.
 - ``prbs``: a maximum-length pseudo-random binary sequence (the first of ``hb_model.prbs.PrbsPair``,
-  from ``scipy.signal.max_len_seq``), one bit per ``bit_period``: flat spectrum up to about
+  ``scipy.signal.max_len_seq``'s sequence), one bit per ``bit_period``: flat spectrum up to about
   1 / (2 bit_period).
 """
 
