@@ -43,6 +43,29 @@ class ValveData:
     def part(self, begin: int, end: int) -> ValveData:
         return ValveData(self.t[begin:end], self.u[begin:end], self.y[begin:end])
 
+    def about(self, u0: float, y0: float) -> ValveData:
+        """The deviations from an operating point (``u0`` V, ``y0`` bar). A rig's valve is calibrated so that
+        its safe voltage holds the bias pressure: about that point p - p_bias = G (v - v_safe) whatever G's DC
+        gain, where the absolute samples would tie the fitted DC gain to p_bias / v_safe."""
+        return ValveData(self.t, self.u - u0, self.y - y0)
+
+    def on_sample_grid(self, period: float) -> tuple[ValveData, int]:
+        """(the record with one sample per ``period``, the samples filled in). Stamps are the host's time of
+        each sample; a loaded host publishes some late and supersedes some (two periods apart and more). A
+        missing sample's input is the one before (the target holds the last command it got), its output is
+        interpolated. The fit assumes one sample per period: a record with gaps would misplace every later
+        sample by a period per gap."""
+        steps = np.maximum(1, np.round(np.diff(self.t) / period)).astype(np.int64)
+        index = np.concatenate([[0], np.cumsum(steps)])
+        n = int(index[-1]) + 1
+        held = np.zeros(n, dtype=np.int64)
+        held[index] = index
+        held = np.maximum.accumulate(held)
+        u = np.empty(n)
+        u[index] = self.u
+        return (ValveData(self.t[0] + np.arange(n) * period, u[held], np.interp(np.arange(n), index, self.y)),
+                n - self.t.size)
+
 
 def valve_data(series: dict[str, Series], *, input_topic: str = VOLTAGE, input_channel: int = 3,
                output_topic: str = PRESSURE, output_channel: int = 3) -> ValveData:

@@ -195,3 +195,48 @@ def test_figure11s_zoom_window_shows_about_40_transitions_of_any_signal():
         assert end - begin == u.size or 30 <= crossings <= 50, (end - begin, crossings)
     prbs = np.array([PrbsExcitation(3.0, 1.0, 0.002, 12).at(k * T) for k in range(20000)])
     assert zoom_window(_data(prbs, prbs))[1] < 500          # 60 s of PRBS zoomed to a fraction of a second
+
+
+def _calibrated_valve_run(gain: float, poles: tuple[float, float], seconds: float = 8.0):
+    """A valve off the model (``perturbed_valve``), calibrated as a rig's: its safe voltage holds the bias
+    pressure. PRBS of 0.3 V about the safe voltage; (safe voltage, bias (bar), ValveData)."""
+    from hb_plant.simulator import BearingSimulator, SensorNoise
+    from hb_model.units import PA_PER_BAR
+    from hb_model.valve import ValveModel, perturbed_valve
+    bias = 1.5e6
+    real = perturbed_valve(ValveModel(), gain, poles)
+    sim = BearingSimulator(T, bias, valves=[real] * 4, noise=SensorNoise(pressure=2000.0, seed=3))
+    safe = ValveModel().voltage_for_pressure(bias)
+    prbs = PrbsExcitation(safe, 0.3, 0.005, 12)
+    n = round(seconds / T)
+    u, y = np.empty(n), np.empty(n)
+    for k in range(n):
+        m = sim.measure()
+        u[k], y[k] = prbs.at(m.time), m.pressure[0] / PA_PER_BAR
+        sim.step(np.full(4, u[k]))
+    return safe, bias / PA_PER_BAR, _data(u, y)
+
+
+@pytest.mark.slow
+def test_a_calibrated_valve_s_gain_is_found_about_its_operating_point_not_from_the_absolute_samples():
+    """The rig's valves are calibrated so the safe voltage holds the bias pressure: the absolute samples then
+    tie the DC gain to p_bias / v_safe (the model's), whatever the valve's; the deviations do not."""
+    from hb_model.valve import ValveModel
+    safe, bias, data = _calibrated_valve_run(0.8, (1.2, 0.8))
+    model_gain = ValveModel().dc_gain / 1e5
+    tied = identify(data, Settings(max_delay=3)).fit
+    about = identify(data.about(safe, bias), Settings(max_delay=3)).fit
+    assert abs(tied.dc_gain_bar_per_v / model_gain - 1.0) < 0.02        # the model's, not the valve's
+    assert abs(about.dc_gain_bar_per_v - 0.8 * model_gain) < 4 * about.dc_gain_std + 1e-3 * model_gain
+
+
+def test_a_record_with_missing_samples_is_put_back_on_the_sample_grid():
+    t = np.arange(20) * T + 0.0002 * np.sin(np.arange(20))       # the host's jittery stamps
+    u, y = np.arange(20.0), 2.0 * np.arange(20.0)
+    keep = np.ones(20, bool)
+    keep[[5, 11, 12]] = False                                     # superseded samples
+    grid, filled = ValveData(t[keep], u[keep], y[keep]).on_sample_grid(T)
+    assert filled == 3 and grid.t.size == 20
+    assert np.allclose(np.diff(grid.t), T)
+    assert grid.u[5] == u[4] and grid.u[11] == grid.u[12] == u[10]   # the target held the last command
+    assert np.allclose(grid.y, y)                                   # linear, so the interpolation is exact
