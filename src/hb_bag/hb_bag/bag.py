@@ -27,6 +27,7 @@ NS_PER_S = 1_000_000_000
 # The rig topics as a bag in the root namespace names them.
 STATE, PRESSURE, LOAD = (f"/{t}" for t in (topics.STATE, topics.RECESS_PRESSURE, topics.LOAD))
 COMMAND, VOLTAGE = (f"/{t}" for t in (topics.PRESSURE_COMMAND, topics.VOLTAGE_COMMAND))
+HELD = f"/{topics.HELD_VOLTAGE}"
 
 
 class BagError(ValueError):

@@ -96,6 +96,8 @@ class HardwarePlant(LifecycleNode):
         self.sub_voltage = LINKS.subscription(self, ValveVoltage, topics.VOLTAGE_COMMAND, self.on_voltage,
                                               qos.CONTROL_INPUT)
         self.pub_applied = self.create_publisher(Bool, topics.OUTPUTS_APPLIED, qos.LATCHED)
+        self.pub_held = (self.create_publisher(ValveVoltage, topics.HELD_VOLTAGE, qos.RIG_DATA)
+                         if self.p.publish_held_voltage else None)
         self.create_subscription(UInt32, topics.TOLERATED_DELAY, self.on_tolerated_delay, qos.LATCHED)
         self.pub_applied.publish(Bool(data=False))
         self.create_timer(0.005, self.act_on_link_loss, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -231,7 +233,7 @@ class HardwarePlant(LifecycleNode):
             self.send_command(now, stamp_ns)
 
     # -- the I/O thread -----------------------------------------------------------------
-    def publish_sample(self, s: Sample, received_ns: int) -> None:
+    def publish_sample(self, s: Sample, received_ns: int, arrived_ns: int = 0) -> None:
         stamp_ns = self.now_ns()
         self.timing.published(stamp_ns)
         self.session.note_published(stamp_ns, s.sequence, received_ns)
@@ -241,6 +243,8 @@ class HardwarePlant(LifecycleNode):
             if heard(self.pub_pressure):     # composed, read by no node: built only for a reader outside
                 self.pub_pressure.publish(messages.pressure_msg(stamp_ns, s.pressure))
             self.pub_state.publish(messages.state_msg(stamp_ns, s.state, with_velocity=self.p.publish_velocity))
+            if self.pub_held is not None:
+                self.pub_held.publish(messages.voltage_msg(stamp_ns, self.session.sent.held_at(arrived_ns)))
 
     def io_loop(self) -> None:
         """Receive, publish the newest sample, keep safe outputs fed; on silence send safe datagrams once per period.
@@ -269,18 +273,18 @@ class HardwarePlant(LifecycleNode):
                 if got is None:
                     continue        # then wait for the next datagram
             now = time.monotonic_ns()
-            newest = None
+            newest, newest_arrived = None, 0
             while got is not None:
                 data, source, arrived = got
                 sample = session.on_datagram(data, source, now)
                 if sample is not None:
                     self.superseded += newest is not None
-                    newest = sample
+                    newest, newest_arrived = sample, arrived
                     self.receive_delay.add(now - arrived, now)
                     self.health.sample(sample.sequence, arrived)
                 got = endpoint.receive_stamped(0.0)
             if newest is not None:
-                if not self._published(self.publish_sample, newest, now):
+                if not self._published(self.publish_sample, newest, now, newest_arrived):
                     return
                 self.send_command(time.monotonic_ns(), only_if_safe=True)
                 last_send = now

@@ -32,6 +32,7 @@ from hb_plant.io_layout import (N_VALVES, Command, RawMeasurement, decode_measur
                                 sequence_newer)
 from hb_plant.io_link import Address, DatagramFilter, LinkMonitor, PeerBinding
 from hb_plant.link_key import link_key_from_parameters
+from hb_plant.sent_commands import SentCommands
 from hb_core.output_gate import OutputGate
 from hb_core.rig_parameters import safe_voltage, voltage_range_from_parameters
 from hb_plant.velocity_estimate import VelocityEstimator
@@ -82,6 +83,8 @@ class TargetSession:
         self.link_losses = 0
         self._was_up = False
         self._command_sequence = 0
+        self.sent = SentCommands(N_VALVES)
+        """the commands sent lately: what the valves hold at a sample (``SentCommands``)"""
         self._sample_of_stamp: dict[int, tuple[int, int]] = {}
         """published stamp -> (sequence, steady-clock receive time) of the sample, the last 1000"""
         self._last_answered: int | None = None
@@ -214,6 +217,7 @@ class TargetSession:
             answers = sample[0] if sample is not None else (self.filter.last_sequence or 0)
             self.safe_reason = reason
             b = self.binding
+            self.sent.sent(now_ns, voltage if armed else None)
             return encode_command(Command(sequence=self._command_sequence, answers=answers, voltage=voltage,
                                           armed=armed, sender_nonce=b.own if b else 0, peer_nonce=b.echo if b else 0),
                                   self.key)
