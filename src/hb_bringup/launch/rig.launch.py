@@ -8,6 +8,11 @@
     ros2 launch hb_bringup rig.launch.py composed:=true timing_mode:=realtime   # one process, one executor
     ros2 launch hb_bringup rig.launch.py plant:=hardware composed:=false       # one process per node
     ros2 launch hb_bringup rig.launch.py console:=true     # plus the Foxglove console on ws://localhost:8765
+    ros2 launch hb_bringup rig.launch.py plant:=hardware commissioned:=runs/<run>/commissioned.yaml
+
+commissioned:= is the file ``ros2 run hb_experiments commission`` wrote for this rig (the valve
+driver's model of each valve, the controller's design): given to the controller and the valve driver
+after the other parameter files (docs/commissioning.md).
 
 In lockstep the plant owns /clock and the other nodes run on simulated time.
 With plant:=hardware everything runs on wall time (real time); the hardware plant is
@@ -58,9 +63,16 @@ def _timing(context):
     return {"thread_priority": priority} if priority else {}
 
 
+def _commissioned(context):
+    """commissioned:=<file>: [that file] (after the other parameter files), else []."""
+    path = LaunchConfiguration("commissioned").perform(context)
+    return [path] if path else []
+
+
 def _hardware_nodes(context, params_file):
     hardware_file = LaunchConfiguration("hardware_params_file").perform(context)
     files = [params_file, hardware_file]
+    rig = [*files, *_commissioned(context)]
     timing = _timing(context)
     emulator = ([Node(package="hb_plant", executable="rig_emulator", name="rig_emulator", output="screen",
                       parameters=[*files, timing])] if LaunchConfiguration("emulator").perform(context) == "true"
@@ -69,15 +81,15 @@ def _hardware_nodes(context, params_file):
     start = {"configure_on_start": True}
     if _composed(context):
         return emulator + [_container(("hardware_plant", "sfc_controller", "valve_driver"),
-                                      [*files, {"use_sim_time": False}, timing, start])]
+                                      [*rig, {"use_sim_time": False}, timing, start])]
     plant = LifecycleNode(package="hb_plant", executable="hardware_plant", name="hardware_plant", namespace="",
                           output="screen", parameters=[*files, timing, start])
     return [
         plant, *emulator,
         Node(package="hb_controller", executable="sfc_controller", name="sfc_controller", output="screen",
-             parameters=[params_file, {"use_sim_time": False}, timing]),
+             parameters=[params_file, *_commissioned(context), {"use_sim_time": False}, timing]),
         Node(package="hb_valve_driver", executable="valve_driver", name="valve_driver", output="screen",
-             parameters=[params_file, {"use_sim_time": False}, timing]),
+             parameters=[params_file, *_commissioned(context), {"use_sim_time": False}, timing]),
     ]
 
 
@@ -136,6 +148,9 @@ def generate_launch_description():
                                           f"scheduling); auto: {HARDWARE_PRIORITY} with plant:=hardware, 0 with sim"),
         DeclareLaunchArgument("hardware_params_file", default_value=hardware_params,
                               description="plant:=hardware: link and calibration YAML (after params_file)"),
+        DeclareLaunchArgument("commissioned", default_value="",
+                              description="plant:=hardware: commissioned.yaml of `ros2 run hb_experiments commission` "
+                                          "(the valve models and the design for this rig), after the other files"),
         DeclareLaunchArgument("console", default_value="false", choices=["true", "false"],
                               description="true: also start the Foxglove console (hb_console foxglove_server)"),
         DeclareLaunchArgument("console_port", default_value="8765", description="console:=true: its TCP port"),

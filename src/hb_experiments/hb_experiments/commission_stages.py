@@ -27,7 +27,7 @@ from hb_experiments.run_result import RunFailed
 from hb_experiments.sensor_check import LoopFigures, SensorLimits, SensorRecord, check_sensors
 
 __all__ = ["ACCEPTANCE_STEP", "ARM_HOLD", "SENSOR_WATCH", "acceptance_stage", "arm_stage", "edges", "sensor_record",
-           "sensor_stage", "step_figures"]
+           "sensor_stage", "stage_graph", "step_figures"]
 
 SENSOR_WATCH = 2.0
 """s the lifted shaft is watched in stage 1 (the loop-health gate needs 1 s of history to judge)"""
@@ -57,8 +57,11 @@ def sensor_record(bag: Path, bias_pressure: float, period: float, loop: LoopFigu
                         period, loop)
 
 
-def _graph(out: Path, files: Sequence[Path], target: Mapping[str, object], timeout: float, stage: str) -> RigGraph:
-    return RigGraph(out, files, plant="hardware", timing_mode="realtime", timeout=timeout,
+def stage_graph(out: Path, files: Sequence[Path], target: Mapping[str, object], timeout: float, stage: str,
+                record_topics: Sequence[str] | None = None) -> RigGraph:
+    """A stage's graph: the default deployment on the hardware path, recorded into ``out``; ``target``: the
+    emulated target's parameters; ``record_topics``: RigGraph's (default every rig topic)."""
+    return RigGraph(out, files, plant="hardware", timing_mode="realtime", timeout=timeout, record_topics=record_topics,
                     plant_parameters=dict(target), experiment={"kind": "commissioning", "stage": stage,
                                                                "target": dict(target)})
 
@@ -76,7 +79,7 @@ def sensor_stage(folder: Path, files: Sequence[Path], *, watch: float = SENSOR_W
         RunFailed: the graph did not come up (a node died, the link stayed down, time up).
     """
     out = folder / "1_sensors"
-    with _graph(out, files, target_parameters or {}, timeout, "sensors") as graph:
+    with stage_graph(out, files, target_parameters or {}, timeout, "sensors") as graph:
         began = time.monotonic()
 
         def watched() -> bool:
@@ -107,7 +110,7 @@ def arm_stage(folder: Path, files: Sequence[Path], *, hold: float = ARM_HOLD,
     out = folder / "3_arm"
     target = {**(target_parameters or {}), "load_profile": "none", "duration": hold}
     try:
-        with _graph(out, files, target, timeout, "arm_default") as graph:
+        with stage_graph(out, files, target, timeout, "arm_default") as graph:
             graph.start()
             graph.wait_complete(round(hold * 1000))
             host = dict(graph.monitor.status["/hardware_plant"])
@@ -161,7 +164,7 @@ def acceptance_stage(folder: Path, files: Sequence[Path], designs: Mapping[str, 
     for name, extra in designs.items():
         out = folder / f"7_acceptance_{name}"
         try:
-            with _graph(out, [*files, *extra], target, timeout, f"acceptance_{name}") as graph:
+            with stage_graph(out, [*files, *extra], target, timeout, f"acceptance_{name}") as graph:
                 graph.start()
                 graph.wait_complete(round(float(ACCEPTANCE_STEP["duration"]) * 1000))
         except RunFailed as err:

@@ -33,6 +33,7 @@ import yaml
 from hb_common import topics
 from hb_common.node_main import make_executor
 from lifecycle_msgs.msg import Transition
+from rcl_interfaces.srv import SetParametersAtomically
 from rclpy.parameter import Parameter
 from std_srvs.srv import Trigger
 
@@ -155,6 +156,8 @@ class RigGraph:
         self.context: rclpy.context.Context | None = None
         self.recorder: BagRecorder | None = None
         self._graph_checked = 0.0
+        self._parameter_clients: dict[str, Any] = {}
+        """node -> the runner's SetParameters client of it (``set_parameters``)"""
 
     def __enter__(self) -> RigGraph:
         if self.runner_priority:        # before the context: the middleware's threads inherit it
@@ -285,6 +288,20 @@ class RigGraph:
             return bool(answer)
         self.spin_until(answered, what)
         return answer[0]
+
+    def set_parameters(self, node: str, values: dict[str, Any], what: str) -> None:
+        """Set ``values`` (name -> value; the type follows the Python value) on ``node`` (e.g. "/valve_driver")
+        atomically (``set_parameters_atomically``: all or none, and the node applies them as one change, e.g.
+        one redesign for a new design's several parameters); RunFailed with the node's reason if refused.
+        Setting a value is idempotent, so the request is repeated until answered (``RepeatedCall``)."""
+        if node not in self._parameter_clients:
+            self._parameter_clients[node] = self.monitor.create_client(SetParametersAtomically,
+                                                                       f"{node}/set_parameters_atomically")
+        request = SetParametersAtomically.Request(parameters=[Parameter(k, value=v).to_parameter_msg()
+                                                              for k, v in values.items()])
+        answer = self.call_idempotent(self._parameter_clients[node], request, what)
+        if not answer.result.successful:
+            raise RunFailed(f"{what}: {node} refused {sorted(values)}: {answer.result.reason}")
 
     def wait_complete(self, steps: int) -> RunResult:
         """Wait until the plant has done ``steps`` steps and (lockstep) every message of them is in; the result

@@ -1,0 +1,168 @@
+"""Stages 4 and 6 of commissioning, on the armed rig: the film in closed loop, and the switch to the new design.
+
+Both run the default deployment on the hardware path (``commission_stages.stage_graph``) with the valve
+driver's models of stage 2 (``valves.yaml``) among the files, armed with the robust default.
+
+Stage 4 adds the valve driver's identification signal in the film pattern (push-pull on both axes, ``FILM_
+AMPLITUDE`` V for ``FILM_WINDOW`` s), regenerates it from the record's stamps (``CommandExcitation.series``)
+and fits the film with it as the instrument (``hb_sysid.film_report.identify_film``). The rig needs no load
+device; docs/commissioning.md gives what this costs in rig time beside a PRBS load.
+
+Stage 6 sets the new design's parameters on the running controller in one atomic request; the controller
+hands its integrators over (``StateFeedbackController.retune``). The step in the valve voltages at the switch
+is set beside one sample's normal change before it.
+"""
+
+from __future__ import annotations
+
+import json
+import time
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+from hb_bag.bag import STATE, VOLTAGE, read_series, unique_by_stamp
+from hb_core.param_files import node_parameters
+from hb_core.rig_parameters import valve_from_parameters
+from hb_sysid.film_report import film_data, film_metrics, identify_film, write_film_parameters
+from hb_sysid.valve_fit import IdentificationError
+from hb_valve_driver.command_excitation import excitation_from_parameters
+from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS
+
+from hb_experiments.commission_stages import stage_graph
+from hb_experiments.commissioning import Figure, StageOutcome, Verdict
+from hb_experiments.run_result import RunFailed
+
+__all__ = [
+    "FILM_AMPLITUDE",
+    "FILM_BIT_RATE",
+    "FILM_WINDOW",
+    "MIN_VALIDATION_FIT",
+    "SWITCH_HOLD",
+    "film_signal",
+    "film_stage",
+    "switch_stage",
+]
+
+FILM_AMPLITUDE = 0.6
+"""V of the push-pull PRBS per valve in stage 4"""
+FILM_BIT_RATE = 200.0
+"""bits/s of the film PRBS"""
+FILM_WINDOW = 45.0
+"""s of film excitation: what determines the soft axis' sign at FILM_AMPLITUDE (docs/film_identification.md)"""
+MIN_VALIDATION_FIT = 50.0
+"""% the film model must reach on the record's last 30 % (each axis)"""
+LEAD = 0.3
+"""s between asking for the signal and its start"""
+SWITCH_HOLD = 1.0
+"""s the shaft is held before and after the switch"""
+SWITCH_SETTLE = 0.2
+"""s after the switch over which the shaft's motion is set beside its motion before"""
+
+
+def film_signal(amplitude: float, start: float, duration: float) -> dict[str, Any]:
+    """The valve driver's ``excitation_*`` parameters of the film pattern (dp_x = P3 - P1, dp_y = P4 - P2)."""
+    return {"excitation_voltage_x": [-amplitude, 0.0, amplitude, 0.0],
+            "excitation_voltage_y": [0.0, -amplitude, 0.0, amplitude],
+            "excitation_bit_rate": FILM_BIT_RATE, "excitation_start": start, "excitation_duration": duration}
+
+
+def film_stage(folder: Path, files: Sequence[Path], *, window: float = FILM_WINDOW,
+               amplitude: float = FILM_AMPLITUDE, target_parameters: Mapping[str, object] | None = None,
+               timeout: float = 240.0) -> StageOutcome:
+    """Stage 4 (module docstring). ``files`` include the valve models of stage 2. Writes ``4_film/film.yaml``
+    (the identified film, as ``identify_film`` writes it) and ``film.json``; passes when the fit converged and
+    reached MIN_VALIDATION_FIT on each axis. Whether the record determines the unstable pole is a figure:
+    stage 5 keeps the robust default when it does not."""
+    out = folder / "4_film"
+    target = {**(target_parameters or {}), "load_profile": "none", "duration": window + 60.0}
+    try:
+        with stage_graph(out, files, target, timeout, "film") as graph:
+            graph.start()
+            start = time.time() + LEAD      # the sample stamps are the host's wall time on the rig
+            signal = film_signal(amplitude, start, window)
+            graph.set_parameters("/valve_driver", signal, "starting the film excitation")
+            graph.spin_until(lambda: time.time() > start + window + 0.2, f"the film excitation ({window:g} s)")
+            graph.set_parameters("/valve_driver", {"excitation_duration": 0.0}, "ending the film excitation")
+    except RunFailed as err:
+        return StageOutcome("film", Verdict.FAILED, f"the film run did not complete: {err}", files=["4_film"])
+    p = node_parameters(files, "valve_driver", VALVE_DRIVER_PARAMETERS, **signal)
+    try:
+        data = film_data(read_series(out / "bag"))
+        inside = (data.t >= start) & (data.t < start + window)
+        data = data.part(int(np.argmax(inside)), int(inside.size - np.argmax(inside[::-1])))
+        data = type(data)(data.t, data.state, data.pressure, data.load, data.voltage,
+                          excitation_from_parameters(p).series(data.t))
+        ident = identify_film(data, valve=valve_from_parameters(p), instrument="valve_excitation")
+    except IdentificationError as err:
+        return StageOutcome("film", Verdict.FAILED, f"no film from the record: {err}", files=["4_film/bag"])
+    write_film_parameters(ident.fit, out / "film.yaml")
+    (out / "film.json").write_text(json.dumps(film_metrics(ident), indent=1, default=float))
+    fit = ident.fit
+    std = fit.std
+    figures: dict[str, Figure] = {}
+    for i, name in enumerate(("K_xx", "K_xy", "K_yx", "K_yy")):
+        figures[name] = Figure(float(fit.theta[i]), "N/m", float(std[i]))
+    for i, name in enumerate(("C_xx", "C_xy", "C_yx", "C_yy")):
+        figures[name] = Figure(float(fit.theta[4 + i]), "N s/m", float(std[4 + i]))
+    soft = fit.soft_axis()
+    figures["soft_axis_stiffness"] = Figure(soft["stiffness_N_per_m"], "N/m", soft["stiffness_std"])
+    figures["soft_axis_angle"] = Figure(soft["angle_deg"], "deg")
+    pole = fit.unstable_pole()
+    figures["unstable_pole_determined"] = Figure(float(pole.determined), "", None, "", None)
+    for axis, value in zip("xy", ident.validation_fit, strict=True):
+        figures[f"validation_fit_{axis}"] = Figure(float(value), "%", None, f">= {MIN_VALIDATION_FIT:g} %",
+                                                   value >= MIN_VALIDATION_FIT)
+    figures["record"] = Figure(float(data.t[-1] - data.t[0]), "s")
+    outcome = StageOutcome.judged("film", figures, ["4_film/bag", "4_film/film.yaml", "4_film/film.json"])
+    outcome.reason = outcome.reason or f"unstable pole: {pole.verdict}"
+    return outcome
+
+
+def switch_stage(folder: Path, files: Sequence[Path], controller: Mapping[str, Any], *,
+                 hold: float = SWITCH_HOLD, target_parameters: Mapping[str, object] | None = None,
+                 timeout: float = 120.0) -> StageOutcome:
+    """Stage 6 (module docstring): armed with the design of ``files``, after ``hold`` s the controller gets
+    ``controller`` (sfc_controller parameters of the new design) in one request; ``hold`` s more. Passes when
+    the largest change of a valve voltage from one sample to the next around the switch is within the largest
+    over the ``hold`` before it, and the controller reports the switch bumpless."""
+    out = folder / "6_switch"
+    target = {**(target_parameters or {}), "load_profile": "none", "duration": 2 * hold + 60.0}
+    try:
+        with stage_graph(out, files, target, timeout, "switch") as graph:
+            graph.start()
+            armed = time.time()
+            graph.spin_until(lambda: time.time() > armed + hold, "holding before the switch")
+            asked = time.time()
+            graph.set_parameters("/sfc_controller", dict(controller), "switching to the new design")
+            answered = time.time()
+            before = graph.monitor.reports.get("/sfc_controller", 0)
+            graph.spin_until(lambda: time.time() > answered + hold
+                             and graph.monitor.reports.get("/sfc_controller", 0) > before + 1,
+                             "holding after the switch")
+            status = dict(graph.monitor.status.get("/sfc_controller", {}))
+    except RunFailed as err:
+        return StageOutcome("switch", Verdict.FAILED, f"the switch run did not complete: {err}",
+                            files=["6_switch"])
+    series = read_series(out / "bag")
+    v = unique_by_stamp(series[VOLTAGE])
+    steps = np.abs(np.diff(v.values, axis=0)).max(axis=1)
+    at = v.stamp[1:]
+    normal = steps[(at >= armed + 0.2) & (at < asked)]
+    around = steps[(at >= asked) & (at < answered + 0.05)]
+    if normal.size == 0 or around.size == 0:
+        return StageOutcome("switch", Verdict.FAILED, "no voltages recorded around the switch", files=["6_switch/bag"])
+    state = unique_by_stamp(series[STATE])
+    ecc = np.hypot(state.values[:, 0], state.values[:, 2])
+    moved_before = float(np.ptp(ecc[(state.stamp >= asked - SWITCH_SETTLE) & (state.stamp < asked)]))
+    moved_after = float(np.ptp(ecc[(state.stamp >= asked) & (state.stamp < answered + SWITCH_SETTLE)]))
+    bump = float(status.get("switch_bump_pa", "nan"))
+    figures = {"voltage_step_at_switch": Figure(float(around.max()), "V", None,
+                                                f"<= the largest step before ({normal.max():.4g} V)",
+                                                bool(around.max() <= normal.max())),
+               "largest_step_before": Figure(float(normal.max()), "V"),
+               "switch_bump": Figure(bump, "Pa", None, "= 0 (bumpless)", bump == 0.0),
+               "shaft_motion_before": Figure(moved_before, "m"),
+               "shaft_motion_after": Figure(moved_after, "m"),
+               "redesigns": Figure(float(status.get("redesigns", "nan")), "")}
+    return StageOutcome.judged("switch", figures, ["6_switch/bag"])
