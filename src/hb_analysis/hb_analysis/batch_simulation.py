@@ -12,8 +12,8 @@ so with ``linear=True`` (no limits) each stage is linear and ``closed_loop_matri
 ``loop_at_plant_input`` read the exact linear loop off it.
 
 Shapes: N plants, n plant states (12: bearing + four second-order valves), D the
-largest delay of the batch, n_c the controller's model states, n_h the inverse valve's
-filter order.
+largest delay of the batch, n_c the controller's model states, n_h the inverse valves'
+filter order (each valve's filter its own, from the driver's model of that valve).
 """
 
 from __future__ import annotations
@@ -81,8 +81,9 @@ class LoopCores:
     bank: InverseValveBank
 
     @property
-    def safe_voltage(self) -> float:
-        return self.bank.valve.voltage_for_pressure(self.law.bias_pressure)
+    def safe_voltage(self) -> Array:
+        """(4,) V: the voltage of each valve at the operating point (the bank's steady state at the bias)."""
+        return self.bank.voltage_for_pressure(self.law.bias_pressure)
 
 
 @dataclass
@@ -145,7 +146,10 @@ class BatchLoop:
         self.command_range = (-P0, Ps - P0)
         v0 = cores.safe_voltage
         self.voltage_range = (cores.bank.voltage_limits[0] - v0, cores.bank.voltage_limits[1] - v0)
-        self.H = cores.bank.filter_matrices
+        self.n_h = cores.bank.filter_matrices[0].shape[1]
+        self.H_T = cores.bank.step_matrix.T.copy()
+        """the driver's four filters, each valve's own (``InverseValveBank.step_matrix``), transposed:
+        [v_raw, X_next] = [X, p] @ H_T for row vectors X (4 n_h) and p (4)"""
         self.feedforward = cores.law.load_feedforward
         self.predicts = cores.law.estimator.predicts
 
@@ -154,7 +158,7 @@ class BatchLoop:
         return BatchState(xi=np.zeros((n, self.plants.Phi.shape[1])),
                           on_way=np.zeros((n, max(self.plants.max_delay, 1), 4)),
                           x_prior=np.zeros((n, self.model.n)), z=np.zeros((n, 2)),
-                          filt=np.zeros((n, 4, self.H[0].shape[0])))
+                          filt=np.zeros((n, 4, self.n_h)))
 
     # -- the stages ------------------------------------------------------------------
     def control(self, s: BatchState, w: Array, linear: bool) -> tuple[Array, Array, NDArray[np.bool_],
@@ -178,10 +182,9 @@ class BatchLoop:
         if self.predicts:
             m = self.model
             s.x_prior = x_hat @ m.Phi.T + dp_applied @ m.Gamma_u.T + ww @ m.Gamma_w.T
-        Phi_h, Gamma_h, C_h, D_h = self.H
-        v_raw = s.filt @ C_h + D_h * p if C_h.size else D_h * p
-        if C_h.size:
-            s.filt = s.filt @ Phi_h.T + p[:, :, None] * Gamma_h[None, None, :]
+        out = np.hstack([s.filt.reshape(p.shape[0], -1), p]) @ self.H_T
+        v_raw = out[:, :4]
+        s.filt = out[:, 4:].reshape(s.filt.shape)
         v = v_raw if linear else np.clip(v_raw, *self.voltage_range)
         return v, p, saturated, np.any(v != v_raw, axis=1)
 

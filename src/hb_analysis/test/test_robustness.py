@@ -28,16 +28,27 @@ def default_assessment():
     return assess([], samples=SAMPLES, grid_angles=GRID_ANGLES)
 
 
+DRIVER_VALVES = {"valve_gain_scale": [1.2, 0.85, 1.0, 1.1],
+                 "valve_pole_scale": [0.8, 1.3, 1.0, 1.0, 1.2, 0.7, 0.9, 1.1]}
+"""The driver's models of the four valves, spread otherwise than the plant member's real valves."""
+
+
 @pytest.mark.slow
 @pytest.mark.parametrize("controller, driver, delay", [
     ({}, {}, 1),
     (PAPER_PP, {}, 0),
     ({"design_model": "bearing_valves", "state_source": "estimated", "design_delay": 2}, {"inverse_model": "static"},
      2),
-], ids=["default", "paper_pp_no_delay", "full_model_kalman_delay_2"])
+    ({}, DRIVER_VALVES, 1),
+    ({"design_model": "bearing_valves", "state_source": "estimated", "design_delay": 2},
+     {"inverse_model": "static", **DRIVER_VALVES}, 2),
+], ids=["default", "paper_pp_no_delay", "full_model_kalman_delay_2", "driver_valve_models",
+        "driver_valve_models_static"])
 def test_the_batch_loop_is_the_in_process_loop_of_the_node_cores(controller, driver, delay):
-    """An off-model member of the set (film, valves, supply), the paper's step, to 1e-9."""
+    """An off-model member of the set (film, valves, supply), the paper's step, to 1e-9; the driver inverting
+    the shared valve model or four models of its own."""
     member = replace(sample(1, 3)[0], delay=delay)
+    assert len(set(member.valve_gain_scale)) == 4                    # the plant's real valves: four different ones
     ref = run_in_process([], 800, controller=controller, valve_driver=driver, **plant_parameters(member, 3.0e6))
     loop = BatchLoop(PlantBatch.from_members([member], node_parameters([], "sim_plant", PLANT_PARAMETERS)),
                      cores_from_parameters([], controller, driver))

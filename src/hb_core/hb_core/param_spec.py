@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any, Iterator, Mapping, Sequence
 
-from hb_model.bearing import PAPER_FILM, SUPPLY_PRESSURE
+from hb_model.bearing import N_RECESSES, PAPER_FILM, SUPPLY_PRESSURE
 from hb_model.errors import ParameterError
 from hb_model.valve import PAPER_DENOMINATOR, PAPER_NUMERATOR_BAR_PER_V
 
@@ -207,6 +207,21 @@ FILM_PARAMETERS = (
 )
 """The bearing's film (one home: ``hb_model.bearing.FilmCoefficients``); an identified film given under
 ``/**`` reaches the plant and the controller's design model alike."""
+
+
+VALVE_GAIN_SCALE = ParamSpec(
+    "valve_gain_scale", (1.0,) * N_RECESSES,
+    "DC gain of each valve (recess 1..4) relative to the valve model: the simulated rig's real valves in sim_plant "
+    "and rig_emulator, the models the valve_driver inverts (commissioning writes the identified valves'); each "
+    "valve is calibrated so that the safe voltage still holds bias_pressure", "",
+    low=0.01, high=100.0, length=N_RECESSES)
+VALVE_POLE_SCALE = ParamSpec(
+    "valve_pole_scale", (1.0,) * 8,
+    "each valve's poles relative to the valve model's, valve by valve, fastest pole first (4 x the valve order "
+    "values), as valve_gain_scale", "", low=0.01, high=100.0)
+VALVE_SPREAD_PARAMETERS = (VALVE_GAIN_SCALE, VALVE_POLE_SCALE)
+"""The four valves spread around the valve model (built in one place, ``rig_parameters.valves_from_parameters``):
+the simulated plant's truth, the valve driver's models of it."""
 
 
 def markdown_table(specs: Sequence[ParamSpec]) -> str:

@@ -1,4 +1,5 @@
-"""What the shared rig parameters describe: the valve model, the film, the voltage range, the safe voltage.
+"""What the shared rig parameters describe: the valve model and the four valves, the film, the voltage range,
+the safe voltage.
 
 One home for building these from parameter values (no ROS import): the plant, the
 controller, the valve driver and the hardware plant all read the same rows of
@@ -11,12 +12,15 @@ from __future__ import annotations
 from contextlib import contextmanager
 from typing import Any, Iterable, Iterator, Mapping
 
-from hb_model.bearing import BearingParameters, FilmCoefficients, bearing_model
+import numpy as np
+from hb_model.bearing import N_RECESSES, BearingParameters, FilmCoefficients, bearing_model
 from hb_model.errors import ParameterError
-from hb_model.valve import ValveModel, VoltageRange
+from hb_model.valve import ValveModel, VoltageRange, perturbed_valve
+
+from hb_core.param_spec import VALVE_POLE_SCALE
 
 __all__ = ["bearing_from_parameters", "film_from_parameters", "film_summary", "format_poles", "parameter_names",
-           "safe_voltage", "valve_from_parameters", "voltage_range_from_parameters"]
+           "safe_voltage", "valve_from_parameters", "valves_from_parameters", "voltage_range_from_parameters"]
 
 
 def format_poles(poles: Iterable[complex]) -> str:
@@ -54,6 +58,27 @@ def valve_from_parameters(p: Mapping[str, Any]) -> ValveModel:
             the parameter names) if the model refuses them.
     """
     return ValveModel(numerator_bar_per_v=tuple(p["valve_numerator"]), denominator=tuple(p["valve_denominator"]))
+
+
+def valves_from_parameters(p: Mapping[str, Any]) -> list[ValveModel]:
+    """The four valves, recess 1..4: the valve model of ``valve_from_parameters`` with valve k's DC gain times
+    ``valve_gain_scale[k]`` and its poles times ``valve_pole_scale[k n:(k + 1) n]`` (n the valve order;
+    ``hb_model.valve.perturbed_valve``). All scales 1: the model itself, four times.
+
+    Raises:
+        ParameterError: naming ``valve_pole_scale`` unless it holds 4 x the valve order values, or the valve
+            parameters as ``valve_from_parameters`` does.
+    """
+    valve = valve_from_parameters(p)
+    order = len(valve.denominator) - 1
+    poles = np.asarray(p["valve_pole_scale"], float)
+    if poles.size != N_RECESSES * order:
+        raise ParameterError("valve_pole_scale", poles.tolist(), f"{N_RECESSES * order} values (4 valves x order "
+                             f"{order}), each in [{VALVE_POLE_SCALE.low:g}, {VALVE_POLE_SCALE.high:g}]")
+    gains = p["valve_gain_scale"]
+    if all(g == 1.0 for g in gains) and np.all(poles == 1.0):
+        return [valve] * N_RECESSES
+    return [perturbed_valve(valve, gains[i], tuple(poles[i * order:(i + 1) * order])) for i in range(N_RECESSES)]
 
 
 def voltage_range_from_parameters(p: Mapping[str, Any]) -> VoltageRange:

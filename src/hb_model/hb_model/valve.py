@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, NamedTuple
+from typing import TYPE_CHECKING, NamedTuple, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -157,3 +157,16 @@ def perturbed_valve(valve: ValveModel, gain_scale: float = 1.0,
 def steady_state(sys: StateSpace, u: NDArray[np.float64] | float) -> NDArray[np.float64]:
     """State x with A x + B u = 0 for a constant input u (continuous-time ``sys``)."""
     return np.asarray(-np.linalg.solve(sys.A, sys.B @ np.atleast_1d(u)), dtype=float)
+
+
+def safe_point_offsets(valves: Sequence[ValveModel], model: ValveModel, bias_pressure: float) -> NDArray[np.float64]:
+    """Pressure offsets o_k (Pa, one per valve) that calibrate each valve about the safe point.
+
+    Valve k gives p = G_k v + o_k with o_k = P_0 - G_k(0) v_safe, where v_safe = P_0 / G(0) is the safe voltage
+    of the shared ``model`` G: the safe voltage holds ``bias_pressure`` P_0 (Pa) on every valve, so
+    p = P_0 + G_k (v - v_safe). o_k is exactly 0 for a valve equal to ``model``.
+    """
+    safe = model.voltage_for_pressure(bias_pressure)
+    offsets = bias_pressure - np.array([v.dc_gain for v in valves]) * safe
+    offsets[[v == model for v in valves]] = 0.0
+    return offsets

@@ -10,15 +10,13 @@ from __future__ import annotations
 
 from typing import TYPE_CHECKING, Any, Callable, Mapping
 
-from hb_core.param_spec import FILM_PARAMETERS, REALTIME_PARAMETERS, SHARED_PARAMETERS, ParamSpec
-import numpy as np
-from hb_core.rig_parameters import bearing_from_parameters, parameter_names, valve_from_parameters
-from hb_model.errors import ParameterError
+from hb_core.param_spec import (FILM_PARAMETERS, REALTIME_PARAMETERS, SHARED_PARAMETERS, VALVE_SPREAD_PARAMETERS,
+                                   ParamSpec)
+from hb_core.rig_parameters import (bearing_from_parameters, parameter_names, valve_from_parameters,
+                                      valves_from_parameters)
 from hb_model.load_profiles import LOAD_PROFILES, LoadProfile, LoadSettings, StepLoad, make_load_profile
 from hb_model.units import deg_to_rad, rpm_to_rad_per_s
-from hb_model.valve import ValveModel, perturbed_valve
 
-from hb_model.bearing import N_RECESSES
 from hb_plant.command_delay import MAX_COMMAND_DELAY
 
 if TYPE_CHECKING:   # the simulator (scipy) only for those who build one: not the hardware plant's start-up
@@ -83,13 +81,7 @@ PLANT_PARAMETERS = SHARED_PARAMETERS + FILM_PARAMETERS + (
               "and pacing answer (rig_emulator); 1 is the real rig's (the command arrives after its sample and "
               "acts from the next), 0 the idealised loop; in real time a command always acts from the first "
               "sample after it arrives", "samples", low=0, high=MAX_COMMAND_DELAY),
-    ParamSpec("valve_gain_scale", (1.0,) * N_RECESSES,
-              "DC gain of each real valve (recess 1..4) relative to the valve model", "",
-              low=0.01, high=100.0, length=N_RECESSES),
-    ParamSpec("valve_pole_scale", (1.0,) * 8,
-              "each real valve's poles relative to the model's, valve by valve, fastest pole first "
-              "(4 x the valve order values)", "", low=0.01, high=100.0),
-) + REALTIME_PARAMETERS
+) + VALVE_SPREAD_PARAMETERS + REALTIME_PARAMETERS
 
 
 def effective_command_delay(p: Mapping[str, Any]) -> int:
@@ -97,23 +89,6 @@ def effective_command_delay(p: Mapping[str, Any]) -> int:
     (lockstep, pacing answer); 1 in real time, where a command acts from the first sample after it arrives."""
     waits = p.get("timing_mode") == "lockstep" or p.get("pacing") == "answer"
     return int(p["command_delay"]) if waits else 1
-
-
-def real_valves(p: Mapping[str, Any], valve: ValveModel) -> list[ValveModel]:
-    """The four real valves: ``valve`` scaled by ``valve_gain_scale`` and ``valve_pole_scale``.
-
-    Raises:
-        ParameterError: ``valve_pole_scale`` not 4 x the valve order long.
-    """
-    order = len(valve.denominator) - 1
-    poles = np.asarray(p["valve_pole_scale"], float)
-    if poles.size != N_RECESSES * order:
-        raise ParameterError("valve_pole_scale", list(poles), f"{N_RECESSES * order} values (4 valves x order "
-                             f"{order})")
-    gains = p["valve_gain_scale"]
-    if all(g == 1.0 for g in gains) and np.all(poles == 1.0):
-        return [valve] * N_RECESSES
-    return [perturbed_valve(valve, gains[i], tuple(poles[i * order:(i + 1) * order])) for i in range(N_RECESSES)]
 
 
 def simulator_from_parameters(p: Mapping[str, Any], wrap_load: Callable[[LoadProfile], LoadProfile] | None = None,
@@ -138,7 +113,7 @@ def simulator_from_parameters(p: Mapping[str, Any], wrap_load: Callable[[LoadPro
     noise = SensorNoise(displacement=p["noise_displacement_std"], velocity=p["noise_velocity_std"],
                         pressure=p["noise_pressure_std"], seed=p["noise_seed"])
     return BearingSimulator(p["control_period"], p["bias_pressure"], bearing=bearing, valve=valve,
-                            load=load, noise=noise, valves=real_valves(p, valve),
+                            load=load, noise=noise, valves=valves_from_parameters(p),
                             command_delay=effective_command_delay(p) if command_delay is None else command_delay)
 
 

@@ -32,7 +32,7 @@ from hb_model.bearing import N_RECESSES, BearingParameters, bearing_model, load_
 from hb_model.errors import ParameterError, require_range
 from hb_model.load_profiles import LoadProfile, NoLoad
 from hb_model.sampling import zoh
-from hb_model.valve import ValveModel, steady_state
+from hb_model.valve import ValveModel, safe_point_offsets, steady_state
 
 from hb_plant.command_delay import CommandDelay
 
@@ -124,8 +124,7 @@ class BearingSimulator:
         self.bias_voltage = valve.voltage_for_pressure(bias_pressure)
         """Voltage that holds the bias pressure (V)."""
         self._xi[4:] = np.concatenate([steady_state(v, self.bias_voltage) for v in vss])
-        self._pressure_offset = bias_pressure - np.array([v.dc_gain for v in real]) * self.bias_voltage
-        self._pressure_offset[[v == valve for v in real]] = 0.0
+        self._pressure_offset = safe_point_offsets(real, valve, bias_pressure)
         self._n_valve_states = n_v
         self._delay = CommandDelay(command_delay, np.full(N_RECESSES, self.bias_voltage))
         self.step_index = 0

@@ -72,7 +72,8 @@ class ValveDriver(Node):
         self.readiness = ReadinessService(self, links_ready(self.links_waiting))
         v_min, v_max = self.bank.voltage_limits
         self.get_logger().info(f"valve_driver: roll-off {self.p.rolloff_corner:g} rad/s, "
-                               f"voltages [{v_min:g}, {v_max:g}] V, safe {self.safe_voltage[0]:.4f} V")
+                               f"voltages [{v_min:g}, {v_max:g}] V, safe {self.safe_voltage[0]:.4f} V; valve "
+                               f"models: gain x{list(self.p.valve_gain_scale)}, poles x{list(self.p.valve_pole_scale)}")
 
     @staticmethod
     def timeout_ns(p: ParamSnapshot) -> int:
