@@ -96,7 +96,7 @@ class HardwarePlant(LifecycleNode):
         self.sub_voltage = LINKS.subscription(self, ValveVoltage, topics.VOLTAGE_COMMAND, self.on_voltage,
                                               qos.CONTROL_INPUT)
         self.pub_applied = self.create_publisher(Bool, topics.OUTPUTS_APPLIED, qos.LATCHED)
-        self.pub_held = (self.create_publisher(ValveVoltage, topics.HELD_VOLTAGE, qos.RIG_DATA)
+        self.pub_held = (LINKS.publisher(self, ValveVoltage, topics.HELD_VOLTAGE, qos.RIG_DATA)
                          if self.p.publish_held_voltage else None)
         self.create_subscription(UInt32, topics.TOLERATED_DELAY, self.on_tolerated_delay, qos.LATCHED)
         self.pub_applied.publish(Bool(data=False))
