@@ -10,6 +10,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/RecessPressure.msg"
   "msg/ValveVoltage.msg"
   "msg/BearingLoad.msg"
+  "msg/HeldVoltage.msg"
   DEPENDENCIES std_msgs
 )
 

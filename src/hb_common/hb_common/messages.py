@@ -12,7 +12,7 @@ from typing import Any, Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
+from hb_msgs.msg import BearingLoad, HeldVoltage, RecessPressure, ShaftState, ValveVoltage
 from numpy.typing import NDArray
 
 NS_PER_S = 1_000_000_000
@@ -96,6 +96,13 @@ def voltage_from_msg(msg: ValveVoltage) -> Checked:
 
 def voltage_msg(stamp_ns: int, voltage: NDArray[np.float64]) -> ValveVoltage:
     msg = _stamped(ValveVoltage(), stamp_ns)
+    msg.voltage = _floats(voltage)
+    return msg
+
+
+def held_voltage_msg(stamp_ns: int, sample: int, voltage: NDArray[np.float64]) -> HeldVoltage:
+    msg = _stamped(HeldVoltage(), stamp_ns)
+    msg.sample = int(sample)
     msg.voltage = _floats(voltage)
     return msg
 

@@ -22,9 +22,9 @@ DIAGNOSTICS = "/diagnostics"
 RIG_TOPICS = (STATE, RECESS_PRESSURE, LOAD, PRESSURE_COMMAND, VOLTAGE_COMMAND)
 
 HELD_VOLTAGE = "rig/held_voltage"
-"""hb_msgs/ValveVoltage, stamped as the sample it belongs to: the voltages the valves hold from that sample on,
-as the hardware plant tells them (``hb_plant.sent_commands``); NaN while the target applies its safe
-voltages. Published only with ``publish_held_voltage`` (identification)."""
+"""hb_msgs/HeldVoltage, stamped as the sample it belongs to, with the target's sample counter: the voltages the
+valves hold from that sample on, as the hardware plant tells them (``hb_plant.sent_commands``); NaN while the
+target applies its safe voltages. Published only with ``publish_held_voltage`` (identification)."""
 
 OUTPUTS_APPLIED = "rig/outputs_applied"
 """std_msgs/Bool, latched: whether the rig applies the valve commands (the hardware plant's

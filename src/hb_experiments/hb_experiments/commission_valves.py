@@ -32,22 +32,22 @@ from hb_model.uncertainty import BOUNDS
 from hb_model.units import PA_PER_BAR
 from hb_model.valve import ValveModel
 from hb_sysid.valve_fit import IdentificationError
-from hb_sysid.valve_report import Settings, ValveIdentification, identify, plot_bode, valve_data
+from hb_sysid.valve_report import Settings, ValveData, ValveIdentification, identify, plot_bode
 from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS
 
 from hb_experiments.commission_stages import stage_graph
 from hb_experiments.commissioning import Figure, StageOutcome, Verdict
 from hb_experiments.run_result import RunFailed
 
-__all__ = ["VALVE_AMPLITUDE", "VALVE_BIT_RATE", "VALVE_WINDOW", "ValveFactors", "valve_factors", "valve_stage",
-           "valves_yaml"]
+__all__ = ["VALVE_AMPLITUDE", "VALVE_BIT_RATE", "VALVE_WINDOW", "ValveFactors", "valve_factors", "valve_record",
+           "valve_stage", "valves_yaml"]
 
 VALVE_AMPLITUDE = 0.3
 """V of the PRBS on the valve under test (about 1.7 bar at Eq. 12's gain: far above the 0.02 bar noise)"""
 VALVE_BIT_RATE = 200.0
 """bits/s: the excited band reaches the fast pole (about 150 Hz)"""
-VALVE_WINDOW = 8.0
-"""s of excitation per valve (the slow pole, about 0.2 Hz, needs a few of its time constants)"""
+VALVE_WINDOW = 12.0
+"""s of excitation per valve (the slow pole, about 0.2 Hz, needs several of its time constants)"""
 LEAD = 0.3
 """s between asking for a window and its start (the parameter reaches the driver first)"""
 GAP = 0.5
@@ -102,14 +102,44 @@ def valves_yaml(factors: Sequence[ValveFactors]) -> dict[str, Any]:
         "valve_pole_scale": [round(p, 6) for f in factors for p in f.poles]}}}
 
 
-def _window(series: Mapping[str, Series], begin: float, end: float) -> dict[str, Series]:
-    """The voltages and pressures stamped in [begin, end) s."""
-    out = {}
-    for topic in (HELD, PRESSURE):
-        s = unique_by_stamp(series[topic])
-        keep = (s.stamp >= begin) & (s.stamp < end)
-        out[topic] = Series(s.stamp[keep], s.values[keep])
-    return out
+def valve_record(series: Mapping[str, Series], k: int, begin: float, end: float,
+                 period: float) -> tuple[ValveData, int]:
+    """Valve ``k``'s (1..4) record of the samples stamped in [begin, end) s on the target's sample grid, and how
+    many samples had no pressure (superseded by a late host: interpolated). The voltage is the held one
+    (``/rig/held_voltage``), which the hardware plant publishes for every sample, superseded ones included;
+    each sample is placed by the target's sample counter.
+
+    Raises:
+        IdentificationError: no held voltages in the window, or some NaN (the target held its safe ones).
+    """
+    held = series[HELD]
+    counter = held.values[:, 4].astype(np.int64)
+    order = np.argsort(counter, kind="stable")
+    counter, values, stamps = counter[order], held.values[order, k - 1], held.stamp[order]
+    keep = np.concatenate([[True], np.diff(counter) > 0])
+    counter, values, stamps = counter[keep], values[keep], stamps[keep]
+    inside = (stamps >= begin) & (stamps < end)
+    if not inside.any():
+        raise IdentificationError(f"no held voltages stamped in [{begin:.3f}, {end:.3f}) s")
+    first, last = int(counter[inside][0]), int(counter[inside][-1])
+    n = last - first + 1
+    u = np.full(n, np.nan)
+    u[counter[inside] - first] = values[inside]
+    known = ~np.isnan(u)
+    if not known.all():         # a sample lost on the link: the target held the command before
+        u = u[np.maximum.accumulate(np.where(known, np.arange(n), 0))]
+    if np.any(np.isnan(u)):
+        raise IdentificationError("the valves were not all held at the host's voltages (a trip?)")
+    # each published pressure belongs to the newest sample of its stamp
+    pressure = unique_by_stamp(series[PRESSURE])
+    newest = dict(zip(stamps, counter, strict=True))
+    pairs = [(newest[t] - first, v) for t, v in zip(pressure.stamp, pressure.values[:, k - 1], strict=True)
+             if t in newest and first <= newest[t] <= last]
+    index = np.array([i for i, _ in pairs])
+    y = np.interp(np.arange(n), index, np.array([v for _, v in pairs]) / PA_PER_BAR)
+    measured = np.zeros(n, dtype=bool)
+    measured[index] = True
+    return ValveData(begin + np.arange(n) * period, u, y, measured), n - index.size
 
 
 def _judge(k: int, ident: ValveIdentification | None, factors: ValveFactors | None, error: str,
@@ -175,12 +205,10 @@ def valve_stage(folder: Path, files: Sequence[Path], *, window: float = VALVE_WI
     for k, (begin, end) in enumerate(windows, start=1):
         ident, f, error, filled = None, None, "", 0.0
         try:
-            data = valve_data(_window(series, begin, end), input_topic=HELD, input_channel=k, output_channel=k)
-            if np.any(np.isnan(data.u)):
-                raise IdentificationError("the valves were not all held at the host's voltages (a trip?)")
-            data, missing = data.about(v_safe, bias_bar).on_sample_grid(p["control_period"])
+            data, missing = valve_record(series, k, begin, end, p["control_period"])
+            data = data.about(v_safe, bias_bar)
             filled = missing / data.t.size
-            ident = identify(data, Settings(max_delay=MAX_DELAY))
+            ident = identify(data, Settings(max_delay=MAX_DELAY, reference=model))
             f = valve_factors(ident, model)
             plot_bode(ident, out / f"valve_{k}_bode.png")
             kept.append(f"2_valves/valve_{k}_bode.png")

@@ -40,7 +40,7 @@ from hb_common.params import declare_parameters
 from hb_common.readiness import ReadinessService, input_waits, links_ready, output_waits, waiting_for
 from hb_core.realtime import NO_AFFINITY, apply_thread_settings, name_this_thread, requested
 from hb_model.errors import ParameterError
-from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
+from hb_msgs.msg import BearingLoad, HeldVoltage, RecessPressure, ShaftState, ValveVoltage
 from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from std_msgs.msg import Bool, UInt32
@@ -96,7 +96,7 @@ class HardwarePlant(LifecycleNode):
         self.sub_voltage = LINKS.subscription(self, ValveVoltage, topics.VOLTAGE_COMMAND, self.on_voltage,
                                               qos.CONTROL_INPUT)
         self.pub_applied = self.create_publisher(Bool, topics.OUTPUTS_APPLIED, qos.LATCHED)
-        self.pub_held = (LINKS.publisher(self, ValveVoltage, topics.HELD_VOLTAGE, qos.RIG_DATA)
+        self.pub_held = (LINKS.publisher(self, HeldVoltage, topics.HELD_VOLTAGE, qos.RIG_DATA)
                          if self.p.publish_held_voltage else None)
         self.create_subscription(UInt32, topics.TOLERATED_DELAY, self.on_tolerated_delay, qos.LATCHED)
         self.pub_applied.publish(Bool(data=False))
@@ -233,7 +233,10 @@ class HardwarePlant(LifecycleNode):
             self.send_command(now, stamp_ns)
 
     # -- the I/O thread -----------------------------------------------------------------
-    def publish_sample(self, s: Sample, received_ns: int, arrived_ns: int = 0) -> None:
+    def publish_sample(self, s: Sample, received_ns: int, arrivals: list[tuple[int, int]] | None = None) -> None:
+        """Publish sample ``s`` (read at ``received_ns``); with publish_held_voltage also what the valves held at
+        every sample taken with it (``arrivals``: (sequence, arrival stamp) of it and of those it superseded):
+        an identification needs the input at every sample, published or not."""
         stamp_ns = self.now_ns()
         self.timing.published(stamp_ns)
         self.session.note_published(stamp_ns, s.sequence, received_ns)
@@ -243,8 +246,10 @@ class HardwarePlant(LifecycleNode):
             if heard(self.pub_pressure):     # composed, read by no node: built only for a reader outside
                 self.pub_pressure.publish(messages.pressure_msg(stamp_ns, s.pressure))
             self.pub_state.publish(messages.state_msg(stamp_ns, s.state, with_velocity=self.p.publish_velocity))
-            if self.pub_held is not None:
-                self.pub_held.publish(messages.voltage_msg(stamp_ns, self.session.sent.held_at(arrived_ns)))
+            if self.pub_held is not None and arrivals:
+                for sequence, arrived_ns in arrivals:
+                    self.pub_held.publish(messages.held_voltage_msg(stamp_ns, sequence,
+                                                                    self.session.sent.held_at(arrived_ns)))
 
     def io_loop(self) -> None:
         """Receive, publish the newest sample, keep safe outputs fed; on silence send safe datagrams once per period.
@@ -273,18 +278,21 @@ class HardwarePlant(LifecycleNode):
                 if got is None:
                     continue        # then wait for the next datagram
             now = time.monotonic_ns()
-            newest, newest_arrived = None, 0
+            newest = None
+            arrivals: list[tuple[int, int]] = []
             while got is not None:
                 data, source, arrived = got
                 sample = session.on_datagram(data, source, now)
                 if sample is not None:
                     self.superseded += newest is not None
-                    newest, newest_arrived = sample, arrived
+                    newest = sample
+                    if self.pub_held is not None:
+                        arrivals.append((sample.sequence, arrived))
                     self.receive_delay.add(now - arrived, now)
                     self.health.sample(sample.sequence, arrived)
                 got = endpoint.receive_stamped(0.0)
             if newest is not None:
-                if not self._published(self.publish_sample, newest, now, newest_arrived):
+                if not self._published(self.publish_sample, newest, now, arrivals):
                     return
                 self.send_command(time.monotonic_ns(), only_if_safe=True)
                 last_send = now

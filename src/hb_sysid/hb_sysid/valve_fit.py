@@ -88,7 +88,8 @@ def check_data(u: NDArray[np.float64], y: NDArray[np.float64], n_poles: int, n_z
 
 def fit_output_error(u: NDArray[np.float64], y: NDArray[np.float64], period: float, *, n_poles: int = 2,
                      n_zeros: int = 1, delay: int | None = None, max_delay: int = 20,
-                     start: tuple[tuple[float, ...], tuple[float, ...]] | None = None) -> ValveFit:
+                     start: tuple[tuple[float, ...], tuple[float, ...]] | None = None,
+                     measured: NDArray[np.bool_] | None = None) -> ValveFit:
     """Fit G(s) e^{-s d T} = B(s)/F(s) e^{-s d T} to voltages ``u`` (V) and pressures ``y`` (bar).
 
     Args:
@@ -97,6 +98,9 @@ def fit_output_error(u: NDArray[np.float64], y: NDArray[np.float64], period: flo
         n_poles, n_zeros: orders of F and B (0 <= n_zeros < n_poles).
         delay: input delay d in samples beyond the hold's one; None: estimated over 0..``max_delay``.
         start: (numerator, monic denominator) to start from instead of SRIVC and ARX.
+        measured: (N, bool) the samples of ``y`` that were measured (None: all). The others (filled in where
+            a loaded host published no sample) count in no loss; the inputs must be right at every sample.
+            The starts (SRIVC, ARX) use every sample: only the optimised loss is restricted.
 
     Raises:
         IdentificationError: bad shapes or orders, too few samples, constant data, or no stable start.
@@ -109,7 +113,8 @@ def fit_output_error(u: NDArray[np.float64], y: NDArray[np.float64], period: flo
     with warnings.catch_warnings():     # far-off trial coefficients overflow; the residual says how bad they are
         warnings.simplefilter("ignore", BadCoefficients)
         warnings.simplefilter("ignore", RuntimeWarning)
-        return _fit(u, y, period, n_poles, n_zeros, delay, max_delay, start)
+        return _fit(u, y, period, n_poles, n_zeros, delay, max_delay, start,
+                    None if measured is None else np.asarray(measured, dtype=bool))
 
 
 @dataclass(frozen=True)
@@ -124,7 +129,7 @@ class _Candidate:
 
 def _fit_at_delay(u: NDArray[np.float64], y: NDArray[np.float64], period: float, n_poles: int, n_zeros: int,
                   delay: int, start: tuple[tuple[float, ...], tuple[float, ...]] | None,
-                  tolerance: float = 1e-12) -> _Candidate:
+                  tolerance: float = 1e-12, measured: NDArray[np.bool_] | None = None) -> _Candidate:
     from hb_sysid.srivc import srivc
     n_params = n_poles + n_zeros + 1
     starts: list[tuple[str, NDArray[np.float64]]] = []
@@ -149,16 +154,16 @@ def _fit_at_delay(u: NDArray[np.float64], y: NDArray[np.float64], period: float,
         if not starts:
             raise IdentificationError(f"no stable start (SRIVC and ARX both failed) at delay {delay}")
     # several starts, each judged by its output error; the best one is optimised
-    scored = [(_start_loss(u, y, period, n_zeros, delay, theta0), name, theta0) for name, theta0 in starts]
+    scored = [(_start_loss(u, y, period, n_zeros, delay, theta0, measured), name, theta0) for name, theta0 in starts]
     _, name, theta0 = min(scored, key=lambda s: s[0])
-    return _optimise(u, y, period, n_zeros, delay, theta0, name, tolerance)
+    return _optimise(u, y, period, n_zeros, delay, theta0, name, tolerance, measured)
 
 
 def _start_loss(u: NDArray[np.float64], y: NDArray[np.float64], period: float, n_zeros: int, delay: int,
-                theta: NDArray[np.float64]) -> float:
+                theta: NDArray[np.float64], measured: NDArray[np.bool_] | None = None) -> float:
     num, den = _unpack(theta, n_zeros)
     try:
-        r = response(num, den, u, y, period, delay).residual
+        r = response(num, den, u, y, period, delay, measured).residual
     except (np.linalg.LinAlgError, ValueError):
         return np.inf
     loss = float(r @ r)
@@ -166,8 +171,9 @@ def _start_loss(u: NDArray[np.float64], y: NDArray[np.float64], period: float, n
 
 
 def _optimise(u: NDArray[np.float64], y: NDArray[np.float64], period: float, n_zeros: int, delay: int,
-              theta0: NDArray[np.float64], name: str, tolerance: float = 1e-12) -> _Candidate:
-    n = y.size - delay
+              theta0: NDArray[np.float64], name: str, tolerance: float = 1e-12,
+              measured: NDArray[np.bool_] | None = None) -> _Candidate:
+    n = y.size - delay if measured is None else int(np.count_nonzero(measured[delay:]))
     bad = np.full(n, 1e6)
 
     def residual(theta: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -175,7 +181,7 @@ def _optimise(u: NDArray[np.float64], y: NDArray[np.float64], period: float, n_z
         if num[-1] == 0.0 or den[-1] == 0.0 or not np.all(np.isfinite(theta)):
             return bad
         try:
-            r = response(num, den, u, y, period, delay).residual
+            r = response(num, den, u, y, period, delay, measured).residual
         except (np.linalg.LinAlgError, ValueError):     # a trial far off: non-finite sampled model
             return bad
         return r if np.all(np.isfinite(r)) else bad
@@ -187,7 +193,8 @@ def _optimise(u: NDArray[np.float64], y: NDArray[np.float64], period: float, n_z
 
 
 def _covariance(u: NDArray[np.float64], y: NDArray[np.float64], period: float, n_zeros: int, delay: int,
-                theta: NDArray[np.float64], s2: float) -> NDArray[np.float64]:
+                theta: NDArray[np.float64], s2: float,
+                measured: NDArray[np.bool_] | None = None) -> NDArray[np.float64]:
     """s^2 (J^T P J)^-1, J the Jacobian of the model output (central differences), P the projection off the
     initial-condition directions: the coefficients' covariance with the initial conditions estimated jointly."""
     num, den = _unpack(theta, n_zeros)
@@ -207,16 +214,21 @@ def _covariance(u: NDArray[np.float64], y: NDArray[np.float64], period: float, n
         down[i] -= h
         J[:, i] = (output(up) - output(down)) / (2 * h)
     _, ad = sampled(num, den, period)
-    q, _ = np.linalg.qr(free_responses(ad, n).T)
+    basis = free_responses(ad, n).T
+    if measured is not None:        # only the measured samples carry information
+        rows = measured[delay:delay + n]
+        J, basis = J[rows], basis[rows]
+    q, _ = np.linalg.qr(basis)
     Jp = J - q @ (q.T @ J)
     return np.asarray(s2 * np.linalg.pinv(Jp.T @ Jp), dtype=float)
 
 
 def _fit(u: NDArray[np.float64], y: NDArray[np.float64], period: float, n_poles: int, n_zeros: int,
-         delay: int | None, max_delay: int, start: tuple[tuple[float, ...], tuple[float, ...]] | None) -> ValveFit:
+         delay: int | None, max_delay: int, start: tuple[tuple[float, ...], tuple[float, ...]] | None,
+         measured: NDArray[np.bool_] | None = None) -> ValveFit:
     began = time.perf_counter()
     if delay is not None:
-        best = _fit_at_delay(u, y, period, n_poles, n_zeros, delay, start)
+        best = _fit_at_delay(u, y, period, n_poles, n_zeros, delay, start, measured=measured)
         estimate = DelayEstimate(delay, period, given=True, losses={delay: best.loss})
         chosen, evaluations = best, best.evaluations
     else:
@@ -226,7 +238,7 @@ def _fit(u: NDArray[np.float64], y: NDArray[np.float64], period: float, n_poles:
         while True:     # walk downhill from the ARX choice until both neighbours are worse (loose fits)
             for c in (d - 1, d, d + 1):
                 if 0 <= c <= max_delay and c not in tried:
-                    tried[c] = _fit_at_delay(u, y, period, n_poles, n_zeros, c, start, LOOSE)
+                    tried[c] = _fit_at_delay(u, y, period, n_poles, n_zeros, c, start, LOOSE, measured)
             best_d = min(tried, key=lambda k: tried[k].loss)
             if best_d == d:
                 break
@@ -234,7 +246,7 @@ def _fit(u: NDArray[np.float64], y: NDArray[np.float64], period: float, n_poles:
         # the best one, and every one close to it, to full precision (a loose loss only bounds the optimum)
         for c, cand in list(tried.items()):
             if c == d or cand.samples * np.log(cand.loss / tried[d].loss) < RECHECK:
-                tried[c] = _optimise(u, y, period, n_zeros, c, cand.theta, cand.start)
+                tried[c] = _optimise(u, y, period, n_zeros, c, cand.theta, cand.start, measured=measured)
         d = min(tried, key=lambda k: tried[k].loss)
         chosen = tried[d]
         evaluations = sum(c.evaluations for c in tried.values())
@@ -248,9 +260,9 @@ def _fit(u: NDArray[np.float64], y: NDArray[np.float64], period: float, n_poles:
     theta = chosen.theta
     dof = max(chosen.samples - theta.size - n_poles, 1)
     s2 = chosen.loss * chosen.samples / dof
-    cov = _covariance(u, y, period, n_zeros, estimate.samples, theta, s2)
+    cov = _covariance(u, y, period, n_zeros, estimate.samples, theta, s2, measured)
     num, den = _unpack(theta, n_zeros)
-    resp = response(num, den, u, y, period, estimate.samples)
+    resp = response(num, den, u, y, period, estimate.samples, measured)
     return ValveFit(numerator_bar_per_v=tuple(map(float, num)), denominator=tuple(map(float, den)),
                     covariance=tuple(tuple(map(float, row)) for row in cov), delay=estimate,
                     fit_percent=resp.fit_percent, loss_bar2=chosen.loss, residual_std_bar=float(np.sqrt(s2)),

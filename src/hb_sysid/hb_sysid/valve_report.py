@@ -30,41 +30,57 @@ DEFAULT_VALIDATION_FRACTION = 0.3
 
 @dataclass(frozen=True)
 class ValveData:
-    """Paired samples of one valve channel: t (s), u (V), y (bar)."""
+    """Paired samples of one valve channel: t (s), u (V), y (bar); ``measured``: which y were measured (None:
+    all; the others were filled in and count in no loss)."""
 
     t: NDArray[np.float64]
     u: NDArray[np.float64]
     y: NDArray[np.float64]
+    measured: NDArray[np.bool_] | None = None
 
     @property
     def period(self) -> float:
         return float(np.median(np.diff(self.t)))
 
     def part(self, begin: int, end: int) -> ValveData:
-        return ValveData(self.t[begin:end], self.u[begin:end], self.y[begin:end])
+        return ValveData(self.t[begin:end], self.u[begin:end], self.y[begin:end],
+                         None if self.measured is None else self.measured[begin:end])
 
     def about(self, u0: float, y0: float) -> ValveData:
         """The deviations from an operating point (``u0`` V, ``y0`` bar). A rig's valve is calibrated so that
         its safe voltage holds the bias pressure: about that point p - p_bias = G (v - v_safe) whatever G's DC
         gain, where the absolute samples would tie the fitted DC gain to p_bias / v_safe."""
-        return ValveData(self.t, self.u - u0, self.y - y0)
+        return ValveData(self.t, self.u - u0, self.y - y0, self.measured)
 
-    def on_sample_grid(self, period: float) -> tuple[ValveData, int]:
-        """(the record with one sample per ``period``, the samples filled in). Stamps are the host's time of
-        each sample; a loaded host publishes some late and supersedes some (two periods apart and more). A
-        missing sample's input is the one before (the target holds the last command it got), its output is
-        interpolated. The fit assumes one sample per period: a record with gaps would misplace every later
-        sample by a period per gap."""
-        steps = np.maximum(1, np.round(np.diff(self.t) / period)).astype(np.int64)
-        index = np.concatenate([[0], np.cumsum(steps)])
+    def on_sample_grid(self, period: float, sample: NDArray[np.int64] | None = None) -> tuple[ValveData, int]:
+        """(the record with one sample per ``period``, the samples filled in). A loaded host publishes some
+        samples late and supersedes some; the fit assumes one sample per period, and a record with gaps
+        would misplace every later sample by a period per gap. ``sample``: each sample's number on the
+        target's clock (``/rig/held_voltage``'s counter), which places it exactly; without them, the places
+        are the stamps' spacing rounded to periods, right only while the host's stamps jitter by well under
+        half a period. A missing sample's input is the one before (the target holds the last command it got),
+        its output is interpolated.
+
+        Raises:
+            IdentificationError: sample numbers that do not increase.
+        """
+        if sample is None:
+            steps = np.maximum(1, np.round(np.diff(self.t) / period)).astype(np.int64)
+            index = np.concatenate([[0], np.cumsum(steps)])
+        else:
+            index = np.asarray(sample, dtype=np.int64) - int(sample[0])
+            if np.any(np.diff(index) < 1):
+                raise IdentificationError("the sample numbers do not increase (a link resynchronised?)")
         n = int(index[-1]) + 1
         held = np.zeros(n, dtype=np.int64)
         held[index] = index
         held = np.maximum.accumulate(held)
         u = np.empty(n)
         u[index] = self.u
-        return (ValveData(self.t[0] + np.arange(n) * period, u[held], np.interp(np.arange(n), index, self.y)),
-                n - self.t.size)
+        measured = np.zeros(n, dtype=bool)
+        measured[index] = True
+        return (ValveData(self.t[0] + np.arange(n) * period, u[held], np.interp(np.arange(n), index, self.y),
+                          measured), n - self.t.size)
 
 
 def valve_data(series: dict[str, Series], *, input_topic: str = VOLTAGE, input_channel: int = 3,
@@ -103,6 +119,10 @@ class Settings:
     """0: no validation data (the estimation data are reused, and the report says so)"""
     thresholds: Thresholds = field(default_factory=Thresholds)
     order_table: bool = False
+    reference: ValveModel | None = None
+    """a model the valve is known to be near (the rig's): also fitted from it, and the lower loss kept. The
+    automatic starts (SRIVC, ARX) can lose the slow pole, which nearly cancels the zero (Eq. 12: -1.2 and
+    -1.7 rad/s), on a short closed-loop record, and end at two fast poles"""
 
 
 @dataclass(frozen=True)
@@ -158,11 +178,15 @@ def identify(data: ValveData, settings: Settings = Settings(),
         estimation, validation, source = split(data, settings.validation_fraction)
     else:
         estimation, source = data, "the second record"
-    fit = fit_output_error(estimation.u, estimation.y, estimation.period, n_poles=settings.n_poles,
-                           n_zeros=settings.n_zeros, delay=settings.delay, max_delay=settings.max_delay)
+    fits = [fit_output_error(estimation.u, estimation.y, estimation.period, n_poles=settings.n_poles,
+                             n_zeros=settings.n_zeros, delay=settings.delay, max_delay=settings.max_delay,
+                             measured=estimation.measured, start=start)
+            for start in [None] + ([] if settings.reference is None else
+                                   [(settings.reference.numerator_bar_per_v, settings.reference.denominator)])]
+    fit = min(fits, key=lambda f: f.loss_bar2)
     if validation.t.size <= fit.delay.samples + 2 * 25:
         raise IdentificationError(f"the validation data ({validation.t.size} samples) are too short")
-    checked = validation_response(fit, validation.u, validation.y)
+    checked = validation_response(fit, validation.u, validation.y, validation.measured)
     residuals = residual_analysis(validation.u[:checked.y.size], checked.residual)
     band = excited_band(estimation.u, estimation.period)
     reasons = assess(fit, checked.fit_percent, band, settings.thresholds)

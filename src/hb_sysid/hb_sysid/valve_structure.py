@@ -67,22 +67,30 @@ class Response:
     """the measured samples it is compared with (the record without its first ``delay`` samples)"""
     initial: NDArray[np.float64]
     """coefficients of the free-response basis (``free_responses``)"""
+    measured: NDArray[np.bool_] | None = None
+    """which samples of ``y`` were measured (None: all); the others (filled in) count in nothing"""
 
     @property
     def residual(self) -> NDArray[np.float64]:
-        return self.y - self.y_model
+        """y - y_model at the measured samples, 0 at the others"""
+        r = self.y - self.y_model
+        return r if self.measured is None else np.where(self.measured, r, 0.0)
 
     @property
     def fit_percent(self) -> float:
-        return fit_percent(self.y, self.y_model)
+        if self.measured is None:
+            return fit_percent(self.y, self.y_model)
+        return fit_percent(self.y[self.measured], self.y_model[self.measured])
 
 
 def response(numerator: NDArray[np.float64], denominator: NDArray[np.float64], u: NDArray[np.float64],
-             y: NDArray[np.float64], period: float, delay: int) -> Response:
+             y: NDArray[np.float64], period: float, delay: int,
+             measured: NDArray[np.bool_] | None = None) -> Response:
     """The model's best output on (u, y): forced response plus the least-squares free response.
 
     This is MATLAB's ``compare`` with ``InitialCondition='estimate'``: the coefficients
-    stay as given, only the initial state is fitted to this record.
+    stay as given, only the initial state is fitted to this record. ``measured`` (N, bool): the samples
+    of ``y`` that were measured; the initial state is fitted to those only (None: every sample).
     """
     bd, ad = sampled(np.asarray(numerator, float), np.asarray(denominator, float), period)
     n = y.size - delay
@@ -91,6 +99,16 @@ def response(numerator: NDArray[np.float64], denominator: NDArray[np.float64], u
     basis = free_responses(ad, n)
     if not (np.all(np.isfinite(forced)) and np.all(np.isfinite(basis))):
         raise IdentificationError("the model's response is not finite (an unstable trial)")
+    mask = None if measured is None else np.asarray(measured, dtype=bool)[delay:]
+    if mask is not None:
+        basis_m = basis * mask
+        gram = basis_m @ basis.T
+        scale = np.sqrt(np.abs(np.diag(gram)))
+        scale[scale == 0.0] = 1.0
+        initial, *_ = np.linalg.lstsq(gram / np.outer(scale, scale), (basis_m @ (target - forced)) / scale,
+                                      rcond=1e-12)
+        initial = initial / scale
+        return Response(forced + initial @ basis, target, initial, mask)
     gram = basis @ basis.T                      # normal equations of the n-row basis, equilibrated
     if not np.all(np.isfinite(gram)):           # a finite but growing free response overflows its square
         raise IdentificationError("the model's response is not finite (an unstable trial)")

@@ -157,10 +157,12 @@ class OrderRow:
         return dict(self.__dict__)
 
 
-def validation_response(fit: ValveFit, u: NDArray[np.float64], y: NDArray[np.float64]) -> Response:
-    """The fitted model on other data (``compare``: coefficients fixed, initial conditions estimated)."""
+def validation_response(fit: ValveFit, u: NDArray[np.float64], y: NDArray[np.float64],
+                        measured: NDArray[np.bool_] | None = None) -> Response:
+    """The fitted model on other data (``compare``: coefficients fixed, initial conditions estimated;
+    ``measured``: the samples of ``y`` measured, None: all)."""
     return response(np.array(fit.numerator_bar_per_v), np.array(fit.denominator), u, y, fit.period,
-                    fit.delay.samples)
+                    fit.delay.samples, measured)
 
 
 ORDERS = ((1, 0), (2, 0), (2, 1), (3, 0), (3, 1), (3, 2))

@@ -17,7 +17,7 @@ from hb_analysis.reference import valve_run_in_process
 from hb_model.valve import PAPER_DENOMINATOR, PAPER_NUMERATOR_BAR_PER_V
 from hb_sysid.excitation import ChirpExcitation, PrbsExcitation, SineExcitation
 from hb_sysid.srivc import srivc
-from hb_sysid.valve_fit import fit_output_error
+from hb_sysid.valve_fit import IdentificationError, fit_output_error
 from hb_sysid.valve_report import Settings, ValveData, identify
 from hb_sysid.valve_validation import residual_analysis
 
@@ -240,3 +240,44 @@ def test_a_record_with_missing_samples_is_put_back_on_the_sample_grid():
     assert np.allclose(np.diff(grid.t), T)
     assert grid.u[5] == u[4] and grid.u[11] == grid.u[12] == u[10]   # the target held the last command
     assert np.allclose(grid.y, y)                                   # linear, so the interpolation is exact
+
+
+def test_the_target_s_sample_numbers_place_samples_the_host_stamped_late():
+    """A host stamp 0.7 periods late would round to the next place; the target's sample number does not."""
+    t = np.arange(10) * T
+    t[4] += 0.7 * T                                               # published late
+    u, y = np.arange(10.0), 3.0 * np.arange(10.0)
+    keep = np.ones(10, bool)
+    keep[6] = False                                               # superseded
+    data = ValveData(t[keep], u[keep], y[keep])
+    by_number, filled = data.on_sample_grid(T, np.arange(10)[keep])
+    assert filled == 1 and np.allclose(by_number.y, y) and by_number.u[6] == u[5]
+    by_stamps, _ = data.on_sample_grid(T)
+    assert by_stamps.t.size != 10 or not np.allclose(by_stamps.y, y)      # the stamps alone misplace it
+    with pytest.raises(IdentificationError, match="do not increase"):
+        data.on_sample_grid(T, np.zeros(keep.sum(), dtype=np.int64))
+
+
+@pytest.mark.slow
+def test_filled_in_outputs_count_in_no_loss_so_the_fit_stays_on_the_valve():
+    """3 % of the pressures missing in bursts (a late host), filled by interpolation: fitted with them as data
+    the fast pole moves; marked as not measured the fit finds the valve within its standard errors."""
+    from hb_model.valve import ValveModel
+    safe, bias, data = _calibrated_valve_run(0.8, (1.2, 0.8))
+    rng = np.random.default_rng(5)
+    measured = np.ones(data.t.size, bool)
+    for start in rng.choice(np.arange(100, data.t.size - 10), 40, replace=False):
+        measured[start:start + 6] = False
+    index = np.flatnonzero(measured)
+    y = np.interp(np.arange(data.t.size), index, data.y[index])
+    model = ValveModel()
+    fast_true = 1.2 * np.sort(np.roots(model.denominator).real)[0]
+    fits = {}
+    for name, mask in (("masked", measured), ("as data", None)):
+        fit = fit_output_error(data.u - safe, y - bias, T, max_delay=3, measured=mask)
+        poles, std, _ = fit.poles_with_std()
+        fits[name] = (np.sort(poles.real)[0], std[np.argsort(poles.real)][0], fit)
+    pole, std, fit = fits["masked"]
+    assert abs(pole - fast_true) < 3 * std, (pole, fast_true, std)
+    assert abs(fit.dc_gain_bar_per_v - 0.8 * model.dc_gain / 1e5) < 3 * fit.dc_gain_std
+    assert abs(fits["as data"][0] - fast_true) > 3 * fits["as data"][1]

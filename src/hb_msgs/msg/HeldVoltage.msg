@@ -1,0 +1,7 @@
+# The voltages the four valves hold from one sample of the I/O target on, as the host tells them: the newest
+# command the host sent before the sample arrived. V. NaN while the target applies its own safe voltages.
+# header.stamp is the sample's (as on /bearing/state); sample is the target's sample counter, so that a record
+# puts each sample at its place on the target's clock even where the host published late or superseded some.
+std_msgs/Header header
+uint32 sample
+float64[] voltage
