@@ -12,8 +12,8 @@ For one design (the controller and valve driver the parameter files and ``--set`
   (``batch_simulation.BatchLoop.spectral_radius``);
 - disk margins at the plant input (the four valve voltages, loop broken where they enter
   the rig, the delay on the rig's side) on the nominal plant, with the rig's one sample
-  of delay and without (python-control's ``disk_margins``, balanced skew, the multi-loop
-  margin through slycot's mu bound); 0 dB / 0 deg where the nominal loop itself is unstable;
+  of delay and without (balanced disk margins, the multi-loop margin through slycot's mu
+  bound, ``disk_margins_at_input``); 0 dB / 0 deg where the nominal loop itself is unstable;
 - the step specification (``StepSpec``) by simulation of the paper's step on every
   sampled plant, with and without load feedforward, and on the worst plants found;
 - the worst plant, as a sim-plant parameter YAML (``--worst-plant``).
@@ -31,7 +31,6 @@ from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
-import control
 import numpy as np
 import yaml
 from hb_core.param_files import node_parameters
@@ -43,6 +42,7 @@ from hb_model.uncertainty import BOUNDS, NOMINAL, PlantVariation, film_grid, pla
 from hb_plant.config import PLANT_PARAMETERS
 from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS, valve_bank_from_parameters
 from numpy.typing import NDArray
+from slycot import ab13md
 
 from hb_analysis.batch_simulation import BatchLoop, BatchRecord, LoopCores, PlantBatch
 
@@ -164,18 +164,37 @@ def disk_margins_at_input(loop: BatchLoop, plant: int = 0, points: int = 600) ->
     """(alpha, gain margin (dB), phase margin (deg)): balanced disk margins of L = -C (zI - A)^-1 B at the
     plant input of plant ``plant``, on ``points`` frequencies up to Nyquist.
 
-    ``NO_MARGIN`` if that plant's closed loop is unstable: python-control computes the margins from the
-    frequency response alone, without checking that the loop they perturb is stable, and for an unstable
-    one gives figures that mean nothing (e.g. 10 dB / 55 deg for a loop with an eigenvalue at 1.15, and
-    different figures on different machines)."""
+    alpha = 1 / max over the frequencies of mu(S - I/2) (four complex scalar blocks, slycot's upper bound:
+    the margin holds for independent perturbations of the four inputs at once), with the sensitivity
+    evaluated on the closed loop, S = I + C (zI - A - B C)^-1 B. Not from ``L``'s own response: the broken
+    loop has poles on the unit circle (the integrators), so its response near z = 1 and a realisation of
+    (I + L)^-1 built from it are ill-conditioned, and margins computed that way (python-control's
+    ``disk_margins``) come out wrong in either direction. The closed loop is stable here, and its
+    response is well conditioned.
+
+    ``NO_MARGIN`` if that plant's closed loop is unstable: margins of a loop that is unstable as it is
+    mean nothing (no perturbation is needed to destabilise it)."""
     if loop.spectral_radius()[plant] > 1.0 + MARGINAL:
         return NO_MARGIN
     A, B, C = loop.loop_at_plant_input(plant)
-    T = loop.T
-    L = -control.ss(A, B, C, np.zeros((C.shape[0], B.shape[1])), T)
-    omega = np.logspace(-2, np.log10(np.pi / T), points)[:-1]
-    dm, dgm, dpm = control.disk_margins(L, omega, skew=0.0)
-    return float(dm), float(dgm), float(dpm)
+    omega = np.logspace(-2, np.log10(np.pi / loop.T), points)[:-1]
+    z = np.exp(1j * omega * loop.T)
+    n, m = A.shape[0], B.shape[1]
+    resolvent = z[:, None, None] * np.eye(n) - (A + B @ C)
+    S = np.eye(m) + C @ np.linalg.solve(resolvent, np.broadcast_to(B, (z.size, n, m)))
+    blocks, kinds = np.ones(m, dtype=np.int64), np.full(m, 2, dtype=np.int64)
+    peak = max(float(ab13md(s - 0.5 * np.eye(m), blocks, kinds)[0]) for s in S)
+    return disk_figures(1.0 / peak)
+
+
+def disk_figures(alpha: float) -> tuple[float, float, float]:
+    """(alpha, gain margin (dB), phase margin (deg)) of a balanced disk margin alpha: every gain in
+    [(1 - alpha/2) / (1 + alpha/2), (1 + alpha/2) / (1 - alpha/2)] and every phase within the margin keeps
+    the loop stable (inf dB / 90 deg from alpha = 2 on)."""
+    if alpha >= 2.0:
+        return alpha, float("inf"), 90.0
+    high = (1.0 + alpha / 2.0) / (1.0 - alpha / 2.0)
+    return alpha, float(20.0 * np.log10(high)), float(np.degrees(np.arccos(2.0 / (high + 1.0 / high))))
 
 
 def tolerated_delay(batch: PlantBatch, cores: LoopCores, most: int = MAX_DELAY) -> int:

@@ -107,6 +107,30 @@ def test_a_loop_unstable_on_the_nominal_plant_has_no_disk_margin():
     assert disk_margins_at_input(default, 0)[1] > REQUIREMENT.gain_margin_db      # a stable loop keeps its margins
 
 
+def _stable_under(A, B, C, gains) -> bool:
+    """Whether the loop u = g v (every input the same complex gain g) is stable for each g of ``gains``."""
+    return all(np.abs(np.linalg.eigvals(A + g * B @ C)).max() < 1.0 + 1e-9 for g in gains)
+
+
+@pytest.mark.parametrize("name", ["robust", "pp_integral", "lqr_kalman", "lqr_full_model"])
+def test_a_disk_margin_holds_for_every_common_gain_and_phase_inside_it(name):
+    """The disk margin is for independent perturbations of the four inputs; the same gain or phase on all
+    four is one of them, so every common gain and phase inside the margin must keep the loop stable (and
+    python-control's margins of the broken loop's own response claimed 10.8 dB for ``lqr_kalman``, whose
+    loop goes unstable at a common gain of +0.9 dB)."""
+    d = next(d for d in DESIGNS if d.name == name)
+    plant = node_parameters([], "sim_plant", PLANT_PARAMETERS)
+    loop = BatchLoop(PlantBatch.from_members([NOMINAL], plant), cores_from_parameters([], d.controller,
+                                                                                       d.valve_driver))
+    alpha, gain_db, phase_deg = disk_margins_at_input(loop, 0)
+    assert 0.0 < alpha < 2.0
+    A, B, C = loop.loop_at_plant_input(0)
+    high = 10.0 ** (gain_db / 20.0)
+    assert _stable_under(A, B, C, np.geomspace(1.0 / high, high, 200))
+    assert _stable_under(A, B, C, np.exp(1j * np.radians(np.linspace(-phase_deg, phase_deg, 200))))
+    assert not _stable_under(A, B, C, [3.0 * high])          # nor a figure far below what the loop takes
+
+
 @pytest.mark.slow
 def test_robustness_command_exit_status_and_worst_plant_yaml(tmp_path, capsys):
     worst = tmp_path / "worst.yaml"
