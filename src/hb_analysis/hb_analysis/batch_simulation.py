@@ -61,16 +61,27 @@ class PlantBatch:
     @classmethod
     def from_members(cls, members: Sequence[PlantVariation], plant: Mapping[str, Any]) -> PlantBatch:
         """The plants of ``members``, on top of the sim plant parameters ``plant`` (its supply pressure nominal)."""
-        mats = []
+        return cls.from_parameters([plant_parameters(m, plant["supply_pressure"]) for m in members], plant)
+
+    @classmethod
+    def from_parameters(cls, members: Sequence[Mapping[str, Any]], plant: Mapping[str, Any]) -> PlantBatch:
+        """The plants whose sim plant parameters are ``plant`` with each of ``members`` on top (lockstep, so
+        ``command_delay`` is each plant's delay; e.g. film_stiffness, film_damping, valve_gain_scale,
+        valve_pole_scale, command_delay, supply_pressure (Pa)).
+
+        Raises:
+            ParameterError: a member the plant model refuses.
+        """
+        mats, delays, supplies = [], [], []
         for m in members:
-            sim = simulator_from_parameters({**plant, **plant_parameters(m, plant["supply_pressure"]),
-                                             "timing_mode": "lockstep", "load_profile": "none"})
+            p = {**plant, **m, "timing_mode": "lockstep", "load_profile": "none"}
+            sim = simulator_from_parameters(p)
             mats.append(sim.matrices()[:5])
+            delays.append(sim.command_delay)
+            supplies.append(float(p["supply_pressure"]))
         Phi, Gv, Gw, Ge, Cp = (np.stack(x) for x in zip(*mats, strict=True))
-        return cls(Phi=Phi, Gamma_v=Gv, Gamma_w=Gw, Gamma_e=Ge, C_p=Cp,
-                   delay=np.array([m.delay for m in members], dtype=np.int64),
-                   supply=np.array([plant["supply_pressure"] * m.supply_scale for m in members]),
-                   bias_pressure=float(plant["bias_pressure"]))
+        return cls(Phi=Phi, Gamma_v=Gv, Gamma_w=Gw, Gamma_e=Ge, C_p=Cp, delay=np.array(delays, dtype=np.int64),
+                   supply=np.array(supplies), bias_pressure=float(plant["bias_pressure"]))
 
 
 @dataclass(frozen=True)
