@@ -26,6 +26,7 @@ setup(
             'controller_replay = hb_experiments.controller_replay:main',
             'dds_cross_check = hb_experiments.cross_check:main',
             'bag_report = hb_experiments.bag_report:main',
+            'commission = hb_experiments.commission:main',
         ],
     },
 )

@@ -194,7 +194,7 @@ def read_series(path: Path | str, typestore: Typestore | None = None) -> dict[st
     /bearing/state values are [delta_x, v_x, delta_y, v_y] (v NaN where the plant publishes
     no velocity); pressure topics [P1..P4];
     /valve/voltage_command [V1..V4]; /bearing/load [W, theta]; /rig/held_voltage [V1..V4, target sample
-    counter]. Other topics are skipped.
+    counter, margin (s)]. Other topics are skipped.
 
     Raises:
         BagError: the bag cannot be read.
@@ -206,7 +206,7 @@ def read_series(path: Path | str, typestore: Typestore | None = None) -> dict[st
         "hb_msgs/msg/RecessPressure": lambda m: list(m.pressure),
         "hb_msgs/msg/ValveVoltage": lambda m: list(m.voltage),
         "hb_msgs/msg/BearingLoad": lambda m: [m.magnitude, m.angle],
-        "hb_msgs/msg/HeldVoltage": lambda m: [*m.voltage, m.sample],
+        "hb_msgs/msg/HeldVoltage": lambda m: [*m.voltage, m.sample, m.margin],
     }
     rows: dict[str, tuple[list[float], list[list[float]]]] = {}
     try:

@@ -100,9 +100,10 @@ def voltage_msg(stamp_ns: int, voltage: NDArray[np.float64]) -> ValveVoltage:
     return msg
 
 
-def held_voltage_msg(stamp_ns: int, sample: int, voltage: NDArray[np.float64]) -> HeldVoltage:
+def held_voltage_msg(stamp_ns: int, sample: int, voltage: NDArray[np.float64], margin_ns: int) -> HeldVoltage:
     msg = _stamped(HeldVoltage(), stamp_ns)
     msg.sample = int(sample)
+    msg.margin = margin_ns * 1e-9
     msg.voltage = _floats(voltage)
     return msg
 

@@ -21,24 +21,30 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-from hb_bag.bag import STATE, VOLTAGE, read_series, unique_by_stamp
+import yaml
+from numpy.typing import NDArray
+from hb_bag.bag import HELD, STATE, VOLTAGE, Series, read_series, unique_by_stamp
+from hb_common import topics
 from hb_core.param_files import node_parameters
 from hb_core.rig_parameters import valve_from_parameters
+from hb_sysid.film_fit import FilmData
 from hb_sysid.film_report import film_data, film_metrics, identify_film, write_film_parameters
 from hb_sysid.valve_fit import IdentificationError
 from hb_valve_driver.command_excitation import excitation_from_parameters
 from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS
 
-from hb_experiments.commission_stages import stage_graph
+from hb_experiments.commission_stages import fresh_folder, stage_graph
 from hb_experiments.commissioning import Figure, StageOutcome, Verdict
 from hb_experiments.run_result import RunFailed
 
 __all__ = [
     "FILM_AMPLITUDE",
     "FILM_BIT_RATE",
+    "FILM_NOT_TRUSTED",
     "FILM_WINDOW",
     "MIN_VALIDATION_FIT",
     "SWITCH_HOLD",
+    "film_record",
     "film_signal",
     "film_stage",
     "switch_stage",
@@ -51,7 +57,12 @@ FILM_BIT_RATE = 200.0
 FILM_WINDOW = 45.0
 """s of film excitation: what determines the soft axis' sign at FILM_AMPLITUDE (docs/film_identification.md)"""
 MIN_VALIDATION_FIT = 50.0
-"""% the film model must reach on the record's last 30 % (each axis)"""
+"""% a film model would have to reach on the record's last 30 % (each axis) to be trusted"""
+FILM_NOT_TRUSTED = ("Not trusted for a design: the fit integrates the shaft's velocity, which the rig does not "
+                    "measure; the hardware plant's is a filtered difference of the displacements, about a sample "
+                    "late, and on the emulated target it biased the damping by tens of standard errors "
+                    "(docs/commissioning.md, stage 4). Stage 5 keeps the robust default.")
+"""why stage 4's film is reported but not designed on (the hardware path)"""
 LEAD = 0.3
 """s between asking for the signal and its start"""
 SWITCH_HOLD = 1.0
@@ -67,17 +78,66 @@ def film_signal(amplitude: float, start: float, duration: float) -> dict[str, An
             "excitation_bit_rate": FILM_BIT_RATE, "excitation_start": start, "excitation_duration": duration}
 
 
+def film_record(series: Mapping[str, Series], begin: float, end: float, p: Mapping[str, Any]) -> FilmData:
+    """The film fit's record of the samples stamped in [begin, end) s, on the target's sample grid (its sample
+    counter from ``/rig/held_voltage``): the voltages the valves held at every sample (so the fit takes them
+    with no delay), the excitation the valve driver added (regenerated from the stamps and ``p``, its
+    parameters) and the samples a late host superseded marked as not measured (no interval touching one is a
+    row of the fit).
+
+    Raises:
+        IdentificationError: a topic missing, or no held voltages in the window.
+    """
+    published = film_data(dict(series))          # state, pressure, load paired by stamp
+    held = series[HELD]
+    counter = held.values[:, 4].astype(np.int64)
+    newest: dict[float, int] = {}
+    for t, c in zip(held.stamp, counter, strict=True):
+        newest[t] = max(c, newest.get(t, c))
+    inside = np.array([begin <= t < end and t in newest for t in published.t])
+    if not inside.any():
+        raise IdentificationError(f"no samples with held voltages in [{begin:.3f}, {end:.3f}) s")
+    t = published.t[inside]
+    index = np.array([newest[x] for x in t]) - newest[t[0]]
+    keep = np.concatenate([[True], np.diff(index) > 0])
+    t, index = t[keep], index[keep]
+    n = int(index[-1]) + 1
+    grid = np.arange(n)
+
+    def on_grid(values: NDArray[np.float64]) -> NDArray[np.float64]:
+        values = values[inside][keep]
+        return np.column_stack([np.interp(grid, index, values[:, j]) for j in range(values.shape[1])])
+    order = np.argsort(counter, kind="stable")
+    first = newest[t[0]]
+    volts = np.full((n, 4), np.nan)
+    rows = (counter[order] >= first) & (counter[order] < first + n)
+    volts[counter[order][rows] - first] = held.values[order][rows, :4]
+    known = ~np.isnan(volts[:, 0])
+    volts = volts[np.maximum.accumulate(np.where(known, grid, 0))]
+    if np.any(np.isnan(volts)):
+        raise IdentificationError("the valves were not all held at the host's voltages in the window (a trip?)")
+    excitation = excitation_from_parameters(p).series(t)
+    measured = np.zeros(n, dtype=bool)
+    measured[index] = True
+    return FilmData(t[0] + grid * p["control_period"], on_grid(published.state), on_grid(published.pressure),
+                    on_grid(published.load), volts,
+                    np.column_stack([np.interp(grid, index, excitation[:, j]) for j in range(4)]), measured)
+
+
 def film_stage(folder: Path, files: Sequence[Path], *, window: float = FILM_WINDOW,
                amplitude: float = FILM_AMPLITUDE, target_parameters: Mapping[str, object] | None = None,
                timeout: float = 240.0) -> StageOutcome:
     """Stage 4 (module docstring). ``files`` include the valve models of stage 2. Writes ``4_film/film.yaml``
-    (the identified film, as ``identify_film`` writes it) and ``film.json``; passes when the fit converged and
-    reached MIN_VALIDATION_FIT on each axis. Whether the record determines the unstable pole is a figure:
-    stage 5 keeps the robust default when it does not."""
-    out = folder / "4_film"
+    (the identified film, as ``identify_film`` writes it), ``film.json`` and ``film_fit.json``; passes when
+    the record was taken and the fit converged, the film then reported with its figures and its standard
+    errors, but marked not trusted for a design (``FILM_NOT_TRUSTED``)."""
+    out = fresh_folder(folder / "4_film")
     target = {**(target_parameters or {}), "load_profile": "none", "duration": window + 60.0}
+    held = out / "held_voltage.yaml"
+    held.write_text(yaml.safe_dump({"hardware_plant": {"ros__parameters": {"publish_held_voltage": True}}}))
     try:
-        with stage_graph(out, files, target, timeout, "film") as graph:
+        with stage_graph(out, [*files, held], target, timeout, "film",
+                         record_topics=(*topics.RIG_TOPICS, topics.HELD_VOLTAGE, topics.DIAGNOSTICS)) as graph:
             graph.start()
             start = time.time() + LEAD      # the sample stamps are the host's wall time on the rig
             signal = film_signal(amplitude, start, window)
@@ -88,16 +148,14 @@ def film_stage(folder: Path, files: Sequence[Path], *, window: float = FILM_WIND
         return StageOutcome("film", Verdict.FAILED, f"the film run did not complete: {err}", files=["4_film"])
     p = node_parameters(files, "valve_driver", VALVE_DRIVER_PARAMETERS, **signal)
     try:
-        data = film_data(read_series(out / "bag"))
-        inside = (data.t >= start) & (data.t < start + window)
-        data = data.part(int(np.argmax(inside)), int(inside.size - np.argmax(inside[::-1])))
-        data = type(data)(data.t, data.state, data.pressure, data.load, data.voltage,
-                          excitation_from_parameters(p).series(data.t))
-        ident = identify_film(data, valve=valve_from_parameters(p), instrument="valve_excitation")
+        data = film_record(read_series(out / "bag"), start, start + window, p)
+        ident = identify_film(data, valve=valve_from_parameters(p), instrument="valve_excitation", command_delay=0)
     except IdentificationError as err:
         return StageOutcome("film", Verdict.FAILED, f"no film from the record: {err}", files=["4_film/bag"])
     write_film_parameters(ident.fit, out / "film.yaml")
     (out / "film.json").write_text(json.dumps(film_metrics(ident), indent=1, default=float))
+    (out / "film_fit.json").write_text(json.dumps({"theta": [float(v) for v in ident.fit.theta],
+                                                   "covariance": [list(map(float, r)) for r in ident.fit.covariance]}))
     fit = ident.fit
     std = fit.std
     figures: dict[str, Figure] = {}
@@ -111,12 +169,18 @@ def film_stage(folder: Path, files: Sequence[Path], *, window: float = FILM_WIND
     pole = fit.unstable_pole()
     figures["unstable_pole_determined"] = Figure(float(pole.determined), "", None, "", None)
     for axis, value in zip("xy", ident.validation_fit, strict=True):
-        figures[f"validation_fit_{axis}"] = Figure(float(value), "%", None, f">= {MIN_VALIDATION_FIT:g} %",
-                                                   value >= MIN_VALIDATION_FIT)
+        figures[f"validation_fit_{axis}"] = Figure(float(value), "%")
     figures["record"] = Figure(float(data.t[-1] - data.t[0]), "s")
-    outcome = StageOutcome.judged("film", figures, ["4_film/bag", "4_film/film.yaml", "4_film/film.json"])
-    outcome.reason = outcome.reason or f"unstable pole: {pole.verdict}"
-    return outcome
+    validated = min(ident.validation_fit) >= MIN_VALIDATION_FIT
+    # not trusted for a design on the hardware path: see FILM_NOT_TRUSTED
+    figures["film_trusted_for_design"] = Figure(0.0, "", None, "", None)
+    return StageOutcome(
+        "film", Verdict.PASSED,
+        f"film measured and reported; {FILM_NOT_TRUSTED} Validation fit "
+        f"{ident.validation_fit[0]:.0f} / {ident.validation_fit[1]:.0f} % (x / y rows)"
+        + ("" if validated else f", below the {MIN_VALIDATION_FIT:g} % a trusted film would need") + "; unstable "
+        f"pole: {pole.verdict}.", figures, ["4_film/bag", "4_film/film.yaml", "4_film/film.json",
+                                           "4_film/film_fit.json"])
 
 
 def switch_stage(folder: Path, files: Sequence[Path], controller: Mapping[str, Any], *,
@@ -126,7 +190,7 @@ def switch_stage(folder: Path, files: Sequence[Path], controller: Mapping[str, A
     ``controller`` (sfc_controller parameters of the new design) in one request; ``hold`` s more. Passes when
     the largest change of a valve voltage from one sample to the next around the switch is within the largest
     over the ``hold`` before it, and the controller reports the switch bumpless."""
-    out = folder / "6_switch"
+    out = fresh_folder(folder / "6_switch")
     target = {**(target_parameters or {}), "load_profile": "none", "duration": 2 * hold + 60.0}
     try:
         with stage_graph(out, files, target, timeout, "switch") as graph:

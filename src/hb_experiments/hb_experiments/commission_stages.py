@@ -26,8 +26,8 @@ from hb_experiments.graph_run import RigGraph
 from hb_experiments.run_result import RunFailed
 from hb_experiments.sensor_check import LoopFigures, SensorLimits, SensorRecord, check_sensors
 
-__all__ = ["ACCEPTANCE_STEP", "ARM_HOLD", "SENSOR_WATCH", "acceptance_stage", "arm_stage", "edges", "sensor_record",
-           "sensor_stage", "stage_graph", "step_figures"]
+__all__ = ["ACCEPTANCE_STEP", "ARM_HOLD", "SENSOR_WATCH", "acceptance_stage", "arm_stage", "edges", "fresh_folder",
+           "sensor_record", "sensor_stage", "stage_graph", "step_figures"]
 
 SENSOR_WATCH = 2.0
 """s the lifted shaft is watched in stage 1 (the loop-health gate needs 1 s of history to judge)"""
@@ -57,6 +57,18 @@ def sensor_record(bag: Path, bias_pressure: float, period: float, loop: LoopFigu
                         period, loop)
 
 
+def fresh_folder(out: Path) -> Path:
+    """``out``, made empty for a stage's attempt: an earlier attempt's folder (a failed or interrupted run
+    resumed) is kept beside it as ``<name>.attempt<k>``, bag and all."""
+    if out.exists():
+        k = 1
+        while (earlier := out.with_name(f"{out.name}.attempt{k}")).exists():
+            k += 1
+        out.rename(earlier)
+    out.mkdir(parents=True)
+    return out
+
+
 def stage_graph(out: Path, files: Sequence[Path], target: Mapping[str, object], timeout: float, stage: str,
                 record_topics: Sequence[str] | None = None) -> RigGraph:
     """A stage's graph: the default deployment on the hardware path, recorded into ``out``; ``target``: the
@@ -78,7 +90,7 @@ def sensor_stage(folder: Path, files: Sequence[Path], *, watch: float = SENSOR_W
     Raises:
         RunFailed: the graph did not come up (a node died, the link stayed down, time up).
     """
-    out = folder / "1_sensors"
+    out = fresh_folder(folder / "1_sensors")
     with stage_graph(out, files, target_parameters or {}, timeout, "sensors") as graph:
         began = time.monotonic()
 
@@ -94,7 +106,7 @@ def sensor_stage(folder: Path, files: Sequence[Path], *, watch: float = SENSOR_W
         host = dict(graph.monitor.status["/hardware_plant"])
     p = node_parameters(files, "hardware_plant", HARDWARE_PLANT_PARAMETERS)
     loop = LoopFigures(float(host["loop_delay_p99_samples"]), float(host["loop_delay_excess_share"]),
-                       host["arming_refusal"])
+                       host["arming_refusal"], float(host["loop_delay_p50_samples"]))
     record = sensor_record(out / "bag", p["bias_pressure"], p["control_period"], loop)
     outcome = check_sensors(record, limits or SensorLimits())
     outcome.files = ["1_sensors/bag"]
@@ -107,7 +119,7 @@ def arm_stage(folder: Path, files: Sequence[Path], *, hold: float = ARM_HOLD,
     loop-health gate and hold the shaft, no load, for ``hold`` s: passed when it armed, did not trip, and
     the shaft was within SETTLING_BAND of the centre over the hold's second half (the peak over the whole
     record, arming included, is reported)."""
-    out = folder / "3_arm"
+    out = fresh_folder(folder / "3_arm")
     target = {**(target_parameters or {}), "load_profile": "none", "duration": hold}
     try:
         with stage_graph(out, files, target, timeout, "arm_default") as graph:
@@ -162,7 +174,7 @@ def acceptance_stage(folder: Path, files: Sequence[Path], designs: Mapping[str, 
     figures: dict[str, Figure] = {}
     kept: list[str] = []
     for name, extra in designs.items():
-        out = folder / f"7_acceptance_{name}"
+        out = fresh_folder(folder / f"7_acceptance_{name}")
         try:
             with stage_graph(out, [*files, *extra], target, timeout, f"acceptance_{name}") as graph:
                 graph.start()

@@ -3,22 +3,22 @@
 One graph (the hardware path, ``commission_stages.stage_graph``): the robust default armed on the rig's valve
 model, then for valve k = 1..4 in turn the valve driver's identification signal on that valve alone (a
 PRBS of ``VALVE_AMPLITUDE`` V at ``VALVE_BIT_RATE``, ``VALVE_WINDOW`` s; ``hb_valve_driver.command_excitation``).
-Each window's voltage and pressure of valve k go through ``identify_valve``'s pipeline
-(``hb_sysid.valve_report.identify``: two poles, one zero, the delay estimated, the last 30 % validating),
-as deviations from the safe point and on the sample grid (``ValveData.about``, ``on_sample_grid``). The
+Each window's voltage and pressure of valve k, as deviations from the safe point on the target's sample grid
+(``valve_record``, ``ValveData.about``), give the valve as the documented set describes it: its DC gain and
+each pole as factors on the rig's valve model (``hb_sysid.valve_factors.fit_factors``: output error, the delay
+searched, the first 70 % fitting and the last 30 % validating). The
 voltage is the one the valve held at each sample (``/rig/held_voltage``, which the hardware plant publishes
 for this stage), not the command: on a host that is late now and then, a command acts one sample later at
 some samples than at others, and a fit on the commands finds a valve that is not there (docs/commissioning.md).
-The fit is then put as the documented set puts a valve: DC gain and each pole as factors on the rig's
-valve model (``hb_model.uncertainty.BOUNDS``), which is what the valve driver's ``valve_gain_scale`` /
-``valve_pole_scale`` take. A valve passes when its model is accepted and its factors are inside the set.
+The factors are what the valve driver's ``valve_gain_scale`` / ``valve_pole_scale`` take. A valve passes when
+its model validates (at least identify_valve's 70 % on the last 30 %) and its factors are inside the set
+(``hb_model.uncertainty.BOUNDS``).
 """
 
 from __future__ import annotations
 
 import json
 import time
-from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -30,17 +30,22 @@ from hb_core.param_files import node_parameters
 from hb_core.rig_parameters import safe_voltage, valve_from_parameters
 from hb_model.uncertainty import BOUNDS
 from hb_model.units import PA_PER_BAR
-from hb_model.valve import ValveModel
+from hb_model.valve import ValveModel, perturbed_valve
 from hb_sysid.valve_fit import IdentificationError
-from hb_sysid.valve_report import Settings, ValveData, ValveIdentification, identify, plot_bode
+from hb_sysid.valve_factors import FactorFit, fit_factors
+from hb_sysid.valve_fit_result import model_response
+from hb_sysid.valve_frequency import h1_estimate
+from hb_sysid.valve_report import DEFAULT_VALIDATION_FRACTION, ValveData, split
+from hb_sysid.valve_structure import response
+from hb_sysid.valve_validation import Thresholds
 from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS
 
-from hb_experiments.commission_stages import stage_graph
+from hb_experiments.commission_stages import fresh_folder, stage_graph
 from hb_experiments.commissioning import Figure, StageOutcome, Verdict
 from hb_experiments.run_result import RunFailed
 
-__all__ = ["VALVE_AMPLITUDE", "VALVE_BIT_RATE", "VALVE_WINDOW", "ValveFactors", "valve_factors", "valve_record",
-           "valve_stage", "valves_yaml"]
+__all__ = ["VALVE_AMPLITUDE", "VALVE_BIT_RATE", "VALVE_WINDOW", "plot_valve", "valve_record", "valve_stage",
+           "valves_yaml"]
 
 VALVE_AMPLITUDE = 0.3
 """V of the PRBS on the valve under test (about 1.7 bar at Eq. 12's gain: far above the 0.02 bar noise)"""
@@ -52,62 +57,67 @@ LEAD = 0.3
 """s between asking for a window and its start (the parameter reaches the driver first)"""
 GAP = 0.5
 """s after a window before the next one: the valve's fast response has settled"""
-MAX_DELAY = 5
-"""samples beyond the hold searched for each valve's delay"""
-MAX_FILLED = 0.05
-"""largest share of a window's samples the host may have superseded (filled in by ``on_sample_grid``)"""
+AMBIGUOUS = 400e-6
+"""s: a held voltage whose command was sent less than this before the sample arrived may have reached the
+target only after it took the sample: two transit times of the link and the target's own lateness in taking
+it (on this machine's emulated target 200 us left the fast pole 2 % low, 400 us did not; docs/commissioning.md)"""
+MASK_AFTER = 5
+"""samples after an ambiguous one whose pressures count in no loss: the fast pole (about 1 ms) has forgotten
+a one-sample error of the input by then"""
+DELAYS = (0, 1, 2)
+"""samples beyond the hold searched for each valve's delay (the held voltage carries the loop's own)"""
+MAX_LEFT_OUT = 0.8
+"""largest share of a window's pressures that may count in no loss (``valve_record``); what is left still
+holds thousands of samples of a 12 s window"""
 
 
-@dataclass(frozen=True)
-class ValveFactors:
-    """One identified valve as the documented set puts it: factors on the rig's valve model, with SEs."""
-
-    gain: float
-    gain_std: float
-    poles: tuple[float, ...]
-    """fastest first"""
-    poles_std: tuple[float, ...]
-    zero: float
-    """the fitted zero over the model's (the set keeps the zero; reported, not judged)"""
-    delay: int
-    """samples beyond the hold"""
-
-
-def valve_factors(ident: ValveIdentification, model: ValveModel) -> ValveFactors:
-    """The factors of ``ident``'s fit on ``model``.
-
-    Raises:
-        IdentificationError: the fit's poles are not real (no factor per pole: outside the set).
-    """
-    fit = ident.fit
-    poles, re_std, _ = fit.poles_with_std()
-    if np.any(np.abs(poles.imag) > 0.0):
-        raise IdentificationError(f"poles {np.round(poles, 3).tolist()} rad/s are not real")
-    order = np.argsort(poles.real)
-    ref = np.sort(np.roots(model.denominator).real)
-    ref_zero = np.roots(model.numerator_bar_per_v).real
-    zeros = fit.zeros_with_std()[0].real
-    dc_model = model.dc_gain / PA_PER_BAR
-    return ValveFactors(gain=fit.dc_gain_bar_per_v / dc_model, gain_std=fit.dc_gain_std / dc_model,
-                        poles=tuple(float(v) for v in poles.real[order] / ref),
-                        poles_std=tuple(float(v) for v in re_std[order] / np.abs(ref)),
-                        zero=float(zeros[0] / ref_zero[0]) if zeros.size and ref_zero.size else 1.0,
-                        delay=fit.delay.samples)
-
-
-def valves_yaml(factors: Sequence[ValveFactors]) -> dict[str, Any]:
+def valves_yaml(factors: Sequence[FactorFit]) -> dict[str, Any]:
     """The valve driver's section of commissioned.yaml: its model of each valve."""
     return {"valve_driver": {"ros__parameters": {
         "valve_gain_scale": [round(f.gain, 6) for f in factors],
         "valve_pole_scale": [round(p, 6) for f in factors for p in f.poles]}}}
 
 
+def plot_valve(path: Path, k: int, fit: FactorFit, reference: ValveModel, data: ValveData) -> None:
+    """Bode plot of valve ``k``: the H1 estimate from the window (coherence above 0.8), the fitted valve with
+    its band (+-2 SE on each factor, drawn), and the rig's model."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    h1 = h1_estimate(data.u, data.y, data.period)
+    good = h1.coherence > 0.8
+    f = np.logspace(-1, np.log10(0.5 / data.period), 200)
+    fig, (mag, phase) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
+    rng = np.random.default_rng(0)
+    for draw in rng.standard_normal((30, len(fit.factors))):
+        x = np.maximum(np.array(fit.factors) + 2.0 * np.clip(draw, -1, 1) * np.array(fit.std), 1e-3)
+        h = model_response(perturbed_valve(reference, float(x[0]), tuple(map(float, x[1:]))), f, data.period)
+        mag.semilogx(f, 20 * np.log10(np.abs(h)), color="0.85", lw=0.8)
+        phase.semilogx(f, np.degrees(np.unwrap(np.angle(h))), color="0.85", lw=0.8)
+    for model, style, label in ((fit.model, "-", "fitted"), (reference, "--", "rig's model (Eq. 12)")):
+        h = model_response(model, f, data.period)
+        mag.semilogx(f, 20 * np.log10(np.abs(h)), style, label=label)
+        phase.semilogx(f, np.degrees(np.unwrap(np.angle(h))), style)
+    mag.semilogx(h1.frequency_hz[good], 20 * np.log10(np.abs(h1.response[good])), ".", ms=2, label="H1 estimate")
+    phase.semilogx(h1.frequency_hz[good], np.degrees(np.unwrap(np.angle(h1.response[good]))), ".", ms=2)
+    mag.set_ylabel("|G| (dB bar/V)")
+    phase.set_ylabel("phase (deg)")
+    phase.set_xlabel("frequency (Hz)")
+    mag.set_title(f"valve {k}: gain x{fit.gain:.3f}, poles x{fit.poles[0]:.3f} / x{fit.poles[1]:.3f}, "
+                  f"delay {fit.delay}")
+    mag.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
 def valve_record(series: Mapping[str, Series], k: int, begin: float, end: float,
                  period: float) -> tuple[ValveData, int]:
     """Valve ``k``'s (1..4) record of the samples stamped in [begin, end) s on the target's sample grid, and how
-    many samples had no pressure (superseded by a late host: interpolated). The voltage is the held one
-    (``/rig/held_voltage``), which the hardware plant publishes for every sample, superseded ones included;
-    each sample is placed by the target's sample counter.
+    many pressures count in no loss: those a late host superseded (interpolated), and the MASK_AFTER after a
+    held voltage that may be a sample off (its command sent within AMBIGUOUS of the sample's arrival). The
+    voltage is the held one (``/rig/held_voltage``), which the hardware plant publishes for every sample,
+    superseded ones included; each sample is placed by the target's sample counter.
 
     Raises:
         IdentificationError: no held voltages in the window, or some NaN (the target held its safe ones).
@@ -116,8 +126,9 @@ def valve_record(series: Mapping[str, Series], k: int, begin: float, end: float,
     counter = held.values[:, 4].astype(np.int64)
     order = np.argsort(counter, kind="stable")
     counter, values, stamps = counter[order], held.values[order, k - 1], held.stamp[order]
+    margin = held.values[order, 5]
     keep = np.concatenate([[True], np.diff(counter) > 0])
-    counter, values, stamps = counter[keep], values[keep], stamps[keep]
+    counter, values, stamps, margin = counter[keep], values[keep], stamps[keep], margin[keep]
     inside = (stamps >= begin) & (stamps < end)
     if not inside.any():
         raise IdentificationError(f"no held voltages stamped in [{begin:.3f}, {end:.3f}) s")
@@ -139,28 +150,27 @@ def valve_record(series: Mapping[str, Series], k: int, begin: float, end: float,
     y = np.interp(np.arange(n), index, np.array([v for _, v in pairs]) / PA_PER_BAR)
     measured = np.zeros(n, dtype=bool)
     measured[index] = True
-    return ValveData(begin + np.arange(n) * period, u, y, measured), n - index.size
+    for i in np.flatnonzero((margin[inside] >= 0.0) & (margin[inside] < AMBIGUOUS)):
+        at = int(counter[inside][i]) - first
+        measured[at + 1:at + 1 + MASK_AFTER] = False
+    return ValveData(begin + np.arange(n) * period, u, y, measured), int(n - np.count_nonzero(measured))
 
 
-def _judge(k: int, ident: ValveIdentification | None, factors: ValveFactors | None, error: str,
-           filled: float) -> dict[str, Figure]:
+def _judge(k: int, fit: FactorFit | None, validation_fit: float, error: str, filled: float) -> dict[str, Figure]:
     name = f"valve_{k}"
-    gaps = {f"{name}.samples_filled": Figure(filled, "", None, f"<= {MAX_FILLED:g}", filled <= MAX_FILLED)}
-    if ident is None or factors is None:
-        return {**gaps, f"{name}.model": Figure(0.0, "", None, f"accepted ({error})", False)}
+    gaps = {f"{name}.samples_left_out": Figure(filled, "", None, f"<= {MAX_LEFT_OUT:g}", filled <= MAX_LEFT_OUT)}
+    if fit is None:
+        return {**gaps, f"{name}.model": Figure(0.0, "", None, f"a model ({error})", False)}
     lo, hi = BOUNDS.valve_gain_scale
     plo, phi = BOUNDS.valve_pole_scale
-    figures = {f"{name}.accepted": Figure(float(ident.accepted), "", None,
-                                          "accepted by identify_valve" + (f" ({'; '.join(ident.reasons)})"
-                                                                          if ident.reasons else ""),
-                                          ident.accepted),
-               f"{name}.gain_factor": Figure(factors.gain, "", factors.gain_std, f"in [{lo:g}, {hi:g}]",
-                                             lo <= factors.gain <= hi)}
-    for i, (p, s) in enumerate(zip(factors.poles, factors.poles_std, strict=True)):
+    figures = {f"{name}.validation_fit": Figure(validation_fit, "%", None, f">= {Thresholds.min_fit:g} %",
+                                                validation_fit >= Thresholds.min_fit),
+               f"{name}.gain_factor": Figure(fit.gain, "", fit.std[0], f"in [{lo:g}, {hi:g}]",
+                                             lo <= fit.gain <= hi)}
+    for i, (p, s) in enumerate(zip(fit.poles, fit.std[1:], strict=True)):
         figures[f"{name}.pole_{i + 1}_factor"] = Figure(p, "", s, f"in [{plo:g}, {phi:g}]", plo <= p <= phi)
-    figures[f"{name}.zero_factor"] = Figure(factors.zero, "")
-    figures[f"{name}.delay"] = Figure(float(factors.delay), "samples")
-    figures[f"{name}.validation_fit"] = Figure(ident.validation_fit, "%")
+    figures[f"{name}.delay"] = Figure(float(fit.delay), "samples beyond the hold")
+    figures[f"{name}.residual_std"] = Figure(fit.residual_std_bar * PA_PER_BAR, "Pa")
     return {**gaps, **figures}
 
 
@@ -170,7 +180,7 @@ def valve_stage(folder: Path, files: Sequence[Path], *, window: float = VALVE_WI
     """Stage 2 (module docstring). Writes ``2_valves/valves.yaml`` (the driver's per-valve models, only when
     every valve passed), ``valve_<k>_bode.png`` and ``valves.json``; figures per valve ("valve_<k>.<figure>"),
     and each valve's gain beside the median of the four ("valve_<k>.gain_vs_others")."""
-    out = folder / "2_valves"
+    out = fresh_folder(folder / "2_valves")
     total = 4 * (LEAD + window + GAP) + 2.0
     target = {**(target_parameters or {}), "load_profile": "none", "duration": total + 30.0}
     windows: list[tuple[float, float]] = []
@@ -199,26 +209,29 @@ def valve_stage(folder: Path, files: Sequence[Path], *, window: float = VALVE_WI
     p = node_parameters(files, "valve_driver", VALVE_DRIVER_PARAMETERS)
     model, v_safe, bias_bar = valve_from_parameters(p), safe_voltage(p), p["bias_pressure"] / PA_PER_BAR
     figures: dict[str, Figure] = {}
-    factors: list[ValveFactors | None] = []
+    factors: list[FactorFit | None] = []
     report: dict[str, Any] = {}
     kept = ["2_valves/bag"]
+    period = p["control_period"]
     for k, (begin, end) in enumerate(windows, start=1):
-        ident, f, error, filled = None, None, "", 0.0
+        f, error, filled, validation = None, "", 0.0, 0.0
         try:
-            data, missing = valve_record(series, k, begin, end, p["control_period"])
+            data, missing = valve_record(series, k, begin, end, period)
             data = data.about(v_safe, bias_bar)
             filled = missing / data.t.size
-            ident = identify(data, Settings(max_delay=MAX_DELAY, reference=model))
-            f = valve_factors(ident, model)
-            plot_bode(ident, out / f"valve_{k}_bode.png")
+            est, val, _ = split(data, DEFAULT_VALIDATION_FRACTION)
+            f = fit_factors(est.u, est.y, period, model, measured=est.measured, delays=DELAYS)
+            validation = response(np.array(f.model.numerator_bar_per_v), np.array(f.model.denominator), val.u,
+                                  val.y, period, f.delay, val.measured).fit_percent
+            plot_valve(out / f"valve_{k}_bode.png", k, f, model, data)
             kept.append(f"2_valves/valve_{k}_bode.png")
         except IdentificationError as err:
             error = str(err)
-        figures.update(_judge(k, ident, f, error, filled))
+        figures.update(_judge(k, f, validation, error, filled))
         factors.append(f)
-        report[f"valve_{k}"] = {"window_s": [begin, end], "error": error,
-                                "fit": None if ident is None else ident.fit.as_dict(),
-                                "factors": None if f is None else f.__dict__}
+        report[f"valve_{k}"] = {"window_s": [begin, end], "error": error, "validation_fit_percent": validation,
+                                "factors": None if f is None else {"values": f.factors, "std": f.std,
+                                                                   "delay": f.delay, "losses": f.losses}}
     gains = [f.gain for f in factors if f is not None]
     for k, f in enumerate(factors, start=1):
         if f is not None:

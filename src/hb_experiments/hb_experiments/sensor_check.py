@@ -44,11 +44,13 @@ class SensorLimits:
 @dataclass(frozen=True)
 class LoopFigures:
     """The hardware plant's loop-health figures (its /diagnostics): delay p99 in samples, the share of samples
-    beyond the design's tolerated delay, and why arming would be refused ("-": it would not be)."""
+    beyond the design's tolerated delay, why arming would be refused ("-": it would not be), and the median
+    delay (the loop's typical one)."""
 
     delay_p99: float
     excess_share: float
     arming_refusal: str
+    delay_p50: float = 1.0
 
 
 @dataclass(frozen=True)
@@ -105,6 +107,7 @@ def check_sensors(record: SensorRecord, limits: SensorLimits = SensorLimits()) -
         figures[f"pressure_noise_{j + 1}"] = _limited(float(np.std(p, ddof=1)), "Pa", limits.pressure_noise, "std")
     loop = record.loop
     figures["loop_delay_p99"] = Figure(loop.delay_p99, "samples")
+    figures["loop_delay_p50"] = Figure(loop.delay_p50, "samples")
     allowed = loop.arming_refusal == "-"
     figures["loop_in_time"] = Figure(loop.excess_share, "share beyond the tolerated delay", None,
                                      "the loop-health gate allows arming" + ("" if allowed else

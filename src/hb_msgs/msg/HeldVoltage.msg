@@ -2,6 +2,9 @@
 # command the host sent before the sample arrived. V. NaN while the target applies its own safe voltages.
 # header.stamp is the sample's (as on /bearing/state); sample is the target's sample counter, so that a record
 # puts each sample at its place on the target's clock even where the host published late or superseded some.
+# margin: s from that command's sending to the sample's arrival. Within the link's two transit times the
+# command may have reached the target only after it took the sample (then it acts a sample later).
 std_msgs/Header header
 uint32 sample
+float64 margin
 float64[] voltage

@@ -249,7 +249,7 @@ class HardwarePlant(LifecycleNode):
             if self.pub_held is not None and arrivals:
                 for sequence, arrived_ns in arrivals:
                     self.pub_held.publish(messages.held_voltage_msg(stamp_ns, sequence,
-                                                                    self.session.sent.held_at(arrived_ns)))
+                                                                    *self.session.sent.held_at(arrived_ns)))
 
     def io_loop(self) -> None:
         """Receive, publish the newest sample, keep safe outputs fed; on silence send safe datagrams once per period.

@@ -39,11 +39,11 @@ class SentCommands:
         with self._lock:
             self._sent.append((sent_ns, None if voltage is None else np.array(voltage, dtype=float)))
 
-    def held_at(self, arrived_ns: int) -> NDArray[np.float64]:
-        """The voltages the valves hold from the sample that arrived at ``arrived_ns``: the newest command sent
-        before then; NaN for a safe one or none known."""
+    def held_at(self, arrived_ns: int) -> tuple[NDArray[np.float64], int]:
+        """(the voltages the valves hold from the sample that arrived at ``arrived_ns``: the newest command sent
+        before then, NaN for a safe one or none known; ns from its sending to the arrival, -1 for none)."""
         with self._lock:
             for sent_ns, voltage in reversed(self._sent):
                 if sent_ns < arrived_ns:
-                    return self._unknown if voltage is None else voltage
-        return self._unknown
+                    return (self._unknown if voltage is None else voltage), arrived_ns - sent_ns
+        return self._unknown, -1

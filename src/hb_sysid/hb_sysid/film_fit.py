@@ -67,6 +67,15 @@ class FilmData:
     excitation: NDArray[np.float64] | None = None
     """(N, 4) the known signal (V) added to each valve's command at each sample, independent of the
     sensor noise (``hb_sysid.excitation.ValveForceExcitation``), or None"""
+    measured: NDArray[np.bool_] | None = None
+    """(N,) which samples were measured (None: all); an interval with a sample filled in at either end (a
+    late host superseded it) is no row of the fit"""
+
+    def intervals(self) -> NDArray[np.bool_]:
+        """(N-1,) the intervals whose two samples were measured."""
+        if self.measured is None:
+            return np.ones(self.t.size - 1, dtype=bool)
+        return self.measured[:-1] & self.measured[1:]
 
     @property
     def period(self) -> float:
@@ -77,7 +86,8 @@ class FilmData:
         def cut(a: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
             return None if a is None else a[begin:end]
         return FilmData(self.t[begin:end], self.state[begin:end], self.pressure[begin:end], self.load[begin:end],
-                        cut(self.voltage), cut(self.excitation))
+                        cut(self.voltage), cut(self.excitation),
+                        None if self.measured is None else self.measured[begin:end])
 
 
 def acting_voltage(voltage: NDArray[np.float64], command_delay: int) -> NDArray[np.float64]:
@@ -278,7 +288,7 @@ def fit_film(data: FilmData, *, bearing: BearingParameters = BearingParameters()
     uses_voltage = data.voltage is not None and valve is not None
     if command_delay is not None and not 0 <= command_delay <= n // 2:
         raise IdentificationError(f"command delay {command_delay} samples is outside [0, {n // 2}]")
-    keep = settled_rows(signal, settle)
+    keep = settled_rows(signal, settle) & data.intervals()
     Z = instruments(signal, lags, period=data.period, low_pass=low_pass)[keep]
     first_stage = np.asarray(np.linalg.pinv(Z), dtype=np.float64)   # projection on the instruments, every pass
     if command_delay is not None or not uses_voltage:
@@ -402,9 +412,10 @@ def validation_fit(fit: FilmFit, data: FilmData, valve: ValveModel | None = Valv
     """
     reg = regression(data, fit.bearing, valve, command_delay=fit.command_delay, film=fit.film)
     K, C = fit.film.stiffness, fit.film.damping
+    rows = data.intervals()
     out = []
     for row in range(2):
-        pred = -(reg.regressors[:, :2] @ K[row] + reg.regressors[:, 2:] @ C[row])
-        offset = np.mean(reg.target[:, row] - pred)
-        out.append(fit_percent(reg.target[:, row], pred + offset))
+        pred = -(reg.regressors[rows, :2] @ K[row] + reg.regressors[rows, 2:] @ C[row])
+        offset = np.mean(reg.target[rows, row] - pred)
+        out.append(fit_percent(reg.target[rows, row], pred + offset))
     return out[0], out[1]

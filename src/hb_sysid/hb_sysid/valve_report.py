@@ -119,10 +119,6 @@ class Settings:
     """0: no validation data (the estimation data are reused, and the report says so)"""
     thresholds: Thresholds = field(default_factory=Thresholds)
     order_table: bool = False
-    reference: ValveModel | None = None
-    """a model the valve is known to be near (the rig's): also fitted from it, and the lower loss kept. The
-    automatic starts (SRIVC, ARX) can lose the slow pole, which nearly cancels the zero (Eq. 12: -1.2 and
-    -1.7 rad/s), on a short closed-loop record, and end at two fast poles"""
 
 
 @dataclass(frozen=True)
@@ -178,12 +174,9 @@ def identify(data: ValveData, settings: Settings = Settings(),
         estimation, validation, source = split(data, settings.validation_fraction)
     else:
         estimation, source = data, "the second record"
-    fits = [fit_output_error(estimation.u, estimation.y, estimation.period, n_poles=settings.n_poles,
-                             n_zeros=settings.n_zeros, delay=settings.delay, max_delay=settings.max_delay,
-                             measured=estimation.measured, start=start)
-            for start in [None] + ([] if settings.reference is None else
-                                   [(settings.reference.numerator_bar_per_v, settings.reference.denominator)])]
-    fit = min(fits, key=lambda f: f.loss_bar2)
+    fit = fit_output_error(estimation.u, estimation.y, estimation.period, n_poles=settings.n_poles,
+                           n_zeros=settings.n_zeros, delay=settings.delay, max_delay=settings.max_delay,
+                           measured=estimation.measured)
     if validation.t.size <= fit.delay.samples + 2 * 25:
         raise IdentificationError(f"the validation data ({validation.t.size} samples) are too short")
     checked = validation_response(fit, validation.u, validation.y, validation.measured)
