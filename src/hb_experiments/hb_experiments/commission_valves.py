@@ -133,14 +133,14 @@ def valve_record(series: Mapping[str, Series], k: int, begin: float, end: float,
     if not inside.any():
         raise IdentificationError(f"no held voltages stamped in [{begin:.3f}, {end:.3f}) s")
     first, last = int(counter[inside][0]), int(counter[inside][-1])
+    if np.any(np.isnan(values[inside])):
+        raise IdentificationError("the valves were not all held at the host's voltages (a trip?)")
     n = last - first + 1
     u = np.full(n, np.nan)
     u[counter[inside] - first] = values[inside]
     known = ~np.isnan(u)
     if not known.all():         # a sample lost on the link: the target held the command before
         u = u[np.maximum.accumulate(np.where(known, np.arange(n), 0))]
-    if np.any(np.isnan(u)):
-        raise IdentificationError("the valves were not all held at the host's voltages (a trip?)")
     # each published pressure belongs to the newest sample of its stamp
     pressure = unique_by_stamp(series[PRESSURE])
     newest = dict(zip(stamps, counter, strict=True))

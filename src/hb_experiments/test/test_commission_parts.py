@@ -1,0 +1,62 @@
+"""Commissioning's pieces that need no graph: the valve record on the target's grid, the command's arguments."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hb_bag.bag import HELD, PRESSURE, Series
+from hb_experiments.commission import main
+from hb_experiments.commission_valves import AMBIGUOUS, MASK_AFTER, valve_record, valves_yaml
+from hb_sysid.valve_factors import FactorFit
+from hb_model.valve import ValveModel
+
+T = 1e-3
+
+
+def _series(n: int = 40, superseded: tuple[int, ...] = (10, 11), ambiguous: tuple[int, ...] = (20,)):
+    """n samples from counter 1000: held voltage 3 + k/100 on valve 1 for every sample; the host published the
+    pressure of every sample but the superseded ones, whose held voltages carry the next published stamp."""
+    counters = np.arange(1000, 1000 + n)
+    published = [k for k in range(n) if k not in superseded]
+    stamp_of = {}
+    for k in range(n):
+        nxt = next(j for j in published if j >= k)            # superseded: published with the next sample
+        stamp_of[k] = 5.0 + nxt * T + 2e-4 * np.sin(nxt)      # the host's jittery stamps
+    margin = np.array([AMBIGUOUS / 4 if k in ambiguous else 5e-4 for k in range(n)])
+    held = np.column_stack([3.0 + np.arange(n) / 100.0, np.zeros((n, 3)), counters, margin])
+    stamps = np.array([stamp_of[k] for k in range(n)])
+    pressure = np.column_stack([1.5e6 + 1e3 * np.arange(n), np.zeros((n, 3))])[published]
+    return {HELD: Series(stamps, held), PRESSURE: Series(np.array([stamp_of[k] for k in published]), pressure)}, n
+
+
+def test_the_valve_record_places_every_sample_by_the_target_s_counter():
+    series, n = _series()
+    data, left_out = valve_record(series, 1, 4.0, 6.0, T)
+    assert data.t.size == n
+    assert np.allclose(data.u, 3.0 + np.arange(n) / 100.0)           # every held voltage, superseded ones too
+    assert np.allclose(data.y, 15.0 + 0.01 * np.arange(n))           # bar; the two missing ones interpolated
+    assert not data.measured[10] and not data.measured[11]
+    assert not data.measured[21:21 + MASK_AFTER].any() and data.measured[21 + MASK_AFTER]
+    assert data.measured[20]                                          # the sample itself was measured
+    assert left_out == 2 + MASK_AFTER
+
+
+def test_a_trip_in_the_window_is_named():
+    series, _ = _series()
+    series[HELD].values[5, 0] = np.nan
+    with pytest.raises(ValueError, match="not all held"):
+        valve_record(series, 1, 4.0, 6.0, T)
+
+
+def test_the_valve_driver_section_holds_the_factors_valve_by_valve():
+    fits = [FactorFit((g, 1.1, 0.9), (0.01, 0.01, 0.01), 0, ValveModel(), 95.0, 0.02, {0: 1.0})
+            for g in (0.8, 0.9, 1.1, 1.2)]
+    section = valves_yaml(fits)["valve_driver"]["ros__parameters"]
+    assert section["valve_gain_scale"] == [0.8, 0.9, 1.1, 1.2]
+    assert section["valve_pole_scale"] == [1.1, 0.9] * 4
+
+
+def test_a_missing_parameter_file_is_refused_with_status_2(tmp_path, capsys):
+    with pytest.raises(SystemExit) as exit_:
+        main(["--folder", str(tmp_path / "run"), "--ros-args", "--params-file", str(tmp_path / "none.yaml")])
+    assert exit_.value.code == 2 and "none.yaml: no such file" in capsys.readouterr().err

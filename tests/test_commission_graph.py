@@ -1,0 +1,180 @@
+"""``commission`` end to end, against the emulated I/O target free-running at 1 kHz (one sample of delay), on
+rigs the project does not know: films at other orientations and stiffness scales, four valves each off the
+model differently within the documented set. Each run is the command as a user starts it, in its own process.
+
+One rig is interrupted with Ctrl-C in stage 4 and resumed; a dead valve and a late loop stop the run with the
+reason in the report."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+import yaml
+from hb_bringup.config_files import hardware_files
+from hb_experiments.commission import INTERRUPTED
+from hb_experiments.commissioning import RECORD_FILE, CommissioningRecord, Verdict
+from hb_experiments.commissioning_report import REPORT_FILE
+from hb_model.uncertainty import film
+
+pytestmark = [pytest.mark.graph, pytest.mark.slow]     # node processes over DDS, minutes of rig time
+
+NOISE = {"noise_displacement_std": 5e-9, "noise_pressure_std": 2000.0}
+"""the emulated sensors' noise: the pressure sensors' as on the rig; displacement noise small (with the rig's
+50 nm a host stall on this shared machine kicks the shaft by microns, docs/commissioning.md)"""
+
+RIGS = {
+    "axes_10deg_stiff": (10.0, (1.2, 0.8), (0.85, 1.1, 1.2, 0.95), (1.2, 0.8, 0.9, 1.3, 1.1, 0.7, 0.8, 1.15)),
+    "axes_80deg_soft": (80.0, (0.8, 1.2), (1.15, 0.9, 0.8, 1.05), (0.8, 1.2, 1.1, 0.9, 1.3, 1.2, 0.9, 0.75)),
+    "axes_140deg": (140.0, (1.1, 1.1), (0.95, 1.25, 1.05, 0.8), (1.0, 1.3, 0.7, 1.0, 1.2, 0.9, 1.1, 1.1)),
+}
+"""name -> (film axes angle (deg), stiffness scales, valve gain scales, valve pole scales): the truth"""
+
+
+def _truth(name: str) -> dict[str, object]:
+    angle, scales, gains, poles = RIGS[name]
+    f = film(np.radians(angle), scales, scales)
+    return {"film_stiffness": [float(v) for v in (f.K_xx, f.K_xy, f.K_yx, f.K_yy)],
+            "film_damping": [float(v) for v in (f.C_xx, f.C_xy, f.C_yx, f.C_yy)],
+            "valve_gain_scale": list(gains), "valve_pole_scale": list(poles)}
+
+
+def _rig_file(tmp_path: Path, target: dict[str, object]) -> list[Path]:
+    """The link's ports, and the emulated target's plant (its film, valves and noise) as the rig's own file."""
+    files = hardware_files(tmp_path)
+    rig = tmp_path / "my_rig.yaml"
+    rig.write_text(yaml.safe_dump({"rig_emulator": {"ros__parameters": {**NOISE, **target}}}))
+    return [files[-1], rig]
+
+
+def _commission(folder: Path, files: list[Path], **popen) -> subprocess.Popen:
+    args = [sys.executable, "-m", "hb_experiments.commission", "--folder", str(folder), "--ros-args",
+            *[a for f in files for a in ("--params-file", str(f))]]
+    # SIGINT as in a terminal: a test runner started in the background may hand its children SIGINT ignored
+    return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+                            **popen)
+
+
+def _finish(proc: subprocess.Popen, timeout: float = 900.0) -> str:
+    try:
+        out, _ = proc.communicate(timeout=timeout)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+    return out
+
+
+VALVE_SE = 4.0
+"""the identified valve factors within this many of their standard errors of the truth (the fit's standard
+errors count the sensor noise; the host's inference of the held voltage adds a little, docs/commissioning.md)"""
+
+
+def _within(value: float, truth: float, std: float, k: float = VALVE_SE) -> bool:
+    return abs(value - truth) <= k * std
+
+
+def _check_commissioned(folder: Path, name: str) -> None:
+    """The identified valves within VALVE_SE standard errors of the truth; the film measured and reported but
+    not designed on (the fit needs the shaft's velocity, which the rig does not measure); the robust default
+    kept, on the identified valves, and the commissioned design's step as good as the default's on the same
+    rig; every stage's bag kept and commissioned.yaml written."""
+    truth = _truth(name)
+    record = CommissioningRecord.load(folder)
+    valves = record.latest("valves")
+    for k in range(4):
+        gain = valves.figures[f"valve_{k + 1}.gain_factor"]
+        assert _within(gain.value, truth["valve_gain_scale"][k], gain.uncertainty), (k, gain)
+        for i in range(2):
+            pole = valves.figures[f"valve_{k + 1}.pole_{i + 1}_factor"]
+            assert _within(pole.value, truth["valve_pole_scale"][2 * k + i], pole.uncertainty), (k, i, pole)
+    film_stage = record.latest("film")
+    assert film_stage.figures["film_trusted_for_design"].value == 0.0 and "Not trusted" in film_stage.reason
+    assert record.latest("redesign").figures["chosen_is_default"].value == 1.0
+    commissioned = yaml.safe_load((folder / "commissioned.yaml").read_text())
+    assert np.allclose(commissioned["valve_driver"]["ros__parameters"]["valve_gain_scale"],
+                       [valves.figures[f"valve_{k}.gain_factor"].value for k in range(1, 5)], rtol=1e-5)
+    accept = record.latest("acceptance").figures
+    ours, default = accept["commissioned.peak_eccentricity"].value, accept["default.peak_eccentricity"].value
+    assert ours <= default * 1.1, (ours, default)      # the same design: one run's spread on this machine
+    switch = record.latest("switch").figures
+    assert switch["voltage_step_at_switch"].passed and switch["switch_bump"].value == 0.0
+    assert (folder / REPORT_FILE).exists()
+    for stage in ("1_sensors", "2_valves", "3_arm", "4_film", "6_switch", "7_acceptance_default",
+                  "7_acceptance_commissioned"):
+        assert (folder / stage / "bag" / "metadata.yaml").exists(), stage
+
+
+@pytest.mark.parametrize("name", ["axes_80deg_soft", "axes_140deg"])
+def test_commissioning_completes_on_a_rig_it_does_not_know(tmp_path, name):
+    folder = tmp_path / "run"
+    out = _finish(_commission(folder, _rig_file(tmp_path, _truth(name))))
+    assert "commission: commissioned" in out, out[-4000:]
+    _check_commissioned(folder, name)
+
+
+def test_ctrl_c_in_stage_4_leaves_safe_voltages_and_a_report_and_the_run_resumes(tmp_path):
+    name = "axes_10deg_stiff"
+    folder = tmp_path / "run"
+    files = _rig_file(tmp_path, _truth(name))
+    proc = _commission(folder, files)
+    lines = []
+    assert proc.stdout is not None
+    for line in proc.stdout:
+        lines.append(line)
+        if "stage 4/7 film" in line:
+            break
+    else:
+        pytest.fail("".join(lines)[-4000:])
+    # Ctrl-C once the stage's graph records (its bag is there), as a terminal sends it: to the whole group
+    recording = folder / "4_film" / "bag"
+    deadline = time.monotonic() + 120.0
+    while not any(recording.glob("*.mcap")) and time.monotonic() < deadline and proc.poll() is None:
+        time.sleep(0.05)
+    assert any(recording.glob("*.mcap")), "".join(lines)[-4000:]
+    os.killpg(proc.pid, signal.SIGINT)
+    rest = _finish(proc, 120.0)
+    assert proc.returncode == INTERRUPTED, "".join(lines) + rest
+    record = CommissioningRecord.load(folder)
+    assert [o.stage for o in record.outcomes] == ["sensors", "valves", "arm_default", "film"]
+    assert record.latest("film").verdict == Verdict.INTERRUPTED
+    assert "interrupted" in (folder / REPORT_FILE).read_text()
+    resumed = _finish(_commission(folder, files))
+    assert "resuming at stage film" in resumed and "stage 1/7" not in resumed, resumed[-4000:]
+    assert "commission: commissioned" in resumed, resumed[-4000:]
+    assert [o.stage for o in CommissioningRecord.load(folder).outcomes][4:] == [
+        "film", "redesign", "switch", "acceptance"]
+    assert (folder / "4_film.attempt1" / "bag" / "metadata.yaml").exists()     # the interrupted attempt's bag
+    _check_commissioned(folder, name)
+
+
+@pytest.mark.parametrize("fault, stage, reason", [
+    ({"valve_gain_scale": [1.0, 0.02, 1.0, 1.0]}, "valves", "valve_2"),
+    ({}, "sensors", "loop_in_time"),
+])
+def test_a_stage_that_fails_stops_the_run_at_safe_voltages_with_the_reason_in_the_report(tmp_path, fault, stage,
+                                                                                        reason):
+    """A dead valve (its pressure barely follows its voltage) fails stage 2. A loop late for the design fails
+    stage 1: here the design claims to tolerate no delay at all (``tolerated_delay: 0``), which the rig's loop,
+    one sample at best, never meets, so the loop-health gate refuses it as it refuses a late host, whatever
+    the load on this machine. Nothing after runs."""
+    folder = tmp_path / "run"
+    files = _rig_file(tmp_path, fault)
+    if not fault:
+        late = tmp_path / "late.yaml"
+        late.write_text("sfc_controller:\n  ros__parameters:\n    tolerated_delay: 0\n")
+        files.append(late)
+    proc = _commission(folder, files)
+    out = _finish(proc)
+    assert proc.returncode == 1 and f"FAILED at stage {stage}" in out, out[-4000:]
+    record = json.loads((folder / RECORD_FILE).read_text())
+    assert record["outcomes"][-1]["stage"] == stage and reason in record["outcomes"][-1]["reason"]
+    assert reason in (folder / REPORT_FILE).read_text()
+    assert not (folder / "commissioned.yaml").exists()
