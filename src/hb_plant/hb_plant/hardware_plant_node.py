@@ -246,10 +246,10 @@ class HardwarePlant(LifecycleNode):
             if heard(self.pub_pressure):     # composed, read by no node: built only for a reader outside
                 self.pub_pressure.publish(messages.pressure_msg(stamp_ns, s.pressure))
             self.pub_state.publish(messages.state_msg(stamp_ns, s.state, with_velocity=self.p.publish_velocity))
-            if self.pub_held is not None and arrivals:
+            sent = self.session.sent
+            if self.pub_held is not None and sent is not None and arrivals:
                 for sequence, arrived_ns in arrivals:
-                    self.pub_held.publish(messages.held_voltage_msg(stamp_ns, sequence,
-                                                                    *self.session.sent.held_at(arrived_ns)))
+                    self.pub_held.publish(messages.held_voltage_msg(stamp_ns, sequence, *sent.held_at(arrived_ns)))
 
     def io_loop(self) -> None:
         """Receive, publish the newest sample, keep safe outputs fed; on silence send safe datagrams once per period.

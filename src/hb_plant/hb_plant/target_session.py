@@ -83,8 +83,9 @@ class TargetSession:
         self.link_losses = 0
         self._was_up = False
         self._command_sequence = 0
-        self.sent = SentCommands(N_VALVES)
-        """the commands sent lately: what the valves hold at a sample (``SentCommands``)"""
+        self.sent = SentCommands(N_VALVES) if p["publish_held_voltage"] else None
+        """the commands sent lately: what the valves hold at a sample (``SentCommands``); kept only when the
+        hardware plant publishes it (``publish_held_voltage``), so no command pays for it otherwise"""
         self._sample_of_stamp: dict[int, tuple[int, int]] = {}
         """published stamp -> (sequence, steady-clock receive time) of the sample, the last 1000"""
         self._last_answered: int | None = None
@@ -217,7 +218,8 @@ class TargetSession:
             answers = sample[0] if sample is not None else (self.filter.last_sequence or 0)
             self.safe_reason = reason
             b = self.binding
-            self.sent.sent(now_ns, voltage if armed else None)
+            if self.sent is not None:
+                self.sent.sent(now_ns, voltage if armed else None)
             return encode_command(Command(sequence=self._command_sequence, answers=answers, voltage=voltage,
                                           armed=armed, sender_nonce=b.own if b else 0, peer_nonce=b.echo if b else 0),
                                   self.key)
