@@ -21,12 +21,11 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-import yaml
 from numpy.typing import NDArray
 from hb_bag.bag import HELD, STATE, VOLTAGE, Series, read_series, unique_by_stamp
-from hb_common import topics
 from hb_core.param_files import node_parameters
 from hb_core.rig_parameters import valve_from_parameters
+from hb_sysid.excitation import ValveForceExcitation
 from hb_sysid.film_fit import FilmData
 from hb_sysid.film_report import film_data, film_metrics, identify_film, write_film_parameters
 from hb_sysid.valve_fit import IdentificationError
@@ -72,10 +71,9 @@ SWITCH_SETTLE = 0.2
 
 
 def film_signal(amplitude: float, start: float, duration: float) -> dict[str, Any]:
-    """The valve driver's ``excitation_*`` parameters of the film pattern (dp_x = P3 - P1, dp_y = P4 - P2)."""
-    return {"excitation_voltage_x": [-amplitude, 0.0, amplitude, 0.0],
-            "excitation_voltage_y": [0.0, -amplitude, 0.0, amplitude],
-            "excitation_bit_rate": FILM_BIT_RATE, "excitation_start": start, "excitation_duration": duration}
+    """The valve driver's ``excitation_*`` parameters of the film pattern (dp_x = P3 - P1, dp_y = P4 - P2) at
+    FILM_BIT_RATE (``hb_sysid.excitation.ValveForceExcitation``, the film fit's own signal)."""
+    return ValveForceExcitation(amplitude, 1.0 / FILM_BIT_RATE, start=start).driver_parameters(duration)
 
 
 def film_record(series: Mapping[str, Series], begin: float, end: float, p: Mapping[str, Any]) -> FilmData:
@@ -133,11 +131,8 @@ def film_stage(folder: Path, files: Sequence[Path], *, window: float = FILM_WIND
     errors, but marked not trusted for a design (``FILM_NOT_TRUSTED``)."""
     out = fresh_folder(folder / "4_film")
     target = {**(target_parameters or {}), "load_profile": "none", "duration": window + 60.0}
-    held = out / "held_voltage.yaml"
-    held.write_text(yaml.safe_dump({"hardware_plant": {"ros__parameters": {"publish_held_voltage": True}}}))
     try:
-        with stage_graph(out, [*files, held], target, timeout, "film",
-                         record_topics=(*topics.RIG_TOPICS, topics.HELD_VOLTAGE, topics.DIAGNOSTICS)) as graph:
+        with stage_graph(out, files, target, timeout, "film", held_voltage=True) as graph:
             graph.start()
             start = time.time() + LEAD      # the sample stamps are the host's wall time on the rig
             signal = film_signal(amplitude, start, window)

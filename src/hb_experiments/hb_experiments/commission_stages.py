@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Mapping, Sequence
 
 import numpy as np
+import yaml
 from hb_analysis.step_metrics import step_metrics
 from hb_bag.bag import LOAD, STATE, Series, read_series, unique_by_stamp
 from hb_common import topics
@@ -70,9 +71,16 @@ def fresh_folder(out: Path) -> Path:
 
 
 def stage_graph(out: Path, files: Sequence[Path], target: Mapping[str, object], timeout: float, stage: str,
-                record_topics: Sequence[str] | None = None) -> RigGraph:
+                held_voltage: bool = False) -> RigGraph:
     """A stage's graph: the default deployment on the hardware path, recorded into ``out``; ``target``: the
-    emulated target's parameters; ``record_topics``: RigGraph's (default every rig topic)."""
+    emulated target's parameters. ``held_voltage``: the hardware plant also publishes, and the bag records,
+    ``/rig/held_voltage`` (an identification stage's input)."""
+    record_topics = None
+    if held_voltage:
+        held = out / "held_voltage.yaml"
+        held.write_text(yaml.safe_dump({"hardware_plant": {"ros__parameters": {"publish_held_voltage": True}}}))
+        files = [*files, held]
+        record_topics = (*topics.RIG_TOPICS, topics.HELD_VOLTAGE, topics.DIAGNOSTICS)
     return RigGraph(out, files, plant="hardware", timing_mode="realtime", timeout=timeout, record_topics=record_topics,
                     plant_parameters=dict(target), experiment={"kind": "commissioning", "stage": stage,
                                                                "target": dict(target)})

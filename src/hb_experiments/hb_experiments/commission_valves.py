@@ -25,7 +25,6 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 import yaml
 from hb_bag.bag import HELD, PRESSURE, Series, read_series, unique_by_stamp
-from hb_common import topics
 from hb_core.param_files import node_parameters
 from hb_core.rig_parameters import safe_voltage, valve_from_parameters
 from hb_model.uncertainty import BOUNDS
@@ -184,12 +183,8 @@ def valve_stage(folder: Path, files: Sequence[Path], *, window: float = VALVE_WI
     total = 4 * (LEAD + window + GAP) + 2.0
     target = {**(target_parameters or {}), "load_profile": "none", "duration": total + 30.0}
     windows: list[tuple[float, float]] = []
-    out.mkdir(parents=True, exist_ok=True)
-    held = out / "held_voltage.yaml"
-    held.write_text(yaml.safe_dump({"hardware_plant": {"ros__parameters": {"publish_held_voltage": True}}}))
     try:
-        with stage_graph(out, [*files, held], target, timeout, "valves",
-                         record_topics=(*topics.RIG_TOPICS, topics.HELD_VOLTAGE, topics.DIAGNOSTICS)) as graph:
+        with stage_graph(out, files, target, timeout, "valves", held_voltage=True) as graph:
             graph.start()
             for k in range(4):
                 start = time.time() + LEAD      # the sample stamps are the host's wall time on the rig
