@@ -14,7 +14,6 @@ controller parameters; ``ros2 launch hb_bringup rig.launch.py plant:=hardware co
 from __future__ import annotations
 
 import json
-from dataclasses import replace
 from pathlib import Path
 from typing import Any, Sequence
 
@@ -36,8 +35,10 @@ FILM_FIT_FILE = "4_film/film_fit.json"
 VALVES_FILE = "2_valves/valves.yaml"
 
 
-def identified_plant(folder: Path, files: Sequence[Path], record: CommissioningRecord) -> IdentifiedPlant:
-    """What stages 1, 2 and 4 of ``record`` measured (their files in ``folder``).
+def identified_plant(folder: Path, files: Sequence[Path], record: CommissioningRecord,
+                     film_trusted: bool = True) -> IdentifiedPlant:
+    """What stages 1, 2 and 4 of ``record`` measured (their files in ``folder``); with ``film_trusted``
+    False the rig's nominal film (of ``files``) with no covariance instead of stage 4's.
 
     Raises:
         ValueError: an earlier stage's result is missing (it did not pass).
@@ -45,7 +46,11 @@ def identified_plant(folder: Path, files: Sequence[Path], record: CommissioningR
     sensors, valves = record.latest("sensors"), record.latest("valves")
     if sensors is None or valves is None or not (folder / FILM_FIT_FILE).exists():
         raise ValueError("stages 1, 2 and 4 must have passed before the redesign")
-    film = json.loads((folder / FILM_FIT_FILE).read_text())
+    if film_trusted:
+        film = json.loads((folder / FILM_FIT_FILE).read_text())
+    else:   # an untrusted fit's covariance is no input either (it may not even be well-conditioned)
+        nominal = node_parameters(files, "sim_plant", PLANT_PARAMETERS)
+        film = {"theta": [*nominal["film_stiffness"], *nominal["film_damping"]], "covariance": np.zeros((8, 8))}
     f = valves.figures
     gains = [f[f"valve_{k}.gain_factor"] for k in range(1, 5)]
     poles = [f[f"valve_{k}.pole_{i}_factor"] for k in range(1, 5) for i in (1, 2)]
@@ -64,20 +69,16 @@ def redesign_stage(folder: Path, files: Sequence[Path], record: CommissioningRec
     holds the set (the default kept included), ``commissioned.yaml``. Figures: the chosen design's and, per
     candidate, its score (median peak over the set) with whether it met every criterion."""
     out = fresh_folder(folder / "5_redesign")
+    film = record.latest("film")
+    trusted = film is not None and film.figures.get("film_trusted_for_design", Figure(0.0, "")).value == 1.0
     try:
-        plant = identified_plant(folder, files, record)
+        # untrusted: only the robust default, checked with the identified valves and delay on the rig's nominal
+        # film (its robustness over the film family is docs/robustness.md's): an untrusted film is no plant
+        plant = identified_plant(folder, files, record, film_trusted=trusted)
     except ValueError as err:
         return StageOutcome("redesign", Verdict.ERROR, str(err))
     valves = yaml.safe_load((folder / VALVES_FILE).read_text())
     overrides: dict[str, Any] = valves["valve_driver"]["ros__parameters"]
-    film = record.latest("film")
-    trusted = film is not None and film.figures.get("film_trusted_for_design", Figure(0.0, "")).value == 1.0
-    if not trusted:
-        # only the robust default, checked with the identified valves and delay on the rig's nominal film (its
-        # robustness over the film family is docs/robustness.md's): an untrusted film is no plant to check on
-        nominal = node_parameters(files, "sim_plant", PLANT_PARAMETERS)
-        plant = replace(plant, theta=np.array([*nominal["film_stiffness"], *nominal["film_damping"]], float),
-                        covariance=np.zeros((8, 8)))
     result = redesign([*files, folder / VALVES_FILE], plant, overrides,
                       designs=None if trusted else [Candidate(DEFAULT, {}, False)])
     (out / "redesign.json").write_text(json.dumps(result.as_dict(), indent=1, default=float))

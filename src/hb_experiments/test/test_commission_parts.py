@@ -2,13 +2,19 @@
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from hb_bag.bag import HELD, PRESSURE, Series
-from hb_experiments.commission import main
+from hb_core.param_files import node_parameters
+from hb_experiments.commission import main, shipped_files
+from hb_experiments.commission_redesign import FILM_FIT_FILE, identified_plant
+from hb_experiments.commissioning import CommissioningRecord, Figure, StageOutcome, Verdict
 from hb_experiments.commission_valves import AMBIGUOUS, MASK_AFTER, valve_record, valves_yaml
 from hb_sysid.valve_factors import FactorFit
 from hb_model.valve import ValveModel
+from hb_plant.config import PLANT_PARAMETERS
 
 T = 1e-3
 
@@ -60,3 +66,25 @@ def test_a_missing_parameter_file_is_refused_with_status_2(tmp_path, capsys):
     with pytest.raises(SystemExit) as exit_:
         main(["--folder", str(tmp_path / "run"), "--ros-args", "--params-file", str(tmp_path / "none.yaml")])
     assert exit_.value.code == 2 and "none.yaml: no such file" in capsys.readouterr().err
+
+
+def test_an_untrusted_film_s_fit_is_no_input_to_the_redesign(tmp_path):
+    """Regression (CI): stage 5 built the identified plant from stage 4's covariance before asking whether the
+    film was trusted, and one record's ill-conditioned covariance stopped the run. Untrusted, the film is the
+    rig's nominal one with no covariance, whatever ``film_fit.json`` holds."""
+    (tmp_path / "4_film").mkdir()
+    broken = -np.eye(8) * 1e12
+    (tmp_path / FILM_FIT_FILE).write_text(json.dumps({"theta": [1.0] * 8, "covariance": broken.tolist()}))
+    valves = {f"valve_{k}.gain_factor": Figure(1.0 + k / 100, "", 0.01) for k in range(1, 5)}
+    valves |= {f"valve_{k}.pole_{i}_factor": Figure(1.0, "", 0.01) for k in range(1, 5) for i in (1, 2)}
+    record = CommissioningRecord(tmp_path, [
+        StageOutcome("sensors", Verdict.PASSED, figures={"loop_delay_p50": Figure(1.2, "samples")}),
+        StageOutcome("valves", Verdict.PASSED, figures=valves)])
+    files = shipped_files()
+    plant = identified_plant(tmp_path, files, record, film_trusted=False)
+    nominal = node_parameters(files, "sim_plant", PLANT_PARAMETERS)
+    assert np.allclose(plant.theta, [*nominal["film_stiffness"], *nominal["film_damping"]])
+    assert np.all(plant.covariance == 0.0) and plant.delay == 1
+    assert np.allclose(plant.valve_gain_scale, [1.01, 1.02, 1.03, 1.04])
+    with pytest.raises(ValueError, match="covariance"):             # trusted, the same file is refused by name
+        identified_plant(tmp_path, files, record)

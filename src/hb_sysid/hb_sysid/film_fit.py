@@ -393,7 +393,12 @@ def _long_run_covariance(phi_hat: NDArray[np.float64], errors: list[NDArray[np.f
     lag-1 terms cannot resolve against their own sampling noise.
     """
     n = phi_hat.shape[0]
-    A_inv = np.linalg.inv(phi_hat.T @ phi_hat)
+    # A^-1 from A's eigenvalues, not inv(): regressors that one record leaves (nearly) collinear make A
+    # numerically singular, and inv() then returned a "covariance" with negative variances of 1e12. Here
+    # such a direction gets a huge variance, which says what is true: the record does not determine it.
+    lam, V = np.linalg.eigh(phi_hat.T @ phi_hat)
+    lam = np.maximum(lam, np.finfo(float).eps * max(float(lam[-1]), np.finfo(float).tiny))
+    A_inv = (V / lam) @ V.T
     P = np.fft.fft(phi_hat, axis=0)
     E = np.fft.fft(np.column_stack(errors), axis=0)
     periodogram = E[:, :, None] * np.conj(E[:, None, :]) / n
@@ -401,8 +406,11 @@ def _long_run_covariance(phi_hat: NDArray[np.float64], errors: list[NDArray[np.f
          + 1j * uniform_filter1d(periodogram.imag, SPECTRUM_BINS, axis=0, mode="wrap"))
     p = phi_hat.shape[1]
     S = np.einsum("jrs,ja,jb->rasb", F, np.conj(P), P).real.reshape(2 * p, 2 * p) / n
-    bread = np.kron(np.eye(len(errors)), A_inv)
-    return np.asarray(bread @ S @ bread.T, dtype=np.float64)
+    # S is a covariance: factor it (its rounding's negative eigenvalues to zero) so that the sandwich is
+    # one by construction, symmetric with a non-negative diagonal, however ill-conditioned the bread
+    w, U = np.linalg.eigh((S + S.T) / 2.0)
+    root = np.kron(np.eye(len(errors)), A_inv) @ (U * np.sqrt(np.clip(w, 0.0, None)))
+    return np.asarray(root @ root.T, dtype=np.float64)
 
 
 def validation_fit(fit: FilmFit, data: FilmData, valve: ValveModel | None = ValveModel()) -> tuple[float, float]:

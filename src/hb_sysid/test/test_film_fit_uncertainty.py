@@ -15,7 +15,7 @@ from hb_core.param_spec import defaults
 from hb_model.bearing import BearingParameters, bearing_model
 from hb_model.uncertainty import NOMINAL_FILM_ANGLE, film
 from hb_sysid.excitation import ValveForceExcitation
-from hb_sysid.film_fit import fit_film, instrument_signal
+from hb_sysid.film_fit import _long_run_covariance, fit_film, instrument_signal
 from hb_sysid.film_fit_result import UNDETERMINED
 from hb_valve_driver.command_excitation import excitation_from_parameters
 from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS
@@ -131,3 +131,18 @@ def test_the_in_process_valve_excitation_is_the_signal_the_valve_driver_adds():
     t = np.arange(0.0, 20.0, 1e-3)
     assert np.array_equal(excitation.series(t), driver.series(t))
     assert np.array_equal(np.array([excitation.at(x) for x in t[::37]]), driver.series(t[::37]))
+
+
+@pytest.mark.parametrize("collinearity", [0.0, 1e-10])
+def test_a_record_that_leaves_regressors_collinear_gets_a_covariance_that_says_so(collinearity):
+    """Regression: on one commissioning record inv() of the near-singular normal matrix gave variances of
+    -1e12. The sandwich is now a covariance by construction, and the direction the record leaves open has
+    a variance that says it is not determined."""
+    rng = np.random.default_rng(0)
+    phi = rng.standard_normal((4000, 5))
+    phi[:, 1] = phi[:, 0] + collinearity * rng.standard_normal(4000)
+    phi /= np.linalg.norm(phi, axis=0)
+    cov = _long_run_covariance(phi, [rng.standard_normal(4000), rng.standard_normal(4000)])
+    assert np.array_equal(cov, cov.T)
+    assert np.linalg.eigvalsh(cov).min() >= -1e-9 * np.abs(cov).max()
+    assert np.diag(cov)[[0, 1]].min() > 1e5 and np.diag(cov)[[2, 3, 4]].max() < 2.0     # open vs determined
