@@ -233,7 +233,9 @@ def test_hardware_plant_speaks_the_documented_protocol(tmp_path, probe):
         assert all(c["flags"] == 0 for c in sent)
         assert np.allclose([c["voltage"] for c in sent], SAFE_VOLTAGE_DOC, atol=1e-6)
         assert [c["sequence"] for c in sent] == list(range(1, len(sent) + 1))
-        assert all(c["answers"] in target.sent for c in sent)
+        # a disarmed command sent before the host accepted a measurement answers 0 (documented); then the newest
+        first = next(i for i, c in enumerate(sent) if c["answers"] != 0)
+        assert all(c["answers"] == 0 for c in sent[:first]) and all(c["answers"] in target.sent for c in sent[first:])
 
         # channels: SI = gain x raw + offset; the load cell carries the load vector W (cos, sin)
         s = states[-1]
@@ -350,7 +352,9 @@ def test_hardware_plant_speaks_the_documented_authenticated_layout(tmp_path, pro
         host_nonce = sent[-1]["sender_nonce"]
         assert host_nonce != 0 and {c["sender_nonce"] for c in sent} == {host_nonce}
         assert sent[-1]["peer_nonce"] == target.nonce               # the host answers the target's connection
-        probe.spin_until(lambda: host.int_value("handshakes", 0) >= 1, "the handshake on /diagnostics", plant)
+        # a report from before the first sample says "-" (no flags seen yet): wait for one that has seen them
+        probe.spin_until(lambda: host.int_value("handshakes", 0) >= 1 and host.value("target_applying", "-") != "-",
+                         "the handshake and the target's flags on /diagnostics", plant)
         assert host.int_value("link_layout_version") == 2
         assert host.value("target_applying") == "False"             # configured: the target applies its own
 

@@ -282,7 +282,10 @@ class HardwarePlant(LifecycleNode):
             arrivals: list[tuple[int, int]] = []
             while got is not None:
                 data, source, arrived = got
-                sample = session.on_datagram(data, source, now)
+                now = time.monotonic_ns()
+                # the datagram's own arrival, not the batch's start: one drained after a stall of this
+                # thread would otherwise date the target's "applying" flag before it was even sent
+                sample = session.on_datagram(data, source, min(arrived, now))
                 if sample is not None:
                     self.superseded += newest is not None
                     newest = sample
