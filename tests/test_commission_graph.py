@@ -110,6 +110,11 @@ def _check_commissioned(folder: Path, name: str) -> None:
     switch = record.latest("switch").figures
     assert switch["voltage_step_at_switch"].passed and switch["switch_bump"].value == 0.0
     assert (folder / REPORT_FILE).exists()
+    report = (folder / REPORT_FILE).read_text()
+    figures = [*(f"2_valves/valve_{k}_{kind}.png" for k in range(1, 5) for kind in ("bode", "residuals")),
+               "4_film/film.png", "5_redesign/margins.png", "7_acceptance_step.png"]
+    for png in figures:             # every figure drawn and shown in its stage's section
+        assert (folder / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f"<img src='{png}'" in report, png
     for stage in ("1_sensors", "2_valves", "3_arm", "4_film", "6_switch", "7_acceptance_default",
                   "7_acceptance_commissioned"):
         assert (folder / stage / "bag" / "metadata.yaml").exists(), stage

@@ -64,3 +64,4 @@ def test_design_requests_at_run_time_are_refused_with_a_reason_or_redesign(tmp_p
         probe.spin_until(lambda: fresh() and controller.int_value("redesigns") == 4,
                          "the controller to report the design on the given film", proc, seen=lambda: controller)
         assert controller.float_value("switch_bump_pa") == 0.0       # nothing ran yet: nothing to take up
+        assert controller.int_value("switch_stamp_ns") == 0           # and no sample answered with new gains

@@ -44,6 +44,10 @@ class SfcController(Node):
         self.redesigns = 0
         self.switch_bump_pa = 0.0
         """the last redesign's bump: the change of a differential pressure it made at once (Pa; 0: bumpless)"""
+        self.switch_stamp_ns = 0
+        """stamp of the first sample answered with the last redesign's gains (0: none yet), so that the
+        change of the command at the switch can be found in a record"""
+        self._switched = False
         self.pairer: StampPairer[NDArray[np.float64], tuple[float, float]] = StampPairer()
         self.dropped = DropCounter()
         self.commands = 0
@@ -95,6 +99,7 @@ class SfcController(Node):
         with self._lock:        # between two samples: no update runs while the gains change
             switch = self.law.retune(d.gains, d.estimator_gain)
             self.switch_bump_pa = switch.bump
+            self._switched = True
             self.p = new
         self.pub_tolerated.publish(UInt32(data=new.tolerated_delay))
         self.redesigns += 1
@@ -142,6 +147,8 @@ class SfcController(Node):
         applied = self.outputs.applied()
         self.held += not applied
         command = self.law.update(x, load, applied=applied)
+        if self._switched:
+            self.switch_stamp_ns, self._switched = stamp_ns, False
         self.saturations += command.saturated
         self.commands += 1
         reply = messages.pressure_msg(stamp_ns, command.pressure)
@@ -158,6 +165,7 @@ class SfcController(Node):
         values = {"commands": self.commands, "saturated_commands": self.saturations, "repeats": self.replies.repeats,
                   "design": f"{self.p.design_method} on {self.p.design_model}, state {self.p.state_source}",
                   "redesigns": self.redesigns, "switch_bump_pa": self.switch_bump_pa,
+                  "switch_stamp_ns": self.switch_stamp_ns,
                   "outputs_applied": self.outputs.applied(),
                   "tolerated_delay_samples": self.p.tolerated_delay,
                   "samples_held_safe": self.held,

@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 from hb_bag.bag import HELD, STATE, VOLTAGE, Series, read_series, unique_by_stamp
 from hb_core.param_files import node_parameters
 from hb_core.rig_parameters import valve_from_parameters
+from hb_plant.config import PLANT_PARAMETERS
 from hb_sysid.excitation import ValveForceExcitation
 from hb_sysid.film_fit import FilmData
 from hb_sysid.film_report import film_data, film_metrics, identify_film, write_film_parameters
@@ -32,6 +33,7 @@ from hb_sysid.valve_fit import IdentificationError
 from hb_valve_driver.command_excitation import excitation_from_parameters
 from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS
 
+from hb_experiments.commission_figures import plot_film
 from hb_experiments.commission_stages import fresh_folder, stage_graph
 from hb_experiments.commissioning import Figure, StageOutcome, Verdict
 from hb_experiments.run_result import RunFailed
@@ -126,9 +128,9 @@ def film_stage(folder: Path, files: Sequence[Path], *, window: float = FILM_WIND
                amplitude: float = FILM_AMPLITUDE, target_parameters: Mapping[str, object] | None = None,
                timeout: float = 240.0) -> StageOutcome:
     """Stage 4 (module docstring). ``files`` include the valve models of stage 2. Writes ``4_film/film.yaml``
-    (the identified film, as ``identify_film`` writes it), ``film.json`` and ``film_fit.json``; passes when
-    the record was taken and the fit converged, the film then reported with its figures and its standard
-    errors, but marked not trusted for a design (``FILM_NOT_TRUSTED``)."""
+    (the identified film, as ``identify_film`` writes it), ``film.json``, ``film_fit.json`` and ``film.png``;
+    passes when the record was taken and the fit converged, the film then reported with its figures and its
+    standard errors, but marked not trusted for a design (``FILM_NOT_TRUSTED``)."""
     out = fresh_folder(folder / "4_film")
     target = {**(target_parameters or {}), "load_profile": "none", "duration": window + 60.0}
     try:
@@ -153,6 +155,9 @@ def film_stage(folder: Path, files: Sequence[Path], *, window: float = FILM_WIND
                                                    "covariance": [list(map(float, r)) for r in ident.fit.covariance]}))
     fit = ident.fit
     std = fit.std
+    nominal = node_parameters(files, "sim_plant", PLANT_PARAMETERS)
+    plot_film(out / "film.png", fit.theta, std, [*nominal["film_stiffness"], *nominal["film_damping"]],
+              trusted=False)
     figures: dict[str, Figure] = {}
     for i, name in enumerate(("K_xx", "K_xy", "K_yx", "K_yy")):
         figures[name] = Figure(float(fit.theta[i]), "N/m", float(std[i]))
@@ -174,8 +179,8 @@ def film_stage(folder: Path, files: Sequence[Path], *, window: float = FILM_WIND
         f"film measured and reported; {FILM_NOT_TRUSTED} Validation fit "
         f"{ident.validation_fit[0]:.0f} / {ident.validation_fit[1]:.0f} % (x / y rows)"
         + ("" if validated else f", below the {MIN_VALIDATION_FIT:g} % a trusted film would need") + "; unstable "
-        f"pole: {pole.verdict}.", figures, ["4_film/bag", "4_film/film.yaml", "4_film/film.json",
-                                           "4_film/film_fit.json"])
+        f"pole: {pole.verdict}.", figures, ["4_film/bag", "4_film/film.png", "4_film/film.yaml",
+                                           "4_film/film.json", "4_film/film_fit.json"])
 
 
 def switch_stage(folder: Path, files: Sequence[Path], controller: Mapping[str, Any], *,
@@ -183,8 +188,8 @@ def switch_stage(folder: Path, files: Sequence[Path], controller: Mapping[str, A
                  timeout: float = 120.0) -> StageOutcome:
     """Stage 6 (module docstring): armed with the design of ``files``, after ``hold`` s the controller gets
     ``controller`` (sfc_controller parameters of the new design) in one request; ``hold`` s more. Passes when
-    the largest change of a valve voltage from one sample to the next around the switch is within the largest
-    over the ``hold`` before it, and the controller reports the switch bumpless."""
+    the change of the valve voltages at the sample the controller switched at (``switch_stamp_ns``) is within
+    the largest from one sample to the next over the ``hold`` before it, and the switch was bumpless."""
     out = fresh_folder(folder / "6_switch")
     target = {**(target_parameters or {}), "load_profile": "none", "duration": 2 * hold + 60.0}
     try:
@@ -209,17 +214,24 @@ def switch_stage(folder: Path, files: Sequence[Path], controller: Mapping[str, A
     at = v.stamp[1:]
     normal = steps[(at >= armed + 0.2) & (at < asked)]
     around = steps[(at >= asked) & (at < answered + 0.05)]
-    if normal.size == 0 or around.size == 0:
-        return StageOutcome("switch", Verdict.FAILED, "no voltages recorded around the switch", files=["6_switch/bag"])
+    # the change from the last command of the old gains to the first of the new (the controller names its
+    # sample): one step, set beside the largest of the second before
+    first = int(status.get("switch_stamp_ns", "0")) / 1e9
+    at_switch = np.flatnonzero(np.abs(at - first) < 0.25e-3)
+    if normal.size == 0 or around.size == 0 or at_switch.size == 0:
+        return StageOutcome("switch", Verdict.FAILED, "no voltages recorded around the switch (or no sample the "
+                            "controller says it switched at)", files=["6_switch/bag"])
+    step = float(steps[at_switch[0]])
     state = unique_by_stamp(series[STATE])
     ecc = np.hypot(state.values[:, 0], state.values[:, 2])
     moved_before = float(np.ptp(ecc[(state.stamp >= asked - SWITCH_SETTLE) & (state.stamp < asked)]))
     moved_after = float(np.ptp(ecc[(state.stamp >= asked) & (state.stamp < answered + SWITCH_SETTLE)]))
     bump = float(status.get("switch_bump_pa", "nan"))
-    figures = {"voltage_step_at_switch": Figure(float(around.max()), "V", None,
+    figures = {"voltage_step_at_switch": Figure(step, "V", None,
                                                 f"<= the largest step before ({normal.max():.4g} V)",
-                                                bool(around.max() <= normal.max())),
+                                                bool(step <= normal.max())),
                "largest_step_before": Figure(float(normal.max()), "V"),
+               "largest_step_while_switching": Figure(float(around.max()), "V"),
                "switch_bump": Figure(bump, "Pa", None, "= 0 (bumpless)", bump == 0.0),
                "shaft_motion_before": Figure(moved_before, "m"),
                "shaft_motion_after": Figure(moved_after, "m"),

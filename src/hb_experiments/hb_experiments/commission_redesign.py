@@ -24,6 +24,7 @@ from hb_controller.config import CONTROLLER_PARAMETERS
 from hb_core.param_files import node_parameters
 from hb_plant.config import PLANT_PARAMETERS
 
+from hb_experiments.commission_figures import plot_margins
 from hb_experiments.commission_stages import fresh_folder
 from hb_experiments.commissioning import CommissioningRecord, Figure, StageOutcome, Verdict
 
@@ -65,9 +66,9 @@ def identified_plant(folder: Path, files: Sequence[Path], record: CommissioningR
 
 
 def redesign_stage(folder: Path, files: Sequence[Path], record: CommissioningRecord) -> StageOutcome:
-    """Stage 5: choose the design (module docstring); writes ``5_redesign/redesign.json`` and, when a design
-    holds the set (the default kept included), ``commissioned.yaml``. Figures: the chosen design's and, per
-    candidate, its score (median peak over the set) with whether it met every criterion."""
+    """Stage 5: choose the design (module docstring); writes ``5_redesign/redesign.json``, ``margins.png`` and,
+    when a design holds the set (the default kept included), ``commissioned.yaml``. Figures: the chosen
+    design's and, per candidate, its score (median peak over the set) with whether it met every criterion."""
     out = fresh_folder(folder / "5_redesign")
     film = record.latest("film")
     trusted = film is not None and film.figures.get("film_trusted_for_design", Figure(0.0, "")).value == 1.0
@@ -82,6 +83,7 @@ def redesign_stage(folder: Path, files: Sequence[Path], record: CommissioningRec
     result = redesign([*files, folder / VALVES_FILE], plant, overrides,
                       designs=None if trusted else [Candidate(DEFAULT, {}, False)])
     (out / "redesign.json").write_text(json.dumps(result.as_dict(), indent=1, default=float))
+    plot_margins(out / "margins.png", result.candidates, result.chosen)
     chosen = result.figures(result.chosen)
     figures = {"chosen_is_default": Figure(float(result.chosen == DEFAULT), ""),
                "chosen.peak_median": Figure(chosen.peak_median_um * 1e-6, "m"),
@@ -97,7 +99,7 @@ def redesign_stage(folder: Path, files: Sequence[Path], record: CommissioningRec
     for c in result.candidates:
         figures[f"{c.name}.peak_median"] = Figure(c.peak_median_um * 1e-6, "m")
         figures[f"{c.name}.holds_the_set"] = Figure(float(c.passes), "", None, "; ".join(c.failures) or "", None)
-    outcome = StageOutcome.judged("redesign", figures, ["5_redesign/redesign.json"])
+    outcome = StageOutcome.judged("redesign", figures, ["5_redesign/margins.png", "5_redesign/redesign.json"])
     outcome.reason = outcome.reason or (f"chosen: {result.chosen} ({result.reason})" if trusted else
                                         "the film of stage 4 is not trusted for a design: the robust default "
                                         "kept, checked with the identified valves and delay on the rig's nominal "

@@ -29,21 +29,19 @@ from hb_core.param_files import node_parameters
 from hb_core.rig_parameters import safe_voltage, valve_from_parameters
 from hb_model.uncertainty import BOUNDS
 from hb_model.units import PA_PER_BAR
-from hb_model.valve import ValveModel, perturbed_valve
 from hb_sysid.valve_fit import IdentificationError
 from hb_sysid.valve_factors import FactorFit, fit_factors
-from hb_sysid.valve_fit_result import model_response
-from hb_sysid.valve_frequency import h1_estimate
 from hb_sysid.valve_report import DEFAULT_VALIDATION_FRACTION, ValveData, split
 from hb_sysid.valve_structure import response
 from hb_sysid.valve_validation import Thresholds
 from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS
 
+from hb_experiments.commission_figures import plot_valve, plot_valve_residuals
 from hb_experiments.commission_stages import fresh_folder, stage_graph
 from hb_experiments.commissioning import Figure, StageOutcome, Verdict
 from hb_experiments.run_result import RunFailed
 
-__all__ = ["VALVE_AMPLITUDE", "VALVE_BIT_RATE", "VALVE_WINDOW", "plot_valve", "valve_record", "valve_stage",
+__all__ = ["VALVE_AMPLITUDE", "VALVE_BIT_RATE", "VALVE_WINDOW", "valve_record", "valve_stage",
            "valves_yaml"]
 
 VALVE_AMPLITUDE = 0.3
@@ -75,39 +73,6 @@ def valves_yaml(factors: Sequence[FactorFit]) -> dict[str, Any]:
     return {"valve_driver": {"ros__parameters": {
         "valve_gain_scale": [round(f.gain, 6) for f in factors],
         "valve_pole_scale": [round(p, 6) for f in factors for p in f.poles]}}}
-
-
-def plot_valve(path: Path, k: int, fit: FactorFit, reference: ValveModel, data: ValveData) -> None:
-    """Bode plot of valve ``k``: the H1 estimate from the window (coherence above 0.8), the fitted valve with
-    its band (+-2 SE on each factor, drawn), and the rig's model."""
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-    h1 = h1_estimate(data.u, data.y, data.period)
-    good = h1.coherence > 0.8
-    f = np.logspace(-1, np.log10(0.5 / data.period), 200)
-    fig, (mag, phase) = plt.subplots(2, 1, sharex=True, figsize=(7, 6))
-    rng = np.random.default_rng(0)
-    for draw in rng.standard_normal((30, len(fit.factors))):
-        x = np.maximum(np.array(fit.factors) + 2.0 * np.clip(draw, -1, 1) * np.array(fit.std), 1e-3)
-        h = model_response(perturbed_valve(reference, float(x[0]), tuple(map(float, x[1:]))), f, data.period)
-        mag.semilogx(f, 20 * np.log10(np.abs(h)), color="0.85", lw=0.8)
-        phase.semilogx(f, np.degrees(np.unwrap(np.angle(h))), color="0.85", lw=0.8)
-    for model, style, label in ((fit.model, "-", "fitted"), (reference, "--", "rig's model (Eq. 12)")):
-        h = model_response(model, f, data.period)
-        mag.semilogx(f, 20 * np.log10(np.abs(h)), style, label=label)
-        phase.semilogx(f, np.degrees(np.unwrap(np.angle(h))), style)
-    mag.semilogx(h1.frequency_hz[good], 20 * np.log10(np.abs(h1.response[good])), ".", ms=2, label="H1 estimate")
-    phase.semilogx(h1.frequency_hz[good], np.degrees(np.unwrap(np.angle(h1.response[good]))), ".", ms=2)
-    mag.set_ylabel("|G| (dB bar/V)")
-    phase.set_ylabel("phase (deg)")
-    phase.set_xlabel("frequency (Hz)")
-    mag.set_title(f"valve {k}: gain x{fit.gain:.3f}, poles x{fit.poles[0]:.3f} / x{fit.poles[1]:.3f}, "
-                  f"delay {fit.delay}")
-    mag.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=90)
-    plt.close(fig)
 
 
 def valve_record(series: Mapping[str, Series], k: int, begin: float, end: float,
@@ -177,8 +142,9 @@ def valve_stage(folder: Path, files: Sequence[Path], *, window: float = VALVE_WI
                 amplitude: float = VALVE_AMPLITUDE, target_parameters: Mapping[str, object] | None = None,
                 timeout: float = 180.0) -> StageOutcome:
     """Stage 2 (module docstring). Writes ``2_valves/valves.yaml`` (the driver's per-valve models, only when
-    every valve passed), ``valve_<k>_bode.png`` and ``valves.json``; figures per valve ("valve_<k>.<figure>"),
-    and each valve's gain beside the median of the four ("valve_<k>.gain_vs_others")."""
+    every valve passed), ``valve_<k>_bode.png``, ``valve_<k>_residuals.png`` and ``valves.json``; figures per
+    valve ("valve_<k>.<figure>"), and each valve's gain beside the median of the four
+    ("valve_<k>.gain_vs_others")."""
     out = fresh_folder(folder / "2_valves")
     total = 4 * (LEAD + window + GAP) + 2.0
     target = {**(target_parameters or {}), "load_profile": "none", "duration": total + 30.0}
@@ -216,10 +182,12 @@ def valve_stage(folder: Path, files: Sequence[Path], *, window: float = VALVE_WI
             filled = missing / data.t.size
             est, val, _ = split(data, DEFAULT_VALIDATION_FRACTION)
             f = fit_factors(est.u, est.y, period, model, measured=est.measured, delays=DELAYS)
-            validation = response(np.array(f.model.numerator_bar_per_v), np.array(f.model.denominator), val.u,
-                                  val.y, period, f.delay, val.measured).fit_percent
+            checked = response(np.array(f.model.numerator_bar_per_v), np.array(f.model.denominator), val.u,
+                               val.y, period, f.delay, val.measured)
+            validation = checked.fit_percent
             plot_valve(out / f"valve_{k}_bode.png", k, f, model, data)
-            kept.append(f"2_valves/valve_{k}_bode.png")
+            plot_valve_residuals(out / f"valve_{k}_residuals.png", k, checked, period)
+            kept += [f"2_valves/valve_{k}_bode.png", f"2_valves/valve_{k}_residuals.png"]
         except IdentificationError as err:
             error = str(err)
         figures.update(_judge(k, f, validation, error, filled))
