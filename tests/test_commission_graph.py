@@ -165,11 +165,13 @@ def test_ctrl_c_in_stage_4_leaves_safe_voltages_and_a_report_and_the_run_resumes
 
 @pytest.mark.parametrize("fault, stage, reason", [
     ({"valve_gain_scale": [1.0, 0.02, 1.0, 1.0]}, "valves", "valve_2"),
+    ({"displacement_offset": [30e-6, 0.0]}, "sensors", "displacement_offset_x"),
     ({}, "sensors", "loop_in_time"),
 ])
 def test_a_stage_that_fails_stops_the_run_at_safe_voltages_with_the_reason_in_the_report(tmp_path, fault, stage,
                                                                                         reason):
-    """A dead valve (its pressure barely follows its voltage) fails stage 2. A loop late for the design fails
+    """A dead valve (its pressure barely follows its voltage) fails stage 2. A displacement sensor 30 um off
+    where the host's calibration puts it fails stage 1, naming the offset. A loop late for the design fails
     stage 1: here the design claims to tolerate no delay at all (``tolerated_delay: 0``), which the rig's loop,
     one sample at best, never meets, so the loop-health gate refuses it as it refuses a late host, whatever
     the load on this machine. Nothing after runs."""

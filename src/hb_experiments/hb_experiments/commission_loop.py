@@ -21,7 +21,6 @@ from pathlib import Path
 from typing import Any, Mapping, Sequence
 
 import numpy as np
-from numpy.typing import NDArray
 from hb_bag.bag import HELD, STATE, VOLTAGE, Series, read_series, unique_by_stamp
 from hb_core.param_files import node_parameters
 from hb_core.rig_parameters import valve_from_parameters
@@ -36,6 +35,7 @@ from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS
 from hb_experiments.commission_figures import plot_film
 from hb_experiments.commission_stages import fresh_folder, stage_graph
 from hb_experiments.commissioning import Figure, StageOutcome, Verdict
+from hb_experiments.target_grid import target_grid
 from hb_experiments.run_result import RunFailed
 
 __all__ = [
@@ -89,39 +89,15 @@ def film_record(series: Mapping[str, Series], begin: float, end: float, p: Mappi
         IdentificationError: a topic missing, or no held voltages in the window.
     """
     published = film_data(dict(series))          # state, pressure, load paired by stamp
-    held = series[HELD]
-    counter = held.values[:, 4].astype(np.int64)
-    newest: dict[float, int] = {}
-    for t, c in zip(held.stamp, counter, strict=True):
-        newest[t] = max(c, newest.get(t, c))
-    inside = np.array([begin <= t < end and t in newest for t in published.t])
-    if not inside.any():
-        raise IdentificationError(f"no samples with held voltages in [{begin:.3f}, {end:.3f}) s")
+    grid = target_grid(series[HELD], begin, end)
+    inside = (published.t >= begin) & (published.t < end)
     t = published.t[inside]
-    index = np.array([newest[x] for x in t]) - newest[t[0]]
-    keep = np.concatenate([[True], np.diff(index) > 0])
-    t, index = t[keep], index[keep]
-    n = int(index[-1]) + 1
-    grid = np.arange(n)
-
-    def on_grid(values: NDArray[np.float64]) -> NDArray[np.float64]:
-        values = values[inside][keep]
-        return np.column_stack([np.interp(grid, index, values[:, j]) for j in range(values.shape[1])])
-    order = np.argsort(counter, kind="stable")
-    first = newest[t[0]]
-    volts = np.full((n, 4), np.nan)
-    rows = (counter[order] >= first) & (counter[order] < first + n)
-    volts[counter[order][rows] - first] = held.values[order][rows, :4]
-    known = ~np.isnan(volts[:, 0])
-    volts = volts[np.maximum.accumulate(np.where(known, grid, 0))]
-    if np.any(np.isnan(volts)):
-        raise IdentificationError("the valves were not all held at the host's voltages in the window (a trip?)")
-    excitation = excitation_from_parameters(p).series(t)
-    measured = np.zeros(n, dtype=bool)
-    measured[index] = True
-    return FilmData(t[0] + grid * p["control_period"], on_grid(published.state), on_grid(published.pressure),
-                    on_grid(published.load), volts,
-                    np.column_stack([np.interp(grid, index, excitation[:, j]) for j in range(4)]), measured)
+    state, measured = grid.place(t, published.state[inside])
+    pressure, _ = grid.place(t, published.pressure[inside])
+    load, _ = grid.place(t, published.load[inside])
+    added, _ = grid.place(t, excitation_from_parameters(p).series(t))
+    return FilmData(grid.start + np.arange(grid.n) * p["control_period"], state, pressure, load, grid.held, added,
+                    measured)
 
 
 def film_stage(folder: Path, files: Sequence[Path], *, window: float = FILM_WINDOW,

@@ -39,6 +39,7 @@ from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS
 from hb_experiments.commission_figures import plot_valve, plot_valve_residuals
 from hb_experiments.commission_stages import fresh_folder, stage_graph
 from hb_experiments.commissioning import Figure, StageOutcome, Verdict
+from hb_experiments.target_grid import target_grid
 from hb_experiments.run_result import RunFailed
 
 __all__ = ["VALVE_AMPLITUDE", "VALVE_BIT_RATE", "VALVE_WINDOW", "valve_record", "valve_stage",
@@ -86,38 +87,13 @@ def valve_record(series: Mapping[str, Series], k: int, begin: float, end: float,
     Raises:
         IdentificationError: no held voltages in the window, or some NaN (the target held its safe ones).
     """
-    held = series[HELD]
-    counter = held.values[:, 4].astype(np.int64)
-    order = np.argsort(counter, kind="stable")
-    counter, values, stamps = counter[order], held.values[order, k - 1], held.stamp[order]
-    margin = held.values[order, 5]
-    keep = np.concatenate([[True], np.diff(counter) > 0])
-    counter, values, stamps, margin = counter[keep], values[keep], stamps[keep], margin[keep]
-    inside = (stamps >= begin) & (stamps < end)
-    if not inside.any():
-        raise IdentificationError(f"no held voltages stamped in [{begin:.3f}, {end:.3f}) s")
-    first, last = int(counter[inside][0]), int(counter[inside][-1])
-    if np.any(np.isnan(values[inside])):
-        raise IdentificationError("the valves were not all held at the host's voltages (a trip?)")
-    n = last - first + 1
-    u = np.full(n, np.nan)
-    u[counter[inside] - first] = values[inside]
-    known = ~np.isnan(u)
-    if not known.all():         # a sample lost on the link: the target held the command before
-        u = u[np.maximum.accumulate(np.where(known, np.arange(n), 0))]
-    # each published pressure belongs to the newest sample of its stamp
+    grid = target_grid(series[HELD], begin, end)
     pressure = unique_by_stamp(series[PRESSURE])
-    newest = dict(zip(stamps, counter, strict=True))
-    pairs = [(newest[t] - first, v) for t, v in zip(pressure.stamp, pressure.values[:, k - 1], strict=True)
-             if t in newest and first <= newest[t] <= last]
-    index = np.array([i for i, _ in pairs])
-    y = np.interp(np.arange(n), index, np.array([v for _, v in pairs]) / PA_PER_BAR)
-    measured = np.zeros(n, dtype=bool)
-    measured[index] = True
-    for i in np.flatnonzero((margin[inside] >= 0.0) & (margin[inside] < AMBIGUOUS)):
-        at = int(counter[inside][i]) - first
+    y, measured = grid.place(pressure.stamp, pressure.values[:, k - 1] / PA_PER_BAR)
+    for at in np.flatnonzero((grid.margin >= 0.0) & (grid.margin < AMBIGUOUS)):
         measured[at + 1:at + 1 + MASK_AFTER] = False
-    return ValveData(begin + np.arange(n) * period, u, y, measured), int(n - np.count_nonzero(measured))
+    data = ValveData(begin + np.arange(grid.n) * period, grid.held[:, k - 1], y[:, 0], measured)
+    return data, int(grid.n - np.count_nonzero(measured))
 
 
 def _judge(k: int, fit: FactorFit | None, validation_fit: float, error: str, filled: float) -> dict[str, Figure]:

@@ -1,4 +1,4 @@
-"""Commissioning's pieces that need no graph: the valve record on the target's grid, the command's arguments."""
+"""Commissioning's pieces that need no graph: the records on the target's grid, the command's arguments."""
 
 from __future__ import annotations
 
@@ -6,15 +6,18 @@ import json
 
 import numpy as np
 import pytest
-from hb_bag.bag import HELD, PRESSURE, Series
+from hb_bag.bag import HELD, LOAD, PRESSURE, STATE, Series
+from hb_core.param_spec import defaults
 from hb_core.param_files import node_parameters
 from hb_experiments.commission import main, shipped_files
+from hb_experiments.commission_loop import film_record, film_signal
 from hb_experiments.commission_redesign import FILM_FIT_FILE, identified_plant
 from hb_experiments.commissioning import CommissioningRecord, Figure, StageOutcome, Verdict
 from hb_experiments.commission_valves import AMBIGUOUS, MASK_AFTER, valve_record, valves_yaml
 from hb_sysid.valve_factors import FactorFit
 from hb_model.valve import ValveModel
 from hb_plant.config import PLANT_PARAMETERS
+from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS
 
 T = 1e-3
 
@@ -45,6 +48,22 @@ def test_the_valve_record_places_every_sample_by_the_target_s_counter():
     assert not data.measured[21:21 + MASK_AFTER].any() and data.measured[21 + MASK_AFTER]
     assert data.measured[20]                                          # the sample itself was measured
     assert left_out == 2 + MASK_AFTER
+
+
+def test_the_film_record_has_every_target_sample_and_marks_the_superseded_ones():
+    series, n = _series()
+    published = series[PRESSURE].stamp
+    k = np.arange(n)[[i not in (10, 11) for i in range(n)]]
+    series[STATE] = Series(published, np.column_stack([1e-6 * k, np.zeros(k.size), -1e-6 * k, np.zeros(k.size)]))
+    series[LOAD] = Series(published, np.column_stack([np.full(k.size, 100.0), np.zeros(k.size)]))
+    p = defaults(VALVE_DRIVER_PARAMETERS, **film_signal(0.6, 5.0, 1.0))
+    data = film_record(series, 4.0, 6.0, p)
+    assert data.t.size == n and np.allclose(np.diff(data.t), p["control_period"])
+    assert np.allclose(data.voltage[:, 0], 3.0 + np.arange(n) / 100.0)           # held at every sample
+    assert np.allclose(data.state[:, 0], 1e-6 * np.arange(n))                    # the two missing interpolated
+    assert not data.measured[10] and not data.measured[11] and data.measured.sum() == n - 2
+    assert not data.intervals()[9] and not data.intervals()[11] and data.intervals()[12]
+    assert np.allclose(data.load[:, 0], 100.0) and data.excitation.shape == (n, 4)
 
 
 def test_a_trip_in_the_window_is_named():

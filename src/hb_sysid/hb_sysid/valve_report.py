@@ -52,36 +52,6 @@ class ValveData:
         gain, where the absolute samples would tie the fitted DC gain to p_bias / v_safe."""
         return ValveData(self.t, self.u - u0, self.y - y0, self.measured)
 
-    def on_sample_grid(self, period: float, sample: NDArray[np.int64] | None = None) -> tuple[ValveData, int]:
-        """(the record with one sample per ``period``, the samples filled in). A loaded host publishes some
-        samples late and supersedes some; the fit assumes one sample per period, and a record with gaps
-        would misplace every later sample by a period per gap. ``sample``: each sample's number on the
-        target's clock (``/rig/held_voltage``'s counter), which places it exactly; without them, the places
-        are the stamps' spacing rounded to periods, right only while the host's stamps jitter by well under
-        half a period. A missing sample's input is the one before (the target holds the last command it got),
-        its output is interpolated.
-
-        Raises:
-            IdentificationError: sample numbers that do not increase.
-        """
-        if sample is None:
-            steps = np.maximum(1, np.round(np.diff(self.t) / period)).astype(np.int64)
-            index = np.concatenate([[0], np.cumsum(steps)])
-        else:
-            index = np.asarray(sample, dtype=np.int64) - int(sample[0])
-            if np.any(np.diff(index) < 1):
-                raise IdentificationError("the sample numbers do not increase (a link resynchronised?)")
-        n = int(index[-1]) + 1
-        held = np.zeros(n, dtype=np.int64)
-        held[index] = index
-        held = np.maximum.accumulate(held)
-        u = np.empty(n)
-        u[index] = self.u
-        measured = np.zeros(n, dtype=bool)
-        measured[index] = True
-        return (ValveData(self.t[0] + np.arange(n) * period, u[held], np.interp(np.arange(n), index, self.y),
-                          measured), n - self.t.size)
-
 
 def valve_data(series: dict[str, Series], *, input_topic: str = VOLTAGE, input_channel: int = 3,
                output_topic: str = PRESSURE, output_channel: int = 3) -> ValveData:

@@ -17,7 +17,7 @@ from hb_analysis.reference import valve_run_in_process
 from hb_model.valve import PAPER_DENOMINATOR, PAPER_NUMERATOR_BAR_PER_V
 from hb_sysid.excitation import ChirpExcitation, PrbsExcitation, SineExcitation
 from hb_sysid.srivc import srivc
-from hb_sysid.valve_fit import IdentificationError, fit_output_error
+from hb_sysid.valve_fit import fit_output_error
 from hb_sysid.valve_report import Settings, ValveData, identify
 from hb_sysid.valve_validation import residual_analysis
 
@@ -228,34 +228,6 @@ def test_a_calibrated_valve_s_gain_is_found_about_its_operating_point_not_from_t
     about = identify(data.about(safe, bias), Settings(max_delay=3)).fit
     assert abs(tied.dc_gain_bar_per_v / model_gain - 1.0) < 0.02        # the model's, not the valve's
     assert abs(about.dc_gain_bar_per_v - 0.8 * model_gain) < 4 * about.dc_gain_std + 1e-3 * model_gain
-
-
-def test_a_record_with_missing_samples_is_put_back_on_the_sample_grid():
-    t = np.arange(20) * T + 0.0002 * np.sin(np.arange(20))       # the host's jittery stamps
-    u, y = np.arange(20.0), 2.0 * np.arange(20.0)
-    keep = np.ones(20, bool)
-    keep[[5, 11, 12]] = False                                     # superseded samples
-    grid, filled = ValveData(t[keep], u[keep], y[keep]).on_sample_grid(T)
-    assert filled == 3 and grid.t.size == 20
-    assert np.allclose(np.diff(grid.t), T)
-    assert grid.u[5] == u[4] and grid.u[11] == grid.u[12] == u[10]   # the target held the last command
-    assert np.allclose(grid.y, y)                                   # linear, so the interpolation is exact
-
-
-def test_the_target_s_sample_numbers_place_samples_the_host_stamped_late():
-    """A host stamp 0.7 periods late would round to the next place; the target's sample number does not."""
-    t = np.arange(10) * T
-    t[4] += 0.7 * T                                               # published late
-    u, y = np.arange(10.0), 3.0 * np.arange(10.0)
-    keep = np.ones(10, bool)
-    keep[6] = False                                               # superseded
-    data = ValveData(t[keep], u[keep], y[keep])
-    by_number, filled = data.on_sample_grid(T, np.arange(10)[keep])
-    assert filled == 1 and np.allclose(by_number.y, y) and by_number.u[6] == u[5]
-    by_stamps, _ = data.on_sample_grid(T)
-    assert by_stamps.t.size != 10 or not np.allclose(by_stamps.y, y)      # the stamps alone misplace it
-    with pytest.raises(IdentificationError, match="do not increase"):
-        data.on_sample_grid(T, np.zeros(keep.sum(), dtype=np.int64))
 
 
 @pytest.mark.slow
