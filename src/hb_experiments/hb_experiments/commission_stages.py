@@ -74,13 +74,15 @@ def stage_graph(out: Path, files: Sequence[Path], target: Mapping[str, object], 
                 held_voltage: bool = False) -> RigGraph:
     """A stage's graph: the default deployment on the hardware path, recorded into ``out``; ``target``: the
     emulated target's parameters. ``held_voltage``: the hardware plant also publishes, and the bag records,
-    ``/rig/held_voltage`` (an identification stage's input)."""
+    ``/rig/held_voltage`` (an identification stage's input), in place of the commands, which the held
+    voltages make redundant there: the recorder beside the rig on two cores makes the host late
+    (docs/realtime.md, "Known limits"), and two topics of seven less is that much less of it."""
     record_topics = None
     if held_voltage:
         held = out / "held_voltage.yaml"
         held.write_text(yaml.safe_dump({"hardware_plant": {"ros__parameters": {"publish_held_voltage": True}}}))
         files = [*files, held]
-        record_topics = (*topics.RIG_TOPICS, topics.HELD_VOLTAGE, topics.DIAGNOSTICS)
+        record_topics = (topics.STATE, topics.RECESS_PRESSURE, topics.LOAD, topics.HELD_VOLTAGE, topics.DIAGNOSTICS)
     return RigGraph(out, files, plant="hardware", timing_mode="realtime", timeout=timeout, record_topics=record_topics,
                     plant_parameters=dict(target), experiment={"kind": "commissioning", "stage": stage,
                                                                "target": dict(target)})
