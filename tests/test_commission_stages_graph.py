@@ -56,4 +56,5 @@ def test_acceptance_measures_the_papers_step_for_each_design(tmp_path):
     assert f["default.back_within_band_after_load_off"].passed, outcome.reason
     assert 1e-8 < f["default.peak_eccentricity"].value < 5e-6
     assert f["other.peak_eccentricity"].value != f["default.peak_eccentricity"].value    # its own run
-    assert outcome.files == ["7_acceptance_default/bag", "7_acceptance_other/bag"]
+    assert outcome.files == ["7_acceptance_step.png", "7_acceptance_default/bag", "7_acceptance_other/bag"]
+    assert (tmp_path / "7_acceptance_step.png").stat().st_size > 0

@@ -28,12 +28,10 @@ from typing import Callable, Sequence
 import numpy as np
 import yaml
 from ament_index_python.packages import get_package_share_directory
-from hb_bag.bag import read_series
 
-from hb_experiments.commission_figures import plot_step
 from hb_experiments.commission_loop import film_stage, switch_stage
 from hb_experiments.commission_redesign import COMMISSIONED_FILE, redesign_stage
-from hb_experiments.commission_stages import ACCEPTANCE_STEP, acceptance_stage, arm_stage, sensor_stage
+from hb_experiments.commission_stages import acceptance_stage, arm_stage, sensor_stage
 from hb_experiments.commission_valves import valve_stage
 from hb_experiments.commissioning import STAGES, CommissioningRecord, Figure, StageOutcome, run_stages
 from hb_experiments.commissioning_report import write_report
@@ -71,14 +69,9 @@ def _acceptance(folder: Path, files: Sequence[Path], valves: Path, commissioned:
     """Stage 7: the paper's step with the default design (on the identified valves) and with the commissioned
     one, beside what stage 5 predicted for the commissioned design on the identified plant; the steps drawn
     in ``7_acceptance_step.png``."""
-    outcome = acceptance_stage(folder, files, {"default": [valves], "commissioned": [commissioned]})
     predicted = json.loads((folder / "5_redesign" / "redesign.json").read_text())["predicted"]
-    runs = {name: read_series(folder / f"7_acceptance_{name}" / "bag") for name in ("default", "commissioned")
-            if f"7_acceptance_{name}/bag" in outcome.files}
-    if runs:
-        plot_step(folder / "7_acceptance_step.png", runs, float(ACCEPTANCE_STEP["load_magnitude"]),
-                  predicted.get("peak_eccentricity_m"))
-        outcome.files.insert(0, "7_acceptance_step.png")
+    outcome = acceptance_stage(folder, files, {"default": [valves], "commissioned": [commissioned]},
+                               predicted_peak=predicted.get("peak_eccentricity_m"))
     for name, value in predicted.items():
         key = name.removesuffix("_m").removesuffix("_s")
         outcome.figures[f"predicted.{key}"] = Figure(np.inf if value is None else float(value),

@@ -21,14 +21,15 @@ from hb_core.param_files import node_parameters
 from hb_model.bearing import SETTLING_BAND
 from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS
 
+from hb_experiments.commission_figures import plot_step
 from hb_experiments.commissioning import Figure, StageOutcome, Verdict
 from hb_experiments.graph_hardware import ARM_PATIENCE
 from hb_experiments.graph_run import RigGraph
 from hb_experiments.run_result import RunFailed
 from hb_experiments.sensor_check import LoopFigures, SensorLimits, SensorRecord, check_sensors
 
-__all__ = ["ACCEPTANCE_STEP", "ARM_HOLD", "SENSOR_WATCH", "acceptance_stage", "arm_stage", "edges", "fresh_folder",
-           "sensor_record", "sensor_stage", "stage_graph", "step_figures"]
+__all__ = ["ACCEPTANCE_STEP", "ARM_HOLD", "SENSOR_WATCH", "STEP_FIGURE", "acceptance_stage", "arm_stage", "edges",
+           "fresh_folder", "sensor_record", "sensor_stage", "stage_graph", "step_figures"]
 
 SENSOR_WATCH = 2.0
 """s the lifted shaft is watched in stage 1 (the loop-health gate needs 1 s of history to judge)"""
@@ -37,6 +38,8 @@ ARM_HOLD = 2.0
 ACCEPTANCE_STEP = {"load_profile": "step", "load_magnitude": 100.0, "load_angle_deg": 35.0, "load_start": 0.1,
                    "load_duration": 0.5, "duration": 1.0}
 """the paper's step (Figure 7a: 100 N at 35 deg for 0.5 s from 0.1 s), as the rig's load device applies it"""
+STEP_FIGURE = "7_acceptance_step.png"
+"""stage 7's figure of the steps, in the run folder"""
 SETTLE_LIMIT = 0.1
 """s after each load edge by which the shaft is back within SETTLING_BAND for good"""
 
@@ -174,15 +177,24 @@ def step_figures(series: dict[str, Series], magnitude: float) -> dict[str, Figur
 
 
 def acceptance_stage(folder: Path, files: Sequence[Path], designs: Mapping[str, Sequence[Path]], *,
-                     target_parameters: Mapping[str, object] | None = None,
+                     predicted_peak: float | None = None, target_parameters: Mapping[str, object] | None = None,
                      timeout: float = 120.0) -> StageOutcome:
     """Stage 7: the paper's step (ACCEPTANCE_STEP, from the rig's load device) with each design of ``designs``
     (name -> controller parameter files added to ``files``; e.g. "default": [], "commissioned": [yaml]),
     one graph each. Figures per design (``step_figures``), named "<design>.<figure>"; passed when every
-    design armed and each is back within the band in time."""
+    design armed and each is back within the band in time. The steps recorded are drawn in
+    ``7_acceptance_step.png``, beside ``predicted_peak`` (m, stage 5's; None: none)."""
     target = {**(target_parameters or {}), **ACCEPTANCE_STEP}
+    magnitude = float(ACCEPTANCE_STEP["load_magnitude"])
     figures: dict[str, Figure] = {}
     kept: list[str] = []
+    runs: dict[str, dict[str, Series]] = {}
+
+    def drawn(outcome: StageOutcome) -> StageOutcome:
+        if runs:
+            plot_step(folder / STEP_FIGURE, runs, magnitude, predicted_peak)
+            outcome.files.insert(0, STEP_FIGURE)
+        return outcome
     for name, extra in designs.items():
         out = fresh_folder(folder / f"7_acceptance_{name}")
         try:
@@ -190,8 +202,8 @@ def acceptance_stage(folder: Path, files: Sequence[Path], designs: Mapping[str, 
                 graph.start()
                 graph.wait_complete(round(float(ACCEPTANCE_STEP["duration"]) * 1000))
         except RunFailed as err:
-            return StageOutcome("acceptance", Verdict.FAILED, f"design {name}: {err}", figures, kept)
+            return drawn(StageOutcome("acceptance", Verdict.FAILED, f"design {name}: {err}", figures, kept))
         kept.append(f"{out.name}/bag")
-        step = step_figures(read_series(out / "bag"), float(ACCEPTANCE_STEP["load_magnitude"]))
-        figures.update({f"{name}.{k}": v for k, v in step.items()})
-    return StageOutcome.judged("acceptance", figures, kept)
+        runs[name] = read_series(out / "bag")
+        figures.update({f"{name}.{k}": v for k, v in step_figures(runs[name], magnitude).items()})
+    return drawn(StageOutcome.judged("acceptance", figures, kept))

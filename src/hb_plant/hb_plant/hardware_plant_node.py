@@ -285,7 +285,7 @@ class HardwarePlant(LifecycleNode):
                 now = time.monotonic_ns()
                 # the datagram's own arrival, not the batch's start: one drained after a stall of this
                 # thread would otherwise date the target's "applying" flag before it was even sent
-                sample = session.on_datagram(data, source, min(arrived, now))
+                sample = session.on_datagram(data, source, arrived)
                 if sample is not None:
                     self.superseded += newest is not None
                     newest = sample
