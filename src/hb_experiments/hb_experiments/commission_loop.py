@@ -5,8 +5,10 @@ driver's models of stage 2 (``valves.yaml``) among the files, armed with the rob
 
 Stage 4 adds the valve driver's identification signal in the film pattern (push-pull on both axes, ``FILM_
 AMPLITUDE`` V for ``FILM_WINDOW`` s), regenerates it from the record's stamps (``CommandExcitation.series``)
-and fits the film with it as the instrument (``hb_sysid.film_report.identify_film``). The rig needs no load
-device; docs/commissioning.md gives what this costs in rig time beside a PRBS load.
+and fits the film from the displacements and pressures alone, with it as the instrument
+(``hb_sysid.film_report.identify_film_displacements``; the rig measures no velocity), starting from the
+integrated-equation fit (``identify_film``). The rig needs no load device; docs/commissioning.md gives what
+this costs in rig time beside a PRBS load.
 
 Stage 6 sets the new design's parameters on the running controller in one atomic request; the controller
 hands its integrators over (``StateFeedbackController.retune``). The step in the valve voltages at the switch
@@ -23,11 +25,13 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 from hb_bag.bag import HELD, STATE, VOLTAGE, Series, read_series, unique_by_stamp
 from hb_core.param_files import node_parameters
-from hb_core.rig_parameters import valve_from_parameters
+from hb_core.rig_parameters import film_from_parameters, valve_from_parameters, valves_from_parameters
+from hb_model.bearing import FilmCoefficients
 from hb_plant.config import PLANT_PARAMETERS
 from hb_sysid.excitation import ValveForceExcitation
 from hb_sysid.film_fit import FilmData
-from hb_sysid.film_report import film_data, film_metrics, identify_film, write_film_parameters
+from hb_sysid.film_report import (film_data, film_metrics, identify_film, identify_film_displacements,
+                                  write_film_parameters)
 from hb_sysid.valve_fit import IdentificationError
 from hb_valve_driver.command_excitation import excitation_from_parameters
 from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS
@@ -59,10 +63,11 @@ FILM_WINDOW = 45.0
 """s of film excitation: what determines the soft axis' sign at FILM_AMPLITUDE (docs/film_identification.md)"""
 MIN_VALIDATION_FIT = 50.0
 """% a film model would have to reach on the record's last 30 % (each axis) to be trusted"""
-FILM_NOT_TRUSTED = ("Not trusted for a design: the fit integrates the shaft's velocity, which the rig does not "
-                    "measure; the hardware plant's is a filtered difference of the displacements, about a sample "
-                    "late, and on the emulated target it biased the damping by tens of standard errors "
-                    "(docs/commissioning.md, stage 4). Stage 5 keeps the robust default.")
+FILM_NOT_TRUSTED = ("Not trusted for a design: fitted from the displacements alone, its eight coefficients came out "
+                    "within their standard errors on the emulated target, but its soft-axis stiffness, the one "
+                    "that sets the unstable pole, came out about 1,000 N/m (1 to 3 standard errors) on the stable "
+                    "side on every record there, a bias not yet explained (docs/film_identification.md, "
+                    "\"Displacements only\"). Stage 5 keeps the robust default.")
 """why stage 4's film is reported but not designed on (the hardware path)"""
 LEAD = 0.3
 """s between asking for the signal and its start"""
@@ -120,9 +125,10 @@ def film_stage(folder: Path, files: Sequence[Path], *, window: float = FILM_WIND
     except RunFailed as err:
         return StageOutcome("film", Verdict.FAILED, f"the film run did not complete: {err}", files=["4_film"])
     p = node_parameters(files, "valve_driver", VALVE_DRIVER_PARAMETERS, **signal)
+    nominal = node_parameters(files, "sim_plant", PLANT_PARAMETERS)
     try:
         data = film_record(read_series(out / "bag"), start, start + window, p)
-        ident = identify_film(data, valve=valve_from_parameters(p), instrument="valve_excitation", command_delay=0)
+        ident = identify_film_displacements(data, _start_film(data, p, nominal), valves=valves_from_parameters(p))
     except IdentificationError as err:
         return StageOutcome("film", Verdict.FAILED, f"no film from the record: {err}", files=["4_film/bag"])
     write_film_parameters(ident.fit, out / "film.yaml")
@@ -131,7 +137,6 @@ def film_stage(folder: Path, files: Sequence[Path], *, window: float = FILM_WIND
                                                    "covariance": [list(map(float, r)) for r in ident.fit.covariance]}))
     fit = ident.fit
     std = fit.std
-    nominal = node_parameters(files, "sim_plant", PLANT_PARAMETERS)
     plot_film(out / "film.png", fit.theta, std, [*nominal["film_stiffness"], *nominal["film_damping"]],
               trusted=False)
     figures: dict[str, Figure] = {}
@@ -157,6 +162,16 @@ def film_stage(folder: Path, files: Sequence[Path], *, window: float = FILM_WIND
         + ("" if validated else f", below the {MIN_VALIDATION_FIT:g} % a trusted film would need") + "; unstable "
         f"pole: {pole.verdict}.", figures, ["4_film/bag", "4_film/film.png", "4_film/film.yaml",
                                            "4_film/film.json", "4_film/film_fit.json"])
+
+
+def _start_film(data: FilmData, p: Mapping[str, Any], nominal: Mapping[str, Any]) -> FilmCoefficients:
+    """Where the displacement fit starts: the integrated-equation fit with the hardware plant's velocity (biased,
+    but near), or the rig's nominal film when that fit fails."""
+    try:
+        return identify_film(data, valve=valve_from_parameters(p), instrument="valve_excitation",
+                             command_delay=0).fit.film
+    except IdentificationError:
+        return film_from_parameters(nominal)
 
 
 def switch_stage(folder: Path, files: Sequence[Path], controller: Mapping[str, Any], *,

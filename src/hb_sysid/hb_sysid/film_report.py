@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Protocol
+from typing import Any, Protocol, Sequence
 
 import numpy as np
 import yaml
@@ -13,6 +13,7 @@ from hb_model.bearing import BearingParameters, FilmCoefficients
 from hb_model.valve import ValveModel
 
 from hb_bag.bag import LOAD, PRESSURE, STATE, VOLTAGE, Series, unique_by_stamp
+from hb_sysid.film_displacement import fit_film_displacements, validation_fit_displacements
 from hb_sysid.film_fit import NAMES, FilmData, FilmFit, fit_film, validation_fit
 from hb_sysid.valve_fit import IdentificationError
 
@@ -87,6 +88,25 @@ def identify_film(data: FilmData, *, valve: ValveModel = ValveModel(),
     fit = fit_film(data.part(0, cut), bearing=bearing, valve=valve if data.voltage is not None else None, lags=lags,
                    command_delay=command_delay, instrument=instrument)
     val = validation_fit(fit, data.part(cut, data.t.size), valve if data.voltage is not None else None)
+    return FilmIdentification(fit, val, f"the last {100 * validation_fraction:g} % of the record", cut)
+
+
+def identify_film_displacements(data: FilmData, start: FilmCoefficients, *, valves: Sequence[ValveModel] | None = None,
+                                bearing: BearingParameters = BearingParameters(),
+                                validation_fraction: float = DEFAULT_VALIDATION_FRACTION,
+                                instrument: str = "valve_excitation") -> FilmIdentification:
+    """``identify_film`` without the velocity (``hb_sysid.film_displacement``): fit on the first part of the
+    record from ``start``, validate the two-step equation on the rest; ``valves``: the four valves (recess
+    1..4) whose fast poles shape the pressures inside a sample.
+
+    Raises:
+        IdentificationError: a validation fraction outside (0, 0.9], or what ``fit_film_displacements`` raises.
+    """
+    if not 0.0 < validation_fraction <= 0.9:
+        raise IdentificationError(f"validation fraction must be in (0, 0.9], got {validation_fraction}")
+    cut = round(data.t.size * (1.0 - validation_fraction))
+    fit = fit_film_displacements(data.part(0, cut), start, bearing=bearing, valves=valves, instrument=instrument)
+    val = validation_fit_displacements(fit, data.part(cut, data.t.size), valves)
     return FilmIdentification(fit, val, f"the last {100 * validation_fraction:g} % of the record", cut)
 
 
