@@ -83,14 +83,21 @@ stated uncertainty does not cover it there (docs/commissioning.md, "Measured"). 
 +-30 % that the robust default holds."""
 
 
+FILM_SE = 4.0
+"""standard errors within which each of the film's eight identified coefficients must lie: on 12 records of the
+emulated target (three rigs, 2000 Pa and 0 Pa of pressure noise) the largest error was 2.4 of them. The soft-axis
+stiffness, a small difference of these, is not held to it: it came out 1 to 4 standard errors on the stable side
+on every record (docs/film_identification.md, "Displacements only")."""
+
+
 def _within(value: float, truth: float, std: float, k: float = VALVE_SE) -> bool:
     return abs(value - truth) <= max(k * std, VALVE_RELATIVE * truth)
 
 
 def _check_commissioned(folder: Path, name: str) -> None:
-    """The identified valves within VALVE_SE standard errors (or VALVE_RELATIVE) of the truth; the film
-    measured and reported but not designed on (the fit needs the shaft's velocity, which the rig does not
-    measure); the robust default kept, on the identified valves, and both designs holding the paper's step;
+    """The identified valves within VALVE_SE standard errors (or VALVE_RELATIVE) of the truth; the film's eight
+    coefficients within FILM_SE, reported but not designed on (its soft axis is biased); the robust default
+    kept, on the identified valves, and both designs holding the paper's step;
     every stage's bag kept and commissioned.yaml written."""
     truth = _truth(name)
     record = CommissioningRecord.load(folder)
@@ -103,6 +110,10 @@ def _check_commissioned(folder: Path, name: str) -> None:
             assert _within(pole.value, truth["valve_pole_scale"][2 * k + i], pole.uncertainty), (k, i, pole)
     film_stage = record.latest("film")
     assert film_stage.figures["film_trusted_for_design"].value == 0.0 and "Not trusted" in film_stage.reason
+    for coefficient, value in zip(("K_xx", "K_xy", "K_yx", "K_yy", "C_xx", "C_xy", "C_yx", "C_yy"),
+                                  [*truth["film_stiffness"], *truth["film_damping"]], strict=True):
+        f = film_stage.figures[coefficient]
+        assert abs(f.value - value) <= FILM_SE * f.uncertainty, (coefficient, f, value)
     assert record.latest("redesign").figures["chosen_is_default"].value == 1.0
     commissioned = yaml.safe_load((folder / "commissioned.yaml").read_text())
     assert np.allclose(commissioned["valve_driver"]["ros__parameters"]["valve_gain_scale"],

@@ -159,9 +159,9 @@ def film_stage(folder: Path, files: Sequence[Path], *, window: float = FILM_WIND
         "film", Verdict.PASSED,
         f"film measured and reported; {FILM_NOT_TRUSTED} Validation fit "
         f"{ident.validation_fit[0]:.0f} / {ident.validation_fit[1]:.0f} % (x / y rows)"
-        + ("" if validated else f", below the {MIN_VALIDATION_FIT:g} % a trusted film would need") + "; unstable "
-        f"pole: {pole.verdict}.", figures, ["4_film/bag", "4_film/film.png", "4_film/film.yaml",
-                                           "4_film/film.json", "4_film/film_fit.json"])
+        + ("" if validated else f", below the {MIN_VALIDATION_FIT:g} % a trusted film would need")
+        + f"; unstable pole: not judged (the fit alone says: {pole.verdict}; see above).", figures,
+        ["4_film/bag", "4_film/film.png", "4_film/film.yaml", "4_film/film.json", "4_film/film_fit.json"])
 
 
 def _start_film(data: FilmData, p: Mapping[str, Any], nominal: Mapping[str, Any]) -> FilmCoefficients:
