@@ -1,7 +1,11 @@
 """Film fit over seeds and films: is it unbiased, and is its stated uncertainty right?
 
     python bench/film_fit_bias.py [--seeds 20] [--seconds 20] [--instrument load valve_excitation] [--jobs 2]
+                                  [--fit integrated|displacements]
     (after `source scripts/env.sh`)
+
+``--fit displacements``: the fit that reads no velocity (``identify_film_displacements``, started from the
+integrated fit; commissioning's stage 4 uses it), instead of the integrated equation with the velocity.
 
 For each of four films (the project's, ``PAPER_FILM``: principal axes at 45 degrees; it turned
 by 10 and by 45 degrees; and the project's with every principal stiffness and damping x0.7,
@@ -42,7 +46,7 @@ from hb_model.bearing import PAPER_FILM, BearingParameters, FilmCoefficients, be
 from hb_model.uncertainty import NOMINAL_FILM_ANGLE, film
 from hb_sysid.excitation import ValveForceExcitation
 from hb_sysid.film_fit import NAMES
-from hb_sysid.film_report import RUN_NOISE, identify_film, loop_film_data
+from hb_sysid.film_report import RUN_NOISE, identify_film, identify_film_displacements, loop_film_data
 
 FILMS = {"paper (45 deg)": PAPER_FILM, "turned 10 deg": film(NOMINAL_FILM_ANGLE + np.radians(10.0)),
          "turned 45 deg": film(NOMINAL_FILM_ANGLE + np.radians(45.0)),
@@ -60,9 +64,9 @@ def soft_truth(f: FilmCoefficients) -> float:
     return float(n @ f.stiffness @ n)
 
 
-def one_run(args: tuple[str, str, int, float]) -> dict[str, object]:
+def one_run(args: tuple[str, str, int, float, str]) -> dict[str, object]:
     """Simulate and fit one run; the figures the table needs."""
-    name, instrument, seed, seconds = args
+    name, instrument, seed, seconds, method = args
     truth = FILMS[name]
     plant = {**RUN_NOISE, "noise_seed": seed, **truth.as_lists()}
     if instrument == "load":
@@ -73,6 +77,8 @@ def one_run(args: tuple[str, str, int, float]) -> dict[str, object]:
                              voltage_excitation=EXCITATION.at, **plant)
         data = loop_film_data(rec, np.array([EXCITATION.at(t) for t in rec.time]))
     fit = identify_film(data).fit
+    if method == "displacements":
+        fit = identify_film_displacements(data, fit.film, instrument=instrument).fit
     soft = fit.soft_axis()
     true_poles = bearing_model(BearingParameters(film=truth)).open_loop_poles
     poles, p_re, _ = fit.open_loop_poles()
@@ -148,11 +154,12 @@ def main() -> int:
                         choices=["load", "valve_excitation"])
     parser.add_argument("--films", nargs="+", default=list(FILMS), choices=list(FILMS))
     parser.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
+    parser.add_argument("--fit", choices=["integrated", "displacements"], default="integrated")
     args = parser.parse_args()
     began = time.perf_counter()
     cases = [(f, i) for f in args.films for i in args.instrument]
     # a seed of its own for every run: the films' errors are then independent
-    work = [(f, i, 1000 * c + s, args.seconds) for c, (f, i) in enumerate(cases) for s in range(args.seeds)]
+    work = [(f, i, 1000 * c + s, args.seconds, args.fit) for c, (f, i) in enumerate(cases) for s in range(args.seeds)]
     if args.jobs > 1:
         with Pool(args.jobs) as pool:
             results = pool.map(one_run, work)
@@ -161,7 +168,7 @@ def main() -> int:
     rows = [Row(f, i, results[c * args.seeds:(c + 1) * args.seeds]) for c, (f, i) in enumerate(cases)]
     pooled = [Row("all films", i, [r for row in rows if row.instrument == i for r in row.runs])
               for i in args.instrument]
-    print(f"{args.seeds} seeds x {args.seconds:g} s per film and instrument (fit on the first 70 %); "
+    print(f"{args.fit} fit; {args.seeds} seeds x {args.seconds:g} s per film and instrument (fit on the first 70 %); "
           f"wall time {time.perf_counter() - began:.0f} s, mean fit time "
           f"{np.mean([r['fit_s'] for r in results]):.2f} s")
     print(HEADER)
