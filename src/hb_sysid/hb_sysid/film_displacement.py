@@ -148,9 +148,9 @@ class _Equation:
 
 def _frame(start: FilmCoefficients) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """(R kron R, the start's coefficients in its principal frame (8), their scale (8)): the film's coordinates."""
-    _vals, vecs = np.linalg.eigh((start.stiffness + start.stiffness.T) / 2.0)
+    vals, vecs = np.linalg.eigh((start.stiffness + start.stiffness.T) / 2.0)
     R = vecs[:, ::-1]                                           # columns: stiff axis, soft axis
-    stiff = float(np.max(np.abs(np.linalg.eigvalsh((start.stiffness + start.stiffness.T) / 2.0))))
+    stiff = float(np.max(np.abs(vals)))
     damp = float(np.max(np.abs(np.linalg.eigvalsh((start.damping + start.damping.T) / 2.0))))
     base = np.concatenate([(R.T @ start.stiffness @ R).ravel(), (R.T @ start.damping @ R).ravel()])
     return np.kron(R, R), base, np.concatenate([np.full(4, 1e-4 * stiff), np.full(4, 1e-4 * damp)])

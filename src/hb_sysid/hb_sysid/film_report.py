@@ -72,6 +72,17 @@ class FilmIdentification:
     estimation_samples: int
 
 
+def _estimation_samples(data: FilmData, validation_fraction: float) -> int:
+    """Samples of the estimation part: the record less its last ``validation_fraction``.
+
+    Raises:
+        IdentificationError: a validation fraction outside (0, 0.9].
+    """
+    if not 0.0 < validation_fraction <= 0.9:
+        raise IdentificationError(f"validation fraction must be in (0, 0.9], got {validation_fraction}")
+    return round(data.t.size * (1.0 - validation_fraction))
+
+
 def identify_film(data: FilmData, *, valve: ValveModel = ValveModel(),
                   bearing: BearingParameters = BearingParameters(),
                   validation_fraction: float = DEFAULT_VALIDATION_FRACTION, lags: int = 20,
@@ -82,9 +93,7 @@ def identify_film(data: FilmData, *, valve: ValveModel = ValveModel(),
     Raises:
         IdentificationError: a validation fraction outside (0, 0.9], or what ``fit_film`` raises.
     """
-    if not 0.0 < validation_fraction <= 0.9:
-        raise IdentificationError(f"validation fraction must be in (0, 0.9], got {validation_fraction}")
-    cut = round(data.t.size * (1.0 - validation_fraction))
+    cut = _estimation_samples(data, validation_fraction)
     fit = fit_film(data.part(0, cut), bearing=bearing, valve=valve if data.voltage is not None else None, lags=lags,
                    command_delay=command_delay, instrument=instrument)
     val = validation_fit(fit, data.part(cut, data.t.size), valve if data.voltage is not None else None)
@@ -102,9 +111,7 @@ def identify_film_displacements(data: FilmData, start: FilmCoefficients, *, valv
     Raises:
         IdentificationError: a validation fraction outside (0, 0.9], or what ``fit_film_displacements`` raises.
     """
-    if not 0.0 < validation_fraction <= 0.9:
-        raise IdentificationError(f"validation fraction must be in (0, 0.9], got {validation_fraction}")
-    cut = round(data.t.size * (1.0 - validation_fraction))
+    cut = _estimation_samples(data, validation_fraction)
     fit = fit_film_displacements(data.part(0, cut), start, bearing=bearing, valves=valves, instrument=instrument)
     val = validation_fit_displacements(fit, data.part(cut, data.t.size), valves)
     return FilmIdentification(fit, val, f"the last {100 * validation_fraction:g} % of the record", cut)
