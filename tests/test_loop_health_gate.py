@@ -107,7 +107,12 @@ def test_a_cpu_load_that_starts_while_armed_trips_the_plant_before_the_shaft_mov
     on one core; then a load of higher real-time priority arrives there, in bursts that leave the loop
     only the gaps: the chain falls behind, the gate sees a sustained excess, and the plant sends safe
     voltages and deactivates, ERROR with the reason. (A normal-priority load cannot make a FIFO thread
-    late, and one process per node at normal priority is refused arming on this machine already.)"""
+    late, and one process per node at normal priority is refused arming on this machine already.)
+
+    Starved like this the composed process also stalls outright, 40 to 70 ms at a time (its threads wait on
+    each other in the gaps). A stall past the target's 50 ms watchdog makes the target go safe first; the
+    host, hearing it no longer apply its voltages, trips on that instead (target_session). Either way the
+    plant leaves control, says why, and the shaft has not moved; which path won is asserted consistently."""
     files = _long_run(tmp_path)
     pin = tmp_path / "pin.yaml"     # the composed process's real-time threads (I/O, executor) on HOST_CPU
     pin.write_text(yaml.safe_dump({exe: {"ros__parameters": {"cpu_affinity": [int(HOST_CPU)]}} for exe in RIG_NODES}))
@@ -131,10 +136,14 @@ def test_a_cpu_load_that_starts_while_armed_trips_the_plant_before_the_shaft_mov
             graph.spin_until(lambda: monitor.value("/rig_emulator", "applying_host_voltages") == "False",
                              "waiting for the target to apply safe voltages")
             target = dict(monitor.status["/rig_emulator"])
-    print(f"tripped: host {host}; target {target}")
-    assert host["fault"].startswith("loop late:") and "the design tolerates" in host["fault"]
-    assert host["level"] == "2" and host["message"].startswith("loop late")     # ERROR
-    assert int(host["loop_health_trips"]) == 1
+    by_gate = host["fault"].startswith("loop late:")
+    print(f"tripped by {'the gate' if by_gate else 'the target watchdog'}: host {host}; target {target}")
+    if by_gate:
+        assert "the design tolerates" in host["fault"] and int(host["loop_health_trips"]) == 1
+    else:
+        assert host["fault"].startswith("target not applying the host's voltages"), host["fault"]
+        assert int(target["watchdog_trips"]) >= 1 and int(host["loop_health_trips"]) == 0
+    assert host["level"] == "2" and host["message"].startswith(host["fault"])     # ERROR, the reason first
     assert int(target["armed_commands"]) > 0
     assert float(target["peak_eccentricity_m"]) < 10e-6
 
