@@ -22,6 +22,7 @@ from hb_core.param_spec import ParamSnapshot
 from hb_common.params import declare_parameters
 from hb_common.readiness import ReadinessService, input_waits, links_ready, output_waits, waiting_for
 from hb_core.replies import ReplyCache, Verdict
+from hb_core.realtime import interpreter_handed_over_often
 from hb_core.rig_parameters import film_summary, format_poles
 from hb_model.errors import ParameterError
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState
@@ -84,7 +85,10 @@ class SfcController(Node):
     def check_design(self, candidate: ParamSnapshot, changed: dict[str, Any]) -> str | None:
         """On-set: can the design the changed parameters ask for be made? (A refusal keeps the running gain.)"""
         try:
-            self._candidate = (candidate, design_from_parameters(candidate))
+            # designed in this process beside the loop: the loop's thread (the plant's I/O thread, composed)
+            # gets the interpreter within 0.1 ms, not 5 ms (stage 6 measured 2-5 samples skipped at the switch)
+            with interpreter_handed_over_often():
+                self._candidate = (candidate, design_from_parameters(candidate))
         except ParameterError as err:
             return str(err)
         return None

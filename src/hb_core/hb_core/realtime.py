@@ -10,6 +10,11 @@ the default scheduling and the result says why, for /diagnostics.
 After start-up a process calls ``freeze_garbage_collector``: every object built while
 starting (nodes, message types, numpy arrays of the models) moves to the permanent
 generation, so the collections the loop's short-lived objects trigger never walk them.
+
+Work that holds the interpreter for milliseconds beside a loop in the same process (the
+controller's redesign on a parameter change) runs under ``interpreter_handed_over_often``:
+the loop's thread then waits for the interpreter at most ``HANDOVER_INTERVAL``, not
+CPython's 5 ms switch interval.
 """
 
 from __future__ import annotations
@@ -17,8 +22,10 @@ from __future__ import annotations
 import ctypes
 import gc
 import os
+import sys
+from contextlib import contextmanager
 from dataclasses import dataclass, field
-from typing import Any, Callable, Iterable, Mapping, Sequence
+from typing import Any, Callable, Iterable, Iterator, Mapping, Sequence
 
 NO_AFFINITY = (-1,)
 """``cpu_affinity`` default: leave the thread on every core."""
@@ -109,3 +116,24 @@ def freeze_garbage_collector() -> None:
     """Collect once, then move every surviving object to the permanent generation (``gc.freeze``)."""
     gc.collect()
     gc.freeze()
+
+
+HANDOVER_INTERVAL = 1e-4
+"""s a thread waiting for the interpreter waits before the holder must hand it over, inside
+``interpreter_handed_over_often`` (CPython's default switch interval is 5 ms: 5 samples at 1 kHz)"""
+
+
+HANDOVER_ENV = "HB_HANDOVER_INTERVAL"
+"""Environment variable overriding HANDOVER_INTERVAL (s), for a benchmark's baseline (0.005: CPython's own)."""
+
+
+@contextmanager
+def interpreter_handed_over_often(interval: float | None = None) -> Iterator[None]:
+    """Within: the interpreter's switch interval is ``interval`` (default HANDOVER_INTERVAL, or $HB_HANDOVER_INTERVAL),
+    the previous one restored after."""
+    previous = sys.getswitchinterval()
+    sys.setswitchinterval(interval if interval is not None else float(os.environ.get(HANDOVER_ENV, HANDOVER_INTERVAL)))
+    try:
+        yield
+    finally:
+        sys.setswitchinterval(previous)

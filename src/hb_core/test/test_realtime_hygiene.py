@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import sys
 import threading
 from pathlib import Path
 
@@ -11,7 +12,8 @@ import pytest
 from hb_core.cpu_steal import NOTICEABLE_STEAL, REPORT_KEY, StealMeter, cpu_times, steal_note, steal_share
 from hb_core.freshness import InputFreshness
 from hb_core.latency import LATE_LOOP_SHARE, LatencyStats, late_loop_warning
-from hb_core.realtime import NO_AFFINITY, apply_thread_settings, name_this_thread, requested
+from hb_core.realtime import (HANDOVER_INTERVAL, NO_AFFINITY, apply_thread_settings, interpreter_handed_over_often,
+                              name_this_thread, requested)
 
 T = 1_000_000   # 1 ms in ns
 
@@ -176,3 +178,14 @@ def test_the_hypervisors_share_of_the_cpu_is_read_from_proc_stat_and_named_when_
     if Path("/proc/stat").exists():                              # this machine: the real file parses
         real = cpu_times()
         assert real is not None and len(real) > 7 and steal_share(real, cpu_times()) >= 0.0
+
+
+def test_the_interpreter_is_handed_over_often_only_within_and_after_an_error_too():
+    before = sys.getswitchinterval()
+    with interpreter_handed_over_often():
+        assert sys.getswitchinterval() == pytest.approx(HANDOVER_INTERVAL)
+    assert sys.getswitchinterval() == before
+    with pytest.raises(ValueError), interpreter_handed_over_often(2e-4):
+        assert sys.getswitchinterval() == pytest.approx(2e-4)
+        raise ValueError("a refused design")
+    assert sys.getswitchinterval() == before
