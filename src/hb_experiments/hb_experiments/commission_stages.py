@@ -22,7 +22,7 @@ from hb_model.bearing import SETTLING_BAND
 from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS
 
 from hb_experiments.commission_figures import plot_step
-from hb_experiments.commissioning import Figure, StageOutcome, Verdict
+from hb_experiments.commissioning import Figure, PlantTripped, StageOutcome, Verdict
 from hb_experiments.graph_hardware import ARM_PATIENCE
 from hb_experiments.graph_run import RigGraph
 from hb_experiments.run_result import RunFailed
@@ -73,8 +73,28 @@ def fresh_folder(out: Path) -> Path:
     return out
 
 
+class StageGraph(RigGraph):
+    """A stage's ``RigGraph``: leaving it raises ``PlantTripped`` when the hardware plant reported a fault while it
+    ran (in place of whatever the stage raised then: the trip is why its record is not the one asked for)."""
+
+    def __exit__(self, *exc: object) -> None:
+        monitor = getattr(self, "monitor", None)       # None: the graph never came up
+        fault = plant_fault(monitor.status.get("/hardware_plant", {})) if monitor is not None else None
+        super().__exit__(*exc)
+        kind = exc[0]
+        # Ctrl-C goes on as it is (the run stops there; the target may well have gone with the same signal)
+        if fault is not None and (kind is None or (isinstance(kind, type) and issubclass(kind, Exception))):
+            raise PlantTripped(fault)
+
+
+def plant_fault(status: Mapping[str, str]) -> str | None:
+    """The hardware plant's fault in its /diagnostics ``status`` (None: none reported)."""
+    fault = status.get("fault")
+    return None if fault in (None, "", "-") else fault
+
+
 def stage_graph(out: Path, files: Sequence[Path], target: Mapping[str, object], timeout: float, stage: str,
-                held_voltage: bool = False) -> RigGraph:
+                held_voltage: bool = False) -> StageGraph:
     """A stage's graph: the default deployment on the hardware path, recorded into ``out``; ``target``: the
     emulated target's parameters. ``held_voltage``: the hardware plant also publishes, and the bag records,
     ``/rig/held_voltage`` (an identification stage's input), in place of the commands, which the held
@@ -86,9 +106,9 @@ def stage_graph(out: Path, files: Sequence[Path], target: Mapping[str, object], 
         held.write_text(yaml.safe_dump({"hardware_plant": {"ros__parameters": {"publish_held_voltage": True}}}))
         files = [*files, held]
         record_topics = (topics.STATE, topics.RECESS_PRESSURE, topics.LOAD, topics.HELD_VOLTAGE, topics.DIAGNOSTICS)
-    return RigGraph(out, files, plant="hardware", timing_mode="realtime", timeout=timeout, record_topics=record_topics,
-                    plant_parameters=dict(target), experiment={"kind": "commissioning", "stage": stage,
-                                                               "target": dict(target)})
+    return StageGraph(out, files, plant="hardware", timing_mode="realtime", timeout=timeout,
+                      record_topics=record_topics, plant_parameters=dict(target),
+                      experiment={"kind": "commissioning", "stage": stage, "target": dict(target)})
 
 
 def sensor_stage(folder: Path, files: Sequence[Path], *, watch: float = SENSOR_WATCH,

@@ -4,7 +4,9 @@ A commissioning run is a folder holding ``commissioning.json``: the stages done,
 its verdict, figures and files. ``run_stages`` runs the stages not passed yet, saves the record after
 each one, stops at the first that fails (the rig left at safe voltages by ``make_safe``) and on Ctrl-C
 (safe voltages, the interrupted stage recorded). Run again on the same folder, it resumes at the first
-stage not passed. What each stage checks: docs/commissioning.md.
+stage not passed. A stage whose plant tripped while it ran (``PlantTripped``: a late host, the target not
+applying the host's voltages) is run once more; a second trip stops the run. What each stage checks:
+docs/commissioning.md.
 """
 
 from __future__ import annotations
@@ -16,10 +18,19 @@ from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Callable, Mapping, Sequence
 
-__all__ = ["RECORD_FILE", "STAGES", "CommissioningRecord", "Figure", "Stage", "StageOutcome", "Verdict",
-           "run_stages"]
+__all__ = ["RECORD_FILE", "STAGES", "TRIP_RETRIES", "CommissioningRecord", "Figure", "PlantTripped", "Stage",
+           "StageOutcome", "Verdict", "run_stages"]
 
 RECORD_FILE = "commissioning.json"
+
+TRIP_RETRIES = 1
+"""times a stage whose plant tripped is run again before the trip stops the run: a host late once (another job
+on the machine) costs the stage's rig time again; a host late every time still stops it, with the fault"""
+
+
+class PlantTripped(Exception):
+    """The hardware plant tripped while a stage ran (its fault, e.g. the loop-health gate's "loop late"): safe
+    voltages were out from then on, so the stage's record is not the one it asked for."""
 
 
 class Verdict:
@@ -155,13 +166,7 @@ def run_stages(record: CommissioningRecord, runs: Mapping[str, StageRun], make_s
         progress(f"commission: stage {stages.index(stage) + 1}/{len(stages)} {stage.key}: {stage.title} "
                  f"(rig time left about {left:.0f} s)")
         began = clock()
-        interrupted = False
-        try:
-            outcome = runs[stage.key](record)
-        except KeyboardInterrupt:
-            outcome, interrupted = StageOutcome(stage.key, Verdict.INTERRUPTED, "interrupted (Ctrl-C)"), True
-        except Exception as err:        # any failure of a stage ends at safe voltages, named
-            outcome = StageOutcome(stage.key, Verdict.ERROR, f"{type(err).__name__}: {err}")
+        outcome, interrupted = _run_stage(stage.key, runs[stage.key], record, make_safe, progress)
         outcome.started, outcome.wall_time = began, clock() - began
         if not outcome.passed:
             make_safe()
@@ -175,3 +180,32 @@ def run_stages(record: CommissioningRecord, runs: Mapping[str, StageRun], make_s
         if not outcome.passed:
             return outcome
     return None
+
+
+def _run_stage(key: str, run: StageRun, record: CommissioningRecord, make_safe: Callable[[], None],
+               progress: Callable[[str], None]) -> tuple[StageOutcome, bool]:
+    """(the stage's outcome, whether Ctrl-C interrupted it); a trip retried up to TRIP_RETRIES times, each one
+    named in the outcome (``plant_trips`` and its reason)."""
+    trips: list[str] = []
+    while True:
+        try:
+            outcome = run(record)
+        except KeyboardInterrupt:
+            return StageOutcome(key, Verdict.INTERRUPTED, "interrupted (Ctrl-C)"), True
+        except PlantTripped as trip:
+            make_safe()
+            trips.append(str(trip))
+            if len(trips) <= TRIP_RETRIES:
+                progress(f"commission: stage {key}: the plant tripped ({trip}); safe voltages; the stage once more")
+                continue
+            outcome = StageOutcome(key, Verdict.FAILED, f"the plant tripped in each of {len(trips)} attempts; "
+                                   f"the last: {trip}")
+        except Exception as err:        # any failure of a stage ends at safe voltages, named
+            outcome = StageOutcome(key, Verdict.ERROR, f"{type(err).__name__}: {err}")
+        break
+    if trips:
+        outcome.figures["plant_trips"] = Figure(float(len(trips)), "", None, f"<= {TRIP_RETRIES} (each retried)",
+                                                len(trips) <= TRIP_RETRIES)
+        if outcome.passed:
+            outcome.reason = "; ".join(filter(None, [outcome.reason, f"passed after the plant tripped: {trips[0]}"]))
+    return outcome, False

@@ -10,8 +10,9 @@ import pytest
 from hb_model.bearing import load_xy
 from hb_plant.simulator import BearingSimulator, SensorNoise
 
-from hb_experiments.commissioning import (RECORD_FILE, STAGES, CommissioningRecord, Figure, StageOutcome, Verdict,
-                                          run_stages)
+from hb_experiments.commission_stages import plant_fault
+from hb_experiments.commissioning import (RECORD_FILE, STAGES, TRIP_RETRIES, CommissioningRecord, Figure,
+                                          PlantTripped, StageOutcome, Verdict, run_stages)
 from hb_experiments.commissioning_report import REPORT_FILE, write_report
 from hb_experiments.sensor_check import LoopFigures, SensorRecord, check_sensors
 
@@ -21,10 +22,13 @@ T, P0 = 1e-3, 1.5e6
 class Rig:
     """Stands in for the rig's stage implementations: records the calls, and which stage fails or is interrupted."""
 
-    def __init__(self, fail: str = "", interrupt: str = "", raise_in: str = "") -> None:
+    def __init__(self, fail: str = "", interrupt: str = "", raise_in: str = "", trips: dict[str, int] | None = None
+                 ) -> None:
         self.calls: list[str] = []
         self.safe = 0
         self.fail, self.interrupt, self.raise_in = fail, interrupt, raise_in
+        self.trips = dict(trips or {})
+        """stage -> how many of its attempts trip the plant"""
 
     def runs(self):
         def run(key):
@@ -34,6 +38,9 @@ class Rig:
                     raise KeyboardInterrupt
                 if key == self.raise_in:
                     raise RuntimeError("valve 3 did not answer")
+                if self.trips.get(key, 0) > 0:
+                    self.trips[key] -= 1
+                    raise PlantTripped("loop late: 26 of the last 50 samples had a delay beyond the 2 samples")
                 passed = key != self.fail
                 return StageOutcome.judged(key, {"x": Figure(1.0 if passed else 3.0, "m", 0.1, "<= 2 m", passed)})
             return stage
@@ -82,6 +89,30 @@ def test_a_stage_that_raises_ends_at_safe_voltages_with_the_error_named(tmp_path
     stopped = run_stages(CommissioningRecord(tmp_path), rig.runs(), rig.make_safe, progress=lambda _: None)
     assert stopped.verdict == Verdict.ERROR and stopped.reason == "RuntimeError: valve 3 did not answer"
     assert rig.safe == 1 and rig.calls == ["sensors", "valves"]
+
+
+def test_a_stage_whose_plant_tripped_once_runs_again_and_says_so(tmp_path):
+    rig, lines = Rig(trips={"valves": TRIP_RETRIES}), []
+    assert run_stages(CommissioningRecord(tmp_path), rig.runs(), rig.make_safe, progress=lines.append) is None
+    assert rig.calls[:3] == ["sensors", "valves", "valves"] and rig.safe == 1
+    valves = CommissioningRecord.load(tmp_path).latest("valves")
+    assert valves.passed and valves.figures["plant_trips"].value == 1.0 and valves.figures["plant_trips"].passed
+    assert "passed after the plant tripped: loop late" in valves.reason
+    assert any("the plant tripped (loop late" in line for line in lines)
+
+
+def test_a_stage_whose_plant_trips_every_time_stops_the_run_naming_the_fault(tmp_path):
+    rig = Rig(trips={"film": TRIP_RETRIES + 1})
+    stopped = run_stages(CommissioningRecord(tmp_path), rig.runs(), rig.make_safe, progress=lambda _: None)
+    assert stopped is not None and stopped.stage == "film" and stopped.verdict == Verdict.FAILED
+    assert stopped.reason.startswith(f"the plant tripped in each of {TRIP_RETRIES + 1} attempts; the last: loop late")
+    assert stopped.figures["plant_trips"].passed is False
+    assert rig.calls.count("film") == TRIP_RETRIES + 1 and "redesign" not in rig.calls and rig.safe >= 2
+
+
+def test_the_plants_fault_is_read_from_its_status():
+    assert plant_fault({"fault": "-"}) is None and plant_fault({}) is None
+    assert plant_fault({"fault": "loop late: 26 of the last 50"}) == "loop late: 26 of the last 50"
 
 
 def test_a_file_that_is_not_a_record_is_refused_by_name(tmp_path):
