@@ -5,7 +5,7 @@
 Each round runs the stage twice on the emulated target (free-running, the rig's noise): once as shipped
 (the controller designs with the interpreter handed to the loop's thread every 0.1 ms,
 ``hb_core.realtime.interpreter_handed_over_often``) and once with CPython's 5 ms switch interval (the
-baseline, ``HB_HANDOVER_INTERVAL=0.005``), alternating. The switch is to the running design's own
+baseline: ``redesign_handover_interval: 0.005``), alternating. The switch is to the running design's own
 ``tolerated_delay`` (what stage 6 does when the default is kept: one redesign, the same gains). Prints per
 run the samples the loop skipped at the switch's sample, the change of the valve voltages there and the
 largest while holding, then the means and their ratio, and the load average before and after.
@@ -23,16 +23,15 @@ import yaml
 from hb_bringup.config_files import hardware_files
 from hb_controller.config import CONTROLLER_PARAMETERS
 from hb_core.param_files import node_parameters
-from hb_core.realtime import HANDOVER_ENV
 from hb_experiments.commission_loop import switch_stage
 from hb_model.uncertainty import film
 
 NOISE = {"noise_displacement_std": 5e-9, "noise_pressure_std": 2000.0}
-BASELINE = "0.005"
+BASELINE = 0.005
 """s: CPython's default switch interval"""
 
 
-def one_run(out: Path, angle: float, interval: str | None) -> dict[str, float]:
+def one_run(out: Path, angle: float, interval: float | None) -> dict[str, float]:
     files = hardware_files(out)
     f = film(np.radians(angle), (0.8, 1.2), (0.8, 1.2))
     target = {**NOISE, "film_stiffness": [float(v) for v in (f.K_xx, f.K_xy, f.K_yx, f.K_yy)],
@@ -40,11 +39,13 @@ def one_run(out: Path, angle: float, interval: str | None) -> dict[str, float]:
     rig = out / "rig.yaml"
     rig.write_text(yaml.safe_dump({"rig_emulator": {"ros__parameters": target}}))
     controller = {"tolerated_delay": node_parameters(files, "sfc_controller", CONTROLLER_PARAMETERS)["tolerated_delay"]}
-    if interval is None:
-        os.environ.pop(HANDOVER_ENV, None)
-    else:
-        os.environ[HANDOVER_ENV] = interval     # inherited by the node processes the stage starts
-    outcome = switch_stage(out / "run", [*files, rig], controller, target_parameters=target)
+    extra = []
+    if interval is not None:
+        handover = out / "handover.yaml"
+        handover.write_text(yaml.safe_dump({"sfc_controller": {"ros__parameters": {
+            "redesign_handover_interval": interval}}}))
+        extra.append(handover)
+    outcome = switch_stage(out / "run", [*files, rig, *extra], controller, target_parameters=target)
     f = outcome.figures
     if "samples_skipped_at_switch" not in f:
         raise SystemExit(f"the stage did not run: {outcome.reason}")

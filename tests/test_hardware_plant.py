@@ -15,6 +15,7 @@ back with mcap-ros2-support, shows the shaft re-centred as with the simulated pl
 from __future__ import annotations
 
 import socket
+import time
 from pathlib import Path
 
 import numpy as np
@@ -27,7 +28,7 @@ from hb_experiments.graph_run import RigGraph
 from mcap_reading import mcap_messages
 from hb_experiments.processes import NodeProcess, real_time_prefix, ros_args
 from hb_plant.io_link import free_udp_ports
-from hb_msgs.msg import ShaftState, ValveVoltage
+from hb_msgs.msg import HeldVoltage, ShaftState, ValveVoltage
 from hb_plant.io_layout import RawMeasurement, encode_measurement
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState
@@ -466,3 +467,56 @@ def test_activation_is_refused_with_an_unpinned_target(tmp_path, probe):
     finally:
         stop(procs)
     assert "activate refused: target_source_port is 0" in (tmp_path / "hardware_plant.log").read_text()
+
+
+TARGET_WATCHDOG = 0.04
+"""s, the emulated target's command_timeout in the held-voltage test (a controller pause of PAUSE trips it)"""
+HOST_COMMAND_TIMEOUT = 0.5
+"""s, the hardware plant's command_timeout there: longer than PAUSE, so the host itself never goes safe, and what
+the held voltages say during the pause comes from the target's flag alone"""
+PAUSE = 0.15
+"""s the operator (the controller here) sends nothing: the target's watchdog fires, the host's does not"""
+
+
+def test_held_voltages_are_nan_where_the_target_held_its_own_safe_voltages(tmp_path, probe):
+    """/rig/held_voltage tells what the valves held at every sample. The controller pauses past the target's
+    watchdog (not the host's): the host's newest command is still an armed 4 V one, but the samples' flag
+    says the target went to its own safe voltages, and the held voltages say NaN there, then 4 V again."""
+    files, _, _ = hardware_files(tmp_path, loop_health_gate=False, publish_held_voltage=True,
+                                 max_sample_age_periods=OPERATOR_SAMPLE_AGE_PERIODS)
+    ports = yaml.safe_load(files[-1].read_text())
+    ports["hardware_plant"]["ros__parameters"]["command_timeout"] = HOST_COMMAND_TIMEOUT
+    ports["rig_emulator"]["ros__parameters"]["command_timeout"] = TARGET_WATCHDOG
+    files[-1].write_text(yaml.safe_dump(ports))
+    procs = [NodeProcess("hb_plant", "rig_emulator", ros_args(files), log_path=tmp_path / "emulator.log"),
+             NodeProcess("hb_plant", "hardware_plant", ros_args(files), log_path=tmp_path / "hardware_plant.log")]
+    for p in procs:
+        p.start()
+    op = Operator(procs, probe)
+    held: list[tuple[int, bool, float]] = []          # (target sample, NaN, first voltage)
+    probe.node.create_subscription(HeldVoltage, topics.HELD_VOLTAGE, lambda m: held.append(
+        (m.sample, bool(np.isnan(m.voltage[0])), float(m.voltage[0]))), qos.RIG_DATA)
+    try:
+        op.spin_until(lambda: op.target.count > 0, "the target's report")
+        assert op.transition(Transition.TRANSITION_CONFIGURE) and op.transition(Transition.TRANSITION_ACTIVATE)
+        op.spin_until(lambda: op.target.int_value("armed_commands") > 200 and len(held) > 200,
+                      "armed commands at the target and held voltages")
+        trips = op.target.int_value("watchdog_trips")
+        paused_from = len(held)
+        op.command = None                               # the controller pauses
+        began = time.monotonic()
+        op.spin_until(lambda: time.monotonic() > began + PAUSE, "the pause")
+        op.command = [4.0, 4.0, 4.0, 4.0]
+        resumed_from = len(held)
+        op.spin_until(lambda: len(held) > resumed_from + 200, "held voltages after the pause")
+        op.fresh_status(op.target)
+        op.fresh_status(op.plant)
+        assert op.target.int_value("watchdog_trips") > trips          # the target did go safe
+        assert op.plant.value("fault") == "-" and op.plant.value("lifecycle_state") == "active"
+    finally:
+        stop(procs)
+    before, during, after = held[:paused_from], held[paused_from:resumed_from], held[-100:]
+    print(f"held voltages: {sum(n for _, n, _ in during)} NaN of {len(during)} during the pause")
+    assert not any(n for _, n, _ in before[-100:]) and all(v == 4.0 for _, _, v in before[-100:])
+    assert sum(n for _, n, _ in during) >= round((PAUSE - TARGET_WATCHDOG) * 1e3 / 2)   # most of the safe span
+    assert not any(n for _, n, _ in after) and all(v == 4.0 for _, _, v in after)

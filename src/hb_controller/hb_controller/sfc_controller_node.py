@@ -87,7 +87,7 @@ class SfcController(Node):
         try:
             # designed in this process beside the loop: the loop's thread (the plant's I/O thread, composed)
             # gets the interpreter within 0.1 ms, not 5 ms (stage 6 measured 2-5 samples skipped at the switch)
-            with interpreter_handed_over_often():
+            with interpreter_handed_over_often(self.p.redesign_handover_interval):
                 self._candidate = (candidate, design_from_parameters(candidate))
         except ParameterError as err:
             return str(err)

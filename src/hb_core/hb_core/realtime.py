@@ -123,16 +123,11 @@ HANDOVER_INTERVAL = 1e-4
 ``interpreter_handed_over_often`` (CPython's default switch interval is 5 ms: 5 samples at 1 kHz)"""
 
 
-HANDOVER_ENV = "HB_HANDOVER_INTERVAL"
-"""Environment variable overriding HANDOVER_INTERVAL (s), for a benchmark's baseline (0.005: CPython's own)."""
-
-
 @contextmanager
-def interpreter_handed_over_often(interval: float | None = None) -> Iterator[None]:
-    """Within: the interpreter's switch interval is ``interval`` (default HANDOVER_INTERVAL, or $HB_HANDOVER_INTERVAL),
-    the previous one restored after."""
+def interpreter_handed_over_often(interval: float = HANDOVER_INTERVAL) -> Iterator[None]:
+    """Within: the interpreter's switch interval is ``interval`` (s), the previous one restored after."""
     previous = sys.getswitchinterval()
-    sys.setswitchinterval(interval if interval is not None else float(os.environ.get(HANDOVER_ENV, HANDOVER_INTERVAL)))
+    sys.setswitchinterval(interval)
     try:
         yield
     finally:

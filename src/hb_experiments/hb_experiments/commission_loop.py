@@ -87,8 +87,8 @@ def film_record(series: Mapping[str, Series], begin: float, end: float, p: Mappi
     """The film fit's record of the samples stamped in [begin, end) s, on the target's sample grid (its sample
     counter from ``/rig/held_voltage``): the voltages the valves held at every sample (so the fit takes them
     with no delay), the excitation the valve driver added (regenerated from the stamps and ``p``, its
-    parameters) and the samples a late host superseded marked as not measured (no interval touching one is a
-    row of the fit).
+    parameters) and the samples a late host superseded, or at which the target held its own safe voltages,
+    marked as not measured (no interval touching one is a row of the fit).
 
     Raises:
         IdentificationError: a topic missing, or no held voltages in the window.
@@ -98,6 +98,7 @@ def film_record(series: Mapping[str, Series], begin: float, end: float, p: Mappi
     inside = (published.t >= begin) & (published.t < end)
     t = published.t[inside]
     state, measured = grid.place(t, published.state[inside])
+    measured &= grid.host_held      # the target's own safe voltages there, not the held ones
     pressure, _ = grid.place(t, published.pressure[inside])
     load, _ = grid.place(t, published.load[inside])
     added, _ = grid.place(t, excitation_from_parameters(p).series(t))

@@ -80,17 +80,19 @@ def valve_record(series: Mapping[str, Series], k: int, begin: float, end: float,
                  period: float) -> tuple[ValveData, int]:
     """Valve ``k``'s (1..4) record of the samples stamped in [begin, end) s on the target's sample grid, and how
     many pressures count in no loss: those a late host superseded (interpolated), and the MASK_AFTER after a
-    held voltage that may be a sample off (its command sent within AMBIGUOUS of the sample's arrival). The
+    held voltage that may be a sample off (its command sent within AMBIGUOUS of the sample's arrival) or that
+    the target did not apply (the sample's flag: a stale command, its watchdog). The
     voltage is the held one (``/rig/held_voltage``), which the hardware plant publishes for every sample,
     superseded ones included; each sample is placed by the target's sample counter.
 
     Raises:
-        IdentificationError: no held voltages in the window, or some NaN (the target held its safe ones).
+        IdentificationError: no held voltages in the window, or a long run of NaN (``target_grid``).
     """
     grid = target_grid(series[HELD], begin, end)
     pressure = unique_by_stamp(series[PRESSURE])
     y, measured = grid.place(pressure.stamp, pressure.values[:, k - 1] / PA_PER_BAR)
-    for at in np.flatnonzero((grid.margin >= 0.0) & (grid.margin < AMBIGUOUS)):
+    # a held voltage that may be a sample off, or one the target did not apply (its own safe ones there)
+    for at in np.flatnonzero(((grid.margin >= 0.0) & (grid.margin < AMBIGUOUS)) | ~grid.host_held):
         measured[at + 1:at + 1 + MASK_AFTER] = False
     data = ValveData(begin + np.arange(grid.n) * period, grid.held[:, k - 1], y[:, 0], measured)
     return data, int(grid.n - np.count_nonzero(measured))

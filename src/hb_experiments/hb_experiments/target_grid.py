@@ -17,7 +17,12 @@ from hb_bag.bag import Series
 from hb_sysid.valve_fit import IdentificationError
 from numpy.typing import NDArray
 
-__all__ = ["TargetGrid", "target_grid"]
+__all__ = ["NOT_HELD_RUN", "TargetGrid", "target_grid"]
+
+NOT_HELD_RUN = 50
+"""samples: the longest run at which the valves may not hold the host's voltages in a record (a stale command,
+the target's watchdog: those rows are marked, ``host_held``); longer, the host had tripped (its command_timeout,
+50 ms at 1 kHz) and the window is refused"""
 
 
 @dataclass(frozen=True)
@@ -32,6 +37,9 @@ class TargetGrid:
     """(n, 4) V each valve held at each sample (a sample lost on the link: the one before, as the target does)"""
     margin: NDArray[np.float64]
     """(n,) s between the newest command sent before each sample and the sample's arrival (NaN: not known)"""
+    host_held: NDArray[np.bool_]
+    """(n,) whether the valves held the host's voltages at each sample (False: the target's own safe ones, a stale
+    command or its watchdog, by the sample's flag; ``held`` there is the host's voltage before, a placeholder)"""
     index_of_stamp: dict[float, int]
     """published stamp -> its row (a stamp names the newest sample published with it)"""
 
@@ -66,8 +74,8 @@ def target_grid(held: Series, begin: float, end: float) -> TargetGrid:
     [``begin``, ``end``) s.
 
     Raises:
-        IdentificationError: no held voltages in the window, or a sample in it at which the valves were not
-            held at the host's voltages (a trip: NaN).
+        IdentificationError: no held voltages in the window, or a run of more than ``NOT_HELD_RUN`` samples in it
+            at which the valves did not hold the host's voltages (NaN: a trip, or a host that stopped).
     """
     counter = held.values[:, 4].astype(np.int64)
     order = np.argsort(counter, kind="stable")
@@ -77,8 +85,10 @@ def target_grid(held: Series, begin: float, end: float) -> TargetGrid:
     inside = (stamps >= begin) & (stamps < end)
     if not inside.any():
         raise IdentificationError(f"no held voltages stamped in [{begin:.3f}, {end:.3f}) s")
-    if np.any(np.isnan(volts[inside])):
-        raise IdentificationError("the valves were not all held at the host's voltages in the window (a trip?)")
+    gone = np.isnan(volts[inside, 0])
+    if _longest_run(gone) > NOT_HELD_RUN:
+        raise IdentificationError(f"the valves did not hold the host's voltages for {_longest_run(gone)} samples in "
+                                  f"the window (a trip?)")
     first, last = int(counter[inside][0]), int(counter[inside][-1])
     n = last - first + 1
     rows = counter[inside] - first
@@ -86,9 +96,19 @@ def target_grid(held: Series, begin: float, end: float) -> TargetGrid:
     grid_volts[rows] = volts[inside]
     grid_margin = np.full(n, np.nan)
     grid_margin[rows] = margin[inside]
+    host_held = np.ones(n, bool)
+    host_held[rows[gone]] = False
     known = ~np.isnan(grid_volts[:, 0])
-    grid_volts = grid_volts[np.maximum.accumulate(np.where(known, np.arange(n), 0))]
+    if not known.any():
+        raise IdentificationError("the valves held no host voltage in the window")
+    filled = np.maximum.accumulate(np.where(known, np.arange(n), -1))
+    grid_volts = grid_volts[np.where(filled < 0, np.argmax(known), filled)]     # leading rows: the first known
     newest: dict[float, int] = {}
     for t, c in zip(stamps[inside], rows, strict=True):
         newest[float(t)] = max(int(c), newest.get(float(t), int(c)))
-    return TargetGrid(first, float(stamps[inside][0]), grid_volts, grid_margin, newest)
+    return TargetGrid(first, float(stamps[inside][0]), grid_volts, grid_margin, host_held, newest)
+
+
+def _longest_run(flags: NDArray[np.bool_]) -> int:
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], flags.astype(int), [0]])))
+    return int(np.max(edges[1::2] - edges[::2])) if edges.size else 0

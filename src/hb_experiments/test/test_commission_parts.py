@@ -14,6 +14,7 @@ from hb_experiments.commission_loop import film_record, film_signal
 from hb_experiments.commission_redesign import FILM_FIT_FILE, identified_plant
 from hb_experiments.commissioning import CommissioningRecord, Figure, StageOutcome, Verdict
 from hb_experiments.commission_valves import AMBIGUOUS, MASK_AFTER, valve_record, valves_yaml
+from hb_experiments.target_grid import NOT_HELD_RUN
 from hb_sysid.valve_factors import FactorFit
 from hb_model.valve import ValveModel
 from hb_plant.config import PLANT_PARAMETERS
@@ -66,10 +67,19 @@ def test_the_film_record_has_every_target_sample_and_marks_the_superseded_ones()
     assert np.allclose(data.load[:, 0], 100.0) and data.excitation.shape == (n, 4)
 
 
-def test_a_trip_in_the_window_is_named():
-    series, _ = _series()
-    series[HELD].values[5, 0] = np.nan
-    with pytest.raises(ValueError, match="not all held"):
+def test_a_sample_the_target_did_not_apply_is_left_out_and_a_trip_in_the_window_is_named():
+    series, n = _series(200)
+    series[HELD].values[30, :4] = np.nan        # flag bit 1 clear there: the target's own safe voltages
+    data, left_out = valve_record(series, 1, 4.0, 6.0, T)
+    assert data.t.size == n and np.isclose(data.u[30], data.u[29])      # a placeholder, left out below
+    assert data.measured[30] and not data.measured[31:31 + MASK_AFTER].any() and data.measured[31 + MASK_AFTER]
+    assert left_out == 2 + 2 * MASK_AFTER
+    film = film_record({**series, STATE: Series(series[PRESSURE].stamp, np.zeros((n - 2, 4))),
+                        LOAD: Series(series[PRESSURE].stamp, np.zeros((n - 2, 2)))}, 4.0, 6.0,
+                       defaults(VALVE_DRIVER_PARAMETERS, **film_signal(0.6, 5.0, 1.0)))
+    assert not film.measured[30] and film.measured[29] and film.measured[31]
+    series[HELD].values[40:40 + NOT_HELD_RUN + 1, :4] = np.nan          # longer than the host's command_timeout
+    with pytest.raises(ValueError, match=f"for {NOT_HELD_RUN + 1} samples in the window \\(a trip\\?\\)"):
         valve_record(series, 1, 4.0, 6.0, T)
 
 

@@ -1,5 +1,6 @@
 # The voltages the four valves hold from one sample of the I/O target on, as the host tells them: the newest
-# command the host sent before the sample arrived. V. NaN while the target applies its own safe voltages.
+# command the host sent before the sample arrived. V. NaN while the target applies its own safe voltages: the host
+# sent safe ones, or the sample's flag bit 1 says the target did not apply the host's (a stale command, its watchdog).
 # header.stamp is the sample's (as on /bearing/state); sample is the target's sample counter, so that a record
 # puts each sample at its place on the target's clock even where the host published late or superseded some.
 # margin: s from that command's sending to the sample's arrival. Within the link's two transit times the

@@ -84,7 +84,8 @@ HARDWARE_PLANT_PARAMETERS = SHARED_PARAMETERS + (
               "displacement only; the controller then needs state_source: estimated)"),
     ParamSpec("publish_held_voltage", False,
               "publish /rig/held_voltage: for each sample, the voltages the valves hold from it on as the host "
-              "tells them (the newest command sent before the sample arrived; NaN while safe). For identification "
+              "tells them (the newest command sent before the sample arrived; NaN while the target holds its own safe "
+              "voltages: the host sent safe ones, or the sample's flag bit 1 is clear). For identification "
               "on a loop whose delay varies (commissioning's valve stage); off, the I/O thread does no more work"),
     ParamSpec("velocity_filter_corner", 2000.0,
               "corner of the low-pass on the displacement difference that gives /bearing/state velocity",

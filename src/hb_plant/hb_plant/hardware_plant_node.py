@@ -48,6 +48,7 @@ from std_msgs.msg import Bool, UInt32
 from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS
 from hb_plant.io_link import UdpEndpoint
 from hb_plant.loop_health import NOT_YET, LoopHealth
+from hb_plant.sent_commands import NOT_HELD
 from hb_plant.target_session import REJECT_WARN_HOLD_NS, Sample, TargetSession
 from hb_plant.timing import CycleTimer
 
@@ -233,10 +234,12 @@ class HardwarePlant(LifecycleNode):
             self.send_command(now, stamp_ns)
 
     # -- the I/O thread -----------------------------------------------------------------
-    def publish_sample(self, s: Sample, received_ns: int, arrivals: list[tuple[int, int]] | None = None) -> None:
+    def publish_sample(self, s: Sample, received_ns: int, arrivals: list[tuple[int, int, bool]] | None = None) -> None:
         """Publish sample ``s`` (read at ``received_ns``); with publish_held_voltage also what the valves held at
-        every sample taken with it (``arrivals``: (sequence, arrival stamp) of it and of those it superseded):
-        an identification needs the input at every sample, published or not."""
+        every sample taken with it (``arrivals``: (sequence, arrival stamp, the target's applying flag) of it and
+        of those it superseded): an identification needs the input at every sample, published or not. A sample
+        whose flag says the target held its own safe voltages gets NaN: the host's newest command is not what
+        the valves held there (a stale command, the target's watchdog), whatever the host sent."""
         stamp_ns = self.now_ns()
         self.timing.published(stamp_ns)
         self.session.note_published(stamp_ns, s.sequence, received_ns)
@@ -248,8 +251,10 @@ class HardwarePlant(LifecycleNode):
             self.pub_state.publish(messages.state_msg(stamp_ns, s.state, with_velocity=self.p.publish_velocity))
             sent = self.session.sent
             if self.pub_held is not None and sent is not None and arrivals:
-                for sequence, arrived_ns in arrivals:
-                    self.pub_held.publish(messages.held_voltage_msg(stamp_ns, sequence, *sent.held_at(arrived_ns)))
+                for sequence, arrived_ns, applying in arrivals:
+                    voltage, margin_ns = sent.held_at(arrived_ns)
+                    self.pub_held.publish(messages.held_voltage_msg(
+                        stamp_ns, sequence, voltage if applying else NOT_HELD, margin_ns))
 
     def io_loop(self) -> None:
         """Receive, publish the newest sample, keep safe outputs fed; on silence send safe datagrams once per period.
@@ -279,7 +284,7 @@ class HardwarePlant(LifecycleNode):
                     continue        # then wait for the next datagram
             now = time.monotonic_ns()
             newest = None
-            arrivals: list[tuple[int, int]] = []
+            arrivals: list[tuple[int, int, bool]] = []
             while got is not None:
                 data, source, arrived = got
                 now = time.monotonic_ns()
@@ -290,7 +295,7 @@ class HardwarePlant(LifecycleNode):
                     self.superseded += newest is not None
                     newest = sample
                     if self.pub_held is not None:
-                        arrivals.append((sample.sequence, arrived))
+                        arrivals.append((sample.sequence, arrived, sample.target_applying))
                     self.receive_delay.add(now - arrived, now)
                     self.health.sample(sample.sequence, arrived)
                 got = endpoint.receive_stamped(0.0)

@@ -19,7 +19,11 @@ from collections import deque
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["SentCommands"]
+__all__ = ["NOT_HELD", "SentCommands"]
+
+NOT_HELD = np.full(4, np.nan)
+"""the held voltages of a sample at which the valves did not hold the host's (read-only)"""
+NOT_HELD.setflags(write=False)
 
 KEPT = 8
 """commands remembered: more than are ever sent between two samples being read"""
@@ -31,7 +35,7 @@ class SentCommands:
     def __init__(self, n_valves: int = 4) -> None:
         self._sent: deque[tuple[int, NDArray[np.float64] | None]] = deque(maxlen=KEPT)
         self._lock = threading.Lock()
-        self._unknown = np.full(n_valves, np.nan)
+        self._unknown = NOT_HELD if n_valves == NOT_HELD.size else np.full(n_valves, np.nan)
 
     def sent(self, sent_ns: int, voltage: NDArray[np.float64] | None) -> None:
         """A command went out at ``sent_ns``: ``voltage`` armed, None for safe (the target then applies its own

@@ -53,6 +53,9 @@ class Sample:
     """P_s1..P_s4 (Pa)"""
     load: tuple[float, float]
     """(W (N), theta (rad)) from the load cell's F_x, F_y"""
+    target_applying: bool = True
+    """flag bit 1 of its measurement: the valves hold the host's voltages from this sample on (else the target's
+    own safe ones: no armed command, a stale one, its watchdog)"""
 
 
 class TargetSession:
@@ -124,7 +127,7 @@ class TargetSession:
         v = self.velocity.update(d, raw.target_time_ns)
         fx, fy = si.load_force
         self.last_sample = Sample(raw.sequence, raw.target_time_ns, np.array([d[0], v[0], d[1], v[1]]),
-                                  si.pressure, (math.hypot(fx, fy), math.atan2(fy, fx)))
+                                  si.pressure, (math.hypot(fx, fy), math.atan2(fy, fx)), bool(raw.target_armed))
         return self.last_sample
 
     def check_link(self, now_ns: int) -> bool:

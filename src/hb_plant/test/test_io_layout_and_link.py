@@ -314,7 +314,8 @@ def test_the_session_faults_a_target_that_does_not_apply_armed_commands():
     def receive(seq: int, t: int, applying: bool) -> None:
         s = sample(seq)
         raw = RawMeasurement(seq, s.target_time_ns, s.displacement, s.pressure, s.load, target_armed=applying)
-        assert session.on_datagram(encode_measurement(raw), PEER, t) is not None
+        got = session.on_datagram(encode_measurement(raw), PEER, t)
+        assert got is not None and got.target_applying is applying      # each sample says what the valves held
         session.note_published(t, seq, t)
 
     def armed_command(t: int) -> bool:
