@@ -90,12 +90,16 @@ def test_recorder_processes_sigterm_complete_and_sigkill_recoverable(tmp_path):
     with open(next(term.glob("*.mcap")), "rb") as f:
         for _, channel, _, msg in make_reader(f, decoder_factories=[DecoderFactory()]).iter_decoded_messages():
             by_topic.setdefault(channel.topic, []).append(msg)
+    # every message through the last step: SIGTERM lost nothing at the end. The first one may be missing
+    # (seen once in CI: /valve/voltage_command 2500 of 2501): the recorder's reader had matched the driver's
+    # writer, but discovery matches each side on its own, and the writer may not have matched it yet at step 0
     for topic in RIG:
-        assert len(by_topic[topic]) == STEPS + 1, topic
-    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in by_topic["/bearing/state"]]
-    assert stamps == [k * 1_000_000 for k in range(STEPS + 1)]
+        assert STEPS <= len(by_topic[topic]) <= STEPS + 1, topic
+    for topic in (t for t in RIG if t != "/clock"):
+        stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in by_topic[topic]]
+        assert stamps == [k * 1_000_000 for k in range(STEPS + 1 - len(stamps), STEPS + 1)], topic
     counts = _anyreader_counts(term)
-    assert all(counts[t] == STEPS + 1 for t in RIG)
+    assert all(counts[t] == len(by_topic[t]) for t in RIG)
 
     # SIGKILL: no metadata; recover gives a readable bag with all but (at most) the last second
     kill = tmp_path / "kill_bag"
