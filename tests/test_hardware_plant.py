@@ -24,6 +24,7 @@ import yaml
 from ament_index_python.packages import get_package_share_directory
 from hb_common import messages, qos, topics
 from hb_common.testing import DiagnosticsProbe, NodeReports
+from hb_experiments.graph_hardware import lifecycle_transition
 from hb_experiments.graph_run import RigGraph
 from mcap_reading import mcap_messages
 from hb_experiments.processes import NodeProcess, real_time_prefix, ros_args
@@ -31,7 +32,7 @@ from hb_plant.io_link import free_udp_ports
 from hb_msgs.msg import HeldVoltage, ShaftState, ValveVoltage
 from hb_plant.io_layout import RawMeasurement, encode_measurement
 from lifecycle_msgs.msg import Transition
-from lifecycle_msgs.srv import ChangeState
+from lifecycle_msgs.srv import ChangeState, GetState
 from rcl_interfaces.msg import Parameter as ParameterMsg, ParameterType, ParameterValue
 from rcl_interfaces.srv import SetParameters
 
@@ -78,6 +79,7 @@ class Operator:
         node.create_subscription(ShaftState, topics.STATE, self.on_state, qos.RIG_DATA)
         self.pub = node.create_publisher(ValveVoltage, topics.VOLTAGE_COMMAND, qos.RIG_DATA)
         self.lifecycle = node.create_client(ChangeState, "/hardware_plant/change_state")
+        self.lifecycle_state = node.create_client(GetState, "/hardware_plant/get_state")
         self.emulator_params = node.create_client(SetParameters, "/rig_emulator/set_parameters")
         self.command: list[float] | None = [4.0, 4.0, 4.0, 4.0]
         node.create_timer(0.005, self.send_command)
@@ -104,10 +106,8 @@ class Operator:
         self.spin_until(reports.fresh(), f"a fresh report of {reports.name}")
 
     def transition(self, transition_id: int) -> bool:
-        self.spin_until(self.lifecycle.service_is_ready, "the lifecycle service")
-        future = self.lifecycle.call_async(ChangeState.Request(transition=Transition(id=transition_id)))
-        self.spin_until(future.done, "change_state")
-        return future.result().success
+        return lifecycle_transition(self.spin_until, self.lifecycle, self.lifecycle_state, transition_id,
+                                    "change_state")
 
     def set_fault(self, fault: str) -> None:
         self.spin_until(self.emulator_params.service_is_ready, "the emulator's parameters")

@@ -26,11 +26,12 @@ import yaml
 from hb_bringup.config_files import config_dir
 from hb_common import messages, qos, topics
 from hb_common.testing import DiagnosticsProbe
+from hb_experiments.graph_hardware import lifecycle_transition
 from hb_experiments.processes import NodeProcess, ros_args
 from hb_plant.io_link import free_udp_ports
 from hb_msgs.msg import BearingLoad, ShaftState, ValveVoltage
 from lifecycle_msgs.msg import Transition
-from lifecycle_msgs.srv import ChangeState
+from lifecycle_msgs.srv import ChangeState, GetState
 
 pytestmark = pytest.mark.graph     # starts node processes over DDS
 
@@ -214,12 +215,11 @@ def test_hardware_plant_speaks_the_documented_protocol(tmp_path, probe):
     node.create_subscription(BearingLoad, topics.LOAD, loads.append, qos.RIG_DATA)
     valve = node.create_publisher(ValveVoltage, topics.VOLTAGE_COMMAND, qos.RIG_DATA)
     lifecycle = node.create_client(ChangeState, "/hardware_plant/change_state")
+    lifecycle_state = node.create_client(GetState, "/hardware_plant/get_state")
 
     def transition(tid: int) -> bool:
-        probe.spin_until(lifecycle.service_is_ready, "the lifecycle service", plant)
-        future = lifecycle.call_async(ChangeState.Request(transition=Transition(id=tid)))
-        probe.spin_until(future.done, "change_state", plant)
-        return future.result().success
+        return lifecycle_transition(lambda done, what: probe.spin_until(done, what, plant), lifecycle,
+                                    lifecycle_state, tid, "change_state")
 
     plant.start()
     try:
@@ -314,12 +314,11 @@ def test_hardware_plant_speaks_the_documented_authenticated_layout(tmp_path, pro
     probe.node.create_subscription(ShaftState, topics.STATE, states.append, qos.RIG_DATA)
     valve = probe.node.create_publisher(ValveVoltage, topics.VOLTAGE_COMMAND, qos.RIG_DATA)
     lifecycle = probe.node.create_client(ChangeState, "/hardware_plant/change_state")
+    lifecycle_state = probe.node.create_client(GetState, "/hardware_plant/get_state")
 
     def transition(tid: int) -> bool:
-        probe.spin_until(lifecycle.service_is_ready, "the lifecycle service", plant)
-        future = lifecycle.call_async(ChangeState.Request(transition=Transition(id=tid)))
-        probe.spin_until(future.done, "change_state", plant)
-        return future.result().success
+        return lifecycle_transition(lambda done, what: probe.spin_until(done, what, plant), lifecycle,
+                                    lifecycle_state, tid, "change_state")
 
     answered = [0]
 

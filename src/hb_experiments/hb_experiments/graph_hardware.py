@@ -17,7 +17,8 @@ from hb_experiments.graph_nodes import APPLIED_LISTENERS
 from hb_experiments.run_result import RunFailed
 from hb_plant.loop_health import NO_TOLERANCE, NOT_YET
 
-__all__ = ["ARM_PATIENCE", "TRANSITION_GOALS", "arm_hardware_plant", "hardware_fault", "transition_hardware_plant"]
+__all__ = ["ARM_PATIENCE", "TRANSITION_GOALS", "arm_hardware_plant", "hardware_fault", "lifecycle_transition",
+           "transition_hardware_plant"]
 
 ARM_PATIENCE = 10.0
 """s the runner waits for the hardware plant's loop-health gate to allow arming before it asks anyway."""
@@ -30,13 +31,22 @@ TRANSITION_GOALS = {Transition.TRANSITION_CONFIGURE: State.PRIMARY_STATE_INACTIV
 
 
 def transition_hardware_plant(spin_until: Spin, monitor: GraphMonitor, transition: int, what: str) -> None:
-    """Ask /hardware_plant for a lifecycle transition (lifecycle_msgs/Transition id); RunFailed if refused.
+    """Ask /hardware_plant for a lifecycle transition (lifecycle_msgs/Transition id); RunFailed if refused
+    (``lifecycle_transition``)."""
+    if not lifecycle_transition(spin_until, monitor.lifecycle_client, monitor.lifecycle_state_client, transition,
+                                what):
+        raise RunFailed(f"{what}: transition refused; node status: {monitor.status.get('/hardware_plant')}")
+
+
+def lifecycle_transition(spin_until: Spin, client: Any, state_client: Any, transition: int, what: str) -> bool:
+    """Ask a lifecycle node (its ChangeState ``client``, GetState ``state_client``) for a transition; whether it
+    was made.
 
     The answer is the ChangeState response or, should that response not arrive (on a loaded
-    machine the node can change state and its reply never come), the node's own lifecycle state
-    from GetState, asked once a second.
+    machine the node can change state and its reply never come: "failed to send response
+    (timeout)" in its log), the node's own lifecycle state from GetState, asked once a second:
+    the transition's goal state (``TRANSITION_GOALS``) counts as made.
     """
-    client, state_client = monitor.lifecycle_client, monitor.lifecycle_state_client
     spin_until(client.service_is_ready, f"{what}: waiting for the lifecycle service")
     future = client.call_async(ChangeState.Request(transition=Transition(id=transition)))
     goal = TRANSITION_GOALS.get(transition)
@@ -55,8 +65,7 @@ def transition_hardware_plant(spin_until: Spin, monitor: GraphMonitor, transitio
             asked.append(state_client.call_async(GetState.Request()))
         return False
     spin_until(reached, what)
-    if future.done() and not future.result().success:
-        raise RunFailed(f"{what}: transition refused; node status: {monitor.status.get('/hardware_plant')}")
+    return not future.done() or bool(future.result().success)
 
 
 def arm_hardware_plant(spin_until: Spin, monitor: GraphMonitor, nodes: Sequence[tuple[str, str]]) -> None:
