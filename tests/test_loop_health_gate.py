@@ -111,8 +111,9 @@ def test_a_cpu_load_that_starts_while_armed_trips_the_plant_before_the_shaft_mov
 
     Starved like this the composed process also stalls outright, 40 to 70 ms at a time (its threads wait on
     each other in the gaps). A stall past the target's 50 ms watchdog makes the target go safe first; the
-    host, hearing it no longer apply its voltages, trips on that instead (target_session). Either way the
-    plant leaves control, says why, and the shaft has not moved; which path won is asserted consistently."""
+    host, hearing it no longer apply its voltages, trips on that instead (target_session); a stall of the I/O
+    thread itself past ``link_timeout`` trips it on a lost link. Either way the plant leaves control, says why,
+    and the shaft has not moved; which path won is asserted consistently."""
     files = _long_run(tmp_path)
     pin = tmp_path / "pin.yaml"     # the composed process's real-time threads (I/O, executor) on HOST_CPU
     pin.write_text(yaml.safe_dump({exe: {"ros__parameters": {"cpu_affinity": [int(HOST_CPU)]}} for exe in RIG_NODES}))
@@ -136,13 +137,15 @@ def test_a_cpu_load_that_starts_while_armed_trips_the_plant_before_the_shaft_mov
             graph.spin_until(lambda: monitor.value("/rig_emulator", "applying_host_voltages") == "False",
                              "waiting for the target to apply safe voltages")
             target = dict(monitor.status["/rig_emulator"])
-    by_gate = host["fault"].startswith("loop late:")
-    print(f"tripped by {'the gate' if by_gate else 'the target watchdog'}: host {host}; target {target}")
-    if by_gate:
-        assert "the design tolerates" in host["fault"] and int(host["loop_health_trips"]) == 1
-    else:
-        assert host["fault"].startswith("target not applying the host's voltages"), host["fault"]
+    fault = host["fault"]
+    print(f"tripped: {fault}; host {host}; target {target}")
+    if fault.startswith("loop late:"):                  # the gate
+        assert "the design tolerates" in fault and int(host["loop_health_trips"]) == 1
+    elif fault.startswith("target not applying the host's voltages"):      # the target's watchdog first
         assert int(target["watchdog_trips"]) >= 1 and int(host["loop_health_trips"]) == 0
+    else:       # the I/O thread itself held off past link_timeout: no datagram taken (seen once in CI)
+        assert fault.startswith("link lost: no datagram for"), fault
+        assert int(host["link_losses"]) >= 1 and int(host["loop_health_trips"]) == 0
     assert host["level"] == "2" and host["message"].startswith(host["fault"])     # ERROR, the reason first
     assert int(target["armed_commands"]) > 0
     assert float(target["peak_eccentricity_m"]) < 10e-6
