@@ -206,8 +206,8 @@ def switch_stage(folder: Path, files: Sequence[Path], controller: Mapping[str, A
     steps = np.abs(np.diff(v.values, axis=0)).max(axis=1)
     at = v.stamp[1:]
     holding = ((at >= armed + 0.2) & (at < asked)) | (at >= answered + SWITCH_SETTLE)
-    normal = steps[holding]
-    around = steps[(at >= asked) & (at < answered + 0.05)]
+    switching = (at >= asked) & (at < answered + 0.05)
+    normal, around = steps[holding], steps[switching]
     # the change from the last command of the old gains to the first of the new (the controller names its
     # sample): one step, set beside the largest while either design held the shaft (before the request, and
     # from SWITCH_SETTLE after its answer): the switch's sample follows a few skipped ones, as the host's
@@ -221,7 +221,6 @@ def switch_stage(folder: Path, files: Sequence[Path], controller: Mapping[str, A
     # samples with no command of their own (superseded while the host was late) before the switch's, and the most
     # over the switching: the loop's delay there, beside the change
     skipped = np.rint(np.diff(v.stamp) / np.median(np.diff(v.stamp))) - 1
-    switching = (at >= asked) & (at < answered + 0.05)
     state = unique_by_stamp(series[STATE])
     ecc = np.hypot(state.values[:, 0], state.values[:, 2])
     moved_before = float(np.ptp(ecc[(state.stamp >= asked - SWITCH_SETTLE) & (state.stamp < asked)]))

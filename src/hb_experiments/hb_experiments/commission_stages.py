@@ -23,7 +23,7 @@ from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS
 
 from hb_experiments.commission_figures import plot_step
 from hb_experiments.commissioning import Figure, PlantTripped, StageOutcome, Verdict
-from hb_experiments.graph_hardware import ARM_PATIENCE
+from hb_experiments.graph_hardware import ARM_PATIENCE, plant_fault
 from hb_experiments.graph_run import RigGraph
 from hb_experiments.run_result import RunFailed
 from hb_experiments.sensor_check import LoopFigures, SensorLimits, SensorRecord, check_sensors
@@ -85,12 +85,6 @@ class StageGraph(RigGraph):
         # Ctrl-C goes on as it is (the run stops there; the target may well have gone with the same signal)
         if fault is not None and (kind is None or (isinstance(kind, type) and issubclass(kind, Exception))):
             raise PlantTripped(fault)
-
-
-def plant_fault(status: Mapping[str, str]) -> str | None:
-    """The hardware plant's fault in its /diagnostics ``status`` (None: none reported)."""
-    fault = status.get("fault")
-    return None if fault in (None, "", "-") else fault
 
 
 def stage_graph(out: Path, files: Sequence[Path], target: Mapping[str, object], timeout: float, stage: str,

@@ -7,7 +7,7 @@ reports and use the clients of the runner's ``GraphMonitor``.
 from __future__ import annotations
 
 import time
-from typing import Any, Sequence
+from typing import Any, Mapping, Sequence
 
 from lifecycle_msgs.msg import State, Transition
 from lifecycle_msgs.srv import ChangeState, GetState
@@ -18,7 +18,7 @@ from hb_experiments.run_result import RunFailed
 from hb_plant.loop_health import NO_TOLERANCE, NOT_YET
 
 __all__ = ["ARM_PATIENCE", "TRANSITION_GOALS", "arm_hardware_plant", "hardware_fault", "lifecycle_transition",
-           "transition_hardware_plant"]
+           "plant_fault", "transition_hardware_plant"]
 
 ARM_PATIENCE = 10.0
 """s the runner waits for the hardware plant's loop-health gate to allow arming before it asks anyway."""
@@ -100,10 +100,16 @@ def arm_hardware_plant(spin_until: Spin, monitor: GraphMonitor, nodes: Sequence[
                f"waiting for {', '.join(listeners)} to report outputs_applied (/rig/outputs_applied)")
 
 
+def plant_fault(status: Mapping[str, str]) -> str | None:
+    """The hardware plant's fault in its /diagnostics ``status`` (None: none reported)."""
+    fault = status.get("fault")
+    return None if fault in (None, "-") else fault
+
+
 def hardware_fault(monitor: GraphMonitor) -> bool:
     """False, or RunFailed if the hardware plant reports a fault (it tripped: safe voltages, deactivated)."""
-    fault = monitor.value("/hardware_plant", "fault")
-    if fault not in (None, "-"):
+    fault = plant_fault(monitor.status.get("/hardware_plant", {}))
+    if fault is not None:
         raise RunFailed(f"/hardware_plant tripped after activation: {fault}; node status: "
                         f"{monitor.status.get('/hardware_plant')}")
     return False

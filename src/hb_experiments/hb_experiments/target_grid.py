@@ -86,9 +86,9 @@ def target_grid(held: Series, begin: float, end: float) -> TargetGrid:
     if not inside.any():
         raise IdentificationError(f"no held voltages stamped in [{begin:.3f}, {end:.3f}) s")
     gone = np.isnan(volts[inside, 0])
-    if _longest_run(gone) > NOT_HELD_RUN:
-        raise IdentificationError(f"the valves did not hold the host's voltages for {_longest_run(gone)} samples in "
-                                  f"the window (a trip?)")
+    if (longest := _longest_run(gone)) > NOT_HELD_RUN:
+        raise IdentificationError(f"the valves did not hold the host's voltages for {longest} samples in the "
+                                  f"window (a trip?)")
     first, last = int(counter[inside][0]), int(counter[inside][-1])
     n = last - first + 1
     rows = counter[inside] - first

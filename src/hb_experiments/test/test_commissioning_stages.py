@@ -10,7 +10,7 @@ import pytest
 from hb_model.bearing import load_xy
 from hb_plant.simulator import BearingSimulator, SensorNoise
 
-from hb_experiments.commission_stages import plant_fault
+from hb_experiments.graph_hardware import plant_fault
 from hb_experiments.commissioning import (RECORD_FILE, STAGES, TRIP_RETRIES, CommissioningRecord, Figure,
                                           PlantTripped, StageOutcome, Verdict, run_stages)
 from hb_experiments.commissioning_report import REPORT_FILE, write_report
