@@ -1,11 +1,13 @@
 """Film fit over seeds and films: is it unbiased, and is its stated uncertainty right?
 
     python bench/film_fit_bias.py [--seeds 20] [--seconds 20] [--instrument load valve_excitation] [--jobs 2]
-                                  [--fit integrated|displacements]
+                                  [--fit integrated|displacements|output_error]
     (after `source scripts/env.sh`)
 
 ``--fit displacements``: the fit that reads no velocity (``identify_film_displacements``, started from the
-integrated fit; commissioning's stage 4 uses it), instead of the integrated equation with the velocity.
+integrated fit), instead of the integrated equation with the velocity. ``--fit output_error``: the film and the
+valves by output error on the held voltages (``hb_sysid.film_output_error``, started from the integrated fit and
+the valve model; not in commissioning's stage 4 yet), on the whole record in segments of 250 samples.
 
 For each of four films (the project's, ``PAPER_FILM``: principal axes at 45 degrees; it turned
 by 10 and by 45 degrees; and the project's with every principal stiffness and damping x0.7,
@@ -36,16 +38,20 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from multiprocessing import Pool
 
 import numpy as np
 from hb_analysis.reference import run_in_process
 from hb_bringup.config_files import step_load_files
+from hb_core.param_files import node_parameters
 from hb_model.bearing import PAPER_FILM, BearingParameters, FilmCoefficients, bearing_model
 from hb_model.uncertainty import NOMINAL_FILM_ANGLE, film
+from hb_model.valve import ValveModel
+from hb_plant.config import PLANT_PARAMETERS
 from hb_sysid.excitation import ValveForceExcitation
-from hb_sysid.film_fit import NAMES
+from hb_sysid.film_fit import NAMES, acting_voltage
+from hb_sysid.film_output_error import fit_film_output_error
 from hb_sysid.film_report import RUN_NOISE, identify_film, identify_film_displacements, loop_film_data
 
 FILMS = {"paper (45 deg)": PAPER_FILM, "turned 10 deg": film(NOMINAL_FILM_ANGLE + np.radians(10.0)),
@@ -55,6 +61,9 @@ LOAD = {"load_profile": "prbs", "load_magnitude": 200.0, "load_frequency": 200.0
         "load_duration": 1e6}
 EXCITATION = ValveForceExcitation()
 COVERAGE, MEAN_Z, WRONG = 0.90, 0.35, 0.05
+BIAS = float(node_parameters(step_load_files(), "sim_plant", PLANT_PARAMETERS)["bias_pressure"])
+OE_SEGMENT = 250
+"""samples per segment of the output-error fit in process (every voltage known: 80 segments in 20 s)"""
 
 
 def soft_truth(f: FilmCoefficients) -> float:
@@ -79,6 +88,11 @@ def one_run(args: tuple[str, str, int, float, str]) -> dict[str, object]:
     fit = identify_film(data).fit
     if method == "displacements":
         fit = identify_film_displacements(data, fit.film, instrument=instrument).fit
+    elif method == "output_error":          # the valves held each voltage one sample after it was commanded
+        held = replace(data, voltage=acting_voltage(data.voltage, 1))
+        fit = fit_film_output_error(held, fit.film, [ValveModel()] * 4, certain=np.arange(data.t.size) > 0,
+                                    noise=(RUN_NOISE["noise_displacement_std"], RUN_NOISE["noise_pressure_std"]),
+                                    bias_pressure=BIAS, segment=OE_SEGMENT).film
     soft = fit.soft_axis()
     true_poles = bearing_model(BearingParameters(film=truth)).open_loop_poles
     poles, p_re, _ = fit.open_loop_poles()
@@ -154,7 +168,7 @@ def main() -> int:
                         choices=["load", "valve_excitation"])
     parser.add_argument("--films", nargs="+", default=list(FILMS), choices=list(FILMS))
     parser.add_argument("--jobs", type=int, default=1, help="worker processes (default 1)")
-    parser.add_argument("--fit", choices=["integrated", "displacements"], default="integrated")
+    parser.add_argument("--fit", choices=["integrated", "displacements", "output_error"], default="integrated")
     args = parser.parse_args()
     began = time.perf_counter()
     cases = [(f, i) for f in args.films for i in args.instrument]

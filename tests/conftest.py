@@ -25,6 +25,13 @@ STEPS = 1000
 """The paper's 1 s step-load experiment at 1 kHz."""
 
 
+@pytest.fixture
+def host_watch():
+    """The steal of this machine's CPU over the test (``host_late``: for the real-time end-to-end tests)."""
+    from host_late import HostWatch
+    return HostWatch()
+
+
 @pytest.fixture(scope="session")
 def step_run(tmp_path_factory):
     """The three rig nodes as processes in lockstep over DDS, recorded to an MCAP bag."""

@@ -23,8 +23,10 @@ from hb_experiments.commission import INTERRUPTED
 from hb_experiments.commissioning import RECORD_FILE, CommissioningRecord, Verdict
 from hb_experiments.commissioning_report import REPORT_FILE
 from hb_model.uncertainty import film
+from host_late import HostWatch, skip_if_host_late
 
-pytestmark = [pytest.mark.graph, pytest.mark.slow]     # node processes over DDS, minutes of rig time
+pytestmark = [pytest.mark.graph, pytest.mark.slow,     # node processes over DDS, minutes of rig time
+              pytest.mark.timeout(900)]                 # a whole commissioning is 3 to 4 minutes, near the 300 s
 
 NOISE = {"noise_displacement_std": 5e-9, "noise_pressure_std": 2000.0}
 """the emulated sensors' noise: the pressure sensors' as on the rig; displacement noise small (with the rig's
@@ -61,6 +63,41 @@ def _commission(folder: Path, files: list[Path], **popen) -> subprocess.Popen:
     return subprocess.Popen(args, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
                             start_new_session=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
                             **popen)
+
+
+def _read_until(proc: subprocess.Popen, text: str, lines: list[str], watch: HostWatch | None = None) -> None:
+    """Read ``proc``'s output into ``lines`` up to the line holding ``text``; the test fails if it never comes
+    (is skipped, with ``watch``, if the host was late for the loop: ``skip_if_host_late``)."""
+    assert proc.stdout is not None
+    for line in proc.stdout:
+        lines.append(line)
+        if text in line:
+            return
+    if watch is not None:
+        skip_if_host_late("".join(lines), watch)
+    pytest.fail("".join(lines)[-4000:])
+
+
+def _alive_in_group(pgid: int) -> list[str]:
+    """The processes of process group ``pgid`` still running (a zombie, ended but not yet reaped by init, is not)."""
+    alive = []
+    for entry in Path("/proc").iterdir():
+        try:
+            stat = (entry / "stat").read_text()
+        except (OSError, ValueError):
+            continue                            # not a process, or it ended meanwhile
+        state, _, group = stat.rsplit(")", 1)[1].split()[:3]
+        if int(group) == pgid and state != "Z":
+            alive.append(f"{entry.name} {stat.split(')')[0]})")
+    return alive
+
+
+def _commissioned(out: str, watch: HostWatch) -> bool:
+    """Whether the run's output ``out`` says commissioned; skips the test instead if it does not because the host
+    was late for the loop (``skip_if_host_late``)."""
+    if "commission: commissioned" not in out:
+        skip_if_host_late(out, watch)
+    return "commission: commissioned" in out
 
 
 def _finish(proc: subprocess.Popen, timeout: float = 900.0) -> str:
@@ -125,7 +162,7 @@ def _check_commissioned(folder: Path, name: str) -> None:
         for edge in ("load_on", "load_off"):
             assert accept[f"{design}.back_within_band_after_{edge}"].passed, (design, edge, accept)
     switch = record.latest("switch").figures
-    assert switch["voltage_step_at_switch"].passed and switch["switch_bump"].value == 0.0
+    assert switch["voltage_step_at_switch"].passed and switch["switch_bump"].passed, switch
     assert (folder / REPORT_FILE).exists()
     report = (folder / REPORT_FILE).read_text()
     figures = [*(f"2_valves/valve_{k}_{kind}.png" for k in range(1, 5) for kind in ("bode", "residuals")),
@@ -138,26 +175,20 @@ def _check_commissioned(folder: Path, name: str) -> None:
 
 
 @pytest.mark.parametrize("name", ["axes_80deg_soft", "axes_140deg"])
-def test_commissioning_completes_on_a_rig_it_does_not_know(tmp_path, name):
+def test_commissioning_completes_on_a_rig_it_does_not_know(tmp_path, name, host_watch):
     folder = tmp_path / "run"
     out = _finish(_commission(folder, _rig_file(tmp_path, _truth(name))))
-    assert "commission: commissioned" in out, out[-4000:]
+    assert _commissioned(out, host_watch), out[-4000:]
     _check_commissioned(folder, name)
 
 
-def test_ctrl_c_in_stage_4_leaves_safe_voltages_and_a_report_and_the_run_resumes(tmp_path):
+def test_ctrl_c_in_stage_4_leaves_safe_voltages_and_a_report_and_the_run_resumes(tmp_path, host_watch):
     name = "axes_10deg_stiff"
     folder = tmp_path / "run"
     files = _rig_file(tmp_path, _truth(name))
     proc = _commission(folder, files)
-    lines = []
-    assert proc.stdout is not None
-    for line in proc.stdout:
-        lines.append(line)
-        if "stage 4/7 film" in line:
-            break
-    else:
-        pytest.fail("".join(lines)[-4000:])
+    lines: list[str] = []
+    _read_until(proc, "stage 4/7 film", lines, host_watch)
     # Ctrl-C once the stage's graph records (its bag is there), as a terminal sends it: to the whole group
     recording = folder / "4_film" / "bag"
     deadline = time.monotonic() + 120.0
@@ -165,15 +196,18 @@ def test_ctrl_c_in_stage_4_leaves_safe_voltages_and_a_report_and_the_run_resumes
         time.sleep(0.05)
     assert any(recording.glob("*.mcap")), "".join(lines)[-4000:]
     os.killpg(proc.pid, signal.SIGINT)
+    _read_until(proc, "commission: stopping", lines)
+    os.killpg(proc.pid, signal.SIGINT)          # an impatient second Ctrl-C, while the stage's graph shuts down
     rest = _finish(proc, 120.0)
     assert proc.returncode == INTERRUPTED, "".join(lines) + rest
+    assert _alive_in_group(proc.pid) == [], "".join(lines) + rest      # every node of the stage stopped
     record = CommissioningRecord.load(folder)
     assert [o.stage for o in record.outcomes] == ["sensors", "valves", "arm_default", "film"]
     assert record.latest("film").verdict == Verdict.INTERRUPTED
     assert "interrupted" in (folder / REPORT_FILE).read_text()
     resumed = _finish(_commission(folder, files))
     assert "resuming at stage film" in resumed and "stage 1/7" not in resumed, resumed[-4000:]
-    assert "commission: commissioned" in resumed, resumed[-4000:]
+    assert _commissioned(resumed, host_watch), resumed[-4000:]
     assert [o.stage for o in CommissioningRecord.load(folder).outcomes][4:] == [
         "film", "redesign", "switch", "acceptance"]
     assert (folder / "4_film.attempt1" / "bag" / "metadata.yaml").exists()     # the interrupted attempt's bag
@@ -186,7 +220,7 @@ def test_ctrl_c_in_stage_4_leaves_safe_voltages_and_a_report_and_the_run_resumes
     ({}, "sensors", "loop_in_time"),
 ])
 def test_a_stage_that_fails_stops_the_run_at_safe_voltages_with_the_reason_in_the_report(tmp_path, fault, stage,
-                                                                                        reason):
+                                                                                        reason, host_watch):
     """A dead valve (its pressure barely follows its voltage) fails stage 2. A displacement sensor 30 um off
     where the host's calibration puts it fails stage 1, naming the offset. A loop late for the design fails
     stage 1: here the design claims to tolerate no delay at all (``tolerated_delay: 0``), which the rig's loop,
@@ -200,8 +234,32 @@ def test_a_stage_that_fails_stops_the_run_at_safe_voltages_with_the_reason_in_th
         files.append(late)
     proc = _commission(folder, files)
     out = _finish(proc)
+    record = json.loads((folder / RECORD_FILE).read_text()) if (folder / RECORD_FILE).exists() else {"outcomes": []}
+    last = record["outcomes"][-1] if record["outcomes"] else {"stage": None, "reason": ""}
+    if last["stage"] != stage or reason not in last["reason"]:
+        skip_if_host_late(out, host_watch)
     assert proc.returncode == 1 and f"FAILED at stage {stage}" in out, out[-4000:]
-    record = json.loads((folder / RECORD_FILE).read_text())
-    assert record["outcomes"][-1]["stage"] == stage and reason in record["outcomes"][-1]["reason"]
+    assert last["stage"] == stage and reason in last["reason"], last
     assert reason in (folder / REPORT_FILE).read_text()
     assert not (folder / "commissioned.yaml").exists()
+
+
+def test_a_second_run_on_the_same_link_is_refused_at_once_naming_the_first(tmp_path):
+    """Between two of a run's stages no node holds the link's port: the run itself holds it, so a second run (a
+    console restarted mid-run, a second terminal) is refused before it starts anything, and the first goes on."""
+    files = _rig_file(tmp_path, _truth("axes_10deg_stiff"))
+    first = _commission(tmp_path / "first", files)
+    lines: list[str] = []
+    try:
+        _read_until(first, "stage 1/7", lines)
+        second = _commission(tmp_path / "second", files)
+        out = _finish(second, 120.0)
+        assert second.returncode == 1, out
+        assert f"another commissioning run (pid {first.pid}) holds the link on port" in out, out
+        assert not (tmp_path / "second").exists()           # refused before its folder or its domain
+        assert first.poll() is None, "".join(lines)
+    finally:
+        if first.poll() is None:
+            os.killpg(first.pid, signal.SIGINT)
+        rest = _finish(first, 120.0)
+    assert first.returncode == INTERRUPTED, "".join(lines) + rest

@@ -143,6 +143,10 @@ def test_console_arms_the_hardware_plant_only_through_its_lifecycle(tmp_path):
             client.wait_for(lambda: armed() is False, "the configured plant's safe outputs", spin)
             answer = act("stop")
             assert answer["success"] is True and "already safe" in answer["message"], answer
+            # the commissioning starts the rig's graphs itself: beside this one it would be a second plant
+            refused = act("commission")
+            assert refused["success"] is False and "a rig graph is running" in refused["message"], refused
+            assert "/hardware_plant" in refused["message"], refused
             answer = act("activate")
             assert answer["success"] is True and answer["message"].endswith("now active"), answer
             client.wait_for(lambda: armed() is True, "the armed outputs", spin)

@@ -25,6 +25,10 @@ CONSOLE_PARAMETERS = (
               "plant:=hardware)"),
     ParamSpec("hardware_plant", "/hardware_plant", "the lifecycle node the configure/activate/deactivate/stop "
               "actions address"),
+    ParamSpec("commission_params_file", "",
+              "the rig's parameter file the commission button runs the commissioning with (after the shipped "
+              "rig.yaml and hardware.yaml; empty: those alone)"),
+    ParamSpec("commission_runs_dir", "runs", "folder the commission button's run folders and logs go in"),
     ParamSpec("service_timeout", 5.0, "how long an action or a parameter request waits for the rig node's answer",
               "s", low=0.1, high=120.0),
 )

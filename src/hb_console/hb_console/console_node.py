@@ -6,15 +6,18 @@ subscribes to its channel, with a best-effort reader that the rig's writers neve
 the callback only rate-limits and queues, and the console's own thread sends. The parameters
 of the rig nodes are read and set through their own parameter services (a refusal comes back
 as an error status with the node's reason), and the operator's actions call the rig's own
-services (``hb_console.services``). Health on /diagnostics: clients, messages sent, rate-limited
-and dropped.
+services (``hb_console.services``); the commission buttons start and stop the commissioning command
+(``hb_console.commission_run``), its progress lines sent to the app as status messages. Health on
+/diagnostics: clients, messages sent, rate-limited and dropped, the commissioning's state.
 """
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 from collections import Counter
+from pathlib import Path
 from typing import Any, Callable, Sequence
 
 import foxglove
@@ -38,6 +41,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Bool
 from std_srvs.srv import Trigger
 
+from hb_console.commission_run import CommissioningRun, commission_command
 from hb_console.config import CONSOLE_PARAMETERS
 from hb_console.parameters import FLOAT_TYPES, ConversionError, foxglove_name, from_ros, split_name, to_ros
 from hb_console.rate import RateLimiter, SendQueue, parse_rate_limits
@@ -73,6 +77,9 @@ class FoxgloveConsole(Node):
         self.parameter_refusals = 0
         self.last_refusal = "-"
         self.actions: Counter[str] = Counter()
+        self.commissioning = CommissioningRun(self._commission_line)
+        """the commission button's command: the console stopping or dying does not stop it (a Ctrl-C in the
+        console's terminal does: it reaches the command too)"""
         self._lock = threading.Lock()
         self._wanted: Counter[str] = Counter()
         self._live: dict[str, Any] = {}
@@ -281,6 +288,10 @@ class FoxgloveConsole(Node):
         ``~/start``; the sim plant has no lifecycle node): then it answers at once."""
         if action.trigger:
             return self._start_run()
+        if action.commissioning == "start":
+            return self._start_commissioning()
+        if action.commissioning == "stop":
+            return self.commissioning.stop()
         plant = self.p.hardware_plant
         if self._without_lifecycle():
             if action.only_if_active:
@@ -318,6 +329,31 @@ class FoxgloveConsole(Node):
             return bool(answer.success), f"the run is already going ({service}: {answer.message})"
         return bool(answer.success), f"{service}: {answer.message}"
 
+    def _start_commissioning(self) -> tuple[bool, str]:
+        """commission: refused while a rig node runs (the command starts each stage's graph itself: a second
+        hardware plant on the link, a second controller on the topics); else started on this console's domain,
+        which the command then takes as free but for this console."""
+        if self.commissioning.running:
+            return False, f"a commissioning is running already ({self.commissioning.folder}): stop it first"
+        seen = {f"{ns.rstrip('/')}/{name}" for name, ns in self.get_node_names_and_namespaces()}
+        running = sorted(seen & set(self.p.parameter_nodes))
+        if running:
+            return False, (f"a rig graph is running ({', '.join(running)}): commissioning starts the rig's graphs "
+                           "itself; stop that graph first")
+        files = [self.p.commission_params_file] if self.p.commission_params_file else []
+        for f in files:
+            if not Path(f).is_file():
+                return False, f"commission_params_file {f}: no such file"
+        env = {**os.environ, "ROS_DOMAIN_ID": str(self.context.get_domain_id())}
+        runs = Path(self.p.commission_runs_dir)
+        return self.commissioning.start(commission_command(files, runs), runs, env)
+
+    def _commission_line(self, line: str) -> None:
+        """A line of the commissioning's output: to the app as a status message, and to the log"""
+        failed = "FAILED" in line or " failed" in line
+        self.server.publish_status(line, StatusLevel.Warning if failed else StatusLevel.Info)
+        self.get_logger().info(line)
+
     def _services_of(self, node: str) -> set[str]:
         """The service names ``node`` (a full name: "/sim_plant") offers as discovered now; empty while the node
         is not seen (not running, or not discovered yet)."""
@@ -339,6 +375,9 @@ class FoxgloveConsole(Node):
             "messages_sent": self.sent, "messages_rate_limited": sum(self.limiter.limited.values()),
             "queue_dropped": self.queue.dropped, "queue_length": len(self.queue),
             "parameter_refusals": self.parameter_refusals, "last_parameter_refusal": self.last_refusal,
+            "commissioning": self.commissioning.state, "commissioning_folder": self.commissioning.folder,
+            "commissioning_log": str(self.commissioning.log or "-"), "commissioning_pid": self.commissioning.pid or "-",
+            "commissioning_last_line": self.commissioning.last_line,
             **{f"action_{k}": v for k, v in sorted(self.actions.items())}}
         if self.queue.dropped:
             return WARN, f"{self.queue.dropped} messages dropped for a slow client", values

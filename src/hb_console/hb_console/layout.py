@@ -149,10 +149,15 @@ def rig_layout() -> dict[str, Any]:
         "CallService!activate": _service("activate", "Hardware plant: activate (arm)", "#c08020"),
         "CallService!deactivate": _service("deactivate", "Hardware plant: deactivate (safe)", "#808080"),
         "CallService!stop": _service("stop", "Stop (outputs safe)", "#c03030"),
+        "CallService!commission": _service("commission", "Commission the rig (stages 1 to 7)", "#3a8d3a"),
+        "CallService!commission_stop": _service("commission_stop", "Stop commissioning (safe, resumable)",
+                                                "#c03030"),
     }
-    buttons = _split("column", _split("column", "CallService!start", "CallService!configure"),
-                     _split("column", _split("column", "CallService!activate", "CallService!deactivate"),
-                            _split("column", "CallService!stop", "Indicator!armed")), 40)
+    rig_buttons = _split("column", _split("column", "CallService!start", "CallService!configure"),
+                         _split("column", _split("column", "CallService!activate", "CallService!deactivate"),
+                                _split("column", "CallService!stop", "Indicator!armed")), 40)
+    buttons = _split("column", rig_buttons, _split("row", "CallService!commission", "CallService!commission_stop"),
+                     80)
     plots = _split("column", _split("row", "Plot!orbit", "Plot!eccentricity", 40),
                    _split("column", _split("row", "Plot!displacement", "Plot!load"),
                           _split("row", "Plot!pressure", "Plot!voltage")), 34)

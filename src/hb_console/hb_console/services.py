@@ -3,7 +3,8 @@
 Every action is a call of a rig node's own service: the plant's ``~/start``
 (std_srvs/Trigger), the hardware plant's lifecycle transitions (lifecycle_msgs/ChangeState).
 The console never drives the valves itself: the lifecycle decides whether a transition is
-allowed, exactly as for ``ros2 lifecycle set``.
+allowed, exactly as for ``ros2 lifecycle set``. The commissioning buttons start and stop the
+commissioning command (``hb_console.commission_run``), which runs the rig's graphs itself.
 """
 
 from __future__ import annotations
@@ -18,6 +19,8 @@ CONSOLE_SERVICES = {
     "activate": f"/{CONSOLE_NODE}/hardware_plant/activate",
     "deactivate": f"/{CONSOLE_NODE}/hardware_plant/deactivate",
     "stop": f"/{CONSOLE_NODE}/stop",
+    "commission": f"/{CONSOLE_NODE}/commission/start",
+    "commission_stop": f"/{CONSOLE_NODE}/commission/stop",
 }
 """Foxglove service name of every operator action (the layout's buttons call these)."""
 
@@ -35,6 +38,8 @@ class Action:
     transition: int | None = None
     only_if_active: bool = False
     """stop: deactivate when active; otherwise nothing is armed and there is nothing to do."""
+    commissioning: str | None = None
+    """"start" or "stop" the commissioning command"""
 
 
 ACTIONS = {
@@ -46,6 +51,10 @@ ACTIONS = {
     "deactivate": Action("hardware plant: lifecycle deactivate (outputs safe)", transition=TRANSITION_DEACTIVATE),
     "stop": Action("outputs safe: deactivate the hardware plant if it is active", transition=TRANSITION_DEACTIVATE,
                    only_if_active=True),
+    "commission": Action("start the commissioning command (docs/commissioning.md) with commission_params_file; "
+                         "refused while a rig graph runs (the command starts its own)", commissioning="start"),
+    "commission_stop": Action("stop the commissioning command: safe voltages, the stage recorded interrupted, "
+                              "the report written", commissioning="stop"),
 }
 
 

@@ -8,7 +8,6 @@ from typing import Any, Mapping
 import numpy as np
 from hb_core.param_spec import (FILM_PARAMETERS, REALTIME_PARAMETERS, SHARED_PARAMETERS, STALE_PARAMETER,
                                   ParamSpec)
-from hb_core.realtime import HANDOVER_INTERVAL
 from hb_core.rig_parameters import bearing_from_parameters, valve_from_parameters
 from hb_model.bearing import bearing_model
 from hb_model.uncertainty import DESIGN_FILMS, design_film
@@ -90,11 +89,12 @@ CONTROLLER_PARAMETERS = SHARED_PARAMETERS + RUNTIME_FILM_PARAMETERS + (
               "and fails when this claims more). Published on /controller/tolerated_delay: the hardware plant "
               "refuses to arm, or trips, when the loop is later than this", "samples", low=0, high=MAX_DELAY,
               read_only=False),
-    ParamSpec("redesign_handover_interval", HANDOVER_INTERVAL,
-              "while the controller computes a new design (a design parameter set at run time), the interpreter "
-              "is handed to a thread waiting for it (a composed rig's loop) at least this often; CPython's own "
-              "switch interval is 0.005 s, five samples at 1 kHz (hb_core.realtime.interpreter_handed_over_often)",
-              "s", low=1e-6, high=0.1),
+    ParamSpec("redesign_in_worker", True,
+              "in real time, compute a new design (a design parameter set at run time) in a worker process at "
+              "normal priority, started with the node, off the interpreter of the loop (hb_controller."
+              "design_worker); false, and in lockstep: in the node's own thread, the interpreter handed to a "
+              "composed rig's loop every 0.1 ms (hb_core.realtime.interpreter_handed_over_often), which still "
+              "skipped up to 11 samples around a switch"),
     STALE_PARAMETER,
 ) + REALTIME_PARAMETERS
 """``integral_action``, ``design_model``, ``design_delay``, ``state_source`` and ``load_feedforward`` change

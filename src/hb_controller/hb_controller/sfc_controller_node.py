@@ -24,14 +24,13 @@ from hb_common.readiness import ReadinessService, input_waits, links_ready, outp
 from hb_core.replies import ReplyCache, Verdict
 from hb_core.realtime import interpreter_handed_over_often
 from hb_core.rig_parameters import film_summary, format_poles
-from hb_model.errors import ParameterError
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState
 from numpy.typing import NDArray
 from rclpy.node import Node
 from std_msgs.msg import UInt32
 
-from hb_controller.config import (CONTROLLER_PARAMETERS, ControllerDesign, controller_from_parameters,
-                                  design_from_parameters)
+from hb_controller.config import CONTROLLER_PARAMETERS, ControllerDesign, controller_from_parameters
+from hb_controller.design_worker import DesignWorker, designed_or_refusal
 from hb_controller.pairing import StampPairer
 
 
@@ -39,6 +38,7 @@ class SfcController(Node):
     def __init__(self) -> None:
         super().__init__("sfc_controller")
         self._candidate: tuple[ParamSnapshot, ControllerDesign] | None = None
+        self.design_worker = DesignWorker()
         self.p = declare_parameters(self, CONTROLLER_PARAMETERS, check=self.check_design, apply=self.apply_design)
         self.law = controller_from_parameters(self.p)
         self.needs_velocity = self.p.state_source == "measured"
@@ -55,6 +55,10 @@ class SfcController(Node):
         self.saturations = 0
         self.replies: ReplyCache[RecessPressure] = ReplyCache()
         lockstep = bool(self.get_parameter("use_sim_time").value)
+        self.design_in_worker = self.p.redesign_in_worker and not lockstep
+        """in lockstep nothing waits for the controller's answer but the plant: a redesign there runs here"""
+        if self.design_in_worker:
+            self.design_worker.start()
         self.now_ns = ros_now_ns(self)
         self.wall_time_hint = WallTimeHint(self)
         period_ns = round(self.p.control_period * 1e9)
@@ -84,21 +88,35 @@ class SfcController(Node):
 
     def check_design(self, candidate: ParamSnapshot, changed: dict[str, Any]) -> str | None:
         """On-set: can the design the changed parameters ask for be made? (A refusal keeps the running gain.)"""
-        try:
-            # designed in this process beside the loop: the loop's thread (the plant's I/O thread, composed)
-            # gets the interpreter within 0.1 ms, not 5 ms (stage 6 measured 2-5 samples skipped at the switch)
-            with interpreter_handed_over_often(self.p.redesign_handover_interval):
-                self._candidate = (candidate, design_from_parameters(candidate))
-        except ParameterError as err:
-            return str(err)
+        designed, refusal = self.redesign(candidate)
+        if designed is None:
+            return refusal
+        self._candidate = (candidate, designed)
         return None
+
+    def redesign(self, p: ParamSnapshot) -> tuple[ControllerDesign | None, str | None]:
+        """The design ``p`` asks for, or (None, why not): in the worker process (``redesign_in_worker``, in real
+        time), or here with the interpreter handed to the loop's thread (the plant's I/O thread, composed)
+        every 0.1 ms"""
+        if self.design_in_worker:
+            return self.design_worker.design(p)
+        with interpreter_handed_over_often():
+            return designed_or_refusal(p)
+
+    def destroy_node(self) -> None:
+        self.design_worker.close()
+        super().destroy_node()
 
     def apply_design(self, new: ParamSnapshot, changed: dict[str, Any]) -> None:
         """Post-set: run the gains designed for the accepted parameters."""
         if self._candidate is not None and self._candidate[0] == new:
             d = self._candidate[1]
-        else:
-            d = design_from_parameters(new)
+        else:       # the check designs every accepted set; should another come, design it the same way
+            designed, refusal = self.redesign(new)
+            if designed is None:
+                self.get_logger().error(f"sfc_controller: the running gains kept: {refusal}")
+                return
+            d = designed
         self._candidate = None
         with self._lock:        # between two samples: no update runs while the gains change
             switch = self.law.retune(d.gains, d.estimator_gain)

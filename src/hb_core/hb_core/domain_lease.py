@@ -9,6 +9,10 @@ default ``/tmp/hbrig-domains`` (``HBRIG_DOMAIN_LOCK_DIR`` to change it).
 The lock only keeps hbrig runs apart; a process that does not take it (``ros2 run`` by
 hand, an older checkout) may still be on a leased domain: the experiment runner checks
 the graph for that (``hb_experiments.graph_domain``).
+
+The same lock, on ``link-<port>.lock``, keeps a run that starts and stops a hardware plant on a
+link port stage after stage (commissioning) alone on that link: between two of its graphs no
+node holds the port, and another run would take it there (``try_lease_link``).
 """
 
 from __future__ import annotations
@@ -35,11 +39,10 @@ def lock_dir() -> Path:
     return Path(os.environ.get(LOCK_DIR_VARIABLE) or DEFAULT_LOCK_DIR)
 
 
-class DomainLease:
-    """Domain ``domain_id`` held through the open, flock-ed ``path``; ``release`` (or the process's end) frees it."""
+class FileLease:
+    """What the open, flock-ed ``path`` stands for, held; ``release`` (or the process's end) frees it."""
 
-    def __init__(self, domain_id: int, path: Path, fd: int) -> None:
-        self.domain_id = domain_id
+    def __init__(self, path: Path, fd: int) -> None:
         self.path = path
         self._fd: int | None = fd
 
@@ -53,14 +56,33 @@ class DomainLease:
             os.close(self._fd)      # closing the only descriptor drops the flock
             self._fd = None
 
-    def __enter__(self) -> DomainLease:
+    def __enter__(self) -> FileLease:
         return self
 
     def __exit__(self, *exc: object) -> None:
         self.release()
 
+
+class DomainLease(FileLease):
+    """Domain ``domain_id`` held."""
+
+    def __init__(self, domain_id: int, path: Path, fd: int) -> None:
+        super().__init__(path, fd)
+        self.domain_id = domain_id
+
+    def __enter__(self) -> DomainLease:
+        return self
+
     def __repr__(self) -> str:
         return f"DomainLease({self.domain_id}, {'held' if self.held else 'released'})"
+
+
+class LinkLease(FileLease):
+    """The hardware link on local UDP ``port`` held."""
+
+    def __init__(self, port: int, path: Path, fd: int) -> None:
+        super().__init__(path, fd)
+        self.port = port
 
 
 def _open_lock_dir(directory: Path) -> None:
@@ -79,8 +101,41 @@ def try_lease(domain_id: int, directory: Path | None = None) -> DomainLease | No
         OSError: the lock file cannot be created or opened (e.g. the directory is not writable).
     """
     directory = directory or lock_dir()
-    _open_lock_dir(directory)
     path = directory / f"domain-{domain_id}.lock"
+    fd = _try_lock(path)
+    return None if fd is None else DomainLease(domain_id, path, fd)
+
+
+def link_lock_path(port: int, directory: Path | None = None) -> Path:
+    """The lock file of the hardware link on local UDP ``port``."""
+    return (directory or lock_dir()) / f"link-{port}.lock"
+
+
+def try_lease_link(port: int, directory: Path | None = None) -> LinkLease | None:
+    """Hold the hardware link on local UDP ``port`` for this process if no other process holds it; None if one
+    does (``holder`` says which).
+
+    Raises:
+        OSError: the lock file cannot be created or opened.
+    """
+    path = link_lock_path(port, directory)
+    fd = _try_lock(path)
+    return None if fd is None else LinkLease(port, path, fd)
+
+
+def holder(path: Path) -> str:
+    """Who holds the lock of ``path``, as its holder wrote it ("pid N"), or "unknown"."""
+    try:
+        pid = path.read_text().strip()
+    except OSError:
+        return "unknown"
+    return f"pid {pid}" if pid.isdigit() else "unknown"
+
+
+def _try_lock(path: Path) -> int | None:
+    """An open descriptor of ``path`` holding its exclusive flock, this process's pid written in it; None if
+    another process holds it."""
+    _open_lock_dir(path.parent)
     # O_CLOEXEC (Python's default): node processes started by the holder do not inherit the lock
     try:
         fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o666)
@@ -103,7 +158,7 @@ def try_lease(domain_id: int, directory: Path | None = None) -> DomainLease | No
         os.write(fd, f"{os.getpid()}\n".encode())     # for a person looking: who holds it
     except OSError:
         pass                        # another user's file: the lock is what counts
-    return DomainLease(domain_id, path, fd)
+    return fd
 
 
 def lease_domain(directory: Path | None = None, candidates: Iterable[int] = DOMAIN_IDS,

@@ -6,7 +6,8 @@ import textwrap
 
 import pytest
 
-from hb_core.domain_lease import DOMAIN_IDS, DomainsExhausted, lease_domain, try_lease
+from hb_core.domain_lease import (DOMAIN_IDS, DomainsExhausted, holder, lease_domain, link_lock_path, try_lease,
+                                  try_lease_link)
 
 HOLDER = textwrap.dedent("""
     import sys
@@ -25,6 +26,14 @@ def _holder(directory):
     line = proc.stdout.readline()
     assert line.strip(), f"the holder leased nothing (status {proc.poll()})"
     return proc, int(line)
+
+
+def _stop(proc):
+    if proc.poll() is None:
+        proc.kill()
+        proc.wait()
+    proc.stdout.close()
+    proc.stdin.close()
 
 
 def test_candidates_are_valid_fast_dds_ids_without_the_default():
@@ -56,11 +65,7 @@ def test_a_lease_held_by_another_process_is_skipped_and_freed_when_that_process_
         assert freed is not None and freed.domain_id == theirs
         freed.release()
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait()
-        proc.stdout.close()
-        proc.stdin.close()
+        _stop(proc)
 
 
 def test_skipped_ids_are_not_taken(tmp_path):
@@ -74,3 +79,32 @@ def test_no_free_domain_raises_naming_the_lock_directory(tmp_path):
         lease_domain(tmp_path, candidates=(7, 8))
     for lease in held:
         lease.release()
+
+
+LINK_HOLDER = textwrap.dedent("""
+    import sys
+    from pathlib import Path
+    from hb_core.domain_lease import try_lease_link
+    lease = try_lease_link(int(sys.argv[2]), Path(sys.argv[1]))
+    print("held" if lease is not None else "refused", flush=True)
+    sys.stdin.read()
+""")
+
+
+def test_a_link_held_by_another_process_is_refused_naming_it_and_freed_when_it_dies(tmp_path):
+    proc = subprocess.Popen([sys.executable, "-c", LINK_HOLDER, str(tmp_path), "50101"], stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "held"
+        assert try_lease_link(50101, tmp_path) is None
+        assert holder(link_lock_path(50101, tmp_path)) == f"pid {proc.pid}"
+        with try_lease_link(50102, tmp_path) as other:      # another port is another link
+            assert other is not None and other.port == 50102
+        proc.kill()
+        proc.wait(timeout=10)
+        freed = try_lease_link(50101, tmp_path)
+        assert freed is not None and freed.port == 50101 and freed.held
+        freed.release()
+        assert try_lease(50101, tmp_path) is not None       # a domain's lock is another file
+    finally:
+        _stop(proc)

@@ -8,19 +8,24 @@ against its criterion before the next runs, into a run folder (``runs/<timestamp
 ``commissioned.yaml``, which the launch file takes next time (``commissioned:=<folder>/commissioned.yaml``).
 
 A stage that fails stops the run (the rig at safe voltages: each stage's graph ends with the hardware
-plant's shutdown) with the reason in the report; Ctrl-C does the same and marks the stage interrupted.
-``--folder`` on an earlier run's folder resumes it at the first stage that has not passed.
+plant's shutdown) with the reason in the report; Ctrl-C (or SIGTERM, e.g. the console's stop button) does the
+same and marks the stage interrupted. ``--folder`` on an earlier run's folder resumes it at the first stage
+that has not passed. ``--beside-console``: the console (``/hb_console``) on the run's domain is the one that
+started it, not another graph. One run per link: the run holds the hardware plant's link port
+(``local_port``) for its whole length (``hb_core.domain_lease.try_lease_link``), so a second run on it, which
+would take the link between two of the first one's stages, is refused at once, naming the first.
 
 Parameter files: ``--params-file`` (or ``--ros-args --params-file``, as for a node), after the shipped
 rig.yaml and hardware.yaml: the link, the calibration, the rig's own values.
 
-Exit status: 0 commissioned, 1 a stage failed, 2 bad arguments, 130 interrupted.
+Exit status: 0 commissioned, 1 a stage failed (or another run holds the link), 2 bad arguments, 130 interrupted.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 from pathlib import Path
 from typing import Callable, Sequence
@@ -28,6 +33,9 @@ from typing import Callable, Sequence
 import numpy as np
 import yaml
 from ament_index_python.packages import get_package_share_directory
+from hb_core.domain_lease import holder, link_lock_path, try_lease_link
+from hb_core.param_files import node_parameters
+from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS
 
 from hb_experiments.commission_loop import film_stage, switch_stage
 from hb_experiments.commission_redesign import COMMISSIONED_FILE, redesign_stage
@@ -40,7 +48,20 @@ from hb_experiments.run_folder import start_run
 __all__ = ["INTERRUPTED", "commission", "main", "shipped_files", "stage_runs"]
 
 INTERRUPTED = 130
-"""exit status after Ctrl-C (128 + SIGINT, as a shell reports it)"""
+"""exit status after Ctrl-C or SIGTERM (128 + SIGINT, as a shell reports a Ctrl-C)"""
+CONSOLE_NODE = "/hb_console"
+"""the console's node (``hb_console``): with ``--beside-console`` not another graph on the domain"""
+
+
+def _interrupted(signum: int, frame: object) -> None:
+    """Ctrl-C and SIGTERM: the stage's graph ends (safe voltages), the stage is recorded interrupted. Once: a
+    second one (an impatient Ctrl-C) would interrupt the graph's own shutdown, and leave nodes not yet stopped
+    running; the nodes' own stops are bounded (``processes``), so the shutdown ends anyway."""
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    print("commission: stopping: safe voltages, then the stage's nodes; a second Ctrl-C or SIGTERM is ignored "
+          "until they have stopped", file=sys.stderr, flush=True)
+    raise KeyboardInterrupt
 
 
 def shipped_files() -> list[Path]:
@@ -104,12 +125,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--folder", type=Path, help="run folder: a new one is made if it does not exist; an "
                                                      "earlier run's is resumed at its first stage not passed")
     parser.add_argument("--runs-dir", type=Path, default=Path("runs"), help="where a new run folder goes")
+    parser.add_argument("--beside-console", action="store_true",
+                        help=f"started by the console: its node {CONSOLE_NODE} on the domain is not another graph")
     args = parser.parse_args(_arguments(sys.argv[1:] if argv is None else argv))
     for f in args.params_file:
         if not f.is_file():
             parser.error(f"--params-file {f}: no such file")
     files = [*shipped_files(), *args.params_file]
-    folder = start_run("commission", args.runs_dir, "_commission", out=args.folder)
+    port = int(node_parameters(files, "hardware_plant", HARDWARE_PLANT_PARAMETERS)["local_port"])
+    link = try_lease_link(port)     # held until this process ends
+    if link is None:
+        print(f"commission: FAILED: another commissioning run ({holder(link_lock_path(port))}) holds the link on "
+              f"port {port} (hardware_plant.local_port; lock {link_lock_path(port)}): one run per link; wait for "
+              f"it to end, or stop it", file=sys.stderr)
+        return 1
+    signal.signal(signal.SIGTERM, _interrupted)
+    signal.signal(signal.SIGINT, _interrupted)
+    folder = start_run("commission", args.runs_dir, "_commission", out=args.folder,
+                       beside=frozenset({CONSOLE_NODE}) if args.beside_console else frozenset())
     done = CommissioningRecord.load(folder)
     first = done.next_stage()
     print(f"commission: {folder}" + (f", resuming at stage {first.key}" if done.outcomes and first else ""),

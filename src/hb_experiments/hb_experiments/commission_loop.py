@@ -73,6 +73,9 @@ LEAD = 0.3
 """s between asking for the signal and its start"""
 SWITCH_HOLD = 1.0
 """s the shaft is held before and after the switch"""
+BUMP_ROUNDING = 1e-6
+"""Pa: the command's change the switch itself may make (``retune`` takes the gap up in the integrals exactly but
+for rounding: 4.5e-13 Pa seen on a real change of gains; the pressure sensors' noise is 2000 Pa)"""
 SWITCH_SETTLE = 0.2
 """s after the switch over which the shaft's motion is set beside its motion before"""
 
@@ -186,7 +189,7 @@ def switch_stage(folder: Path, files: Sequence[Path], controller: Mapping[str, A
     out = fresh_folder(folder / "6_switch")
     target = {**(target_parameters or {}), "load_profile": "none", "duration": 2 * hold + 60.0}
     try:
-        with stage_graph(out, files, target, timeout, "switch") as graph:
+        with stage_graph(out, files, target, timeout, "switch", voltages=True) as graph:
             graph.start()
             armed = time.time()
             graph.spin_until(lambda: time.time() > armed + hold, "holding before the switch")
@@ -234,8 +237,10 @@ def switch_stage(folder: Path, files: Sequence[Path], controller: Mapping[str, A
                "samples_skipped_at_switch": Figure(float(skipped[at_switch[0]]), ""),
                "most_samples_skipped_while_switching": Figure(float(skipped[switching].max()), ""),
                "most_samples_skipped_holding": Figure(float(skipped[holding].max()), ""),
-               "switch_bump": Figure(bump, "Pa", None, "= 0 (bumpless)", bump == 0.0),
+               "switch_bump": Figure(bump, "Pa", None, f"<= {BUMP_ROUNDING:g} Pa (bumpless but for rounding)",
+                                     bool(abs(bump) <= BUMP_ROUNDING)),
                "shaft_motion_before": Figure(moved_before, "m"),
                "shaft_motion_after": Figure(moved_after, "m"),
-               "redesigns": Figure(float(status.get("redesigns", "nan")), "")}
+               "redesigns": Figure(float(status.get("redesigns", "nan")), ""),
+               "request_answered_after": Figure(answered - asked, "s")}
     return StageOutcome.judged("switch", figures, ["6_switch/bag"])

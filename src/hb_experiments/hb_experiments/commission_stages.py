@@ -17,6 +17,7 @@ import yaml
 from hb_analysis.step_metrics import step_metrics
 from hb_bag.bag import LOAD, STATE, Series, read_series, unique_by_stamp
 from hb_common import topics
+from hb_controller.config import CONTROLLER_PARAMETERS
 from hb_core.param_files import node_parameters
 from hb_model.bearing import SETTLING_BAND
 from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS
@@ -25,11 +26,12 @@ from hb_experiments.commission_figures import plot_step
 from hb_experiments.commissioning import Figure, PlantTripped, StageOutcome, Verdict
 from hb_experiments.graph_hardware import ARM_PATIENCE, plant_fault
 from hb_experiments.graph_run import RigGraph
-from hb_experiments.run_result import RunFailed
+from hb_experiments.run_result import ArmingRefused, RunFailed
 from hb_experiments.sensor_check import LoopFigures, SensorLimits, SensorRecord, check_sensors
 
-__all__ = ["ACCEPTANCE_STEP", "ARM_HOLD", "SENSOR_WATCH", "STEP_FIGURE", "acceptance_stage", "arm_stage", "edges",
-           "fresh_folder", "sensor_record", "sensor_stage", "stage_graph", "step_figures"]
+__all__ = ["ACCEPTANCE_STEP", "ARM_HOLD", "SENSOR_WATCH", "STALL_RETRIES", "STEP_FIGURE", "acceptance_stage",
+           "arm_stage", "edges", "fresh_folder", "longest_stall", "sensor_record", "sensor_stage", "stage_graph",
+           "stalled_step_failed", "step_figures"]
 
 SENSOR_WATCH = 2.0
 """s the lifted shaft is watched in stage 1 (the loop-health gate needs 1 s of history to judge)"""
@@ -42,6 +44,11 @@ STEP_FIGURE = "7_acceptance_step.png"
 """stage 7's figure of the steps, in the run folder"""
 SETTLE_LIMIT = 0.1
 """s after each load edge by which the shaft is back within SETTLING_BAND for good"""
+STALL_RETRIES = 1
+"""times a design's step that failed is run again when the host stalled during it beyond the design's
+tolerated delay: the unstable shaft drifts while the target holds the last voltages (a 12.8 ms stall 0.28 s
+after the load went off took it to 1.3 um in CI), so the record measured the host, not the design. The
+stall is reported (``<design>.longest_host_stall``) and the first attempt's bag kept."""
 
 
 def _on(series: Series, stamps: np.ndarray) -> np.ndarray:
@@ -75,31 +82,40 @@ def fresh_folder(out: Path) -> Path:
 
 class StageGraph(RigGraph):
     """A stage's ``RigGraph``: leaving it raises ``PlantTripped`` when the hardware plant reported a fault while it
-    ran (in place of whatever the stage raised then: the trip is why its record is not the one asked for)."""
+    ran, or its loop-health gate refused arming (in place of whatever the stage raised then: the trip or the
+    refusal is why its record is not the one asked for)."""
 
     def __exit__(self, *exc: object) -> None:
         monitor = getattr(self, "monitor", None)       # None: the graph never came up
         fault = plant_fault(monitor.status.get("/hardware_plant", {})) if monitor is not None else None
         super().__exit__(*exc)
         kind = exc[0]
+        if isinstance(exc[1], ArmingRefused):
+            raise PlantTripped(f"arming refused: {exc[1].refusal}") from exc[1]
         # Ctrl-C goes on as it is (the run stops there; the target may well have gone with the same signal)
         if fault is not None and (kind is None or (isinstance(kind, type) and issubclass(kind, Exception))):
             raise PlantTripped(fault)
 
 
+PLANT_TOPICS = (topics.STATE, topics.RECESS_PRESSURE, topics.LOAD, topics.DIAGNOSTICS)
+"""What every stage's bag records: the hardware plant's own topics and the graph's health. A stage adds what
+its judgement or its figure reads (the valve voltages, the held voltages); the commands it does not read stay
+out: the recorder beside the rig on two cores makes the host late (docs/realtime.md, "Known limits"), the
+more so the more of the controller's and the valve driver's topics it takes from the loop's process."""
+
+
 def stage_graph(out: Path, files: Sequence[Path], target: Mapping[str, object], timeout: float, stage: str,
-                held_voltage: bool = False) -> StageGraph:
-    """A stage's graph: the default deployment on the hardware path, recorded into ``out``; ``target``: the
-    emulated target's parameters. ``held_voltage``: the hardware plant also publishes, and the bag records,
-    ``/rig/held_voltage`` (an identification stage's input), in place of the commands, which the held
-    voltages make redundant there: the recorder beside the rig on two cores makes the host late
-    (docs/realtime.md, "Known limits"), and two topics of seven less is that much less of it."""
-    record_topics = None
+                held_voltage: bool = False, voltages: bool = False) -> StageGraph:
+    """A stage's graph: the default deployment on the hardware path, PLANT_TOPICS recorded into ``out``;
+    ``target``: the emulated target's parameters. ``held_voltage``: the hardware plant also publishes, and the
+    bag records, ``/rig/held_voltage`` (an identification stage's input); ``voltages``: the bag records the
+    valve driver's voltages too."""
+    record_topics = PLANT_TOPICS + ((topics.VOLTAGE_COMMAND,) if voltages else ())
     if held_voltage:
         held = out / "held_voltage.yaml"
         held.write_text(yaml.safe_dump({"hardware_plant": {"ros__parameters": {"publish_held_voltage": True}}}))
         files = [*files, held]
-        record_topics = (topics.STATE, topics.RECESS_PRESSURE, topics.LOAD, topics.HELD_VOLTAGE, topics.DIAGNOSTICS)
+        record_topics += (topics.HELD_VOLTAGE,)
     return StageGraph(out, files, plant="hardware", timing_mode="realtime", timeout=timeout,
                       record_topics=record_topics, plant_parameters=dict(target),
                       experiment={"kind": "commissioning", "stage": stage, "target": dict(target)})
@@ -190,14 +206,34 @@ def step_figures(series: dict[str, Series], magnitude: float) -> dict[str, Figur
     return figures
 
 
+def longest_stall(state: Series, after: float) -> float:
+    """The most samples in a row missing from the recorded states from stamp ``after`` (s) on, from the gaps
+    between their stamps: samples the host skipped (superseded while it was late), or, should it drop any,
+    that the recorder lost (the hardware plant publishes a state for every sample it answers)."""
+    stamps = unique_by_stamp(state).stamp
+    gaps = np.diff(stamps)
+    skipped = np.rint(gaps / np.median(gaps)) - 1.0
+    late = skipped[stamps[1:] >= after]
+    return float(late.max()) if late.size else 0.0
+
+
+def stalled_step_failed(step: Mapping[str, Figure], stall: float, tolerated: int) -> bool:
+    """Whether a design's step (its ``step_figures``) failed with the host late beyond the design's
+    ``tolerated`` delay (samples) in ``stall`` samples in a row: its record measured the host as much as the
+    design (STALL_RETRIES)."""
+    return stall > tolerated and any(f.passed is False for f in step.values())
+
+
 def acceptance_stage(folder: Path, files: Sequence[Path], designs: Mapping[str, Sequence[Path]], *,
                      predicted_peak: float | None = None, target_parameters: Mapping[str, object] | None = None,
                      timeout: float = 120.0) -> StageOutcome:
     """Stage 7: the paper's step (ACCEPTANCE_STEP, from the rig's load device) with each design of ``designs``
     (name -> controller parameter files added to ``files``; e.g. "default": [], "commissioned": [yaml]),
-    one graph each. Figures per design (``step_figures``), named "<design>.<figure>"; passed when every
-    design armed and each is back within the band in time. The steps recorded are drawn in
-    ``7_acceptance_step.png``, beside ``predicted_peak`` (m, stage 5's; None: none)."""
+    one graph each. Figures per design (``step_figures``, and the longest host stall from the load on),
+    named "<design>.<figure>"; passed when every design armed and each is back within the band in time. A
+    design's step that failed with the host stalled beyond the design's ``tolerated_delay`` runs once more
+    (STALL_RETRIES). The steps recorded are drawn in ``7_acceptance_step.png``, beside ``predicted_peak``
+    (m, stage 5's; None: none)."""
     target = {**(target_parameters or {}), **ACCEPTANCE_STEP}
     magnitude = float(ACCEPTANCE_STEP["load_magnitude"])
     figures: dict[str, Figure] = {}
@@ -209,15 +245,34 @@ def acceptance_stage(folder: Path, files: Sequence[Path], designs: Mapping[str, 
             plot_step(folder / STEP_FIGURE, runs, magnitude, predicted_peak)
             outcome.files.insert(0, STEP_FIGURE)
         return outcome
+    stalls: list[str] = []
     for name, extra in designs.items():
-        out = fresh_folder(folder / f"7_acceptance_{name}")
-        try:
-            with stage_graph(out, [*files, *extra], target, timeout, f"acceptance_{name}") as graph:
-                graph.start()
-                graph.wait_complete(round(float(ACCEPTANCE_STEP["duration"]) * 1000))
-        except RunFailed as err:
-            return drawn(StageOutcome("acceptance", Verdict.FAILED, f"design {name}: {err}", figures, kept))
+        tolerated = int(node_parameters([*files, *extra], "sfc_controller", CONTROLLER_PARAMETERS)["tolerated_delay"])
+        for attempt in range(STALL_RETRIES + 1):
+            out = fresh_folder(folder / f"7_acceptance_{name}")
+            try:
+                with stage_graph(out, [*files, *extra], target, timeout, f"acceptance_{name}",
+                                 voltages=True) as graph:
+                    graph.start()
+                    graph.wait_complete(round(float(ACCEPTANCE_STEP["duration"]) * 1000))
+            except RunFailed as err:
+                return drawn(StageOutcome("acceptance", Verdict.FAILED, f"design {name}: {err}", figures, kept))
+            runs[name] = read_series(out / "bag")
+            step = step_figures(runs[name], magnitude)
+            stall = longest_stall(runs[name][STATE], edges(runs[name][LOAD], magnitude / 2.0)[0])
+            again = stalled_step_failed(step, stall, tolerated)
+            step["longest_host_stall"] = Figure(stall, "samples", None, f"the step once more when it failed and "
+                                                f"this exceeds the tolerated {tolerated}")
+            step["step_attempts"] = Figure(float(attempt + 1), "")
+            if not again or attempt == STALL_RETRIES:
+                break
+            failed = ", ".join(f"{k} {f.value:.3g} {f.unit}" for k, f in step.items() if f.passed is False)
+            stalls.append(f"design {name}: the step once more: it failed ({failed}) with the host {stall:.0f} "
+                          f"samples late in a row (the design tolerates {tolerated}); that attempt's folder kept "
+                          f"beside it ({out.name}.attempt<k>)")
         kept.append(f"{out.name}/bag")
-        runs[name] = read_series(out / "bag")
-        figures.update({f"{name}.{k}": v for k, v in step_figures(runs[name], magnitude).items()})
-    return drawn(StageOutcome.judged("acceptance", figures, kept))
+        figures.update({f"{name}.{k}": v for k, v in step.items()})
+    outcome = StageOutcome.judged("acceptance", figures, kept)
+    if stalls:
+        outcome.reason = "; ".join(filter(None, [outcome.reason, *stalls]))
+    return drawn(outcome)

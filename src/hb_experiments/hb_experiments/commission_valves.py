@@ -39,7 +39,7 @@ from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS
 from hb_experiments.commission_figures import plot_valve, plot_valve_residuals
 from hb_experiments.commission_stages import fresh_folder, stage_graph
 from hb_experiments.commissioning import Figure, StageOutcome, Verdict
-from hb_experiments.target_grid import target_grid
+from hb_experiments.target_grid import AMBIGUOUS, target_grid
 from hb_experiments.run_result import RunFailed
 
 __all__ = ["VALVE_AMPLITUDE", "VALVE_BIT_RATE", "VALVE_WINDOW", "valve_record", "valve_stage",
@@ -55,10 +55,6 @@ LEAD = 0.3
 """s between asking for a window and its start (the parameter reaches the driver first)"""
 GAP = 0.5
 """s after a window before the next one: the valve's fast response has settled"""
-AMBIGUOUS = 400e-6
-"""s: a held voltage whose command was sent less than this before the sample arrived may have reached the
-target only after it took the sample: two transit times of the link and the target's own lateness in taking
-it (on this machine's emulated target 200 us left the fast pole 2 % low, 400 us did not; docs/commissioning.md)"""
 MASK_AFTER = 5
 """samples after an ambiguous one whose pressures count in no loss: the fast pole (about 1 ms) has forgotten
 a one-sample error of the input by then"""

@@ -4,8 +4,9 @@ A commissioning run is a folder holding ``commissioning.json``: the stages done,
 its verdict, figures and files. ``run_stages`` runs the stages not passed yet, saves the record after
 each one, stops at the first that fails (the rig left at safe voltages by ``make_safe``) and on Ctrl-C
 (safe voltages, the interrupted stage recorded). Run again on the same folder, it resumes at the first
-stage not passed. A stage whose plant tripped while it ran (``PlantTripped``: a late host, the target not
-applying the host's voltages) is run once more; a second trip stops the run. What each stage checks:
+stage not passed. A stage whose plant tripped while it ran, or refused to arm (``PlantTripped``: a late host,
+the target not applying the host's voltages) is run again, up to TRIP_RETRIES times; one more trip stops the
+run. What each stage checks:
 docs/commissioning.md.
 """
 
@@ -19,18 +20,20 @@ from pathlib import Path
 from typing import Callable, Mapping, Sequence
 
 __all__ = ["RECORD_FILE", "STAGES", "TRIP_RETRIES", "CommissioningRecord", "Figure", "PlantTripped", "Stage",
-           "StageOutcome", "Verdict", "run_stages"]
+           "StageOutcome", "Verdict", "run_stage", "run_stages"]
 
 RECORD_FILE = "commissioning.json"
 
-TRIP_RETRIES = 1
-"""times a stage whose plant tripped is run again before the trip stops the run: a host late once (another job
-on the machine) costs the stage's rig time again; a host late every time still stops it, with the fault"""
+TRIP_RETRIES = 2
+"""times a stage whose plant tripped or refused to arm is run again before that stops the run: a host late for a
+while (another job on the machine, a virtual machine's host taking its CPU) costs the stage's rig time again; a
+host late every time still stops it, with the fault"""
 
 
 class PlantTripped(Exception):
-    """The hardware plant tripped while a stage ran (its fault, e.g. the loop-health gate's "loop late"): safe
-    voltages were out from then on, so the stage's record is not the one it asked for."""
+    """The hardware plant tripped while a stage ran (its fault, e.g. the loop-health gate's "loop late"), or its
+    loop-health gate refused to arm it (the loop late): safe voltages were out from then on, so the stage's record
+    is not the one it asked for."""
 
 
 class Verdict:
@@ -166,7 +169,7 @@ def run_stages(record: CommissioningRecord, runs: Mapping[str, StageRun], make_s
         progress(f"commission: stage {stages.index(stage) + 1}/{len(stages)} {stage.key}: {stage.title} "
                  f"(rig time left about {left:.0f} s)")
         began = clock()
-        outcome, interrupted = _run_stage(stage.key, runs[stage.key], record, make_safe, progress)
+        outcome, interrupted = run_stage(stage.key, runs[stage.key], record, make_safe, progress)
         outcome.started, outcome.wall_time = began, clock() - began
         if not outcome.passed:
             make_safe()
@@ -182,24 +185,26 @@ def run_stages(record: CommissioningRecord, runs: Mapping[str, StageRun], make_s
     return None
 
 
-def _run_stage(key: str, run: StageRun, record: CommissioningRecord, make_safe: Callable[[], None],
-               progress: Callable[[str], None]) -> tuple[StageOutcome, bool]:
-    """(the stage's outcome, whether Ctrl-C interrupted it); a trip retried up to TRIP_RETRIES times, each one
-    named in the outcome (``plant_trips`` and its reason)."""
+def run_stage(key: str, run: StageRun, record: CommissioningRecord, make_safe: Callable[[], None],
+              progress: Callable[[str], None]) -> tuple[StageOutcome, bool]:
+    """One stage as ``run_stages`` runs it: (its outcome, whether Ctrl-C interrupted it); a trip or a refused
+    arming (``PlantTripped``) retried up to TRIP_RETRIES times, each one named in the outcome (``plant_trips``
+    and its reason); any other exception an ERROR outcome."""
     trips: list[str] = []
     while True:
         try:
             outcome = run(record)
         except KeyboardInterrupt:
-            return StageOutcome(key, Verdict.INTERRUPTED, "interrupted (Ctrl-C)"), True
+            return StageOutcome(key, Verdict.INTERRUPTED, "interrupted (Ctrl-C or SIGTERM)"), True
         except PlantTripped as trip:
             make_safe()
             trips.append(str(trip))
             if len(trips) <= TRIP_RETRIES:
-                progress(f"commission: stage {key}: the plant tripped ({trip}); safe voltages; the stage once more")
+                progress(f"commission: stage {key}: the plant tripped or refused to arm ({trip}); safe voltages; "
+                         f"the stage once more")
                 continue
-            outcome = StageOutcome(key, Verdict.FAILED, f"the plant tripped in each of {len(trips)} attempts; "
-                                   f"the last: {trip}")
+            outcome = StageOutcome(key, Verdict.FAILED, f"the plant tripped or refused to arm in each of {len(trips)} "
+                                   f"attempts; the last: {trip}")
         except Exception as err:        # any failure of a stage ends at safe voltages, named
             outcome = StageOutcome(key, Verdict.ERROR, f"{type(err).__name__}: {err}")
         break
@@ -207,5 +212,6 @@ def _run_stage(key: str, run: StageRun, record: CommissioningRecord, make_safe: 
         outcome.figures["plant_trips"] = Figure(float(len(trips)), "", None, f"<= {TRIP_RETRIES} (each retried)",
                                                 len(trips) <= TRIP_RETRIES)
         if outcome.passed:
-            outcome.reason = "; ".join(filter(None, [outcome.reason, f"passed after the plant tripped: {trips[0]}"]))
+            retried = f"passed after the plant tripped or refused to arm: {trips[0]}"
+            outcome.reason = "; ".join(filter(None, [outcome.reason, retried]))
     return outcome, False

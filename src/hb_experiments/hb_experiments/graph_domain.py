@@ -63,10 +63,10 @@ def explicit_domain(env: Mapping[str, str]) -> int | None:
     return int(text)
 
 
-def other_graph(domain_id: int, wait: float = DISCOVERY_WAIT) -> list[str]:
+def other_graph(domain_id: int, wait: float = DISCOVERY_WAIT, beside: frozenset[str] = frozenset()) -> list[str]:
     """What of another graph is on ``domain_id``, seen within ``wait`` s: each node of a hbrig name
     (``"/sim_plant"``) and each node publishing on a rig topic (``"/sim_plant publishes /bearing/state, ..."``);
-    [] if none.
+    [] if none. Nodes of ``beside`` (full names, e.g. the console that started the run) are not counted.
 
     Listens from a participant of its own, through a node of a name no run checks for. Once something is
     seen it listens up to ``NAMING_WAIT`` s more for the publishers' node names (they come after the endpoints).
@@ -84,11 +84,12 @@ def other_graph(domain_id: int, wait: float = DISCOVERY_WAIT) -> list[str]:
         while time.monotonic() < deadline:
             executor.spin_once(timeout_sec=0.05)
             names = [_full_name(name, ns) for name, ns in node.get_node_names_and_namespaces()
-                     if name in GRAPH_NODE_NAMES]
+                     if name in GRAPH_NODE_NAMES and _full_name(name, ns) not in beside]
             publishing: dict[str, list[str]] = {}
             for t in resolved:
                 for p in node.get_publishers_info_by_topic(t):
-                    publishing.setdefault(_full_name(p.node_name, p.node_namespace), []).append(t)
+                    if (publisher := _full_name(p.node_name, p.node_namespace)) not in beside:
+                        publishing.setdefault(publisher, []).append(t)
             found = names + [f"{n} publishes {', '.join(ts)}" for n, ts in publishing.items()]
             unnamed = any(UNKNOWN_NODE in n for n in publishing)
             if found and not unnamed:
@@ -167,9 +168,10 @@ def private_domain(check: bool = True) -> int:
             lease.release()
 
 
-def run_domain(env: Mapping[str, str] | None = None) -> tuple[int, bool]:
+def run_domain(env: Mapping[str, str] | None = None, beside: frozenset[str] = frozenset()) -> tuple[int, bool]:
     """The domain a run in ``env`` (default: this process's environment) uses, and whether it is leased:
-    ``ROS_DOMAIN_ID`` when set, checked free of another graph (once per process); else ``private_domain()``.
+    ``ROS_DOMAIN_ID`` when set, checked free of another graph but the nodes ``beside`` (once per process);
+    else ``private_domain()``.
 
     Raises:
         ValueError: ``ROS_DOMAIN_ID`` is not a valid domain id.
@@ -179,7 +181,7 @@ def run_domain(env: Mapping[str, str] | None = None) -> tuple[int, bool]:
     if given is None:
         return private_domain(), True
     if given not in _checked:
-        found = other_graph(given)
+        found = other_graph(given, beside=beside)
         if found:
             raise RunFailed(other_graph_message(given, found))
         _checked.add(given)

@@ -14,14 +14,19 @@ from lifecycle_msgs.srv import ChangeState, GetState
 
 from hb_experiments.graph_monitor import GraphMonitor, Spin
 from hb_experiments.graph_nodes import APPLIED_LISTENERS
-from hb_experiments.run_result import RunFailed
-from hb_plant.loop_health import NO_TOLERANCE, NOT_YET
+from hb_experiments.run_result import ArmingRefused, RunFailed
+from hb_plant.loop_health import LATE, NO_TOLERANCE, NOT_YET
 
 __all__ = ["ARM_PATIENCE", "TRANSITION_GOALS", "arm_hardware_plant", "hardware_fault", "lifecycle_transition",
            "plant_fault", "transition_hardware_plant"]
 
-ARM_PATIENCE = 10.0
-"""s the runner waits for the hardware plant's loop-health gate to allow arming before it asks anyway."""
+ARM_PATIENCE = 30.0
+"""s the runner waits for the hardware plant's loop-health gate to allow arming before it asks anyway. A virtual
+machine's host takes its CPU away in bursts (``cpu_steal_share``) that can make the loop late for tens of
+seconds; a 2 s history in time once within this wait arms (docs/realtime.md, "Known limits")."""
+
+REFUSAL_REPORT_WAIT = 5.0
+"""s the runner waits, after a refused activation, for the hardware plant's report giving the reason"""
 
 TRANSITION_GOALS = {Transition.TRANSITION_CONFIGURE: State.PRIMARY_STATE_INACTIVE,
                     Transition.TRANSITION_ACTIVATE: State.PRIMARY_STATE_ACTIVE,
@@ -74,7 +79,8 @@ def arm_hardware_plant(spin_until: Spin, monitor: GraphMonitor, nodes: Sequence[
     until told (``APPLIED_LISTENERS``) reports its outputs applied: the loop is then closed.
 
     Raises:
-        RunFailed: the transition refused, the plant tripped, or the run's time up (``spin_until``).
+        ArmingRefused: the loop-health gate refused the transition: the loop late (its figures in ``refusal``).
+        RunFailed: the transition refused otherwise, the plant tripped, or the run's time up (``spin_until``).
     """
     spin_until(lambda: monitor.value("/hardware_plant", "link_up") == "True",
                "waiting for the hardware plant's link")
@@ -86,7 +92,17 @@ def arm_hardware_plant(spin_until: Spin, monitor: GraphMonitor, nodes: Sequence[
     patience = time.monotonic() + ARM_PATIENCE
     spin_until(lambda: monitor.value("/hardware_plant", "arming_refusal") == "-"
                or time.monotonic() > patience, "waiting for the loop-health gate")
-    transition_hardware_plant(spin_until, monitor, Transition.TRANSITION_ACTIVATE, "activating /hardware_plant")
+    try:
+        transition_hardware_plant(spin_until, monitor, Transition.TRANSITION_ACTIVATE, "activating /hardware_plant")
+    except RunFailed as err:
+        # why: the node's next report says (the gate judges at the transition, which the last report may not show)
+        deadline = time.monotonic() + REFUSAL_REPORT_WAIT
+        spin_until(lambda: monitor.value("/hardware_plant", "activation_refused") not in (None, "-")
+                   or time.monotonic() > deadline, "waiting for the hardware plant's reason to refuse")
+        refusal = str(monitor.value("/hardware_plant", "activation_refused"))
+        if refusal.startswith(LATE):
+            raise ArmingRefused(f"{err}; activation refused: {refusal}", refusal) from err
+        raise
     # until its first command after arming, the plant answers the target with safe
     # voltages itself: a load started then would meet an open loop
     plant = monitor.readiness(["/hardware_plant"])

@@ -40,10 +40,12 @@ def new_run_folder(runs_dir: Path, suffix: str = "", now: datetime | None = None
     raise FileExistsError(f"{runs_dir}: {MAX_SAME_SECOND} run folders of {stamp} exist already")
 
 
-def start_run(prog: str, runs_dir: Path, suffix: str = "", out: Path | None = None) -> Path:
-    """For a runner's ``main``: choose the run's ROS domain (``graph_run.run_domain``) and print it, so a user can
-    watch the run (``ROS_DOMAIN_ID=N ros2 topic echo ...``), then create the run folder: ``out`` if given (the
-    user's choice, which may exist), else a new one in ``runs_dir`` (``new_run_folder``).
+def start_run(prog: str, runs_dir: Path, suffix: str = "", out: Path | None = None,
+              beside: frozenset[str] = frozenset()) -> Path:
+    """For a runner's ``main``: choose the run's ROS domain (``graph_run.run_domain``; the nodes ``beside`` are
+    not another graph) and print it, so a user can watch the run (``ROS_DOMAIN_ID=N ros2 topic echo ...``), then
+    create the run folder: ``out`` if given (the user's choice, which may exist), else a new one in ``runs_dir``
+    (``new_run_folder``).
 
     Returns:
         The run folder.
@@ -53,7 +55,7 @@ def start_run(prog: str, runs_dir: Path, suffix: str = "", out: Path | None = No
             it sets or no domain could be leased.
     """
     try:
-        domain_id, leased = run_domain()
+        domain_id, leased = run_domain(beside=beside)
     except ValueError as err:
         print(f"{prog}: {err}", file=sys.stderr)
         raise SystemExit(2) from None

@@ -9,6 +9,15 @@ class RunFailed(RuntimeError):
     """The experiment could not be completed; the message says which part failed and why."""
 
 
+class ArmingRefused(RunFailed):
+    """The hardware plant's loop-health gate refused arming: the loop was late (``refusal``, the gate's figures),
+    which is the host's state at the time rather than the rig's."""
+
+    def __init__(self, message: str, refusal: str) -> None:
+        super().__init__(message)
+        self.refusal = refusal
+
+
 @dataclass
 class RunResult:
     bag: Path | None

@@ -17,7 +17,12 @@ from hb_bag.bag import Series
 from hb_sysid.valve_fit import IdentificationError
 from numpy.typing import NDArray
 
-__all__ = ["NOT_HELD_RUN", "TargetGrid", "target_grid"]
+__all__ = ["AMBIGUOUS", "NOT_HELD_RUN", "TargetGrid", "target_grid"]
+
+AMBIGUOUS = 400e-6
+"""s: a held voltage whose command was sent less than this before the sample arrived may have reached the
+target only after it took the sample: two transit times of the link and the target's own lateness in taking
+it (on this machine's emulated target 200 us left the fast pole 2 % low, 400 us did not; docs/commissioning.md)"""
 
 NOT_HELD_RUN = 50
 """samples: the longest run at which the valves may not hold the host's voltages in a record (a stale command,
@@ -46,6 +51,12 @@ class TargetGrid:
     @property
     def n(self) -> int:
         return int(self.held.shape[0])
+
+    @property
+    def certain(self) -> NDArray[np.bool_]:
+        """(n,) whether what the valves held at each sample is known: the host's voltages (``host_held``), their
+        command sent ``AMBIGUOUS`` or more before the sample arrived (a margin not known: not certain)."""
+        return self.host_held & (np.nan_to_num(self.margin, nan=-1.0) >= AMBIGUOUS)
 
     def place(self, stamps: NDArray[np.float64],
               values: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:

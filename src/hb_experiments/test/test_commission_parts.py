@@ -12,9 +12,10 @@ from hb_core.param_files import node_parameters
 from hb_experiments.commission import main, shipped_files
 from hb_experiments.commission_loop import film_record, film_signal
 from hb_experiments.commission_redesign import FILM_FIT_FILE, identified_plant
+from hb_experiments.commission_stages import longest_stall, stalled_step_failed
 from hb_experiments.commissioning import CommissioningRecord, Figure, StageOutcome, Verdict
-from hb_experiments.commission_valves import AMBIGUOUS, MASK_AFTER, valve_record, valves_yaml
-from hb_experiments.target_grid import NOT_HELD_RUN
+from hb_experiments.commission_valves import MASK_AFTER, valve_record, valves_yaml
+from hb_experiments.target_grid import AMBIGUOUS, NOT_HELD_RUN
 from hb_sysid.valve_factors import FactorFit
 from hb_model.valve import ValveModel
 from hb_plant.config import PLANT_PARAMETERS
@@ -117,3 +118,25 @@ def test_an_untrusted_film_s_fit_is_no_input_to_the_redesign(tmp_path):
     assert np.allclose(plant.valve_gain_scale, [1.01, 1.02, 1.03, 1.04])
     with pytest.raises(ValueError, match="covariance"):             # trusted, the same file is refused by name
         identified_plant(tmp_path, files, record)
+
+
+def test_the_longest_host_stall_counts_the_samples_skipped_in_a_row_from_the_stamp_on():
+    stamps = np.arange(0.0, 1.0, T)
+    kept = np.ones(stamps.size, bool)
+    kept[100:104] = False        # 4 skipped before the load
+    kept[500:512] = False        # 12 after it
+    kept[700:703] = False
+    state = Series(stamps[kept], np.zeros((kept.sum(), 4)))
+    assert longest_stall(state, 0.3) == 12.0
+    assert longest_stall(state, 0.6) == 3.0
+    assert longest_stall(state, 0.0) == 12.0
+    assert longest_stall(Series(stamps, np.zeros((stamps.size, 4))), 0.0) == 0.0
+
+
+def test_a_failed_step_runs_again_only_when_the_host_stalled_beyond_the_tolerated_delay():
+    failed = {"back_within_band_after_load_off": Figure(0.3, "s", None, "<= 0.1 s", False),
+              "peak_eccentricity": Figure(3e-6, "m")}
+    passed = {**failed, "back_within_band_after_load_off": Figure(0.05, "s", None, "<= 0.1 s", True)}
+    assert stalled_step_failed(failed, 12.0, 2)
+    assert not stalled_step_failed(failed, 2.0, 2)       # late within what the design holds: the design's own
+    assert not stalled_step_failed(passed, 12.0, 2)      # it held despite the stall: no reason to repeat it

@@ -91,21 +91,23 @@ def test_a_stage_that_raises_ends_at_safe_voltages_with_the_error_named(tmp_path
     assert rig.safe == 1 and rig.calls == ["sensors", "valves"]
 
 
-def test_a_stage_whose_plant_tripped_once_runs_again_and_says_so(tmp_path):
+def test_a_stage_whose_plant_tripped_runs_again_up_to_the_retries_and_says_so(tmp_path):
     rig, lines = Rig(trips={"valves": TRIP_RETRIES}), []
     assert run_stages(CommissioningRecord(tmp_path), rig.runs(), rig.make_safe, progress=lines.append) is None
-    assert rig.calls[:3] == ["sensors", "valves", "valves"] and rig.safe == 1
+    assert rig.calls[:TRIP_RETRIES + 2] == ["sensors", *["valves"] * (TRIP_RETRIES + 1)] and rig.safe == TRIP_RETRIES
     valves = CommissioningRecord.load(tmp_path).latest("valves")
-    assert valves.passed and valves.figures["plant_trips"].value == 1.0 and valves.figures["plant_trips"].passed
-    assert "passed after the plant tripped: loop late" in valves.reason
-    assert any("the plant tripped (loop late" in line for line in lines)
+    assert valves.passed and valves.figures["plant_trips"].value == TRIP_RETRIES
+    assert valves.figures["plant_trips"].passed
+    assert "passed after the plant tripped or refused to arm: loop late" in valves.reason
+    assert any("the plant tripped or refused to arm (loop late" in line for line in lines)
 
 
 def test_a_stage_whose_plant_trips_every_time_stops_the_run_naming_the_fault(tmp_path):
     rig = Rig(trips={"film": TRIP_RETRIES + 1})
     stopped = run_stages(CommissioningRecord(tmp_path), rig.runs(), rig.make_safe, progress=lambda _: None)
     assert stopped is not None and stopped.stage == "film" and stopped.verdict == Verdict.FAILED
-    assert stopped.reason.startswith(f"the plant tripped in each of {TRIP_RETRIES + 1} attempts; the last: loop late")
+    assert stopped.reason.startswith(
+        f"the plant tripped or refused to arm in each of {TRIP_RETRIES + 1} attempts; the last: loop late")
     assert stopped.figures["plant_trips"].passed is False
     assert rig.calls.count("film") == TRIP_RETRIES + 1 and "redesign" not in rig.calls and rig.safe >= 2
 

@@ -49,6 +49,9 @@ NOT_YET = "not enough loop history"
 NO_TOLERANCE = "the controller has not published its tolerated delay"
 """How ``arming_refusal`` begins before the controller's design said what it tolerates."""
 
+LATE = "the loop is late for this design"
+"""How ``arming_refusal`` begins when the loop's delay refuses arming (the host is late, not the rig wrong)."""
+
 
 
 @dataclass(frozen=True)
@@ -181,7 +184,7 @@ class LoopHealth:
         if f is None or watched_ns < need_ns:
             return f"{NOT_YET}: the loop watched for {watched_ns / 1e9:.2f} s, {need_ns / 1e9:g} s needed"
         if 1.0 - f.excess_share < ARM_SHARE or f.worst_window_share > self.excess_share:
-            return f"the loop is late for this design (tolerated delay {self.tolerated} samples): {f.describe()}"
+            return f"{LATE} (tolerated delay {self.tolerated} samples): {f.describe()}"
         return None
 
     def excess(self, now_ns: int) -> str | None:

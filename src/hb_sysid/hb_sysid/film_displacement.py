@@ -42,7 +42,7 @@ from hb_sysid.film_fit_result import FilmFit
 from hb_sysid.valve_fit import IdentificationError
 
 __all__ = ["DIFFERENCE", "INSTRUMENT", "equation_rows", "fast_pole", "fit_film_displacements", "pressure_inputs",
-           "shaft_discretisation", "two_step", "two_step_fit", "validation_fit_displacements"]
+           "principal_frame", "shaft_discretisation", "two_step", "two_step_fit", "validation_fit_displacements"]
 
 DIFFERENCE = np.array([[-1.0, 0.0, 1.0, 0.0], [0.0, -1.0, 0.0, 1.0]])
 """the recess pressures' differences that push the shaft: [P3 - P1, P4 - P2]"""
@@ -146,7 +146,7 @@ class _Equation:
         return np.asarray(self.next - self.now @ A1.T - self.before @ A2.T - forced / self.unit, dtype=np.float64)
 
 
-def _frame(start: FilmCoefficients) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+def principal_frame(start: FilmCoefficients) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """(R kron R, the start's coefficients in its principal frame (8), their scale (8)): the film's coordinates."""
     vals, vecs = np.linalg.eigh((start.stiffness + start.stiffness.T) / 2.0)
     R = vecs[:, ::-1]                                           # columns: stiff axis, soft axis
@@ -193,7 +193,7 @@ def fit_film_displacements(data: FilmData, start: FilmCoefficients, *,
     Q, _ = np.linalg.qr(instruments(signal, lags, period=data.period, low_pass=low_pass)[rows])
     poles = np.array([fast_pole(v) for v in models])
     equation = _Equation(data, rows, bearing, poles)
-    rot, base, scale = _frame(start)
+    rot, base, scale = principal_frame(start)
     offset_unit = 1e3                                            # Pa per unit of the offsets' coordinates
 
     def theta_of(beta: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:

@@ -1,0 +1,344 @@
+"""The film and the four valves from one closed-loop record, by output error on the held voltages (no ROS import).
+
+``fit_film_output_error(data, start, valves, certain=...)`` fits the film's eight coefficients, the four valves'
+gain and pole factors and four pressure offsets together. The displacement fit (``hb_sysid.film_displacement``)
+takes the measured pressures as the shaft's input, so their noise is in its input and only instruments keep it
+unbiased: on the emulated target its soft axis came out 1 to 4 standard errors on the stable side, with
+standard errors of several hundred N/m (docs/film_identification.md). Here nothing noisy is an input:
+
+- **The model.** The shaft (4 states) and the four valves (2 states each), one linear system stepped exactly
+  over each period (zero-order hold) from the voltage each valve held, the load and four constant pressure
+  offsets (a real valve's pressure at the safe voltage off the model's). Its outputs are both displacements
+  and the four recess pressures, each in units of its sensor's noise, so the pressures tell the valves and the
+  displacements the film, in one fit.
+- **Segments.** Only samples whose held voltage is known (``certain``: the target applied the host's command
+  and the host knows which; measured; no pressure at a limit), in runs of at most ``segment`` samples. Each
+  segment's 12 initial states are fitted too (a linear least squares inside each evaluation), so what happened
+  before a segment (a late host, the target's own safe voltages) does not enter it.
+- **Why unbiased in closed loop.** The noise is on the sensors, white, and the voltage held over an interval
+  answers an earlier sample, so it is independent of the noise it is fitted against.
+- **Segments left out.** First the valves and offsets from the pressures alone (they do not depend on the
+  film), with a robust loss; segments whose pressures those valves miss by more than ``reject`` noise units
+  (rms over the segment: a held voltage that was not what the valves held) are left out, which does not select
+  on the film. Then everything together, from there (and where that does not converge or misses an output by
+  more than ``RETRY_RMS``, again with the soft axis' stiffness from the best of ``SOFT_SCAN``: the displacement
+  fit's may have the wrong sign; the better of the two kept); segments the fitted model misses by more than ``reject``
+  (times the median segment's misfit, where that is above 1) on any output are left out and the fit repeated
+  (up to ``REFITS`` times). A segment of 60 samples or more
+  that only the sensors' noise disturbs reaches 1.5 by chance with a probability below 1e-8 (chi-squared), so
+  this leaves out no noise.
+- **Covariance.** Clustered by segment (the sandwich of each segment's score): a misfit that is not white
+  noise inside a segment widens the standard errors instead of hiding in them.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, replace
+from typing import Any, Sequence
+
+import numpy as np
+from hb_model.bearing import BearingParameters, FilmCoefficients, bearing_model
+from hb_model.sampling import zoh
+from hb_model.valve import ValveModel, perturbed_valve
+from numpy.typing import NDArray
+from scipy.linalg import block_diag
+from scipy.optimize import least_squares
+from scipy.signal import lfilter
+
+from hb_sysid.film_displacement import CLIPPED, principal_frame
+from hb_sysid.film_fit import FilmData
+from hb_sysid.film_fit_result import FilmFit
+from hb_sysid.valve_fit import IdentificationError
+
+__all__ = ["MIN_SEGMENT", "REJECT", "SEGMENT", "OutputErrorFit", "fit_film_output_error"]
+
+SEGMENT = 1000
+"""samples, the longest segment (longer runs are cut): more segments, more initial states, but a misfit stays local"""
+MIN_SEGMENT = 60
+"""samples, the shortest segment kept: its 12 initial states must leave most of its 6 x samples for the fit"""
+REJECT = 1.5
+"""noise units, the rms pressure misfit of a segment under the first pass's valves above which it is left out"""
+OFFSET_UNIT = 1e3
+"""Pa per unit of the offsets' coordinates"""
+VALVE_UNIT = 1e-2
+"""the valve factors' coordinates: log-factor / this"""
+REFITS = 2
+"""times the fit is repeated without the segments it does not explain"""
+MAX_NFEV = 100
+"""iterations of each joint fit: it converged in 7 to 41 on the emulated target (about 1 s each on 45 s of
+record); more would be minutes of the operator's time on a record the model misses"""
+RETRY_RMS = 1.1
+"""noise units: a joint fit that misses some output by more than this (rms) is tried again from ``SOFT_SCAN``"""
+SOFT_SCAN = (-3000.0, -1000.0, -500.0, -250.0, -100.0, 0.0, 250.0, 1000.0, 3000.0)
+"""N/m, the soft-axis stiffnesses a second joint fit may start from (the one that explains the record best)"""
+STEP = 1e-2
+"""the finite differences' step in the scaled coordinates (1e-6 of a stiff coefficient, 1e-4 of a valve factor,
+10 Pa): small against the standard errors, large against rounding"""
+
+
+@dataclass(frozen=True)
+class OutputErrorFit:
+    """The output-error fit of a record: the film, the valves, and how well the model explains the record."""
+
+    film: FilmFit
+    """the film, its clustered covariance and what it implies (``FilmFit``)"""
+    valve_gain_scale: NDArray[np.float64]
+    """(4,) each valve's DC gain factor on the valve model"""
+    valve_pole_scale: NDArray[np.float64]
+    """(4 n,) each valve's pole factors, fast pole first (n the valve order)"""
+    valve_gain_std: NDArray[np.float64]
+    valve_pole_std: NDArray[np.float64]
+    offsets: NDArray[np.float64]
+    """(4,) Pa, each recess's pressure offset at the safe voltage"""
+    residual_rms: NDArray[np.float64]
+    """(6,) rms residual of [delta_x, delta_y, P_1..P_4] in units of the sensors' noise (1: explained to the noise)"""
+    segments: int
+    segments_left_out: int
+    samples: int
+    """samples in the kept segments"""
+
+
+class _Segments:
+    """The model's weighted output errors on a record's segments, the initial states projected out."""
+
+    def __init__(self, data: FilmData, certain: NDArray[np.bool_], bearing: BearingParameters,
+                 safe_voltage: float, bias_pressure: float, noise: Sequence[float], segment: int) -> None:
+        self.period, self.bearing = data.period, bearing
+        voltage = np.asarray(data.voltage, float) - safe_voltage
+        load = np.asarray(data.load, float)
+        # outside the segments an input only moves the state a segment starts from, which is fitted: any value
+        self.inputs = np.nan_to_num(np.column_stack([voltage, load]), nan=0.0)
+        ps = bearing.supply_pressure
+        ok = np.asarray(certain, bool).copy()
+        if data.measured is not None:
+            ok &= np.asarray(data.measured, bool)
+        ok &= np.isfinite(voltage).all(axis=1) & np.isfinite(data.pressure).all(axis=1)
+        ok &= ~np.any((data.pressure >= (1.0 - CLIPPED) * ps) | (data.pressure <= CLIPPED * ps), axis=1)
+        std = np.asarray(noise, float)
+        std = np.repeat(std, [2, 4]) if std.size == 2 else std
+        if std.shape != (6,) or not np.all(np.isfinite(std) & (std > 0.0)):
+            raise IdentificationError(f"noise: {list(np.atleast_1d(noise))}, not 2 or 6 standard deviations > 0")
+        self.weights = 1.0 / std
+        """each output's weight: 1 / its sensor's noise"""
+        self.y = np.column_stack([data.state[:, [0, 2]], data.pressure - bias_pressure])
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], ok.astype(int), [0]])))
+        self.pieces = [np.arange(s, min(s + segment, end)) for a, end in zip(edges[::2], edges[1::2], strict=True)
+                       for s in range(a, end, segment) if min(s + segment, end) - s >= MIN_SEGMENT]
+
+    def system(self, theta: NDArray[np.float64], valves: Sequence[ValveModel]) -> tuple[NDArray[np.float64], ...]:
+        """(Phi, Gamma, C) of the shaft and the valves; inputs [v (4), w (2), offsets (4)], outputs 6."""
+        vss = [v.state_space() for v in valves]
+        Av, Bv, Cv = (block_diag(*[np.asarray(getattr(s, m), float) for s in vss]) for m in ("A", "B", "C"))
+        shaft = bearing_model(replace(self.bearing, film=FilmCoefficients.of(theta[:4], theta[4:])))
+        nv = Av.shape[0]
+        A = np.zeros((4 + nv, 4 + nv))
+        A[:4, :4], A[:4, 4:], A[4:, 4:] = shaft.A, shaft.B @ Cv, Av
+        B = np.hstack([np.vstack([np.zeros((4, 4)), Bv]), np.vstack([shaft.E, np.zeros((nv, 2))]),
+                       np.vstack([shaft.B, np.zeros((nv, 4))])])
+        Phi, Gamma = zoh(A, B, self.period)
+        C = np.zeros((6, 4 + nv))
+        C[0, 0] = C[1, 2] = 1.0
+        C[2:, 4:] = Cv
+        return Phi, Gamma, C
+
+    def errors(self, theta: NDArray[np.float64], valves: Sequence[ValveModel], offsets: NDArray[np.float64],
+               pieces: Sequence[NDArray[np.int64]],
+               weights: NDArray[np.float64] | None = None) -> list[NDArray[np.float64]]:
+        """Each piece's (6 L,) weighted residual, its initial state fitted (``weights``: instead of the noise's;
+        an output weighted 0 neither counts nor steers the initial state)."""
+        w = self.weights if weights is None else weights
+        Phi, Gamma, C = self.system(theta, valves)
+        lam, V = np.linalg.eig(Phi)
+        if np.linalg.cond(V) > 1e10:
+            raise IdentificationError("the model's modes are not independent (repeated poles): no output-error fit")
+        Vi = np.linalg.inv(V)
+        ViG = Vi @ Gamma
+        drive = self.inputs @ ViG[:, :6].T + ViG[:, 6:] @ offsets     # (n, modes); the offsets held throughout
+        # the whole record's forced response from rest: a segment's differs from it only by its start state
+        z = np.empty_like(drive)
+        for m in range(lam.size):
+            z[:, m] = lfilter([0.0, 1.0], [1.0, -lam[m]], drive[:, m])
+        CV = (C @ V) * w[:, None]
+        response = (z @ CV.T).real + np.concatenate([[0.0, 0.0], offsets]) * w
+        # the free response to each initial state, sample by sample: [k, (output, state)] = C V diag(lam^k) V^-1
+        longest = max(q.size for q in pieces)
+        per_mode = (CV[:, :, None] * Vi[None, :, :]).transpose(1, 0, 2).reshape(lam.size, -1)
+        free_all = ((lam[None, :] ** np.arange(longest)[:, None]) @ per_mode).real
+        out = []
+        for piece in pieces:
+            e = (self.y[piece] * w - response[piece]).ravel()
+            q, _ = np.linalg.qr(free_all[:piece.size].reshape(6 * piece.size, -1))
+            out.append(e - q @ (q.T @ e))
+        return out
+
+
+def fit_film_output_error(data: FilmData, start: FilmCoefficients, valves: Sequence[ValveModel], *,
+                          certain: NDArray[np.bool_], noise: Sequence[float], bias_pressure: float,
+                          base_valve: ValveModel = ValveModel(), bearing: BearingParameters = BearingParameters(),
+                          segment: int = SEGMENT, reject: float = REJECT) -> OutputErrorFit:
+    """The film, valves and offsets that best explain the record (module docstring).
+
+    Args:
+        data: a closed-loop record whose ``voltage`` is what each valve held over each interval (NaN: not known).
+        start: the film the fit starts from (the displacement fit's).
+        valves: the four valves it starts from (stage 2's), each ``base_valve`` with its gain and poles scaled.
+        certain: (N,) samples whose held voltage is known.
+        noise: the sensors' noise standard deviations: [delta_x, delta_y (m), P_1..P_4 (Pa)], or (displacement,
+            pressure) for both displacements and all four pressures.
+        bias_pressure: Pa, the recesses' pressure at the safe voltage on the valve model.
+        base_valve: the valve model the factors scale.
+        bearing: mass, area, pressure ratio and supply pressure (its film is ignored).
+
+    Raises:
+        IdentificationError: no voltages, too few segments, or a fit that did not converge.
+    """
+    began = time.perf_counter()
+    if data.voltage is None:
+        raise IdentificationError("the record has no held voltages: no output-error fit")
+    gains0, poles0 = _factors(valves, base_valve)
+    order = poles0.size // 4
+    model = _Segments(data, certain, bearing, base_valve.voltage_for_pressure(bias_pressure), bias_pressure,
+                      noise, segment)
+    rot, base, scale = principal_frame(start)
+    n_valve = 4 + poles0.size
+
+    def unpack(beta: NDArray[np.float64]) -> tuple[NDArray[np.float64], list[ValveModel], NDArray[np.float64]]:
+        q = base + beta[:8] * scale
+        theta = np.concatenate([rot @ q[0:4], rot @ q[4:8]])
+        factors = np.exp(beta[8:8 + n_valve] * VALVE_UNIT)
+        gains, poles = gains0 * factors[:4], poles0 * factors[4:]
+        models = [perturbed_valve(base_valve, float(gains[k]), tuple(poles[order * k:order * (k + 1)]))
+                  for k in range(4)]
+        return theta, models, beta[8 + n_valve:] * OFFSET_UNIT
+
+    n_par = 8 + n_valve + 4
+    zero = np.zeros(n_par)
+    # 1. the valves and offsets from the pressures alone (they do not depend on the film), robust to the
+    #    segments whose held voltage was not what the valves held; those segments are then left out
+    pressures = np.concatenate([[0.0, 0.0], model.weights[2:]])
+
+    def pressure_residual(b: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.concatenate(model.errors(*unpack(np.concatenate([zero[:8], b])), model.pieces, pressures))
+
+    try:
+        first = least_squares(pressure_residual, zero[8:], method="trf", loss="soft_l1", f_scale=reject,
+                              x_scale="jac", diff_step=STEP, ftol=1e-12, xtol=1e-10, max_nfev=60)
+    except (np.linalg.LinAlgError, ValueError) as err:
+        raise IdentificationError(f"the valves' fit met a singular step: {err}") from err
+    beta0 = np.concatenate([zero[:8], first.x])
+    misfit = model.errors(*unpack(beta0), model.pieces, pressures)
+    pieces = _explained(model.pieces, misfit, reject, pressures_only=True)
+
+    def joint(beta_start: NDArray[np.float64], pieces: list[NDArray[np.int64]]) -> tuple[Any, list[Any], Any]:
+        """Everything together from ``beta_start``, leaving out what the fit does not explain: (solution, pieces
+        kept, their residual function)."""
+        sol = None
+        for _pass in range(REFITS + 1):
+            if len(pieces) < 2 * n_par:
+                raise IdentificationError(f"{len(pieces)} segments the model explains are too few (need >= "
+                                          f"{2 * n_par} of {len(model.pieces)}: the others' held voltages were not "
+                                          "what the valves held, or their motion is not the model's)")
+
+            def residual(beta: NDArray[np.float64], pieces: list[NDArray[np.int64]] = pieces) -> NDArray[np.float64]:
+                return np.concatenate(model.errors(*unpack(beta), pieces))
+
+            try:
+                # steps of STEP in the scaled coordinates (MINPACK's steps shrink with |x|, to where the
+                # differences are rounding: standard errors 100 times too small, seen)
+                sol = least_squares(residual, beta_start if sol is None else sol.x, method="trf", x_scale="jac",
+                                    diff_step=STEP, max_nfev=MAX_NFEV)
+            except (np.linalg.LinAlgError, ValueError) as err:
+                raise IdentificationError(f"the output-error fit met a singular step: {err}") from err
+            if not sol.success or not np.all(np.isfinite(sol.x)):
+                raise IdentificationError(f"the output-error fit did not converge: {sol.message}")
+            # a segment the fitted model misses by more than ``reject`` rms on any output: a clean one never does
+            # by chance (60 samples or more), so leaving it out selects on no noise
+            by_piece = np.split(sol.fun, np.cumsum([6 * q.size for q in pieces])[:-1])
+            explained = _explained(pieces, by_piece, reject, pressures_only=False, relative=True)
+            if len(explained) == len(pieces):
+                break
+            pieces = explained
+        return sol, pieces, residual
+
+    def worst(result: tuple[Any, list[Any], Any]) -> float:
+        return float(_rms(result[0].fun).max())
+
+    # 2. from the start; where that ends unconverged or missing an output, again from the soft-axis stiffness
+    #    that explains the record best of a scan (the displacement fit's may have the wrong sign: from +837 N/m
+    #    against -226 the fit had not converged in 40 iterations), and the better of the two kept
+    tries: list[tuple[Any, list[Any], Any]] = []
+    failure: IdentificationError | None = None
+    try:
+        tries.append(joint(beta0, pieces))
+    except IdentificationError as err:
+        failure = err
+    if not tries or worst(tries[0]) > RETRY_RMS:
+        scan = []
+        for k_soft in SOFT_SCAN:
+            b = beta0.copy()
+            b[3] = (k_soft - base[3]) / scale[3]
+            scan.append((float(np.sum(np.concatenate(model.errors(*unpack(b), pieces)) ** 2)), k_soft, b))
+        try:
+            tries.append(joint(min(scan, key=lambda c: c[0])[2], pieces))
+        except IdentificationError as err:
+            failure = failure or err
+    if not tries:
+        assert failure is not None
+        raise failure
+    sol, pieces, residual = min(tries, key=worst)
+    theta, fitted, offsets = unpack(sol.x)
+    r = sol.fun
+    J = np.stack([(residual(sol.x + STEP * e) - residual(sol.x - STEP * e)) / (2.0 * STEP) for e in np.eye(n_par)],
+                 axis=1)       # central differences at the solution, for the covariance
+    bread = np.linalg.pinv(J.T @ J)
+    scores, row = [], 0
+    for q in pieces:                                           # each segment's score: J_s' r_s
+        rows = slice(row, row + 6 * q.size)
+        scores.append(J[rows].T @ r[rows])
+        row += 6 * q.size
+    S = np.array(scores)
+    cov_beta = bread @ (S.T @ S) * len(pieces) / (len(pieces) - n_par) @ bread
+    D = np.zeros((8, n_par))                                   # d theta / d beta
+    D[0:4, 0:4], D[4:8, 4:8] = rot * scale[0], rot * scale[4]
+    cov = D @ cov_beta @ D.T
+    factor_std = np.sqrt(np.clip(np.diag(cov_beta)[8:8 + n_valve], 0.0, None)) * VALVE_UNIT
+    gains, poles = _factors(fitted, base_valve)
+    try:
+        film = FilmCoefficients.of(theta[:4], theta[4:])
+    except ValueError as err:
+        raise IdentificationError(f"the output-error fit is not a usable film: {err}") from err
+    rms = _rms(r)
+    kept_y = model.y[np.concatenate(pieces)] * model.weights
+    fit_percent = tuple(float(100.0 * (1.0 - rms[i] / np.std(kept_y[:, i]))) for i in (0, 1))
+    samples = int(sum(q.size for q in pieces))
+    result = FilmFit(film, tuple(tuple(map(float, c)) for c in cov), (fit_percent[0], fit_percent[1]), samples, 0,
+                     time.perf_counter() - began, bearing, passes=int(sol.nfev), instrument="valve_excitation",
+                     duration_s=float(data.t[-1] - data.t[0]))
+    return OutputErrorFit(result, gains, poles, gains * factor_std[:4], poles * factor_std[4:], offsets, rms,
+                          len(pieces), len(model.pieces) - len(pieces), samples)
+
+
+def _explained(pieces: Sequence[NDArray[np.int64]], errors: Sequence[NDArray[np.float64]], reject: float, *,
+               pressures_only: bool, relative: bool = False) -> list[NDArray[np.int64]]:
+    """The pieces whose rms error (noise units) is within ``reject`` on every output (the pressures only);
+    ``relative``: within ``reject`` times the median piece's, where that is above 1 (a fit that misses most of
+    the record leaves nothing out: its residual says so)."""
+    first = 2 if pressures_only else 0
+    worst = np.array([_rms(e)[first:].max() for e in errors])
+    limit = reject * max(1.0, float(np.median(worst))) if relative else reject
+    return [q for q, w in zip(pieces, worst, strict=True) if w <= limit]
+
+
+def _rms(residual: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(6,) the rms of a residual laid out sample by sample [delta_x, delta_y, P_1..P_4], per output."""
+    return np.asarray(np.sqrt(np.mean(residual.reshape(-1, 6) ** 2, axis=0)), dtype=np.float64)
+
+
+def _factors(valves: Sequence[ValveModel], base: ValveModel) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """(gain factors (4,), pole factors (4 n,)) of ``valves`` on ``base``, poles in increasing real part."""
+    base_poles = np.sort(np.roots(base.denominator).real)
+    base_gain = base.dc_gain
+    gains = np.array([v.dc_gain / base_gain for v in valves])
+    poles = np.concatenate([np.sort(np.roots(v.denominator).real) / base_poles for v in valves])
+    return gains, poles
