@@ -167,16 +167,24 @@ class HardwarePlant(LifecycleNode):
         self.get_logger().info("active: forwarding valve commands")
         return self._entered("active")
 
-    def send_command(self, now_ns: int, stamp_ns: int | None = None, only_if_safe: bool = False) -> None:
-        """Build and send the next command datagram (one at a time: sequence numbers leave in order)."""
+    def send_command(self, now_ns: int, stamp_ns: int | None = None, only_if_safe: bool = False) -> int | None:
+        """Build and send the next command datagram (one at a time: sequence numbers leave in order).
+
+        Returns:
+            When it had left (steady clock, ns, taken after ``sendto`` returned); None if none was sent.
+        """
         endpoint = self.endpoint
         if endpoint is None:
-            return
+            return None
         with self._send_lock:
             data = (self.session.safe_datagram(now_ns) if only_if_safe
                     else self.session.command_datagram(now_ns, stamp_ns))
-            if data is not None:
-                endpoint.send(data)
+            if data is None:
+                return None
+            endpoint.send(data)
+            left_ns = time.monotonic_ns()
+            self.session.went_out(left_ns)
+            return left_ns
 
     def _go_safe(self) -> None:
         self.session.gate.disarm()
@@ -226,12 +234,11 @@ class HardwarePlant(LifecycleNode):
             self.dropped.drop(why)
         else:
             self.timing.answered(stamp_ns)
-            answers = self.session.sequence_answered(stamp_ns)
-            if answers is not None:
-                self.health.command(answers, now)
         taken = self.session.command(v, stamp_ns, now)
-        if taken and self.session.gate.armed:
-            self.send_command(now, stamp_ns)
+        left_ns = self.send_command(now, stamp_ns) if taken and self.session.gate.armed else None
+        answers = None if v is None else self.session.sequence_answered(stamp_ns)
+        if answers is not None:     # the delay counts from when it left: a sample that came meanwhile waited
+            self.health.command(answers, now if left_ns is None else left_ns)
 
     # -- the I/O thread -----------------------------------------------------------------
     def publish_sample(self, s: Sample, received_ns: int, arrivals: list[tuple[int, int, bool]] | None = None) -> None:

@@ -30,24 +30,38 @@ KEPT = 8
 
 
 class SentCommands:
-    """The last ``KEPT`` commands sent, with their send times (ns, the clock of the sample arrival stamps)."""
+    """The last ``KEPT`` commands sent, each with two stamps (ns, the clock of the sample arrival stamps): taken
+    before it was built and after its ``sendto`` returned. The datagram left somewhere between the two; a thread
+    that loses the CPU or the GIL in between makes that span long, and a sample that arrived within it may or
+    may not hold the command: that sample is ambiguous (margin 0), never credited to either command."""
 
     def __init__(self, n_valves: int = 4) -> None:
-        self._sent: deque[tuple[int, NDArray[np.float64] | None]] = deque(maxlen=KEPT)
+        self._sent: deque[list] = deque(maxlen=KEPT)
+        """[before_ns, after_ns (None until it went out), voltage (None: safe)] per command, oldest first"""
         self._lock = threading.Lock()
         self._unknown = NOT_HELD if n_valves == NOT_HELD.size else np.full(n_valves, np.nan)
 
-    def sent(self, sent_ns: int, voltage: NDArray[np.float64] | None) -> None:
-        """A command went out at ``sent_ns``: ``voltage`` armed, None for safe (the target then applies its own
-        safe voltages)."""
+    def sending(self, before_ns: int, voltage: NDArray[np.float64] | None) -> None:
+        """A command is being built at ``before_ns``: ``voltage`` armed, None for safe (the target then applies its
+        own safe voltages). It counts as sent once ``went_out`` says so."""
         with self._lock:
-            self._sent.append((sent_ns, None if voltage is None else np.array(voltage, dtype=float)))
+            self._sent.append([before_ns, None, None if voltage is None else np.array(voltage, dtype=float)])
+
+    def went_out(self, after_ns: int) -> None:
+        """The command last begun (``sending``) has left: its ``sendto`` returned before ``after_ns``."""
+        with self._lock:
+            if self._sent and self._sent[-1][1] is None:
+                self._sent[-1][1] = after_ns
 
     def held_at(self, arrived_ns: int) -> tuple[NDArray[np.float64], int]:
-        """(the voltages the valves hold from the sample that arrived at ``arrived_ns``: the newest command sent
-        before then, NaN for a safe one or none known; ns from its sending to the arrival, -1 for none)."""
+        """(the voltages the valves hold from the sample that arrived at ``arrived_ns``: the newest command that had
+        left before then, NaN for a safe one or none known; ns from its leaving to the arrival, -1 for none, 0
+        when a newer command was already being sent at the arrival: which one the sample holds is not known)."""
         with self._lock:
-            for sent_ns, voltage in reversed(self._sent):
-                if sent_ns < arrived_ns:
-                    return (self._unknown if voltage is None else voltage), arrived_ns - sent_ns
+            newer_under_way = False
+            for before_ns, after_ns, voltage in reversed(self._sent):
+                if after_ns is not None and after_ns < arrived_ns:
+                    held = self._unknown if voltage is None else voltage
+                    return held, 0 if newer_under_way else arrived_ns - after_ns
+                newer_under_way = newer_under_way or before_ns < arrived_ns
         return self._unknown, -1

@@ -222,10 +222,15 @@ class TargetSession:
             self.safe_reason = reason
             b = self.binding
             if self.sent is not None:
-                self.sent.sent(now_ns, voltage if armed else None)
+                self.sent.sending(now_ns, voltage if armed else None)
             return encode_command(Command(sequence=self._command_sequence, answers=answers, voltage=voltage,
                                           armed=armed, sender_nonce=b.own if b else 0, peer_nonce=b.echo if b else 0),
                                   self.key)
+
+    def went_out(self, after_ns: int) -> None:
+        """The datagram ``command_datagram`` last built has been sent (its ``sendto`` returned before ``after_ns``)."""
+        if self.sent is not None:
+            self.sent.went_out(after_ns)
 
     def safe_datagram(self, now_ns: int) -> bytes | None:
         """A command datagram if the gate holds the outputs safe now (else None: commands go out as they come)."""
