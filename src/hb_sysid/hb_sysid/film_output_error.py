@@ -28,7 +28,8 @@ standard errors of several hundred N/m (docs/film_identification.md). Here nothi
   that only the sensors' noise disturbs reaches 1.5 by chance with a probability below 1e-8 (chi-squared), so
   this leaves out no noise.
 - **Covariance.** Clustered by segment (the sandwich of each segment's score): a misfit that is not white
-  noise inside a segment widens the standard errors instead of hiding in them.
+  noise inside a segment widens the standard errors instead of hiding in them. Its bread is inverted without
+  truncation (``clustered_covariance``): a direction the record hardly determines keeps its huge variance.
 """
 
 from __future__ import annotations
@@ -51,7 +52,7 @@ from hb_sysid.film_fit import FilmData
 from hb_sysid.film_fit_result import FilmFit
 from hb_sysid.valve_fit import IdentificationError
 
-__all__ = ["MIN_SEGMENT", "REJECT", "SEGMENT", "OutputErrorFit", "fit_film_output_error"]
+__all__ = ["MIN_SEGMENT", "REJECT", "SEGMENT", "OutputErrorFit", "clustered_covariance", "fit_film_output_error"]
 
 SEGMENT = 1000
 """samples, the longest segment (longer runs are cut): more segments, more initial states, but a misfit stays local"""
@@ -291,14 +292,10 @@ def fit_film_output_error(data: FilmData, start: FilmCoefficients, valves: Seque
     r = sol.fun
     J = np.stack([(residual(sol.x + STEP * e) - residual(sol.x - STEP * e)) / (2.0 * STEP) for e in np.eye(n_par)],
                  axis=1)       # central differences at the solution, for the covariance
-    bread = np.linalg.pinv(J.T @ J)
-    scores, row = [], 0
-    for q in pieces:                                           # each segment's score: J_s' r_s
-        rows = slice(row, row + 6 * q.size)
-        scores.append(J[rows].T @ r[rows])
-        row += 6 * q.size
-    S = np.array(scores)
-    cov_beta = bread @ (S.T @ S) * len(pieces) / (len(pieces) - n_par) @ bread
+    try:
+        cov_beta = clustered_covariance(J, r, [6 * q.size for q in pieces])
+    except ValueError as err:
+        raise IdentificationError(f"the output-error fit: {err}") from err
     D = np.zeros((8, n_par))                                   # d theta / d beta
     D[0:4, 0:4], D[4:8, 4:8] = rot * scale[0], rot * scale[4]
     cov = D @ cov_beta @ D.T
@@ -317,6 +314,37 @@ def fit_film_output_error(data: FilmData, start: FilmCoefficients, valves: Seque
                      duration_s=float(data.t[-1] - data.t[0]))
     return OutputErrorFit(result, gains, poles, gains * factor_std[:4], poles * factor_std[4:], offsets, rms,
                           len(pieces), len(model.pieces) - len(pieces), samples)
+
+
+def clustered_covariance(J: NDArray[np.float64], r: NDArray[np.float64], sizes: Sequence[int]) -> NDArray[np.float64]:
+    """The covariance of a least-squares solution, clustered (the sandwich of each cluster's score ``J_c' r_c``;
+    ``sizes``: the clusters' rows, in order), with the small-sample factor c / (c - p).
+
+    The bread (J'J)^-1 is taken from the SVD of J with its columns scaled to unit norm, never truncated: a
+    pseudo-inverse sets a direction the record hardly determines to zero variance, so a film the record left
+    open would come out with a tiny standard error (seen: a soft axis of -436 +- 0.2 N/m against a truth of
+    -227). Here that direction gets the huge variance it has.
+
+    Raises:
+        ValueError: a direction the record does not determine at all (a singular value at rounding, numpy's
+            rank tolerance): its score is zero too, so the sandwich would give it zero variance. Names the
+            parameters (column indices) it moves.
+    """
+    norms = np.linalg.norm(J, axis=0)
+    norms[norms == 0.0] = 1.0
+    _, sigma, vt = np.linalg.svd(J / norms, full_matrices=False)
+    open_directions = sigma <= sigma.max() * max(J.shape) * np.finfo(float).eps
+    if open_directions.any():
+        moved = sorted({int(i) for v in vt[open_directions] for i in np.flatnonzero(np.abs(v) > 0.1)})
+        raise ValueError(f"the record does not determine parameters {moved} (a direction of the fit with no "
+                         "information): no standard errors")
+    ends = np.cumsum(sizes)
+    scores = np.array([J[end - size:end].T @ r[end - size:end] for size, end in zip(sizes, ends, strict=True)])
+    # bread @ meat @ bread as the Gram matrix A'A of A = scores @ bread, in the scaled coordinates: formed as a
+    # product of the huge bread and the meat it loses its sign to rounding (a variance of -2e17, seen)
+    a = ((scores / norms) @ vt.T / sigma ** 2) @ vt
+    clusters, n_par = len(sizes), J.shape[1]
+    return (a.T @ a) / np.outer(norms, norms) * clusters / max(clusters - n_par, 1)
 
 
 def _explained(pieces: Sequence[NDArray[np.int64]], errors: Sequence[NDArray[np.float64]], reject: float, *,
