@@ -26,7 +26,6 @@ from hb_bag.bag import HELD, read_series
 from hb_core.param_files import node_parameters
 from hb_core.rig_parameters import valve_from_parameters, valves_from_parameters
 from hb_experiments.commission_loop import FILM_AMPLITUDE, FILM_WINDOW, film_record, film_signal
-from hb_experiments.target_grid import target_grid
 from hb_sysid.film_fit import FilmData
 from hb_sysid.film_fit_result import FilmFit
 from hb_sysid.film_output_error import fit_film_output_error
@@ -56,7 +55,7 @@ def one(run: Path) -> str:
     files = [RIG, run / "2_valves" / "valves.yaml"]
     p = node_parameters(files, "valve_driver", VALVE_DRIVER_PARAMETERS,
                         **film_signal(FILM_AMPLITUDE, start, FILM_WINDOW))
-    data = film_record(series, start, start + FILM_WINDOW, p)
+    data, certain = film_record(series, start, start + FILM_WINDOW, p)
     integrated = identify_film(data, valve=valve_from_parameters(p), instrument="valve_excitation", command_delay=0)
     began = time.perf_counter()
     ident = identify_film_displacements(data, integrated.fit.film, valves=valves_from_parameters(p))
@@ -68,17 +67,17 @@ def one(run: Path) -> str:
             f"(integrated fit: largest |z| {z_old:.0f}); soft axis {soft['stiffness_N_per_m']:.0f} +- "
             f"{soft['stiffness_std']:.0f} N/m, truth on it {true_soft:.0f}, z {z_soft:+.1f}; "
             f"verdict: {fit.unstable_pole().verdict}; validation {np.round(ident.validation_fit, 1)} %; "
-            f"fit {time.perf_counter() - began:.1f} s\n" + output_error(rig, truth, series, data, fit, p, start))
+            f"fit {time.perf_counter() - began:.1f} s\n" + output_error(rig, truth, data, certain, fit, p))
 
 
-def output_error(rig: dict, truth: np.ndarray, series: dict, data: FilmData, start_fit: FilmFit,
-                 p: dict, start: float) -> str:
+def output_error(rig: dict, truth: np.ndarray, data: FilmData, certain: np.ndarray, start_fit: FilmFit,
+                 p: dict) -> str:
     """Stage 4's output-error fit of the record, against the truth."""
     began = time.perf_counter()
     noise = (float(rig.get("noise_displacement_std", 5e-9)), float(rig.get("noise_pressure_std", 2000.0)) or 1.0)
     try:
         oe = fit_film_output_error(data, start_fit.film, valves_from_parameters(p),
-                                   certain=target_grid(series[HELD], start, start + FILM_WINDOW).certain,
+                                   certain=certain,
                                    noise=noise, bias_pressure=float(p["bias_pressure"]),
                                    base_valve=valve_from_parameters(p))
     except IdentificationError as err:

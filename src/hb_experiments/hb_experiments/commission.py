@@ -37,7 +37,7 @@ from hb_core.domain_lease import holder, link_lock_path, try_lease_link
 from hb_core.param_files import node_parameters
 from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS
 
-from hb_experiments.commission_loop import film_stage, switch_stage
+from hb_experiments.commission_loop import film_stage, sensor_noise, switch_stage
 from hb_experiments.commission_redesign import COMMISSIONED_FILE, redesign_stage
 from hb_experiments.commission_stages import acceptance_stage, arm_stage, sensor_stage
 from hb_experiments.commission_valves import valve_stage
@@ -79,7 +79,7 @@ def stage_runs(folder: Path, files: Sequence[Path]) -> dict[str, Callable[[Commi
         "sensors": lambda record: sensor_stage(folder, files),
         "valves": lambda record: valve_stage(folder, files),
         "arm_default": lambda record: arm_stage(folder, [*files, valves]),
-        "film": lambda record: film_stage(folder, [*files, valves]),
+        "film": lambda record: film_stage(folder, [*files, valves], noise=sensor_noise(record)),
         "redesign": lambda record: redesign_stage(folder, files, record),
         "switch": lambda record: switch_stage(folder, [*files, valves], _controller(commissioned)),
         "acceptance": lambda record: _acceptance(folder, files, valves, commissioned),

@@ -7,8 +7,12 @@ Stage 4 adds the valve driver's identification signal in the film pattern (push-
 AMPLITUDE`` V for ``FILM_WINDOW`` s), regenerates it from the record's stamps (``CommandExcitation.series``)
 and fits the film from the displacements and pressures alone, with it as the instrument
 (``hb_sysid.film_report.identify_film_displacements``; the rig measures no velocity), starting from the
-integrated-equation fit (``identify_film``). The rig needs no load device; docs/commissioning.md gives what
-this costs in rig time beside a PRBS load.
+integrated-equation fit (``identify_film``). From that film and stage 2's valves it then fits the film and the
+valves together by output error on the held voltages (``hb_sysid.film_output_error``), weighted by stage 1's
+sensor noise: the film designed on when it explains the record to the noise (``TRUST_RESIDUAL``), leaves out
+few segments (``TRUST_LEFT_OUT``) and determines the unstable pole's sign; else the film is reported, not
+designed on. The rig needs no load device; docs/commissioning.md gives what this costs in rig time beside a
+PRBS load.
 
 Stage 6 sets the new design's parameters on the running controller in one atomic request; the controller
 hands its integrators over (``StateFeedbackController.retune``). The step in the valve voltages at the switch
@@ -30,6 +34,8 @@ from hb_model.bearing import FilmCoefficients
 from hb_plant.config import PLANT_PARAMETERS
 from hb_sysid.excitation import ValveForceExcitation
 from hb_sysid.film_fit import FilmData
+from hb_sysid.film_fit_result import FilmFit
+from hb_sysid.film_output_error import OutputErrorFit, fit_film_output_error
 from hb_sysid.film_report import (film_data, film_metrics, identify_film, identify_film_displacements,
                                   write_film_parameters)
 from hb_sysid.valve_fit import IdentificationError
@@ -38,20 +44,22 @@ from hb_valve_driver.config import VALVE_DRIVER_PARAMETERS
 
 from hb_experiments.commission_figures import plot_film
 from hb_experiments.commission_stages import fresh_folder, stage_graph
-from hb_experiments.commissioning import Figure, StageOutcome, Verdict
+from hb_experiments.commissioning import CommissioningRecord, Figure, StageOutcome, Verdict
 from hb_experiments.target_grid import target_grid
 from hb_experiments.run_result import RunFailed
 
 __all__ = [
     "FILM_AMPLITUDE",
     "FILM_BIT_RATE",
-    "FILM_NOT_TRUSTED",
     "FILM_WINDOW",
     "MIN_VALIDATION_FIT",
     "SWITCH_HOLD",
+    "TRUST_LEFT_OUT",
+    "TRUST_RESIDUAL",
     "film_record",
     "film_signal",
     "film_stage",
+    "sensor_noise",
     "switch_stage",
 ]
 
@@ -63,12 +71,12 @@ FILM_WINDOW = 45.0
 """s of film excitation: what determines the soft axis' sign at FILM_AMPLITUDE (docs/film_identification.md)"""
 MIN_VALIDATION_FIT = 50.0
 """% a film model would have to reach on the record's last 30 % (each axis) to be trusted"""
-FILM_NOT_TRUSTED = ("Not trusted for a design: fitted from the displacements alone, its eight coefficients came out "
-                    "within their standard errors on the emulated target, but its soft-axis stiffness, the one "
-                    "that sets the unstable pole, came out about 1,000 N/m (1 to 3 standard errors) on the stable "
-                    "side on every record there, a bias not yet explained (docs/film_identification.md, "
-                    "\"Displacements only\"). Stage 5 keeps the robust default.")
-"""why stage 4's film is reported but not designed on (the hardware path)"""
+TRUST_RESIDUAL = 1.2
+"""noise units: the output-error fit's rms residual on every output (both displacements, four pressures) at most
+this for the film to be designed on (a film and valves that explain the record leave the sensors' noise, 1)"""
+TRUST_LEFT_OUT = 0.25
+"""the largest share of the record's segments the output-error fit may leave out (as not explained) for the film
+to be designed on"""
 LEAD = 0.3
 """s between asking for the signal and its start"""
 SWITCH_HOLD = 1.0
@@ -86,12 +94,14 @@ def film_signal(amplitude: float, start: float, duration: float) -> dict[str, An
     return ValveForceExcitation(amplitude, 1.0 / FILM_BIT_RATE, start=start).driver_parameters(duration)
 
 
-def film_record(series: Mapping[str, Series], begin: float, end: float, p: Mapping[str, Any]) -> FilmData:
+def film_record(series: Mapping[str, Series], begin: float, end: float,
+                p: Mapping[str, Any]) -> tuple[FilmData, np.ndarray]:
     """The film fit's record of the samples stamped in [begin, end) s, on the target's sample grid (its sample
     counter from ``/rig/held_voltage``): the voltages the valves held at every sample (so the fit takes them
     with no delay), the excitation the valve driver added (regenerated from the stamps and ``p``, its
     parameters) and the samples a late host superseded, or at which the target held its own safe voltages,
-    marked as not measured (no interval touching one is a row of the fit).
+    marked as not measured (no interval touching one is a row of the fit). With it, the samples whose held
+    voltage is certain (``TargetGrid.certain``: what the output-error fit may use).
 
     Raises:
         IdentificationError: a topic missing, or no held voltages in the window.
@@ -106,16 +116,31 @@ def film_record(series: Mapping[str, Series], begin: float, end: float, p: Mappi
     load, _ = grid.place(t, published.load[inside])
     added, _ = grid.place(t, excitation_from_parameters(p).series(t))
     return FilmData(grid.start + np.arange(grid.n) * p["control_period"], state, pressure, load, grid.held, added,
-                    measured)
+                    measured), grid.certain
 
 
-def film_stage(folder: Path, files: Sequence[Path], *, window: float = FILM_WINDOW,
-               amplitude: float = FILM_AMPLITUDE, target_parameters: Mapping[str, object] | None = None,
-               timeout: float = 240.0) -> StageOutcome:
-    """Stage 4 (module docstring). ``files`` include the valve models of stage 2. Writes ``4_film/film.yaml``
-    (the identified film, as ``identify_film`` writes it), ``film.json``, ``film_fit.json`` and ``film.png``;
-    passes when the record was taken and the fit converged, the film then reported with its figures and its
-    standard errors, but marked not trusted for a design (``FILM_NOT_TRUSTED``)."""
+def sensor_noise(record: CommissioningRecord) -> list[float] | None:
+    """Stage 1's sensor noise, as the output-error fit weighs the outputs: [delta_x, delta_y (m), P_1..P_4 (Pa)];
+    None without a passed stage 1."""
+    sensors = record.latest("sensors")
+    if sensors is None:
+        return None
+    f = sensors.figures
+    names = ["displacement_noise_x", "displacement_noise_y", *(f"pressure_noise_{k}" for k in range(1, 5))]
+    if not all(name in f for name in names):
+        return None
+    return [float(f[name].value) for name in names]
+
+
+def film_stage(folder: Path, files: Sequence[Path], *, noise: Sequence[float] | None = None,
+               window: float = FILM_WINDOW, amplitude: float = FILM_AMPLITUDE,
+               target_parameters: Mapping[str, object] | None = None, timeout: float = 240.0) -> StageOutcome:
+    """Stage 4 (module docstring). ``files`` include the valve models of stage 2; ``noise``: stage 1's
+    (``sensor_noise``; None: no output-error fit, the film not trusted). Writes ``4_film/film.yaml`` (the
+    identified film, as ``identify_film`` writes it), ``film.json``, ``film_fit.json`` and ``film.png``; passes
+    when the record was taken and the displacement fit converged, the film then reported with its figures and
+    standard errors, ``film_trusted_for_design`` 1 when the output-error fit met every criterion (then it is
+    the film written), else 0 with the criterion it missed in the reason."""
     out = fresh_folder(folder / "4_film")
     target = {**(target_parameters or {}), "load_profile": "none", "duration": window + 60.0}
     try:
@@ -131,19 +156,32 @@ def film_stage(folder: Path, files: Sequence[Path], *, window: float = FILM_WIND
     p = node_parameters(files, "valve_driver", VALVE_DRIVER_PARAMETERS, **signal)
     nominal = node_parameters(files, "sim_plant", PLANT_PARAMETERS)
     try:
-        data = film_record(read_series(out / "bag"), start, start + window, p)
+        data, certain = film_record(read_series(out / "bag"), start, start + window, p)
         ident = identify_film_displacements(data, _start_film(data, p, nominal), valves=valves_from_parameters(p))
     except IdentificationError as err:
         return StageOutcome("film", Verdict.FAILED, f"no film from the record: {err}", files=["4_film/bag"])
-    write_film_parameters(ident.fit, out / "film.yaml")
     (out / "film.json").write_text(json.dumps(film_metrics(ident), indent=1, default=float))
-    (out / "film_fit.json").write_text(json.dumps({"theta": [float(v) for v in ident.fit.theta],
-                                                   "covariance": [list(map(float, r)) for r in ident.fit.covariance]}))
-    fit = ident.fit
+    figures: dict[str, Figure] = {}
+    displacement_soft = ident.fit.soft_axis()
+    figures["displacement_fit.soft_axis_stiffness"] = Figure(displacement_soft["stiffness_N_per_m"], "N/m",
+                                                             displacement_soft["stiffness_std"])
+    for axis, value in zip("xy", ident.validation_fit, strict=True):
+        figures[f"validation_fit_{axis}"] = Figure(float(value), "%")
+    oe, why_not = _output_error(data, certain, ident.fit, p, noise)
+    if oe is not None:
+        figures["output_error.residual_rms_worst"] = Figure(float(np.max(oe.residual_rms)), "noise units", None,
+                                                            f"<= {TRUST_RESIDUAL:g}", None)
+        figures["output_error.segments"] = Figure(float(oe.segments), "")
+        figures["output_error.segments_left_out"] = Figure(float(oe.segments_left_out), "")
+    fit = ident.fit if oe is None else oe.film
+    trusted = oe is not None and not why_not
+    write_film_parameters(fit, out / "film.yaml")
+    (out / "film_fit.json").write_text(json.dumps({"theta": [float(v) for v in fit.theta],
+                                                   "covariance": [list(map(float, r)) for r in fit.covariance],
+                                                   "fit": "displacements" if oe is None else "output_error"}))
     std = fit.std
     plot_film(out / "film.png", fit.theta, std, [*nominal["film_stiffness"], *nominal["film_damping"]],
-              trusted=False)
-    figures: dict[str, Figure] = {}
+              trusted=trusted)
     for i, name in enumerate(("K_xx", "K_xy", "K_yx", "K_yy")):
         figures[name] = Figure(float(fit.theta[i]), "N/m", float(std[i]))
     for i, name in enumerate(("C_xx", "C_xy", "C_yx", "C_yy")):
@@ -153,19 +191,40 @@ def film_stage(folder: Path, files: Sequence[Path], *, window: float = FILM_WIND
     figures["soft_axis_angle"] = Figure(soft["angle_deg"], "deg")
     pole = fit.unstable_pole()
     figures["unstable_pole_determined"] = Figure(float(pole.determined), "", None, "", None)
-    for axis, value in zip("xy", ident.validation_fit, strict=True):
-        figures[f"validation_fit_{axis}"] = Figure(float(value), "%")
     figures["record"] = Figure(float(data.t[-1] - data.t[0]), "s")
-    validated = min(ident.validation_fit) >= MIN_VALIDATION_FIT
-    # not trusted for a design on the hardware path: see FILM_NOT_TRUSTED
-    figures["film_trusted_for_design"] = Figure(0.0, "", None, "", None)
-    return StageOutcome(
-        "film", Verdict.PASSED,
-        f"film measured and reported; {FILM_NOT_TRUSTED} Validation fit "
-        f"{ident.validation_fit[0]:.0f} / {ident.validation_fit[1]:.0f} % (x / y rows)"
-        + ("" if validated else f", below the {MIN_VALIDATION_FIT:g} % a trusted film would need")
-        + f"; unstable pole: not judged (the fit alone says: {pole.verdict}; see above).", figures,
-        ["4_film/bag", "4_film/film.png", "4_film/film.yaml", "4_film/film.json", "4_film/film_fit.json"])
+    figures["film_trusted_for_design"] = Figure(float(trusted), "", None, "", None)
+    which = "by output error on the held voltages" if oe is not None else "from the displacements alone"
+    reason = (f"film {which}: soft axis {soft['stiffness_N_per_m']:.0f} +- {soft['stiffness_std']:.0f} N/m, "
+              f"unstable pole: {pole.verdict}; "
+              + ("trusted for a design (explained to the noise, the unstable pole's sign determined)" if trusted
+                 else f"Not trusted for a design: {why_not}; stage 5 keeps the robust default"))
+    return StageOutcome("film", Verdict.PASSED, reason, figures,
+                        ["4_film/bag", "4_film/film.png", "4_film/film.yaml", "4_film/film.json",
+                         "4_film/film_fit.json"])
+
+
+def _output_error(data: FilmData, certain: np.ndarray, start: FilmFit, p: Mapping[str, Any],
+                  noise: Sequence[float] | None) -> tuple[OutputErrorFit | None, str]:
+    """The output-error fit of stage 4's record and why it may not be designed on ("" when it may); None when
+    it could not be fitted."""
+    if noise is None:
+        return None, "no sensor noise from stage 1 to weigh the output-error fit by"
+    try:
+        oe = fit_film_output_error(data, start.film, valves_from_parameters(p), certain=certain, noise=noise,
+                                   bias_pressure=float(p["bias_pressure"]), base_valve=valve_from_parameters(p))
+    except IdentificationError as err:
+        return None, f"the output-error fit failed ({err}); the film is the displacement fit's, whose soft axis " \
+                     "came out on the stable side on the emulated target (docs/film_identification.md)"
+    worst = float(np.max(oe.residual_rms))
+    pole = oe.film.unstable_pole()
+    if worst > TRUST_RESIDUAL:
+        return oe, f"it leaves {worst:.2f} noise units rms on some output, above {TRUST_RESIDUAL:g}"
+    if oe.segments_left_out > TRUST_LEFT_OUT * (oe.segments + oe.segments_left_out):
+        return oe, (f"it left out {oe.segments_left_out} of {oe.segments + oe.segments_left_out} segments, more "
+                    f"than {TRUST_LEFT_OUT:.0%}")
+    if not pole.determined:
+        return oe, f"the record does not determine the unstable pole's sign ({pole.verdict})"
+    return oe, ""
 
 
 def _start_film(data: FilmData, p: Mapping[str, Any], nominal: Mapping[str, Any]) -> FilmCoefficients:

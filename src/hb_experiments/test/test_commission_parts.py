@@ -59,13 +59,14 @@ def test_the_film_record_has_every_target_sample_and_marks_the_superseded_ones()
     series[STATE] = Series(published, np.column_stack([1e-6 * k, np.zeros(k.size), -1e-6 * k, np.zeros(k.size)]))
     series[LOAD] = Series(published, np.column_stack([np.full(k.size, 100.0), np.zeros(k.size)]))
     p = defaults(VALVE_DRIVER_PARAMETERS, **film_signal(0.6, 5.0, 1.0))
-    data = film_record(series, 4.0, 6.0, p)
+    data, certain = film_record(series, 4.0, 6.0, p)
     assert data.t.size == n and np.allclose(np.diff(data.t), p["control_period"])
     assert np.allclose(data.voltage[:, 0], 3.0 + np.arange(n) / 100.0)           # held at every sample
     assert np.allclose(data.state[:, 0], 1e-6 * np.arange(n))                    # the two missing interpolated
     assert not data.measured[10] and not data.measured[11] and data.measured.sum() == n - 2
     assert not data.intervals()[9] and not data.intervals()[11] and data.intervals()[12]
     assert np.allclose(data.load[:, 0], 100.0) and data.excitation.shape == (n, 4)
+    assert not certain[20] and certain.sum() == n - 1                # the ambiguous margin is not certain
 
 
 def test_a_sample_the_target_did_not_apply_is_left_out_and_a_trip_in_the_window_is_named():
@@ -75,9 +76,9 @@ def test_a_sample_the_target_did_not_apply_is_left_out_and_a_trip_in_the_window_
     assert data.t.size == n and np.isclose(data.u[30], data.u[29])      # a placeholder, left out below
     assert data.measured[30] and not data.measured[31:31 + MASK_AFTER].any() and data.measured[31 + MASK_AFTER]
     assert left_out == 2 + 2 * MASK_AFTER
-    film = film_record({**series, STATE: Series(series[PRESSURE].stamp, np.zeros((n - 2, 4))),
-                        LOAD: Series(series[PRESSURE].stamp, np.zeros((n - 2, 2)))}, 4.0, 6.0,
-                       defaults(VALVE_DRIVER_PARAMETERS, **film_signal(0.6, 5.0, 1.0)))
+    film, _certain = film_record({**series, STATE: Series(series[PRESSURE].stamp, np.zeros((n - 2, 4))),
+                                  LOAD: Series(series[PRESSURE].stamp, np.zeros((n - 2, 2)))}, 4.0, 6.0,
+                                 defaults(VALVE_DRIVER_PARAMETERS, **film_signal(0.6, 5.0, 1.0)))
     assert not film.measured[30] and film.measured[29] and film.measured[31]
     series[HELD].values[40:40 + NOT_HELD_RUN + 1, :4] = np.nan          # longer than the host's command_timeout
     with pytest.raises(ValueError, match=f"for {NOT_HELD_RUN + 1} samples in the window \\(a trip\\?\\)"):
