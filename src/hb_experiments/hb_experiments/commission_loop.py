@@ -9,10 +9,10 @@ and fits the film from the displacements and pressures alone, with it as the ins
 (``hb_sysid.film_report.identify_film_displacements``; the rig measures no velocity), starting from the
 integrated-equation fit (``identify_film``). From that film and stage 2's valves it then fits the film and the
 valves together by output error on the held voltages (``hb_sysid.film_output_error``), weighted by stage 1's
-sensor noise: the film designed on when it explains the record to the noise (``TRUST_RESIDUAL``), leaves out
-few segments (``TRUST_LEFT_OUT``) and determines the unstable pole's sign; else the film is reported, not
-designed on. The rig needs no load device; docs/commissioning.md gives what this costs in rig time beside a
-PRBS load.
+sensor noise: the film designed on when it explains the record to the noise (``TRUST_RESIDUAL``), from most of
+the window (``TRUST_SAMPLES``), leaves out few segments (``TRUST_LEFT_OUT``) and determines the unstable pole's
+sign; else the film is reported, not designed on. The rig needs no load device; docs/commissioning.md gives
+what this costs in rig time beside a PRBS load.
 
 Stage 6 sets the new design's parameters on the running controller in one atomic request; the controller
 hands its integrators over (``StateFeedbackController.retune``). The step in the valve voltages at the switch
@@ -56,6 +56,7 @@ __all__ = [
     "SWITCH_HOLD",
     "TRUST_LEFT_OUT",
     "TRUST_RESIDUAL",
+    "TRUST_SAMPLES",
     "film_record",
     "film_signal",
     "film_stage",
@@ -77,6 +78,12 @@ this for the film to be designed on (a film and valves that explain the record l
 TRUST_LEFT_OUT = 0.25
 """the largest share of the record's segments the output-error fit may leave out (as not explained) for the film
 to be designed on"""
+TRUST_SAMPLES = 0.4
+"""the smallest share of the window's samples in the output-error fit's segments for the film to be designed on.
+A host late through much of the window leaves few certain held voltages, in short runs; on such a record (12 %
+of the window in the fit, a CI run on this machine) the fit explained what it kept to the noise with a soft axis
+of -324 +- 5 N/m against -227, where quiet runs kept 62 % and came within 1.4 standard errors
+(docs/commissioning.md, "Stage 4")"""
 LEAD = 0.3
 """s between asking for the signal and its start"""
 SWITCH_HOLD = 1.0
@@ -173,6 +180,8 @@ def film_stage(folder: Path, files: Sequence[Path], *, noise: Sequence[float] | 
                                                             f"<= {TRUST_RESIDUAL:g}", None)
         figures["output_error.segments"] = Figure(float(oe.segments), "")
         figures["output_error.segments_left_out"] = Figure(float(oe.segments_left_out), "")
+        figures["output_error.samples_share"] = Figure(oe.samples / data.t.size, "", None, f">= {TRUST_SAMPLES:g}",
+                                                       None)
     fit = ident.fit if oe is None else oe.film
     trusted = oe is not None and not why_not
     write_film_parameters(fit, out / "film.yaml")
@@ -219,6 +228,10 @@ def _output_error(data: FilmData, certain: np.ndarray, start: FilmFit, p: Mappin
     pole = oe.film.unstable_pole()
     if worst > TRUST_RESIDUAL:
         return oe, f"it leaves {worst:.2f} noise units rms on some output, above {TRUST_RESIDUAL:g}"
+    share = oe.samples / data.t.size
+    if share < TRUST_SAMPLES:
+        return oe, (f"its segments hold {share:.0%} of the window's samples, below {TRUST_SAMPLES:.0%}: the host "
+                    "was late through much of the window, so few held voltages are certain")
     if oe.segments_left_out > TRUST_LEFT_OUT * (oe.segments + oe.segments_left_out):
         return oe, (f"it left out {oe.segments_left_out} of {oe.segments + oe.segments_left_out} segments, more "
                     f"than {TRUST_LEFT_OUT:.0%}")

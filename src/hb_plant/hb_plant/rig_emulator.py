@@ -5,7 +5,12 @@ steps the same ``BearingSimulator`` as ``sim_plant``, sends each sample as a
 measurement datagram (raw units: the calibration inverted) and applies the latest
 valve voltages the host sent. One thread does it all, as on a target: at each deadline
 it takes the command datagrams that arrived while it slept, each with the kernel's
-arrival stamp, latches the newest, samples and sends, then steps the rig. The arrival
+arrival stamp, samples, takes those that came meanwhile, latches the newest, packs and
+sends at once, then steps the rig. The latch is as close to the send as it can be: a
+command that reached the target between its latch and its measurement leaving would act
+a sample later than the host, which sees only the measurement's arrival, credits it
+(``hb_plant.sent_commands``); a real target does both within microseconds, and this
+thread, sharing two cores with the host, may be held up for milliseconds. The arrival
 stamps give the loop's figures as the target sees them (latency from a measurement
 leaving to the command that answers it arriving, and the cycles whose command was not
 back in time) without a second Python thread waiting for the interpreter lock.
@@ -365,7 +370,8 @@ class RigEmulator:
                 self.figures.late_cycles += 1
             return self._held
 
-    def _raw_sample(self) -> RawMeasurement:
+    def _channels(self) -> NDArray[np.float64]:
+        """Sample the ADCs: every channel in raw units (the slow part of a cycle, done before the latch)."""
         m = self.sim.measure()
         x = self.sim.state
         self.figures.peak_eccentricity = max(self.figures.peak_eccentricity, float(np.hypot(x[0], x[2])))
@@ -375,7 +381,10 @@ class RigEmulator:
         raw = np.concatenate([c.displacement.to_raw(m.state[[0, 2]]), c.pressure.to_raw(m.pressure),
                               c.load.to_raw(force) if self.load_cell else np.zeros(2)])
         with self._lock:
-            raw = self.faults.freeze(raw)
+            return self.faults.freeze(raw)
+
+    def _raw_sample(self, raw: NDArray[np.float64]) -> RawMeasurement:
+        """The measurement of the channels ``raw``, with the latch's flag as it is now."""
         # target time = the sample instant on the target's sample clock, k T (the emulated rig's time)
         return RawMeasurement(sequence=self._sequence, target_time_ns=self.sim.step_index * self.period_ns,
                               displacement=raw[:N_DISPLACEMENT],
@@ -420,9 +429,11 @@ class RigEmulator:
                     if not first and not self.complete:
                         self._apply(self._voltage_for_step(now), now)
                     self._sample_and_send(now)
-                else:   # a real target: sample and send at the deadline, then the latched voltages act
+                else:   # a real target: sample, latch and send at the deadline, then the latched voltages act
+                    channels = self._channels()
+                    self._take_commands(0.0)    # those that came while it sampled: the latch just before the send
                     voltage = self._voltage_for_step(now)
-                    self._sample_and_send(now)
+                    self._sample_and_send(now, channels)
                     if not self.complete:
                         self._apply(voltage, now)
                 first = False
@@ -442,8 +453,9 @@ class RigEmulator:
         with self._lock:
             self.output.applied(voltage, self._held_armed, now)
 
-    def _sample_and_send(self, now: int) -> None:
-        data = encode_measurement(self._raw_sample(), self.key)
+    def _sample_and_send(self, now: int, channels: NDArray[np.float64] | None = None) -> None:
+        """Send the measurement of ``channels`` (default: sampled now)."""
+        data = encode_measurement(self._raw_sample(self._channels() if channels is None else channels), self.key)
         with self._lock:
             out = self.faults.transform(data, now)
             spoiled = not (len(out) == 1 and out[0] == (now, data))

@@ -90,6 +90,39 @@ def test_emulator_serves_calibrated_samples_and_applies_armed_commands():
         rig.close()
 
 
+def test_a_command_that_arrives_while_the_target_samples_acts_from_that_sample():
+    """The latch is just before the measurement leaves: the host, seeing only its arrival, credits the sample with
+    every command sent before then (hb_plant.sent_commands), so one that came while the target sampled must act
+    from that sample, not a sample later."""
+    rig = Rig()
+    applied: dict[int, np.ndarray] = {}
+    fired: list[int] = []
+    try:
+        rig.session.gate.arm()
+        rig.serve(30, command=lambda s: np.full(4, 3.0))
+        emulator, sample_channels, step = rig.emulator, rig.emulator._channels, rig.emulator.sim.step
+
+        def step_recorded(voltage):         # a spy: what each step of the simulated rig was given
+            applied[emulator.sim.step_index] = np.array(voltage)
+            step(voltage)
+
+        def channels_then_command():        # a spy: the host's command lands while the target samples
+            raw = sample_channels()
+            if not fired:
+                now = time.monotonic_ns()
+                rig.session.gate.command(np.full(4, 3.5), now)
+                rig.host.send(rig.session.command_datagram(now))
+                fired.append(emulator.sim.step_index)
+            return raw
+
+        emulator.sim.step = step_recorded
+        emulator._channels = channels_then_command
+        wait_until(lambda: fired and fired[0] + 1 in applied, "the step after the command", timeout=TIMEOUT)
+        assert np.all(applied[fired[0]] == 3.5), (fired, applied)
+    finally:
+        rig.close()
+
+
 def test_injected_faults_are_seen_by_the_host_filter():
     rig = Rig()
     try:
