@@ -45,19 +45,29 @@ def rig_typestore() -> Typestore:
     return store
 
 
-CHUNK_LIMIT = 1 << 20
-"""rosbags closes a chunk once it holds more than this (bytes): the most one write can add to the file."""
 CLOSING_RESERVE = 256 * 1024
 """Free space kept for closing the bag (summary, metadata.yaml), bytes."""
+CHECK_EVERY = 64 * 1024
+"""bytes the open chunk may grow between two checks of the free space"""
+
+
+def bytes_to_close(pending: int) -> int:
+    """The most closing the bag can write with ``pending`` bytes in its open chunk: the chunk, its message
+    index (16 bytes a message, against at least 31 of each message's record: less than the chunk) and the
+    summary and metadata.yaml (``CLOSING_RESERVE``)."""
+    return 2 * pending + CLOSING_RESERVE
 
 
 class BagWriter:
     """Writes raw CDR messages to an MCAP bag; a context manager.
 
-    The writer never fills the disk: before anything goes to the file it checks that the
-    file system keeps room for the largest chunk and for closing the bag. When it would
-    not, it stops: the bag is closed, readable up to the last message written, and every
-    later message is counted in ``dropped`` (``stopped`` says why).
+    The writer never fills the disk: each time its open chunk has grown by ``CHECK_EVERY``,
+    and before a chunk goes to the file, it checks that the file system keeps room to close
+    the bag after the next ``CHECK_EVERY`` bytes (``bytes_to_close``). When it would not, it
+    stops: the bag is closed, readable up to the last message written, and every later
+    message is counted in ``dropped`` (``stopped`` says why). Checking only as the chunk
+    neared rosbags' 1 MiB let a chunk grow past what the reserve could close (seen on a
+    2 MiB disk: "closing failed (No space left on device)").
 
     Args:
         path: the bag directory to create (must not exist).
@@ -79,6 +89,8 @@ class BagWriter:
         self._connections: dict[str, object] = {}
         self.counts: dict[str, int] = {}
         self.closed = False
+        self._checked_at = 0
+        """the open chunk's size (bytes) at the last check of the free space"""
         for topic, msgtype in connections:
             self.add_connection(topic, msgtype)
 
@@ -105,10 +117,14 @@ class BagWriter:
             self.dropped += 1
             return
         pending = self._pending_bytes()
-        if pending + len(cdr) > CHUNK_LIMIT - 64 * 1024 and not self._room_for(pending + len(cdr)):
-            self.stop(f"disk full: less than {(pending + CLOSING_RESERVE) >> 10} KiB left on the bag's file system")
-            self.dropped += 1
-            return
+        if pending < self._checked_at:          # a chunk went to the file: its growth counts afresh
+            self._checked_at = 0
+        if pending + len(cdr) >= self._checked_at + CHECK_EVERY:
+            if not self._room_for(pending + len(cdr) + CHECK_EVERY):
+                self._stop_full(pending + len(cdr) + CHECK_EVERY)
+                self.dropped += 1
+                return
+            self._checked_at = pending + len(cdr)
         try:
             self._writer.write(self._connections[topic], timestamp_ns, cdr)  # type: ignore[arg-type]
         except OSError as err:
@@ -127,7 +143,11 @@ class BagWriter:
         return int(storage.chunk.bio.tell()) if storage is not None else 0  # type: ignore[attr-defined]
 
     def _room_for(self, pending: int) -> bool:
-        return self.space_left() >= pending + CLOSING_RESERVE
+        """Whether the bag could still be closed with ``pending`` bytes in its open chunk."""
+        return self.space_left() >= bytes_to_close(pending)
+
+    def _stop_full(self, pending: int) -> None:
+        self.stop(f"disk full: less than {bytes_to_close(pending) >> 10} KiB left on the bag's file system")
 
     def stop(self, reason: str) -> None:
         """Stop recording: close the bag (readable up to here) and drop what comes after."""
@@ -157,9 +177,11 @@ class BagWriter:
         if storage is None or self.closed:
             return
         pending = self._pending_bytes()
-        if not self._room_for(pending):
-            self.stop(f"disk full: less than {(pending + CLOSING_RESERVE) >> 10} KiB left on the bag's file system")
+        # the chunk and its index go to the file now; after them, room to close the next CHECK_EVERY bytes
+        if self.space_left() < bytes_to_close(pending) + 2 * CHECK_EVERY:
+            self._stop_full(pending + CHECK_EVERY)
             return
+        self._checked_at = 0
         try:
             if pending:
                 storage.close_chunk()  # type: ignore[attr-defined]

@@ -81,3 +81,39 @@ def test_replay_groups_a_bag_into_steps_by_stamp_and_refuses_missing_topics(tmp_
     assert all([t for t, _ in s.messages] == ["/clock", "/bearing/recess_pressure"] for s in rec.steps)
     with pytest.raises(BagError, match="no topic"):
         load_recording(tmp_path / "bag", ["/bearing/state"])
+
+
+class SmallDiskBagWriter(BagWriter):
+    """A fake disk (the real one is far larger): ``budget`` bytes for the bag's files, the space left what they
+    do not yet take. A file that would pass the budget is not refused here; the test checks it never did."""
+
+    budget = 0
+
+    def space_left(self) -> int:
+        return self.budget - sum(f.stat().st_size for f in self.path.iterdir())
+
+
+@pytest.mark.parametrize("flush_every", [50, 400, 100_000])
+def test_a_full_disk_stops_the_writer_with_room_left_to_close_the_bag(tmp_path, flush_every):
+    """The chunk may grow by 64 KiB between checks of the free space (flushed often, seldom, or only at 1 MiB):
+    closing never needs more than the disk has left, and the bag is whole up to where it stopped."""
+    from hb_common import messages
+    from rclpy.serialization import serialize_message
+    bag = tmp_path / "bag"
+    budget = 2 << 20
+    w = SmallDiskBagWriter(bag, [("/bearing/recess_pressure", "hb_msgs/msg/RecessPressure")])
+    w.budget = budget
+    k = 0
+    while w.stopped is None:
+        w.write("/bearing/recess_pressure", k, serialize_message(messages.pressure_msg(k, np.full(4, k))))
+        k += 1
+        if k % flush_every == 0:
+            w.flush()
+    for _ in range(10):
+        w.write("/bearing/recess_pressure", k, b"")            # after the stop: dropped, counted (and the one
+        #                                                      that stopped it, when a write did)
+    used = sum(f.stat().st_size for f in bag.iterdir())
+    assert w.stopped.startswith("disk full") and "closing failed" not in w.stopped, w.stopped
+    assert used <= budget and w.dropped in (10, 11) and (bag / "metadata.yaml").exists(), (used, w.dropped)
+    with Reader(bag) as r:
+        assert sum(1 for _ in r.messages()) == w.counts["/bearing/recess_pressure"] > 5000
