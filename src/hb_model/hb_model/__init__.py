@@ -5,4 +5,5 @@ benchmarks and notebooks unchanged.
 """
 
 # the public modules; none is imported here, so importing one loads only what it needs
-__all__ = ["bearing", "errors", "limits", "load_profiles", "prbs", "sampling", "uncertainty", "units", "valve"]
+__all__ = ["bearing", "errors", "limits", "load_profiles", "prbs", "sampling", "shaft_and_valves", "uncertainty",
+           "units", "valve"]

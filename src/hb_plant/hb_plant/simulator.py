@@ -26,12 +26,12 @@ from typing import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import block_diag
 
-from hb_model.bearing import N_RECESSES, BearingParameters, bearing_model, load_components
+from hb_model.bearing import N_RECESSES, BearingParameters, load_components
 from hb_model.errors import ParameterError, require_range
 from hb_model.load_profiles import LoadProfile, NoLoad
 from hb_model.sampling import zoh
+from hb_model.shaft_and_valves import shaft_and_valves
 from hb_model.valve import ValveModel, safe_point_offsets, steady_state
 
 from hb_plant.command_delay import CommandDelay
@@ -100,32 +100,20 @@ class BearingSimulator:
         self._noise = noise
         self._rng = np.random.default_rng(noise.seed)
 
-        model = bearing_model(bearing)
         real = list(valves) if valves is not None else [valve] * N_RECESSES
-        if len(real) != N_RECESSES or len({len(v.denominator) for v in real}) != 1:
-            raise ParameterError("valves", len(real), f"{N_RECESSES} valve models of the same order")
-        vss = [v.state_space() for v in real]
-        n_v = vss[0].A.shape[0]
-        Av, Bv, Cv = (block_diag(*[np.asarray(getattr(v, m), float) for v in vss]) for m in ("A", "B", "C"))
-        n = 4 + Av.shape[0]
-        A = np.zeros((n, n))
-        A[:4, :4] = model.A
-        A[:4, 4:] = model.B @ Cv
-        A[4:, 4:] = Av
-        B_v = np.vstack([np.zeros((4, N_RECESSES)), Bv])
-        B_w = np.vstack([model.E, np.zeros((Av.shape[0], 2))])
-        B_e = np.vstack([model.B, np.zeros((Av.shape[0], N_RECESSES))])
-        self._Phi, Gamma = zoh(A, np.hstack([B_v, B_w, B_e]), self.period)
+        system = shaft_and_valves(bearing, real)
+        self._Phi, Gamma = zoh(system.A, np.hstack([system.B_v, system.B_w, system.B_e]), self.period)
         self._Gamma_v, self._Gamma_w, self._Gamma_e = np.split(Gamma, [N_RECESSES, N_RECESSES + 2], axis=1)
-        self._C_pressure = Cv          # valve states -> linear (unclipped) pressures, Pa
+        self._C_pressure = system.C_v  # valve states -> linear (unclipped) pressures, Pa
+        vss = [v.state_space() for v in real]
 
-        self._xi = np.zeros(n)
+        self._xi = np.zeros(system.A.shape[0])
         self._xi[[0, 2]] = initial_displacement
         self.bias_voltage = valve.voltage_for_pressure(bias_pressure)
         """Voltage that holds the bias pressure (V)."""
         self._xi[4:] = np.concatenate([steady_state(v, self.bias_voltage) for v in vss])
         self._pressure_offset = safe_point_offsets(real, valve, bias_pressure)
-        self._n_valve_states = n_v
+        self._n_valve_states = system.valve_states
         self._delay = CommandDelay(command_delay, np.full(N_RECESSES, self.bias_voltage))
         self.step_index = 0
 

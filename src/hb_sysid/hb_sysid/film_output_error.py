@@ -39,11 +39,11 @@ from dataclasses import dataclass, replace
 from typing import Any, Sequence
 
 import numpy as np
-from hb_model.bearing import BearingParameters, FilmCoefficients, bearing_model
+from hb_model.bearing import BearingParameters, FilmCoefficients
 from hb_model.sampling import zoh
+from hb_model.shaft_and_valves import shaft_and_valves
 from hb_model.valve import ValveModel, perturbed_valve
 from numpy.typing import NDArray
-from scipy.linalg import block_diag
 from scipy.optimize import least_squares
 from scipy.signal import lfilter
 
@@ -129,18 +129,11 @@ class _Segments:
 
     def system(self, theta: NDArray[np.float64], valves: Sequence[ValveModel]) -> tuple[NDArray[np.float64], ...]:
         """(Phi, Gamma, C) of the shaft and the valves; inputs [v (4), w (2), offsets (4)], outputs 6."""
-        vss = [v.state_space() for v in valves]
-        Av, Bv, Cv = (block_diag(*[np.asarray(getattr(s, m), float) for s in vss]) for m in ("A", "B", "C"))
-        shaft = bearing_model(replace(self.bearing, film=FilmCoefficients.of(theta[:4], theta[4:])))
-        nv = Av.shape[0]
-        A = np.zeros((4 + nv, 4 + nv))
-        A[:4, :4], A[:4, 4:], A[4:, 4:] = shaft.A, shaft.B @ Cv, Av
-        B = np.hstack([np.vstack([np.zeros((4, 4)), Bv]), np.vstack([shaft.E, np.zeros((nv, 2))]),
-                       np.vstack([shaft.B, np.zeros((nv, 4))])])
-        Phi, Gamma = zoh(A, B, self.period)
-        C = np.zeros((6, 4 + nv))
+        system = shaft_and_valves(replace(self.bearing, film=FilmCoefficients.of(theta[:4], theta[4:])), valves)
+        Phi, Gamma = zoh(system.A, np.hstack([system.B_v, system.B_w, system.B_e]), self.period)
+        C = np.zeros((6, system.A.shape[0]))
         C[0, 0] = C[1, 2] = 1.0
-        C[2:, 4:] = Cv
+        C[2:, 4:] = system.C_v
         return Phi, Gamma, C
 
     def errors(self, theta: NDArray[np.float64], valves: Sequence[ValveModel], offsets: NDArray[np.float64],
