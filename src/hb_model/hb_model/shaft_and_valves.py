@@ -36,7 +36,7 @@ class ShaftAndValves:
     @property
     def valve_states(self) -> int:
         """states of each valve"""
-        return self.C_v.shape[1] // N_RECESSES
+        return int(self.C_v.shape[1]) // N_RECESSES
 
 
 def shaft_and_valves(bearing: BearingParameters, valves: Sequence[ValveModel]) -> ShaftAndValves:
