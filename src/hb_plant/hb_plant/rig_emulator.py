@@ -5,12 +5,14 @@ steps the same ``BearingSimulator`` as ``sim_plant``, sends each sample as a
 measurement datagram (raw units: the calibration inverted) and applies the latest
 valve voltages the host sent. One thread does it all, as on a target: at each deadline
 it takes the command datagrams that arrived while it slept, each with the kernel's
-arrival stamp, samples, takes those that came meanwhile, latches the newest, packs and
-sends at once, then steps the rig. The latch is as close to the send as it can be: a
-command that reached the target between its latch and its measurement leaving would act
-a sample later than the host, which sees only the measurement's arrival, credits it
+arrival stamp, samples, takes those that came meanwhile, packs and sends, then latches
+every command whose arrival stamp is before the send (holding back any that came after
+it, for the next sample) and steps the rig. The latch is the send, by the stamps: a
+command that reached the target before its measurement left must act from that sample,
+because the host, which sees only the measurement's arrival, credits it so
 (``hb_plant.sent_commands``); a real target does both within microseconds, and this
-thread, sharing two cores with the host, may be held up for milliseconds. The arrival
+thread, sharing two cores with the host, may be held up for milliseconds between any two
+of its lines. The arrival
 stamps give the loop's figures as the target sees them (latency from a measurement
 leaving to the command that answers it arriving, and the cycles whose command was not
 back in time) without a second Python thread waiting for the interpreter lock.
@@ -130,6 +132,10 @@ class TargetFigures:
     """loop cycles that started a whole period late (the emulator's own real-time misses)"""
     late_cycles: int = 0
     """cycles whose applied command did not answer the previous sample (host not back in time)"""
+    latched_while_sending: int = 0
+    """commands that reached the target between the latch before its measurement was built and the measurement's
+    send, latched for that sample all the same (a real target does both in the same microseconds; an emulator that
+    loses the CPU in between must not act on them a sample later than the host credits)"""
     commands: int = 0
     armed_commands: int = 0
     first_armed_cycle: int | None = None
@@ -278,6 +284,8 @@ class RigEmulator:
         self._stop = threading.Event()
         self._sequence = 0
         self._pending: list[tuple[int, int, bytes]] = []
+        self._held_back: deque[tuple[bytes, Address, int]] = deque()
+        """commands read while latching that arrived after the sample left: latched from the next sample"""
         self._last_intact_ns = 0
         self.pacing_answer = pacing == "answer"
         self.command_delay = sim.command_delay + (not self.pacing_answer)
@@ -315,12 +323,23 @@ class RigEmulator:
         self._stop.set()
 
     # -- commands ---------------------------------------------------------------------
-    def _take_commands(self, timeout: float) -> None:
-        """Every command datagram waiting in the socket (the first awaited up to ``timeout`` s)."""
-        got = self.endpoint.receive_stamped(timeout)
+    def _take_commands(self, timeout: float, arrived_before: int | None = None) -> int:
+        """Every command datagram waiting in the socket (the first awaited up to ``timeout`` s); with
+        ``arrived_before`` (monotonic ns) only those that arrived before then, the rest held back for the next
+        take. Returns how many were taken."""
+        taken = 0
+        while self._held_back and (arrived_before is None or self._held_back[0][2] < arrived_before):
+            self._on_command(*self._held_back.popleft())
+            taken += 1
+        got = None if self._held_back else self.endpoint.receive_stamped(timeout)
         while got is not None:
-            self._on_command(*got)
+            if arrived_before is not None and got[2] >= arrived_before:
+                self._held_back.append(got)
+            else:
+                self._on_command(*got)
+                taken += 1
             got = self.endpoint.receive_stamped(0.0)
+        return taken
 
     def _on_command(self, data: bytes, source: Address, now: int) -> None:
         """One command datagram, ``now`` its arrival (monotonic ns)."""
@@ -360,13 +379,14 @@ class RigEmulator:
                 self._answered = True
 
     # -- the 1/T loop ---------------------------------------------------------------
-    def _voltage_for_step(self, now_ns: int) -> NDArray[np.float64]:
+    def _voltage_for_step(self, now_ns: int, sequence: int) -> NDArray[np.float64]:
+        """The voltages latched for the step from sample ``sequence`` on."""
         with self._lock:
             if self._held_armed and (self._last_command_ns is None
                                      or now_ns - self._last_command_ns > self.command_timeout_ns):
                 self._held, self._held_armed = self.safe_voltage.copy(), False
                 self.figures.watchdog_trips += 1
-            if self._held_armed and self._held_answers != (self._sequence - 1) % 2**32:
+            if self._held_armed and self._held_answers != (sequence - 1) % 2**32:
                 self.figures.late_cycles += 1
             return self._held
 
@@ -427,13 +447,18 @@ class RigEmulator:
                 now = time.monotonic_ns()
                 if self.pacing_answer:      # the answer to the last sample is in: step with it, then sample
                     if not first and not self.complete:
-                        self._apply(self._voltage_for_step(now), now)
+                        self._apply(self._voltage_for_step(now, self._sequence), now)
                     self._sample_and_send(now)
                 else:   # a real target: sample, latch and send at the deadline, then the latched voltages act
                     channels = self._channels()
-                    self._take_commands(0.0)    # those that came while it sampled: the latch just before the send
-                    voltage = self._voltage_for_step(now)
-                    self._sample_and_send(now, channels)
+                    self._take_commands(0.0)    # those that came while it sampled: the flag of the measurement
+                    sequence = self._sequence
+                    left_ns = self._sample_and_send(now, channels)
+                    # the latch is the send, as on a real target: every command that reached the target before
+                    # its measurement left acts from this sample, however long building the datagram took
+                    late = self._take_commands(0.0, arrived_before=left_ns)
+                    self.figures.latched_while_sending += late
+                    voltage = self._voltage_for_step(now, sequence)
                     if not self.complete:
                         self._apply(voltage, now)
                 first = False
@@ -453,8 +478,9 @@ class RigEmulator:
         with self._lock:
             self.output.applied(voltage, self._held_armed, now)
 
-    def _sample_and_send(self, now: int, channels: NDArray[np.float64] | None = None) -> None:
-        """Send the measurement of ``channels`` (default: sampled now)."""
+    def _sample_and_send(self, now: int, channels: NDArray[np.float64] | None = None) -> int:
+        """Send the measurement of ``channels`` (default: sampled now); returns when it was handed to the socket
+        (monotonic ns, just before)."""
         data = encode_measurement(self._raw_sample(self._channels() if channels is None else channels), self.key)
         with self._lock:
             out = self.faults.transform(data, now)
@@ -470,8 +496,10 @@ class RigEmulator:
             self._answered = False
         for when, d in out:
             heapq.heappush(self._pending, (when, self._sequence, d))
+        left_ns = time.monotonic_ns()
         self._send_due(now)
         self._sequence = (self._sequence + 1) % 2**32
+        return left_ns
 
     def summary(self) -> dict[str, object]:
         """The target's figures for /diagnostics (latencies in us)."""
@@ -479,6 +507,7 @@ class RigEmulator:
             f = self.figures
             values: dict[str, object] = {
                 "cycles": f.cycles, "missed_deadlines": f.missed_deadlines, "late_cycles": f.late_cycles,
+                "latched_while_sending": f.latched_while_sending,
                 "pacing": "answer" if self.pacing_answer else "realtime",
                 "unanswered_cycles": self.unanswered_cycles, "emulated_time": f"{self.sim.time:.6f}",
                 "commands": f.commands, "armed_commands": f.armed_commands, "watchdog_trips": f.watchdog_trips,

@@ -57,6 +57,12 @@ class Rig:
         if answer:
             self.host.send(self.session.command_datagram(time.monotonic_ns()))
 
+    def command_now(self, voltage: float) -> None:
+        """Send an armed command of ``voltage`` on every valve now, outside ``serve``."""
+        now = time.monotonic_ns()
+        self.session.gate.command(np.full(4, voltage), now)
+        self.host.send(self.session.command_datagram(now))
+
     def drain(self, n):
         """Receive ``n`` datagrams without answering (the host silent for n periods)."""
         got = 0
@@ -90,35 +96,76 @@ def test_emulator_serves_calibrated_samples_and_applies_armed_commands():
         rig.close()
 
 
+def record_steps(emulator, applied: dict, then=lambda: None) -> None:
+    """Spy on the emulated rig's steps: ``applied[step index]`` = the voltages it was given, ``then()`` before each."""
+    step = emulator.sim.step
+
+    def step_recorded(voltage):
+        applied[emulator.sim.step_index] = np.array(voltage)
+        then()
+        step(voltage)
+
+    emulator.sim.step = step_recorded
+
+
 def test_a_command_that_arrives_while_the_target_samples_acts_from_that_sample():
-    """The latch is just before the measurement leaves: the host, seeing only its arrival, credits the sample with
-    every command sent before then (hb_plant.sent_commands), so one that came while the target sampled must act
-    from that sample, not a sample later."""
+    """The latch is at the measurement's send: the host, seeing only its arrival, credits the sample with every
+    command sent before then (hb_plant.sent_commands), so one that came while the target sampled must act from
+    that sample, not a sample later."""
     rig = Rig()
     applied: dict[int, np.ndarray] = {}
     fired: list[int] = []
     try:
         rig.session.gate.arm()
         rig.serve(30, command=lambda s: np.full(4, 3.0))
-        emulator, sample_channels, step = rig.emulator, rig.emulator._channels, rig.emulator.sim.step
-
-        def step_recorded(voltage):         # a spy: what each step of the simulated rig was given
-            applied[emulator.sim.step_index] = np.array(voltage)
-            step(voltage)
+        emulator, sample_channels = rig.emulator, rig.emulator._channels
 
         def channels_then_command():        # a spy: the host's command lands while the target samples
             raw = sample_channels()
             if not fired:
-                now = time.monotonic_ns()
-                rig.session.gate.command(np.full(4, 3.5), now)
-                rig.host.send(rig.session.command_datagram(now))
+                rig.command_now(3.5)
                 fired.append(emulator.sim.step_index)
             return raw
 
-        emulator.sim.step = step_recorded
+        record_steps(emulator, applied)
         emulator._channels = channels_then_command
         wait_until(lambda: fired and fired[0] + 1 in applied, "the step after the command", timeout=TIMEOUT)
         assert np.all(applied[fired[0]] == 3.5), (fired, applied)
+    finally:
+        rig.close()
+
+
+def test_a_command_that_arrives_while_the_target_builds_its_measurement_acts_from_that_sample():
+    """The latch is the send, by the kernel's arrival stamps: a command that reached the target after it last took
+    its socket but before its measurement left acts from that sample (the host credits it so), however long the
+    target took to build the datagram; one that arrives after the send acts from the next sample."""
+    # the host reads nothing while the spies send: its link and command timeouts must outlast a slow cycle
+    rig = Rig(host_overrides={"link_timeout": 1.0, "command_timeout": 1.0}, command_timeout=1.0)
+    applied: dict[int, np.ndarray] = {}
+    fired: list[int] = []
+    try:
+        rig.session.gate.arm()
+        rig.serve(30, command=lambda s: np.full(4, 3.0))
+        emulator, raw_sample = rig.emulator, rig.emulator._raw_sample
+
+        def after_the_send():               # in the step, after the latch: from the next sample
+            if len(fired) == 1:
+                rig.command_now(3.25)
+                fired.append(emulator.sim.step_index)
+
+        def command_while_building(raw):    # a spy: the host's command lands as the target packs the datagram
+            if not fired:
+                rig.command_now(3.5)
+                fired.append(emulator.sim.step_index)
+            return raw_sample(raw)
+
+        record_steps(emulator, applied, then=after_the_send)
+        emulator._raw_sample = command_while_building
+        wait_until(lambda: len(fired) == 2 and fired[1] + 1 in applied, "the step after the commands",
+                   timeout=TIMEOUT)
+        assert fired[0] == fired[1], fired
+        assert np.all(applied[fired[0]] == 3.5) and np.all(applied[fired[0] + 1] == 3.25), (fired, applied)
+        assert emulator.summary()["latched_while_sending"] >= 1
     finally:
         rig.close()
 
