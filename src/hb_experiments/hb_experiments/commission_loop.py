@@ -76,14 +76,15 @@ TRUST_RESIDUAL = 1.2
 """noise units: the output-error fit's rms residual on every output (both displacements, four pressures) at most
 this for the film to be designed on (a film and valves that explain the record leave the sensors' noise, 1)"""
 TRUST_LEFT_OUT = 0.25
-"""the largest share of the record's segments the output-error fit may leave out (as not explained) for the film
-to be designed on"""
+"""the largest share of the record's segments the output-error fit may leave out for the film to be designed on
+(those whose pressures stage 2's valves do not follow: held voltages that were not what the valves held)"""
 TRUST_SAMPLES = 0.4
 """the smallest share of the window's samples in the output-error fit's segments for the film to be designed on.
 A host late through much of the window leaves few certain held voltages, in short runs; on such a record (12 %
 of the window in the fit, a CI run on this machine) the fit explained what it kept to the noise with a soft axis
 of -324 +- 5 N/m against -227, where quiet runs kept 62 % and came within 1.4 standard errors
-(docs/commissioning.md, "Stage 4")"""
+(docs/commissioning.md, "Stage 4"). That tiny standard error points to the rounding the fit then had (its forced
+response over the whole record) more than to the share; kept until records say it may be lower."""
 LEAD = 0.3
 """s between asking for the signal and its start"""
 SWITCH_HOLD = 1.0

@@ -20,13 +20,16 @@ standard errors of several hundred N/m (docs/film_identification.md). Here nothi
 - **Segments left out.** First the valves and offsets from the pressures alone (they do not depend on the
   film), with a robust loss; segments whose pressures those valves miss by more than ``reject`` noise units
   (rms over the segment: a held voltage that was not what the valves held) are left out, which does not select
-  on the film. Then everything together, from there (and where that does not converge or misses an output by
-  more than ``RETRY_RMS``, again with the soft axis' stiffness from the best of ``SOFT_SCAN``: the displacement
-  fit's may have the wrong sign; the better of the two kept); segments the fitted model misses by more than ``reject``
-  (times the median segment's misfit, where that is above 1) on any output are left out and the fit repeated
-  (up to ``REFITS`` times). A segment of 60 samples or more
-  that only the sensors' noise disturbs reaches 1.5 by chance with a probability below 1e-8 (chi-squared), so
-  this leaves out no noise.
+  on the film (a segment of 60 samples or more that only the sensors' noise disturbs reaches 1.5 by chance with
+  a probability below 1e-8, chi-squared). Then everything together on all the others, from there (and where
+  that does not converge or misses an output by more than ``RETRY_RMS``, again with the soft axis' stiffness
+  from the best of ``SOFT_SCAN``: the displacement fit's may have the wrong sign; the better of the two kept).
+  The joint fit leaves nothing out: what the film misses stays in its residual, and the residual decides
+  whether the film is trusted.
+- **Each segment's own forced response.** The response to the inputs is computed from rest at each segment's
+  start for the unstable modes (over the whole record for the stable ones): from the record's start the unstable
+  mode grows by 1e17 over 45 s, and the fitted start state that cancels it left rounding in the residual, which
+  sent the fit to a wrong film.
 - **Covariance.** Clustered by segment (the sandwich of each segment's score): a misfit that is not white
   noise inside a segment widens the standard errors instead of hiding in them. Its bread is inverted without
   truncation (``clustered_covariance``): a direction the record hardly determines keeps its huge variance.
@@ -64,8 +67,6 @@ OFFSET_UNIT = 1e3
 """Pa per unit of the offsets' coordinates"""
 VALVE_UNIT = 1e-2
 """the valve factors' coordinates: log-factor / this"""
-REFITS = 2
-"""times the fit is repeated without the segments it does not explain"""
 MAX_NFEV = 100
 """iterations of each joint fit: it converged in 7 to 41 on the emulated target (about 1 s each on 45 s of
 record); more would be minutes of the operator's time on a record the model misses"""
@@ -149,20 +150,33 @@ class _Segments:
         Vi = np.linalg.inv(V)
         ViG = Vi @ Gamma
         drive = self.inputs @ ViG[:, :6].T + ViG[:, 6:] @ offsets     # (n, modes); the offsets held throughout
-        # the whole record's forced response from rest: a segment's differs from it only by its start state
-        z = np.empty_like(drive)
-        for m in range(lam.size):
-            z[:, m] = lfilter([0.0, 1.0], [1.0, -lam[m]], drive[:, m])
-        CV = (C @ V) * w[:, None]
-        response = (z @ CV.T).real + np.concatenate([[0.0, 0.0], offsets]) * w
-        # the free response to each initial state, sample by sample: [k, (output, state)] = C V diag(lam^k) V^-1
         longest = max(q.size for q in pieces)
+        kept = np.concatenate(pieces)
+        starts = np.cumsum([0] + [q.size for q in pieces])
+        # each segment's forced response from rest (a different start differs by a free response, which the
+        # fitted start state takes): a stable mode's over the whole record at once, an unstable one's from each
+        # segment's own start. From the record's start, an unstable mode grows by e^(p t) (1e17 over 45 s at the
+        # emulated rigs' p near 0.9 rad/s), and the start state that cancels it leaves rounding as the residual
+        z = np.empty((lam.size, kept.size), dtype=complex)
+        for m in range(lam.size):
+            if abs(lam[m]) <= 1.0:
+                z[m] = lfilter([0.0, 1.0], [1.0, -lam[m]], drive[:, m])[kept]
+            else:
+                for i, piece in enumerate(pieces):
+                    z[m, starts[i]:starts[i + 1]] = lfilter([0.0, 1.0], [1.0, -lam[m]], drive[piece, m])
+        CV = (C @ V) * w[:, None]
+        response = (CV @ z).real.T + np.concatenate([[0.0, 0.0], offsets]) * w         # (kept samples, 6)
+        # the free response to each initial state, sample by sample: [k, (output, state)] = C V diag(lam^k) V^-1,
+        # and its orthonormal basis, one per segment length
         per_mode = (CV[:, :, None] * Vi[None, :, :]).transpose(1, 0, 2).reshape(lam.size, -1)
         free_all = ((lam[None, :] ** np.arange(longest)[:, None]) @ per_mode).real
+        bases: dict[int, NDArray[np.float64]] = {}
         out = []
-        for piece in pieces:
-            e = (self.y[piece] * w - response[piece]).ravel()
-            q, _ = np.linalg.qr(free_all[:piece.size].reshape(6 * piece.size, -1))
+        for i, piece in enumerate(pieces):
+            e = (self.y[piece] * w - response[starts[i]:starts[i + 1]]).ravel()
+            if piece.size not in bases:
+                bases[piece.size] = np.linalg.qr(free_all[:piece.size].reshape(6 * piece.size, -1))[0]
+            q = bases[piece.size]
             out.append(e - q @ (q.T @ e))
         return out
 
@@ -222,37 +236,29 @@ def fit_film_output_error(data: FilmData, start: FilmCoefficients, valves: Seque
         raise IdentificationError(f"the valves' fit met a singular step: {err}") from err
     beta0 = np.concatenate([zero[:8], first.x])
     misfit = model.errors(*unpack(beta0), model.pieces, pressures)
-    pieces = _explained(model.pieces, misfit, reject, pressures_only=True)
+    pieces = _explained(model.pieces, misfit, reject)
 
     def joint(beta_start: NDArray[np.float64], pieces: list[NDArray[np.int64]]) -> tuple[Any, list[Any], Any]:
-        """Everything together from ``beta_start``, leaving out what the fit does not explain: (solution, pieces
-        kept, their residual function)."""
-        sol = None
-        for _pass in range(REFITS + 1):
-            if len(pieces) < 2 * n_par:
-                raise IdentificationError(f"{len(pieces)} segments the model explains are too few (need >= "
-                                          f"{2 * n_par} of {len(model.pieces)}: the others' held voltages were not "
-                                          "what the valves held, or their motion is not the model's)")
+        """Everything together from ``beta_start`` on ``pieces``: (solution, pieces, their residual function).
+        No segment is left out here: a segment the film misses is evidence against that film, and leaving it
+        out lets a wrong film explain what is left (seen: a soft axis of -554 N/m against -227, 35 of 200
+        segments left out, the rest explained to the noise)."""
+        if len(pieces) < 2 * n_par:
+            raise IdentificationError(f"{len(pieces)} segments the valves explain are too few (need >= {2 * n_par} "
+                                      f"of {len(model.pieces)}: the others' held voltages were not what the valves "
+                                      "held)")
 
-            def residual(beta: NDArray[np.float64], pieces: list[NDArray[np.int64]] = pieces) -> NDArray[np.float64]:
-                return np.concatenate(model.errors(*unpack(beta), pieces))
+        def residual(beta: NDArray[np.float64]) -> NDArray[np.float64]:
+            return np.concatenate(model.errors(*unpack(beta), pieces))
 
-            try:
-                # steps of STEP in the scaled coordinates (MINPACK's steps shrink with |x|, to where the
-                # differences are rounding: standard errors 100 times too small, seen)
-                sol = least_squares(residual, beta_start if sol is None else sol.x, method="trf", x_scale="jac",
-                                    diff_step=STEP, max_nfev=MAX_NFEV)
-            except (np.linalg.LinAlgError, ValueError) as err:
-                raise IdentificationError(f"the output-error fit met a singular step: {err}") from err
-            if not sol.success or not np.all(np.isfinite(sol.x)):
-                raise IdentificationError(f"the output-error fit did not converge: {sol.message}")
-            # a segment the fitted model misses by more than ``reject`` rms on any output: a clean one never does
-            # by chance (60 samples or more), so leaving it out selects on no noise
-            by_piece = np.split(sol.fun, np.cumsum([6 * q.size for q in pieces])[:-1])
-            explained = _explained(pieces, by_piece, reject, pressures_only=False, relative=True)
-            if len(explained) == len(pieces):
-                break
-            pieces = explained
+        try:
+            # steps of STEP in the scaled coordinates (MINPACK's steps shrink with |x|, to where the
+            # differences are rounding: standard errors 100 times too small, seen)
+            sol = least_squares(residual, beta_start, method="trf", x_scale="jac", diff_step=STEP, max_nfev=MAX_NFEV)
+        except (np.linalg.LinAlgError, ValueError) as err:
+            raise IdentificationError(f"the output-error fit met a singular step: {err}") from err
+        if not sol.success or not np.all(np.isfinite(sol.x)):
+            raise IdentificationError(f"the output-error fit did not converge: {sol.message}")
         return sol, pieces, residual
 
     def worst(result: tuple[Any, list[Any], Any]) -> float:
@@ -340,15 +346,11 @@ def clustered_covariance(J: NDArray[np.float64], r: NDArray[np.float64], sizes: 
     return (a.T @ a) / np.outer(norms, norms) * clusters / max(clusters - n_par, 1)
 
 
-def _explained(pieces: Sequence[NDArray[np.int64]], errors: Sequence[NDArray[np.float64]], reject: float, *,
-               pressures_only: bool, relative: bool = False) -> list[NDArray[np.int64]]:
-    """The pieces whose rms error (noise units) is within ``reject`` on every output (the pressures only);
-    ``relative``: within ``reject`` times the median piece's, where that is above 1 (a fit that misses most of
-    the record leaves nothing out: its residual says so)."""
-    first = 2 if pressures_only else 0
-    worst = np.array([_rms(e)[first:].max() for e in errors])
-    limit = reject * max(1.0, float(np.median(worst))) if relative else reject
-    return [q for q, w in zip(pieces, worst, strict=True) if w <= limit]
+def _explained(pieces: Sequence[NDArray[np.int64]], errors: Sequence[NDArray[np.float64]],
+               reject: float) -> list[NDArray[np.int64]]:
+    """The pieces whose rms pressure error (noise units) is within ``reject`` on every pressure."""
+    worst = np.array([_rms(e)[2:].max() for e in errors])
+    return [q for q, w in zip(pieces, worst, strict=True) if w <= reject]
 
 
 def _rms(residual: NDArray[np.float64]) -> NDArray[np.float64]:

@@ -10,12 +10,13 @@ import pytest
 from hb_analysis.reference import run_in_process
 from hb_bringup.config_files import step_load_files
 from hb_core.param_files import node_parameters
+from hb_model.bearing import BearingParameters
 from hb_model.uncertainty import NOMINAL_FILM_ANGLE, film
 from hb_model.valve import ValveModel, perturbed_valve
 from hb_plant.config import PLANT_PARAMETERS
 from hb_sysid.excitation import ValveForceExcitation
 from hb_sysid.film_fit import acting_voltage, fit_film
-from hb_sysid.film_output_error import fit_film_output_error
+from hb_sysid.film_output_error import _rms, _Segments, fit_film_output_error
 from hb_sysid.film_report import loop_film_data
 from hb_sysid.valve_fit import IdentificationError
 
@@ -38,14 +39,19 @@ def _truth() -> np.ndarray:
 def record():
     """20 s at the stage-4 signal (+-0.6 V, 200 bits/s); ``voltage`` is what the valves held over each interval
     (the run's command delay is one sample)."""
-    excitation = ValveForceExcitation(amplitude=0.6, bit_period=0.005)
-    rec = run_in_process(step_load_files(), 20000, load_profile="none", noise_displacement_std=NOISE[0],
-                         noise_velocity_std=0.0, noise_pressure_std=NOISE[1], noise_seed=5,
-                         voltage_excitation=excitation.at, **TRUE.as_lists(), valve_gain_scale=list(GAINS),
-                         valve_pole_scale=list(POLES))
-    data = loop_film_data(rec, np.array([excitation.at(t) for t in rec.time]))
+    data = _closed_loop_record(TRUE, 20000)
     start = fit_film(data, command_delay=1).film           # the integrated fit, with the true velocity: near
     return replace(data, voltage=acting_voltage(data.voltage, 1)), start
+
+
+def _closed_loop_record(true, steps: int):
+    """``steps`` samples of the loop on film ``true`` at the stage-4 signal, the valves GAINS and POLES."""
+    excitation = ValveForceExcitation(amplitude=0.6, bit_period=0.005)
+    rec = run_in_process(step_load_files(), steps, load_profile="none", noise_displacement_std=NOISE[0],
+                         noise_velocity_std=0.0, noise_pressure_std=NOISE[1], noise_seed=5,
+                         voltage_excitation=excitation.at, **true.as_lists(), valve_gain_scale=list(GAINS),
+                         valve_pole_scale=list(POLES))
+    return loop_film_data(rec, np.array([excitation.at(t) for t in rec.time]))
 
 
 def _fit(record, voltage=None, certain=None):
@@ -94,6 +100,38 @@ def test_a_segment_whose_voltages_the_valves_did_not_hold_is_left_out(record):
     z = (fit.film.theta - _truth()) / fit.film.std
     assert np.all(np.abs(z) < 3.5), z
     assert np.all(np.abs(fit.residual_rms - 1.0) < 0.05), fit.residual_rms
+
+
+def test_a_segment_the_film_does_not_explain_stays_in_and_shows_in_the_residual(record):
+    """The joint fit leaves nothing out: a segment whose displacements something outside the model moved (a
+    0.2 um kick on x over 200 samples; the pressures, and so the valves, untouched) stays in the fit and in its
+    residual, where the trust criteria see it, instead of being dropped as a film that misses it would have it."""
+    data, start = record
+    state = data.state.copy()
+    state[6000:6200, 0] += 2e-7
+    fit = _fit((replace(data, state=state), start))
+    assert fit.segments_left_out == 0
+    assert fit.residual_rms[0] > 1.05, fit.residual_rms
+
+
+def test_at_the_true_plant_the_residual_is_the_noise_however_long_the_unstable_mode_grew():
+    """The model's output error at the true film and valves is the sensors' noise on segments 40 s into a record
+    whose unstable mode grows by e^24 over it (a film with 0.3 of the damping): each segment's forced response
+    is from its own start. From the record's start, the start state cancelling the grown mode left rounding of
+    up to 4 noise units in the residual (``_Segments`` is the fit's residual, tested directly: a fit would take
+    a minute here)."""
+    true = film(NOMINAL_FILM_ANGLE + np.radians(35.0), (1.1, 0.9), (0.3, 0.3))
+    data = _closed_loop_record(true, 45000)
+    data = replace(data, voltage=acting_voltage(data.voltage, 1))
+    certain = np.arange(data.t.size) >= data.t.size - 5000
+    valves = [perturbed_valve(ValveModel(), GAINS[k], tuple(POLES[2 * k:2 * k + 2])) for k in range(4)]
+    model = _Segments(data, certain, BearingParameters(), ValveModel().voltage_for_pressure(BIAS), BIAS, NOISE,
+                      1000)
+    theta = np.concatenate([true.stiffness.ravel(), true.damping.ravel()])
+    assert np.abs(np.linalg.eigvals(model.system(theta, valves)[0])).max() ** data.t.size > 1e10
+    rms = np.array([_rms(e) for e in model.errors(theta, valves, np.zeros(4), model.pieces)])
+    assert len(model.pieces) == 5
+    assert np.all(np.abs(rms - 1.0) < 0.1), rms
 
 
 def test_samples_whose_held_voltage_is_not_known_are_in_no_segment(record):
