@@ -137,7 +137,9 @@ class FaultResult:
     non_finite: int = 0
     """published rig messages with a non-finite value, read back from the bag"""
     fault_wall_ns: int = 0
-    """system time of the signal (the rig's stamps in real time are system time)"""
+    """system time of the signal, or of the link down (the rig's stamps in real time are system time)"""
+    link_down_took_s: float = 0.0
+    """how long taking the link down took (the ``ip`` command); the fault is timed from its end"""
     peak_before_m: float = 0.0
     """largest shaft eccentricity in the second before the fault"""
     peak_after_m: float = 0.0
@@ -226,12 +228,12 @@ def _run_fault(out_dir: Path, case: FaultCase, prefix: Sequence[str], timeout: f
         recorder = graph.recorder
         assert recorder is not None
         recorded_before = dict(recorder.counts)
-        wall, sent, resume_ns = _inject(graph, case, set_link)
+        wall, sent, resume_ns, took = _inject(graph, case, set_link)
         reported = _reports_after(graph, case, wall, sent)
         until = resume_ns if resume_ns is not None else time.monotonic_ns()
         to_safe, flaps = _path_to_safe(watch, case, sent, until)
         result = FaultResult(case, to_safe, reported, recorded_before=recorded_before, fault_wall_ns=wall,
-                             safe_episodes_during=flaps)
+                             safe_episodes_during=flaps, link_down_took_s=took / 1e9)
         if case.restart:
             resume_ns = _restore(watch, case, result)
         _check_resumed(watch, result, sent, resume_ns)
@@ -279,23 +281,28 @@ def _start_and_arm(watch: _TargetWatch) -> None:
 
 
 def _inject(graph: RigGraph, case: FaultCase, set_link: Callable[[bool], None] | None
-            ) -> tuple[int, int, int | None]:
+            ) -> tuple[int, int, int | None, int]:
     """Inject ``case``: signal its victim (or take the link down with ``set_link(False)``); a freeze or a pulled
     link is ended after its duration (SIGCONT, ``set_link(True)``). Observers' earlier reports are forgotten first.
 
     Returns:
         (system time of the fault (ns), steady time of the fault (ns), steady time of its end (ns) or None
-        when the fault does not end by itself).
+        when the fault does not end by itself, ns that taking the link down took). A pulled link's fault is
+        when ``set_link(False)`` returned.
     """
     for node, _ in case.observers:     # forget reports from before the fault
         graph.monitor.status.pop(node, None)
-    wall = time.time_ns()
+    wall, took = time.time_ns(), 0
     if case.victim:
         sent = graph.signal(case.victim, case.signum)
     else:
         assert set_link is not None, f"{case.name}: run_fault needs set_link"
-        sent = time.monotonic_ns()
+        asked = time.monotonic_ns()
         set_link(False)
+        # timed from when the link is down for certain: the ``ip`` process that takes it down may start tens of
+        # milliseconds late on a busy machine, and the loop runs on until it has
+        sent, wall = time.monotonic_ns(), time.time_ns()
+        took = sent - asked
     resume_ns: int | None = None
     if case.freeze_s or case.link_down_s:
         graph.spin_until(lambda: time.monotonic_ns() - sent >= (case.freeze_s or case.link_down_s) * 1e9,
@@ -306,7 +313,7 @@ def _inject(graph: RigGraph, case: FaultCase, set_link: Callable[[bool], None] |
             assert set_link is not None
             resume_ns = time.monotonic_ns()
             set_link(True)
-    return wall, sent, resume_ns
+    return wall, sent, resume_ns, took
 
 
 def _reports_after(graph: RigGraph, case: FaultCase, wall: int, sent: int) -> dict[str, tuple[float, str]]:
