@@ -28,8 +28,8 @@ standard errors of several hundred N/m (docs/film_identification.md). Here nothi
   whether the film is trusted.
 - **Each segment's own forced response.** The response to the inputs is computed from rest at each segment's
   start for the unstable modes (over the whole record for the stable ones): from the record's start the unstable
-  mode grows by 1e17 over 45 s, and the fitted start state that cancels it left rounding in the residual, which
-  sent the fit to a wrong film.
+  mode grows by e^16 over 45 s at the 80 deg rig's film, e^38 at a film the fit passes through, and the fitted
+  start state that cancels it left rounding in the residual, which sent the fit to a wrong film.
 - **Covariance.** Clustered by segment (the sandwich of each segment's score): a misfit that is not white
   noise inside a segment widens the standard errors instead of hiding in them. Its bread is inverted without
   truncation (``clustered_covariance``): a direction the record hardly determines keeps its huge variance.
@@ -155,8 +155,8 @@ class _Segments:
         starts = np.cumsum([0] + [q.size for q in pieces])
         # each segment's forced response from rest (a different start differs by a free response, which the
         # fitted start state takes): a stable mode's over the whole record at once, an unstable one's from each
-        # segment's own start. From the record's start, an unstable mode grows by e^(p t) (1e17 over 45 s at the
-        # emulated rigs' p near 0.9 rad/s), and the start state that cancels it leaves rounding as the residual
+        # segment's own start. From the record's start, an unstable mode grows by e^(p t) (e^16 over 45 s at the
+        # 80 deg rig's p of 0.35 rad/s, e^38 at 0.85), and the start state that cancels it leaves rounding
         z = np.empty((lam.size, kept.size), dtype=complex)
         for m in range(lam.size):
             if abs(lam[m]) <= 1.0:
@@ -238,19 +238,19 @@ def fit_film_output_error(data: FilmData, start: FilmCoefficients, valves: Seque
     misfit = model.errors(*unpack(beta0), model.pieces, pressures)
     pieces = _explained(model.pieces, misfit, reject)
 
-    def joint(beta_start: NDArray[np.float64], pieces: list[NDArray[np.int64]]) -> tuple[Any, list[Any], Any]:
-        """Everything together from ``beta_start`` on ``pieces``: (solution, pieces, their residual function).
-        No segment is left out here: a segment the film misses is evidence against that film, and leaving it
-        out lets a wrong film explain what is left (seen: a soft axis of -554 N/m against -227, 35 of 200
-        segments left out, the rest explained to the noise)."""
-        if len(pieces) < 2 * n_par:
-            raise IdentificationError(f"{len(pieces)} segments the valves explain are too few (need >= {2 * n_par} "
-                                      f"of {len(model.pieces)}: the others' held voltages were not what the valves "
-                                      "held)")
+    # No segment is left out from here on: a segment the film misses is evidence against that film, and leaving it
+    # out lets a wrong film explain what is left (seen: a soft axis of -554 N/m against -227, 35 of 200 segments
+    # left out, the rest explained to the noise)
+    if len(pieces) < 2 * n_par:
+        raise IdentificationError(f"{len(pieces)} segments the valves explain are too few (need >= {2 * n_par} "
+                                  f"of {len(model.pieces)}: the others' held voltages were not what the valves "
+                                  "held)")
 
-        def residual(beta: NDArray[np.float64]) -> NDArray[np.float64]:
-            return np.concatenate(model.errors(*unpack(beta), pieces))
+    def residual(beta: NDArray[np.float64]) -> NDArray[np.float64]:
+        return np.concatenate(model.errors(*unpack(beta), pieces))
 
+    def joint(beta_start: NDArray[np.float64]) -> Any:
+        """Everything together from ``beta_start``: the solution."""
         try:
             # steps of STEP in the scaled coordinates (MINPACK's steps shrink with |x|, to where the
             # differences are rounding: standard errors 100 times too small, seen)
@@ -259,18 +259,18 @@ def fit_film_output_error(data: FilmData, start: FilmCoefficients, valves: Seque
             raise IdentificationError(f"the output-error fit met a singular step: {err}") from err
         if not sol.success or not np.all(np.isfinite(sol.x)):
             raise IdentificationError(f"the output-error fit did not converge: {sol.message}")
-        return sol, pieces, residual
+        return sol
 
-    def worst(result: tuple[Any, list[Any], Any]) -> float:
-        return float(_rms(result[0].fun).max())
+    def worst(sol: Any) -> float:
+        return float(_rms(sol.fun).max())
 
     # 2. from the start; where that ends unconverged or missing an output, again from the soft-axis stiffness
     #    that explains the record best of a scan (the displacement fit's may have the wrong sign: from +837 N/m
     #    against -226 the fit had not converged in 40 iterations), and the better of the two kept
-    tries: list[tuple[Any, list[Any], Any]] = []
+    tries: list[Any] = []
     failure: IdentificationError | None = None
     try:
-        tries.append(joint(beta0, pieces))
+        tries.append(joint(beta0))
     except IdentificationError as err:
         failure = err
     if not tries or worst(tries[0]) > RETRY_RMS:
@@ -278,15 +278,15 @@ def fit_film_output_error(data: FilmData, start: FilmCoefficients, valves: Seque
         for k_soft in SOFT_SCAN:
             b = beta0.copy()
             b[3] = (k_soft - base[3]) / scale[3]
-            scan.append((float(np.sum(np.concatenate(model.errors(*unpack(b), pieces)) ** 2)), k_soft, b))
+            scan.append((float(np.sum(residual(b) ** 2)), k_soft, b))
         try:
-            tries.append(joint(min(scan, key=lambda c: c[0])[2], pieces))
+            tries.append(joint(min(scan, key=lambda c: c[0])[2]))
         except IdentificationError as err:
             failure = failure or err
     if not tries:
         assert failure is not None
         raise failure
-    sol, pieces, residual = min(tries, key=worst)
+    sol = min(tries, key=worst)
     theta, fitted, offsets = unpack(sol.x)
     r = sol.fun
     J = np.stack([(residual(sol.x + STEP * e) - residual(sol.x - STEP * e)) / (2.0 * STEP) for e in np.eye(n_par)],
