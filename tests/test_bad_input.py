@@ -61,9 +61,11 @@ def test_nan_and_wrong_length_messages_are_dropped_and_counted(tmp_path):
             msg.header.stamp.sec = 10**6
             pub_command.publish(msg)
         result = graph.wait_complete(STEPS)
+        # the plant reports complete once its last step is done; the voltages answering that step's state
+        # may still be on their way to this subscription, so wait for them as well
         graph.spin_until(lambda: node.value("/sfc_controller", "input_dropped") == "4"
-                         and node.value("/valve_driver", "command_dropped") == "4",
-                         "the nodes reporting the dropped messages")
+                         and node.value("/valve_driver", "command_dropped") == "4" and len(voltages) >= STEPS + 1,
+                         "the nodes reporting the dropped messages and the last step's voltages")
         for proc in graph.processes:
             proc.check_alive()
     assert result.steps == STEPS
