@@ -10,14 +10,17 @@ the hot path and the real-time settings reported on /diagnostics.
 from __future__ import annotations
 
 import signal
+import struct
 import time
 from pathlib import Path
+from typing import Any, Callable
 
 import numpy as np
 import pytest
 import yaml
 from hb_common import qos, topics
 from hb_core.cpu_steal import NOTICEABLE_STEAL
+from hb_core.realtime import CPU_DMA_LATENCY
 from hb_msgs.msg import RecessPressure, ShaftState
 from hb_experiments.graph_run import RigGraph
 from mcap_reading import mcap_messages
@@ -88,24 +91,52 @@ def test_composed_realtime_run_holds_the_shaft_and_records_every_message(tmp_pat
     assert ecc[-100:].max() < 0.1e-6       # re-centred (the robust default's integral tail: ~0.06 um)
 
 
-def test_real_time_settings_not_permitted_are_reported_and_the_loop_runs_on(tmp_path):
-    """A core that does not exist cannot be given (EINVAL, as a missing permission gives EPERM): the
-    threads keep the default scheduling, the nodes say so on /diagnostics, and the loop runs."""
-    rt = _yaml(tmp_path / "rt.yaml", {"/**": {"cpu_affinity": [1023]},
-                                      "sim_plant": {"realtime_loop": "thread"}})   # a loop thread of its own too
+def _short_composed_run(tmp_path: Path, sections: dict, reported: tuple[str, str],
+                        while_running: Callable[[], Any] = lambda: None) -> tuple[dict[str, dict[str, str]], Any]:
+    """A 0.3 s composed real-time run with ``sections`` added to the step's parameters, until node
+    ``reported[0]`` reports key ``reported[1]``: every node's last status, and what ``while_running`` gave
+    then (the graph still up)."""
+    rt = _yaml(tmp_path / "rt.yaml", sections)
     with RigGraph(tmp_path / "run", [*step_load_files(), rt], plant_parameters={"duration": 0.3}, record=False,
                   timing_mode="realtime", composed=True, timeout=120.0) as graph:
         graph.start()
         graph.wait_complete(300)
-        graph.spin_until(lambda: "loop_rt_fallback" in graph.monitor.status.get("/sim_plant", {}),
-                         "the plant reporting its loop thread's settings")
-        plant = dict(graph.monitor.status["/sim_plant"])
-        controller = dict(graph.monitor.status["/sfc_controller"])
+        node, key = reported
+        graph.spin_until(lambda: key in graph.monitor.status.get(node, {}), f"{node} reporting {key}")
+        seen = while_running()
+        return {n: dict(v) for n, v in graph.monitor.status.items()}, seen
+
+
+def test_real_time_settings_not_permitted_are_reported_and_the_loop_runs_on(tmp_path):
+    """A core that does not exist cannot be given (EINVAL, as a missing permission gives EPERM): the
+    threads keep the default scheduling, the nodes say so on /diagnostics, and the loop runs."""
+    status, _ = _short_composed_run(tmp_path, {"/**": {"cpu_affinity": [1023]},
+                                               "sim_plant": {"realtime_loop": "thread"}},   # a loop thread too
+                                    ("/sim_plant", "loop_rt_fallback"))
+    plant, controller = status["/sim_plant"], status["/sfc_controller"]
     assert "cpu_affinity [1023] not applied" in plant["loop_rt_fallback"]
     assert "cpu_affinity [1023] not applied" in plant["executor_rt_fallback"]
     assert "cpu_affinity [1023] not applied" in controller["executor_rt_fallback"]
     assert plant["loop_cpus"] == "any" and plant["level"] == "1"       # WARN
     assert plant["complete"] == "True" and int(plant["cycles"]) == 301
+
+
+def _effective_wakeup_latency_us() -> int:
+    with open(CPU_DMA_LATENCY, "rb") as f:
+        return struct.unpack("i", f.read(4))[0]
+
+
+def test_a_real_time_process_holds_the_cpu_wakeup_latency_while_it_runs_and_lets_go_when_it_ends(tmp_path):
+    """thread_priority above 0: the process asks the kernel that no core sleep deeper than polling
+    (cpu_wakeup_latency 0), says so on /diagnostics, and the request ends with the process."""
+    before = _effective_wakeup_latency_us()
+    status, held = _short_composed_run(tmp_path, {"/**": {"thread_priority": 10}},
+                                       ("/sfc_controller", "cpu_wakeup_latency"), _effective_wakeup_latency_us)
+    controller = status["/sfc_controller"]
+    assert controller["cpu_wakeup_latency"] == "held at 0 us" and controller["cpu_wakeup_rt_fallback"] == "-"
+    assert controller["executor_scheduling"] == "SCHED_FIFO 10"
+    assert held == 0
+    assert _effective_wakeup_latency_us() == before
 
 
 def test_stale_states_are_dropped_and_counted_never_answered(tmp_path):

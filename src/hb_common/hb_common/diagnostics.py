@@ -9,7 +9,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from hb_common import qos, topics
-from hb_core.realtime import ThreadSettings
+from hb_core.realtime import ThreadSettings, WakeupLatencyHold
 
 OK, WARN, ERROR, STALE = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR, DiagnosticStatus.STALE
 
@@ -40,8 +40,9 @@ class DiagnosticsPublisher:
         self._node = node
         self._report = report
         self._hardware_id = hardware_id
-        self.thread_settings: list[ThreadSettings] = []
-        """What ``thread_priority`` / ``cpu_affinity`` gave each real-time thread of the node (see
+        self.thread_settings: list[ThreadSettings | WakeupLatencyHold] = []
+        """What ``thread_priority`` / ``cpu_affinity`` gave each real-time thread of the node, and the process's
+        CPU wake-up latency request (see
         ``hb_core.realtime``): reported with every status; a refused setting raises the level to WARN."""
         self._pub = node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)

@@ -18,7 +18,8 @@ from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
 from hb_common import in_process
-from hb_core.realtime import apply_thread_settings, freeze_garbage_collector, requested
+from hb_core.realtime import (ThreadSettings, WakeupLatencyHold, apply_thread_settings, freeze_garbage_collector,
+                              hold_wakeup_latency, requested, runs_real_time)
 
 
 def make_executor(context: rclpy.context.Context | None = None) -> Executor:
@@ -48,20 +49,30 @@ def _executor_thread_settings(nodes: Sequence[Node]) -> None:
 
     In one process the executor thread runs every node's callbacks, so it gets the highest
     priority any of them asks for and the cores they name together; each node reports the result.
+    A real-time process (a ``thread_priority`` above 0, or started under ``chrt``) also holds the CPU wake-up
+    latency request (``hold_wakeup_latency``) at the smallest ``cpu_wakeup_latency`` its nodes ask for, until
+    it ends.
     """
     asked = [requested({n: node.get_parameter(n).value for n in ("thread_priority", "cpu_affinity")
                         if node.has_parameter(n)}) for node in nodes]
     priority = max((a[0] for a in asked), default=0)
     cpus = sorted({c for a in asked for c in a[1] if c >= 0}) or [-1]
-    if priority == 0 and cpus == [-1]:
-        return
-    result = apply_thread_settings("executor", priority, cpus)
+    results: list[ThreadSettings | WakeupLatencyHold] = []
+    if priority != 0 or cpus != [-1]:
+        results.append(apply_thread_settings("executor", priority, cpus))
+    latencies = [float(node.get_parameter("cpu_wakeup_latency").value) for node in nodes
+                 if node.has_parameter("cpu_wakeup_latency")]
+    if latencies and (priority > 0 or runs_real_time()):
+        # a real-time process (asked for, or started under chrt): its wake-ups may not wait for a core to
+        # leave deep idle
+        results.append(hold_wakeup_latency(min((t for t in latencies if t >= 0), default=-1.0)))
     for node in nodes:
         diagnostics = getattr(node, "diagnostics", None)
         if diagnostics is not None:
-            diagnostics.thread_settings.append(result)
-        if result.fallback:
-            node.get_logger().warning("; ".join(result.problems))
+            diagnostics.thread_settings.extend(results)
+        for result in results:
+            if result.fallback:
+                node.get_logger().warning("; ".join(result.problems))
 
 
 def run_nodes(make_nodes: Sequence[Callable[[], Node]], args: list[str] | None = None) -> int:

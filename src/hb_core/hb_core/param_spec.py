@@ -174,6 +174,12 @@ REALTIME_PARAMETERS = (
     ParamSpec("cpu_affinity", (-1,),
               "CPU cores the node's real-time threads may run on; [-1]: any. Not permitted: any core, reported "
               "on /diagnostics (ros2_control's cpu_affinity)", low=-1, high=1023),
+    ParamSpec("cpu_wakeup_latency", 0.0,
+              "in a real-time process (thread_priority above 0, or started under chrt): the longest any core may "
+              "take to wake from idle, asked of the kernel for as long as the process runs (/dev/cpu_dma_latency, "
+              "as cyclictest holds it); 0: no idle state deeper than polling; -1: ask nothing. Not permitted: not "
+              "held, reported on /diagnostics", "s",
+              low=-1.0, high=0.01),
     ParamSpec("gc_freeze", True,
               "after start-up, collect once and freeze the garbage collector's generations (gc.freeze), so "
               "the collections the loop triggers never walk the start-up objects"),

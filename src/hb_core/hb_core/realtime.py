@@ -11,6 +11,13 @@ After start-up a process calls ``freeze_garbage_collector``: every object built 
 starting (nodes, message types, numpy arrays of the models) moves to the permanent
 generation, so the collections the loop's short-lived objects trigger never walk them.
 
+A real-time process (real-time threads asked for, or started under ``chrt``) also holds the
+kernel's CPU wake-up latency request (``hold_wakeup_latency``: ``/dev/cpu_dma_latency``, as
+cyclictest does by default) for as long as it runs: with a cpuidle driver an idle core otherwise
+sleeps in a state it takes ~100 us to leave, and a loop that waits for a datagram every
+millisecond pays that on every wake-up (bench/idle_wakeup.py: 0.32x of the bare round trip's
+p50 with the request held here).
+
 Work that holds the interpreter for milliseconds beside a loop in the same process (the
 controller's redesign on a parameter change) runs under ``interpreter_handed_over_often``:
 the loop's thread then waits for the interpreter at most ``HANDOVER_INTERVAL``, not
@@ -22,6 +29,7 @@ from __future__ import annotations
 import ctypes
 import gc
 import os
+import struct
 import sys
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -110,6 +118,68 @@ def apply_thread_settings(thread: str, priority: int, cpus: Sequence[int], *,
         except (OSError, ValueError) as err:
             result.problems.append(f"cpu_affinity {list(result.cpus)} not applied ({err})")
     return result
+
+
+CPU_DMA_LATENCY = "/dev/cpu_dma_latency"
+"""The kernel's PM QoS device: while a file on it is open with a value written, no core enters an idle state
+whose exit latency exceeds the smallest value asked for (Documentation/power/pm_qos_interface.rst)."""
+
+
+@dataclass
+class WakeupLatencyHold:
+    """What a process asked of the CPU wake-up latency, and whether the kernel holds it."""
+
+    latency: float
+    """s asked for; negative: nothing asked"""
+    held: bool = False
+    problems: list[str] = field(default_factory=list)
+    fd: int | None = None
+    """the open request (closing it, or the process ending, releases it)"""
+
+    @property
+    def fallback(self) -> bool:
+        """Something asked for was not applied."""
+        return bool(self.problems)
+
+    def values(self) -> dict[str, object]:
+        """Key-values for /diagnostics: ``cpu_wakeup_latency``, ``cpu_wakeup_rt_fallback``."""
+        held = f"held at {round(self.latency * 1e6)} us" if self.held else "not held"
+        return {"cpu_wakeup_latency": held, "cpu_wakeup_rt_fallback": "; ".join(self.problems) or "-"}
+
+    def release(self) -> None:
+        """Close the request (the kernel then forgets it)."""
+        if self.fd is not None:
+            os.close(self.fd)
+            self.fd, self.held = None, False
+
+
+def hold_wakeup_latency(latency: float, device: str = CPU_DMA_LATENCY) -> WakeupLatencyHold:
+    """Ask the kernel that no core take longer than ``latency`` (s; 0: no idle state deeper than polling) to wake,
+    for as long as this process runs (negative: ask nothing). Where refused (not root, no such device) the
+    result says why; nothing else changes."""
+    result = WakeupLatencyHold(float(latency))
+    if latency < 0:
+        return result
+    try:
+        fd = os.open(device, os.O_WRONLY)
+    except OSError as err:
+        result.problems.append(f"cpu_wakeup_latency {latency:g} s not held ({device}: {err.strerror}; "
+                               f"needs root or write access to it)")
+        return result
+    try:
+        os.write(fd, struct.pack("i", round(latency * 1e6)))      # the device takes a binary s32 of us
+    except OSError as err:
+        os.close(fd)
+        result.problems.append(f"cpu_wakeup_latency {latency:g} s not held ({device}: {err.strerror})")
+        return result
+    result.fd, result.held = fd, True
+    return result
+
+
+def runs_real_time() -> bool:
+    """The calling thread is under a real-time policy (SCHED_FIFO or SCHED_RR: started under ``chrt``, or set)."""
+    policy = getattr(os, "sched_getscheduler", None)
+    return policy is not None and policy(0) in (getattr(os, "SCHED_FIFO", 1), getattr(os, "SCHED_RR", 2))
 
 
 def freeze_garbage_collector() -> None:

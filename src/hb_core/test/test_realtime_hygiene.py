@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import struct
 import sys
 import threading
 from pathlib import Path
@@ -12,8 +13,8 @@ import pytest
 from hb_core.cpu_steal import NOTICEABLE_STEAL, REPORT_KEY, StealMeter, cpu_times, steal_note, steal_share
 from hb_core.freshness import InputFreshness
 from hb_core.latency import LATE_LOOP_SHARE, LatencyStats, late_loop_warning
-from hb_core.realtime import (HANDOVER_INTERVAL, NO_AFFINITY, apply_thread_settings, interpreter_handed_over_often,
-                              name_this_thread, requested)
+from hb_core.realtime import (CPU_DMA_LATENCY, HANDOVER_INTERVAL, NO_AFFINITY, apply_thread_settings,
+                              hold_wakeup_latency, interpreter_handed_over_often, name_this_thread, requested)
 
 T = 1_000_000   # 1 ms in ns
 
@@ -130,6 +131,38 @@ def test_nothing_asked_nothing_done():
     assert not r.fallback and not r.priority_applied and not r.affinity_applied
     assert requested({}) == (0, NO_AFFINITY)
     assert requested({"thread_priority": 80, "cpu_affinity": [1]}) == (80, (1,))
+
+
+def _effective_wakeup_latency_us() -> int:
+    """The kernel's current request: the smallest any open file on the device holds (reading gives it)."""
+    with open(CPU_DMA_LATENCY, "rb") as f:
+        return struct.unpack("i", f.read(4))[0]
+
+
+def test_the_wakeup_latency_request_is_held_until_released_and_the_kernel_applies_it():
+    before = _effective_wakeup_latency_us()
+    hold = hold_wakeup_latency(0.0)
+    try:
+        assert hold.held and not hold.fallback
+        assert hold.values() == {"cpu_wakeup_latency": "held at 0 us", "cpu_wakeup_rt_fallback": "-"}
+        assert _effective_wakeup_latency_us() == 0
+    finally:
+        hold.release()
+    assert not hold.held and _effective_wakeup_latency_us() == before
+
+
+def test_the_wakeup_latency_request_writes_microseconds_and_a_refusal_says_why(tmp_path):
+    """On a plain file standing in for the device: what would be written; then a device that is not there."""
+    stand_in = tmp_path / "cpu_dma_latency"
+    stand_in.write_bytes(b"")
+    hold = hold_wakeup_latency(50e-6, device=str(stand_in))
+    hold.release()
+    assert struct.unpack("i", stand_in.read_bytes()) == (50,)
+    refused = hold_wakeup_latency(0.0, device=str(tmp_path / "missing"))
+    assert refused.fallback and not refused.held and refused.values()["cpu_wakeup_latency"] == "not held"
+    assert "cpu_wakeup_latency 0 s not held" in refused.problems[0] and "missing" in refused.problems[0]
+    nothing = hold_wakeup_latency(-1.0, device=str(tmp_path / "missing"))
+    assert not nothing.held and not nothing.fallback
 
 
 def test_a_thread_named_shows_its_name_to_the_operating_system():
