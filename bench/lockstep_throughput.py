@@ -11,7 +11,10 @@ and, as the baseline in the same invocation, (d) the bare rclpy ring paced by it
 ring with no project code closes here, in three processes and in one; and (e) the composed
 rows with the in-process links off (``HB_IN_PROCESS=off``: each hop over DDS inside the
 process), which shows what the links save.
-Targets (issue 9): >= 2,000 steps/s three processes, >= 4,000 composed, >= 1,000 with the recorder.
+Targets (issue 26), ratios to the bare three-process ring of the same run, printed at the end; the exit
+status is 1 when one is missed (a benchmark's verdict, not a test): three processes >= 0.9x, three
+processes with the recorder >= 0.7x. The absolute figures of issue 9 (2,000 steps/s three processes, 4,000
+composed, 1,000 with the recorder) are printed beside each row.
 """
 
 from __future__ import annotations
@@ -28,7 +31,12 @@ from hb_analysis.reference import run_in_process
 from hb_bringup.config_files import step_load_files
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "support"))
-from ring_baseline import run_ring  # bench/ is no package: support/ on the path
+from machine_state import add_idle_option, hold_for_run  # bench/ is no package: support/ on the path
+from ring_baseline import run_ring
+from targets import Target, exit_status, report
+
+RATIO_TARGETS = {(False, False, "on"): 0.9, (False, True, "on"): 0.7}
+"""(composed, record, in-process links) -> the least steps/s as a share of the bare three-process ring's rounds/s"""
 
 
 def main() -> None:
@@ -36,7 +44,10 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=5000)
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--ring-duration", type=float, default=10.0, help="seconds of each bare-ring run")
+    add_idle_option(parser)
     args = parser.parse_args()
+    hold = hold_for_run(args.idle, "lockstep_throughput")
+    print(f"CPU wake-up latency {hold.values()['cpu_wakeup_latency']} for the whole run")
     files, n = step_load_files(), args.steps
     plant = {"duration": n * 1e-3}
 
@@ -49,6 +60,7 @@ def main() -> None:
         ring[mode] = run_ring(mode, args.ring_duration, pace="answer")["rounds_per_s"]
         print(f"{label:27s} {ring[mode]:8.0f} rounds/s (paced by its answers); "
               f"load average {os.getloadavg()[0]:.2f}", flush=True)
+    targets: list[Target] = []
     with tempfile.TemporaryDirectory() as tmp:
         for composed, record, links, label, target in (
                 (False, False, "on", "3 processes, no recorder:", 2000),
@@ -69,6 +81,12 @@ def main() -> None:
                   f"graph / bare ring = {best / baseline:.2f}; "
                   f"target {target} steps/s: {'met' if best >= target else 'NOT met'}; "
                   f"load average {os.getloadavg()[0]:.2f}", flush=True)
+            if (composed, record, links) in RATIO_TARGETS:
+                targets.append(Target(f"lockstep, {label.rstrip(':')}", "steps/s / bare 3-process ring's rounds/s",
+                                      best / ring["three"], RATIO_TARGETS[composed, record, links], at_most=False))
+    print("targets (issue 26: ratios to the same run's baselines)")
+    print(report(targets))
+    sys.exit(exit_status(targets))
 
 if __name__ == "__main__":
     main()

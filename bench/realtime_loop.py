@@ -25,11 +25,16 @@ during the row (``steal`` in /proc/stat: on a virtual machine it stalls a loop w
 priority) and the 1-minute load average when the row ended. The graph rows also give their p99
 as a ratio to the bare ring's in the same mode, the hardware rows to the bare UDP round trip's
 with the host's work.
+The whole run holds ``/dev/cpu_dma_latency`` at 0 (no core sleeps deeper than polling; ``--idle free``:
+the cores may idle, as in the runs before 2026-12-25), so the baselines wake as fast as the project's
+real-time processes, which hold it themselves (bench/support/machine_state.py).
 With ``--soak-minutes``, a last row runs the composed rig with the recorder that long and
 prints messages lost in the bag and the container's resident-memory growth from minute 1.
-Targets (issue 9): composed p99 <= 0.5 ms and >= 99.9 % on time; three processes with
-real-time priority >= 99 % and p99 <= 1.5 ms; the graph within 1.3x of the ring's p99; the
-hardware path composed >= 99.9 % within the period. Timing figures: run on a quiet machine.
+Targets (issue 26), each a ratio to a baseline of the same run, printed at the end; the exit status is 1
+when one is missed (a benchmark's verdict, not a test): three processes under chrt, p99 <= 1.5x the bare
+three-process ring's under chrt and within 1 point of its share within the period; the hardware path
+composed, p99 <= 1.3x the bare UDP round trip's with the host's work and within 0.1 point of its share;
+with the recorder, within 0.5 point of its own share without. Timing figures: run on a quiet machine.
 """
 
 from __future__ import annotations
@@ -47,7 +52,9 @@ from hb_core.cpu_steal import cpu_times, steal_share
 from hb_experiments.graph_run import RUNNER_PRIORITY, RigGraph
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "support"))
-from ring_baseline import run_ring  # bench/ is no package: support/ on the path
+from machine_state import add_idle_option, hold_for_run  # bench/ is no package: support/ on the path
+from ring_baseline import run_ring
+from targets import Target, exit_status, report
 from udp_baseline import run_udp
 
 RT = ["chrt", "-f", "50"]
@@ -145,28 +152,39 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=60.0, help="seconds of each row")
     parser.add_argument("--soak-minutes", type=float, default=0.0, help="also the composed soak with the recorder")
     parser.add_argument("--rows", default="ring,graph,hardware", help="which groups to run (ring,graph,hardware)")
+    add_idle_option(parser)
     args, _ = parser.parse_known_args()
     groups = set(args.rows.split(","))
+    hold = hold_for_run(args.idle, "realtime_loop")
     print(f"real-time loop at 1 kHz, {args.duration:g} s per row; load average at start "
-          f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}; {os.cpu_count()} cores")
+          f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}; {os.cpu_count()} cores; CPU wake-up latency "
+          f"{hold.values()['cpu_wakeup_latency']} for the whole run")
     print("| row | p50 (us) | p99 (us) | max (us) | within 1 ms (%) | missed deadlines | steal (%) "
           "| load avg (1 min) |")
     print("|---|---|---|---|---|---|---|---|")
-    ring: dict[str, float] = {}
+    ring: dict[str, float] = {}         # mode -> the bare ring's p99 (us)
+    ring_share: dict[str, float] = {}   # mode -> the bare ring's share within the period
     if "ring" in groups:
         for mode, label in (("three", "bare ring, 3 processes"), ("three_rt", "bare ring, 3 processes, chrt -f 50"),
                             ("one", "bare ring, 1 process")):
             since = cpu_times()
             f = run_ring(mode, args.duration)
             ring[mode] = f["p99_us"]
+            ring_share[mode] = f["on_time"]
             _row(label, f, since)
+    targets: list[Target] = []
     if "graph" in groups:
         for label, composed, prefix, mode in (("hbrig graph, 3 processes", False, [], "three"),
                                               ("hbrig graph, 3 processes, chrt -f 50", False, RT, "three_rt"),
                                               ("hbrig composed (rig_container)", True, [], "one"),
                                               ("hbrig composed, chrt -f 50", True, RT, "one")):
             since = cpu_times()
-            _row(label, sim_graph(args.duration, composed, prefix), since, ring.get(mode))
+            f = sim_graph(args.duration, composed, prefix)
+            _row(label, f, since, ring.get(mode))
+            if mode == "three_rt" and mode in ring:
+                targets += [Target(label, "p99 / bare ring's (3 processes, chrt)", f["p99_us"] / ring[mode], 1.5),
+                            Target(label, "within 1 ms, points below the bare ring's",
+                                   100 * (ring_share[mode] - f["on_time"]), 1.0, unit=" pt")]
     if "hardware" in groups:
         udp = {}
         for work in (0.0, HOST_WORK_US):
@@ -174,12 +192,22 @@ def main() -> None:
             udp[work] = run_udp(args.duration, work)
             _row(f"bare UDP round trip, 2 processes, chrt -f 50, host work {work:g} us", udp[work], since)
         hosts = []
+        shares = {}
         for record, label in ((False, ""), (True, " + recorder")):
             since = cpu_times()
             target, host = hardware_path(args.duration, RT, record)
-            _row(f"hardware path composed{label} vs free-running rig_emulator, chrt -f 50 (target side)", target,
-                 since, udp[HOST_WORK_US]["p99_us"], "bare UDP")
+            row = f"hardware path composed{label} vs free-running rig_emulator, chrt -f 50 (target side)"
+            _row(row, target, since, udp[HOST_WORK_US]["p99_us"], "bare UDP")
             hosts.append((label, host))
+            shares[record] = target["on_time"]
+            if not record:
+                targets += [Target(row, f"p99 / bare UDP round trip's (host work {HOST_WORK_US:g} us)",
+                                   target["p99_us"] / udp[HOST_WORK_US]["p99_us"], 1.3),
+                            Target(row, "within 1 ms, points below the bare UDP round trip's",
+                                   100 * (udp[HOST_WORK_US]["on_time"] - target["on_time"]), 0.1, unit=" pt")]
+            else:
+                targets.append(Target(row, "within 1 ms, points below the path without the recorder",
+                                      100 * (shares[False] - target["on_time"]), 0.5, unit=" pt"))
         for label, host in hosts:
             print(f"hardware path{label}, host side (sample received -> valve command for it): p50 "
                   f"{host['latency_p50_us']} us, p99 {host['latency_p99_us']} us, max {host['latency_max_us']} us; "
@@ -188,6 +216,10 @@ def main() -> None:
     if args.soak_minutes:
         soak(args.soak_minutes, RT)
     print(f"load average at end {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    if targets:
+        print("targets (issue 26: ratios to the same run's baselines)")
+        print(report(targets))
+    sys.exit(exit_status(targets))
 
 
 if __name__ == "__main__":

@@ -32,25 +32,61 @@ TOPICS = ("ring/a", "ring/b", "ring/c")
 """plant -> a -> relay 1 -> b -> relay 2 -> c -> plant"""
 
 
-def _nodes(role: str, duration: float, out: Path | None, pace: str = "timer"):
+def _nodes(role: str, duration: float, out: Path | None, pace: str = "timer", trace: Path | None = None):
     import rclpy
+    from hb_core.hop_budget import ARRIVED, DESERIALISED, PUBLISH_CALLED, SENT, SERIALISED, EventLog
     from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
     from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import deserialize_message, serialize_message
     from std_msgs.msg import Float64MultiArray
     qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    log = EventLog()
+
+    def traced_publish(pub, msg) -> None:
+        """The project's traced publish (hb_common.hop_trace), keyed by the ring's count, data[0]."""
+        called = time.monotonic_ns()
+        raw = serialize_message(msg)
+        serialised = time.monotonic_ns()
+        pub.publish(raw)
+        sent = time.monotonic_ns()
+        topic = log.topic_index(pub.topic_name)
+        for event, t in ((PUBLISH_CALLED, called), (SERIALISED, serialised), (SENT, sent)):
+            log.add(int(msg.data[0]), topic, event, t)
+
+    def traced_subscription(node, topic: str, callback) -> None:
+        index = log.topic_index(node.resolve_topic_name(topic))
+
+        def on_raw(raw: bytes) -> None:
+            arrived = time.monotonic_ns()
+            msg = deserialize_message(raw, Float64MultiArray)
+            log.add(int(msg.data[0]), index, ARRIVED, arrived)
+            log.add(int(msg.data[0]), index, DESERIALISED, time.monotonic_ns())
+            callback(msg)
+        node.create_subscription(Float64MultiArray, topic, on_raw, qos, raw=True)
+
+    def publisher(node, topic: str):
+        """(the publisher, its publish: traced or rclpy's own)"""
+        pub = node.create_publisher(Float64MultiArray, topic, qos)
+        return pub, ((lambda msg: traced_publish(pub, msg)) if trace else pub.publish)
+
+    def subscription(node, topic: str, callback) -> None:
+        if trace:
+            traced_subscription(node, topic, callback)
+        else:
+            node.create_subscription(Float64MultiArray, topic, callback, qos)
 
     class Relay(Node):
         def __init__(self, i: int) -> None:
             super().__init__(f"ring_relay{i}")
-            self.pub = self.create_publisher(Float64MultiArray, TOPICS[i + 1], qos)
-            self.create_subscription(Float64MultiArray, TOPICS[i], self.pub.publish, qos)
+            self.pub, publish = publisher(self, TOPICS[i + 1])
+            subscription(self, TOPICS[i], publish)
 
     class Plant(Node):
         def __init__(self) -> None:
             super().__init__("ring_plant")
-            self.pub = self.create_publisher(Float64MultiArray, TOPICS[0], qos)
-            self.create_subscription(Float64MultiArray, TOPICS[2], self.on_back, qos)
+            self.pub, self.publish = publisher(self, TOPICS[0])
+            subscription(self, TOPICS[2], self.on_back)
             self.sent: dict[int, int] = {}
             self.latency: list[int] = []
             self.k = 0
@@ -86,7 +122,7 @@ def _nodes(role: str, duration: float, out: Path | None, pace: str = "timer"):
 
         def send(self, now: int) -> None:
             self.sent[self.k] = self.last_send_ns = now
-            self.pub.publish(Float64MultiArray(data=[float(self.k), 0.0, 0.0, 0.0]))
+            self.publish(Float64MultiArray(data=[float(self.k), 0.0, 0.0, 0.0]))
             self.k += 1
             if now - self.t0 >= duration * 1e9:
                 self.done = True
@@ -120,6 +156,8 @@ def _nodes(role: str, duration: float, out: Path | None, pace: str = "timer"):
             pass        # the runner stops the relays with SIGINT once the plant is done
         if plant is not None and out is not None:
             out.write_text(json.dumps(plant.result()))
+        if trace is not None:
+            log.save(trace / f"{role}-{os.getpid()}.npz")
         executor.shutdown()
 
 
@@ -147,12 +185,15 @@ def stop_all(procs: list[subprocess.Popen[bytes]], roles: list[str], grace: floa
             p.wait()
 
 
-def run_ring(mode: str, duration: float, pace: str = "timer") -> dict[str, float]:
+def run_ring(mode: str, duration: float, pace: str = "timer", trace: Path | None = None) -> dict[str, float]:
     """One ring run: mode 'three' (three processes), 'three_rt' (the same, chrt -f 50), 'one' (one process);
-    pace 'timer' (1 kHz) or 'answer' (lockstep: the next message once the last is back; adds rounds_per_s)."""
+    pace 'timer' (1 kHz) or 'answer' (lockstep: the next message once the last is back; adds rounds_per_s);
+    with ``trace``, each process stamps every step as the project's traced nodes do (hb_common.hop_trace) and
+    leaves its log there."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "ring.json"
-        me = [sys.executable, str(Path(__file__).resolve()), "--duration", str(duration), "--pace", pace]
+        me = [sys.executable, str(Path(__file__).resolve()), "--duration", str(duration), "--pace", pace,
+              *(["--trace", str(trace)] if trace else [])]
         prefix = ["chrt", "-f", "50"] if mode == "three_rt" else []
         roles = ["all"] if mode == "one" else ["relay1", "relay0", "plant"]
         procs = [subprocess.Popen([*prefix, *me, "--role", r, "--out", str(out)], stdin=subprocess.DEVNULL)
@@ -173,11 +214,12 @@ def main() -> None:
     parser.add_argument("--duration", type=float, default=60.0, help="seconds of each ring run")
     parser.add_argument("--role", choices=("plant", "relay0", "relay1", "all"), help=argparse.SUPPRESS)
     parser.add_argument("--out", type=Path, help=argparse.SUPPRESS)
+    parser.add_argument("--trace", type=Path, help=argparse.SUPPRESS)
     parser.add_argument("--pace", choices=("timer", "answer"), default="timer",
                         help="timer: 1 kHz; answer: lockstep, the next message once the last is back")
     args, _ = parser.parse_known_args()
     if args.role:
-        _nodes(args.role, args.duration, args.out, args.pace)
+        _nodes(args.role, args.duration, args.out, args.pace, args.trace)
         return
     if args.pace == "answer":
         for mode in ("three", "one"):

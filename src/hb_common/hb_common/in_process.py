@@ -21,9 +21,10 @@ process is recognised by its header stamp and dropped unconverted (``copies_drop
 the subscription reads raw CDR and decodes only the stamp for that check.
 
 In one-node processes (``ros2 run``) nothing is linked: the helpers return plain rclpy
-publishers and subscriptions. Real time and lockstep are both linked; in lockstep the
-simulated plant starts the next step as an executor task once the chain has answered
-(``SimPlant._send``), so one step never runs inside the previous one.
+publishers and subscriptions (stamping each step with ``HB_HOP_TRACE`` set: ``hb_common.hop_trace``).
+Real time and lockstep are both linked; in lockstep the simulated plant starts the next step as an
+executor task once the chain has answered (``SimPlant._send``), so one step never runs inside the
+previous one.
 
 Threads: the handed-over callback runs in the publisher's thread (the simulated plant's
 loop thread, or the executor thread with ``realtime_loop: executor``; the I/O thread for the
@@ -40,6 +41,7 @@ from collections import deque
 from contextlib import contextmanager
 from typing import Any, Callable, Generic, Iterator
 
+from hb_common import hop_trace
 from hb_common.messages import NS_PER_S, stamp_to_ns
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -281,7 +283,7 @@ class InProcessLinks:
         """A publisher of a message with a header: linked while the links are enabled, else a plain one."""
         publisher = node.create_publisher(msg_type, topic, qos)
         if not self.enabled:
-            return publisher
+            return hop_trace.TracedPublisher(node, publisher) if hop_trace.folder() else publisher
         self._note(node)
         self._publishers[publisher.topic_name] = self.publishers(publisher.topic_name) + 1
         linked = LinkedPublisher(self, publisher, node)
@@ -298,6 +300,8 @@ class InProcessLinks:
                      qos: QoSProfile) -> Any:
         """A subscription: linked while the links are enabled, else a plain one."""
         if not self.enabled:
+            if hop_trace.folder():
+                return hop_trace.traced_subscription(node, msg_type, topic, callback, qos)
             return node.create_subscription(msg_type, topic, callback, qos)
         self._note(node)
         sub: LinkedSubscription[MsgT] = LinkedSubscription(self, node, msg_type, topic, callback, qos)
