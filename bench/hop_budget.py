@@ -2,9 +2,11 @@
 
     python bench/hop_budget.py [--duration 15] [--idle held|free]   (after `source scripts/env.sh`)
 
-Two rows, each ``--duration`` s at 1 kHz with every process under ``chrt -f 50``, one after the other:
-the bare rclpy ring (bench/support/ring_baseline.py, three processes) and the project's graph
-(sim_plant in real time, sfc_controller, valve_driver: one process each). In both, every process
+Three rows, each ``--duration`` s at 1 kHz with every process under ``chrt -f 50``, one after the other:
+the bare rclpy ring (bench/support/ring_baseline.py, three processes), and the project's graph
+(sim_plant in real time, sfc_controller, valve_driver: one process each) with the rig messages
+converted by ``hb_core.rig_cdr`` (``hb_common.rig_wire``) and by rclpy (``HB_RIG_CDR=rclpy``, the
+previous encoding). In both, every process
 stamps each message's steps on ``CLOCK_MONOTONIC`` (the project's nodes with ``HB_HOP_TRACE``,
 ``hb_common.hop_trace``; the ring's relays the same way): arrived (the executor woke and took it),
 deserialised, the next publish called, serialised, sent. The table joins them by sample
@@ -24,7 +26,7 @@ import tempfile
 from pathlib import Path
 
 from hb_bringup.config_files import step_load_files
-from hb_common import hop_trace, topics
+from hb_common import hop_trace, rig_wire, topics
 from hb_core.hop_budget import format_table, load_logs, stage_table
 from hb_experiments.graph_run import RigGraph
 
@@ -38,8 +40,8 @@ GRAPH_CHAIN = (("sim_plant", "/" + topics.STATE), ("sfc_controller", "/" + topic
 RING_CHAIN = (("ring plant", "/" + TOPICS[0]), ("relay 0", "/" + TOPICS[1]), ("relay 1", "/" + TOPICS[2]))
 
 
-def traced_graph(duration: float, folder: Path) -> dict[str, str]:
-    env = dict(os.environ, **{hop_trace.ENVIRONMENT: str(folder)})
+def traced_graph(duration: float, folder: Path, conversion: str) -> dict[str, str]:
+    env = dict(os.environ, **{hop_trace.ENVIRONMENT: str(folder), rig_wire.ENVIRONMENT: conversion})
     with RigGraph(folder / "run", step_load_files(), plant_parameters={"duration": duration}, record=False,
                   timing_mode="realtime", timeout=duration + 120.0, composed=False, prefix=RT, env=env) as graph:
         graph.start()
@@ -59,18 +61,21 @@ def main() -> None:
           f"{' '.join(f'{x:.2f}' for x in os.getloadavg())}; CPU wake-up latency "
           f"{hold.values()['cpu_wakeup_latency']}")
     with tempfile.TemporaryDirectory() as tmp:
-        ring_folder, graph_folder = Path(tmp) / "ring", Path(tmp) / "graph"
-        ring_folder.mkdir()
-        graph_folder.mkdir()
-        ring = run_ring("three_rt", args.duration, trace=ring_folder)
+        folders = {name: Path(tmp) / name for name in ("ring", "struct", "rclpy")}
+        for folder in folders.values():
+            folder.mkdir()
+        ring = run_ring("three_rt", args.duration, trace=folders["ring"])
         print(f"bare ring, traced: p50 {ring['p50_us']:.0f} us, p99 {ring['p99_us']:.0f} us, "
               f"{100 * ring['on_time']:.2f} % within 1 ms; load average {os.getloadavg()[0]:.2f}", flush=True)
-        plant = traced_graph(args.duration, graph_folder)
-        print(f"hbrig graph, traced: p50 {plant['latency_p50_us']} us, p99 {plant['latency_p99_us']} us, "
-              f"{100 * float(plant['on_time_share']):.2f} % within 1 ms; load average {os.getloadavg()[0]:.2f}")
-        ring_stages = stage_table(load_logs(ring_folder), RING_CHAIN)
-        graph_stages = stage_table(load_logs(graph_folder), GRAPH_CHAIN)
-    print(format_table(graph_stages, [("bare ring", ring_stages)]))
+        for conversion, label in (("struct", "hb_core.rig_cdr"), ("rclpy", "rclpy's, the previous encoding")):
+            plant = traced_graph(args.duration, folders[conversion], conversion)
+            print(f"hbrig graph, traced, messages converted by {label}: p50 {plant['latency_p50_us']} us, "
+                  f"p99 {plant['latency_p99_us']} us, {100 * float(plant['on_time_share']):.2f} % within 1 ms; "
+                  f"load average {os.getloadavg()[0]:.2f}", flush=True)
+        ring_stages = stage_table(load_logs(folders["ring"]), RING_CHAIN)
+        graph_stages = stage_table(load_logs(folders["struct"]), GRAPH_CHAIN)
+        previous = stage_table(load_logs(folders["rclpy"]), GRAPH_CHAIN)
+    print(format_table(graph_stages, [("previous encoding", previous), ("bare ring", ring_stages)]))
     print(f"load average at end {' '.join(f'{x:.2f}' for x in os.getloadavg())}")
 
 

@@ -8,7 +8,9 @@ Rows, each ``--duration`` seconds at 1 kHz, one after the other on this machine:
 - the bare rclpy ring (bench/support/ring_baseline.py): three processes; three under ``chrt -f 50``;
   one process, one EventsExecutor;
 - the project's graph (sim_plant in real time, sfc_controller, valve_driver): three processes;
-  three under ``chrt -f 50``; composed (``rig_container``); composed under ``chrt -f 50``;
+  three under ``chrt -f 50``, with the rig messages converted by ``hb_core.rig_cdr`` and by rclpy
+  (``HB_RIG_CDR=rclpy``: the previous encoding); composed (``rig_container``); composed under
+  ``chrt -f 50``;
 - the bare UDP round trip (bench/support/udp_baseline.py): a 1 kHz Python "target" and a Python
   "host" answering each datagram, no rclpy, both under ``chrt -f 50``; the host's answer at once,
   then after 250 us of pure-Python work (about the hardware path's host side at the median);
@@ -47,7 +49,7 @@ import time
 from pathlib import Path
 
 from hb_bringup.config_files import hardware_files, step_load_files
-from hb_common import topics
+from hb_common import rig_wire, topics
 from hb_core.cpu_steal import cpu_times, steal_share
 from hb_experiments.graph_run import RUNNER_PRIORITY, RigGraph
 
@@ -78,10 +80,12 @@ def _plant_figures(s: dict[str, str]) -> dict[str, float]:
             "missed": int(s["missed_deadlines"]), "cycles": int(s["cycles"])}
 
 
-def sim_graph(duration: float, composed: bool, prefix: list[str]) -> dict[str, float]:
+def sim_graph(duration: float, composed: bool, prefix: list[str],
+              env: dict[str, str] | None = None) -> dict[str, float]:
     with tempfile.TemporaryDirectory() as tmp:
         with RigGraph(Path(tmp), step_load_files(), plant_parameters={"duration": duration}, record=False,
-                      timing_mode="realtime", timeout=duration + 120.0, composed=composed, prefix=prefix) as graph:
+                      timing_mode="realtime", timeout=duration + 120.0, composed=composed, prefix=prefix,
+                      env=env) as graph:
             graph.start()
             graph.wait_complete(round(duration * 1e3))
             graph.spin_until(lambda: "latency_p99_us" in graph.monitor.status.get("/sim_plant", {}),
@@ -174,14 +178,17 @@ def main() -> None:
             _row(label, f, since)
     targets: list[Target] = []
     if "graph" in groups:
-        for label, composed, prefix, mode in (("hbrig graph, 3 processes", False, [], "three"),
-                                              ("hbrig graph, 3 processes, chrt -f 50", False, RT, "three_rt"),
-                                              ("hbrig composed (rig_container)", True, [], "one"),
-                                              ("hbrig composed, chrt -f 50", True, RT, "one")):
+        previous = dict(os.environ, **{rig_wire.ENVIRONMENT: "rclpy"})
+        for label, composed, prefix, mode, env in (
+                ("hbrig graph, 3 processes", False, [], "three", None),
+                ("hbrig graph, 3 processes, chrt -f 50", False, RT, "three_rt", None),
+                ("hbrig graph, 3 processes, chrt -f 50, previous encoding (rclpy's)", False, RT, "three_rt", previous),
+                ("hbrig composed (rig_container)", True, [], "one", None),
+                ("hbrig composed, chrt -f 50", True, RT, "one", None)):
             since = cpu_times()
-            f = sim_graph(args.duration, composed, prefix)
+            f = sim_graph(args.duration, composed, prefix, env)
             _row(label, f, since, ring.get(mode))
-            if mode == "three_rt" and mode in ring:
+            if mode == "three_rt" and mode in ring and env is None:
                 targets += [Target(label, "p99 / bare ring's (3 processes, chrt)", f["p99_us"] / ring[mode], 1.5),
                             Target(label, "within 1 ms, points below the bare ring's",
                                    100 * (ring_share[mode] - f["on_time"]), 1.0, unit=" pt")]

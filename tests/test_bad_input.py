@@ -1,7 +1,7 @@
 """Bad input into the running graph never reaches an actuator, and the nodes keep running.
 
-Real node processes over DDS: NaN, infinite and wrong-length messages are published
-into /bearing/state and /controller/pressure_command while a lockstep run goes on.
+Real node processes over DDS: NaN, infinite and wrong-length messages, and bytes that are no message of
+the type, are published into /bearing/state and /controller/pressure_command while a lockstep run goes on.
 A bad parameter at start-up ends each node's process with status 2 and a message
 naming the parameter, without a traceback.
 """
@@ -39,6 +39,10 @@ def _bad_commands():
     return [[math.nan, 1.5e6, 1.5e6, 1.5e6], [1.5e6, -math.inf, 1.5e6, 1.5e6], [1.5e6] * 3, [1.5e6] * 5]
 
 
+MALFORMED = b"\x00\x01\x00\x00\x07"
+"""little-endian CDR cut short inside the header: no ShaftState or RecessPressure"""
+
+
 def test_nan_and_wrong_length_messages_are_dropped_and_counted(tmp_path):
     with RigGraph(tmp_path, step_load_files(), plant_parameters={"duration": STEPS * 1e-3}, record=False) as graph:
         node = graph.monitor
@@ -60,11 +64,15 @@ def test_nan_and_wrong_length_messages_are_dropped_and_counted(tmp_path):
             msg = RecessPressure(pressure=pressure)
             msg.header.stamp.sec = 10**6
             pub_command.publish(msg)
+        for pub in (pub_state, pub_command):
+            pub.publish(MALFORMED)      # bytes that are no message of the type: never decoded into a command
         result = graph.wait_complete(STEPS)
         # the plant reports complete once its last step is done; the voltages answering that step's state
         # may still be on their way to this subscription, so wait for them as well
         graph.spin_until(lambda: node.value("/sfc_controller", "input_dropped") == "4"
-                         and node.value("/valve_driver", "command_dropped") == "4" and len(voltages) >= STEPS + 1,
+                         and node.value("/valve_driver", "command_dropped") == "4" and len(voltages) >= STEPS + 1
+                         and node.value("/sfc_controller", "state_malformed") == "1"
+                         and node.value("/valve_driver", "command_malformed") == "1",
                          "the nodes reporting the dropped messages and the last step's voltages")
         for proc in graph.processes:
             proc.check_alive()

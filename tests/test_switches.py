@@ -47,6 +47,7 @@ def _last_status(diagnostics: list, node: str) -> dict[str, str]:
 # (subscribed over DDS, DDS copies dropped > 0))
 LOCKSTEP_ROWS = {
     "HB_EXECUTOR=single": ({"HB_EXECUTOR": "single"}, False, LOCKSTEP_TOPICS, None),
+    "HB_RIG_CDR=rclpy": ({"HB_RIG_CDR": "rclpy"}, False, LOCKSTEP_TOPICS, None),
     "HB_IN_PROCESS=off": ({"HB_IN_PROCESS": "off"}, True, LOCKSTEP_TOPICS, None),
     "HB_IN_PROCESS_DEFER=off": ({"HB_IN_PROCESS_DEFER": "off"}, True, LOCKSTEP_TOPICS, (False, False)),
     "HB_IN_PROCESS_DDS=always": ({"HB_IN_PROCESS_DDS": "always"}, True, LOCKSTEP_TOPICS, (True, True)),
@@ -61,7 +62,8 @@ LOCKSTEP_ROWS = {
 @pytest.mark.graph
 @pytest.mark.parametrize("row", LOCKSTEP_ROWS)
 def test_a_switched_lockstep_run_is_the_in_process_loop(tmp_path, row):
-    """HB_EXECUTOR=single: SingleThreadedExecutor in every process. Composed: HB_IN_PROCESS=off (every link over
+    """HB_EXECUTOR=single: SingleThreadedExecutor in every process. HB_RIG_CDR=rclpy: rclpy converts the rig
+    messages in every process (the previous encoding). Composed: HB_IN_PROCESS=off (every link over
     DDS, no link values on /diagnostics); HB_IN_PROCESS_DEFER=off (a chain publishes over DDS at once);
     HB_IN_PROCESS_DDS=always (the linked inputs subscribe over DDS from the start, and drop the copies of the
     recorded state); HB_IN_PROCESS_UNHEARD=publish (the state goes out over DDS with no reader outside the
@@ -144,8 +146,8 @@ def test_the_io_thread_publishing_at_the_end_of_each_chain_records_every_sample(
 
 SWITCH_READ = re.compile(r'environ\.get\(\s*"(HB_\w+)",\s*"([^"]*)"\s*\)')
 SWITCH_ROW = re.compile(r"^\| `(HB_\w+)` \| `([^`]*)` \| `([^`]*)` \|", re.MULTILINE)
-PATHS = {"HB_ROOT"}
-"""``HB_*`` variables that are paths, not switches (set by scripts/env.sh)"""
+PATHS = {"HB_ROOT", "HB_HOP_TRACE"}
+"""``HB_*`` variables that are paths, not switches (set by scripts/env.sh; the hop trace's folder)"""
 TESTED = {name for switches, *_ in LOCKSTEP_ROWS.values() for name in switches} | {"HB_IO_DEFER_DDS"}
 
 

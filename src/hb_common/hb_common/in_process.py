@@ -20,8 +20,9 @@ messages. Once subscribed, the DDS copy of a message that was already handed ove
 process is recognised by its header stamp and dropped unconverted (``copies_dropped``):
 the subscription reads raw CDR and decodes only the stamp for that check.
 
-In one-node processes (``ros2 run``) nothing is linked: the helpers return plain rclpy
-publishers and subscriptions (stamping each step with ``HB_HOP_TRACE`` set: ``hb_common.hop_trace``).
+In one-node processes (``ros2 run``) nothing is linked: the helpers return publishers and
+subscriptions of serialised messages, read and written by ``struct`` (``hb_common.rig_wire``),
+which publish and take over DDS the same bytes as rclpy's typed ones.
 Real time and lockstep are both linked; in lockstep the simulated plant starts the next step as an
 executor task once the chain has answered (``SimPlant._send``), so one step never runs inside the
 previous one.
@@ -41,13 +42,12 @@ from collections import deque
 from contextlib import contextmanager
 from typing import Any, Callable, Generic, Iterator
 
-from hb_common import hop_trace
 from hb_common.messages import NS_PER_S, stamp_to_ns
+from hb_common.rig_wire import Decoder, RawPublisher, RawSubscription
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import QoSProfile
-from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
 from rclpy.timer import Timer
 from rclpy.type_support import MsgT
@@ -89,6 +89,7 @@ class LinkedSubscription(Generic[MsgT]):
     def __init__(self, links: InProcessLinks, node: Node, msg_type: type[MsgT], topic: str,
                  callback: Callable[[MsgT], None], qos: QoSProfile) -> None:
         self.msg_type = msg_type
+        self.decode = Decoder(node, msg_type)
         self.callback = callback
         self.handed_over = 0
         self.copies_dropped = 0
@@ -134,7 +135,9 @@ class LinkedSubscription(Generic[MsgT]):
         if cdr_header_stamp_ns(raw) in self._stamps:
             self.copies_dropped += 1
             return
-        self.callback(deserialize_message(raw, self.msg_type))
+        msg = self.decode(raw)
+        if msg is not None:
+            self.callback(msg)
 
     def get_publisher_count(self) -> int:
         """Publishers heard: over DDS once subscribed; before, the linked ones of this process."""
@@ -281,9 +284,9 @@ class InProcessLinks:
 
     def publisher(self, node: Node, msg_type: type[MsgT], topic: str, qos: QoSProfile) -> Any:
         """A publisher of a message with a header: linked while the links are enabled, else a plain one."""
-        publisher = node.create_publisher(msg_type, topic, qos)
+        publisher = RawPublisher(node, node.create_publisher(msg_type, topic, qos))
         if not self.enabled:
-            return hop_trace.TracedPublisher(node, publisher) if hop_trace.folder() else publisher
+            return publisher
         self._note(node)
         self._publishers[publisher.topic_name] = self.publishers(publisher.topic_name) + 1
         linked = LinkedPublisher(self, publisher, node)
@@ -300,9 +303,7 @@ class InProcessLinks:
                      qos: QoSProfile) -> Any:
         """A subscription: linked while the links are enabled, else a plain one."""
         if not self.enabled:
-            if hop_trace.folder():
-                return hop_trace.traced_subscription(node, msg_type, topic, callback, qos)
-            return node.create_subscription(msg_type, topic, callback, qos)
+            return RawSubscription(node, msg_type, topic, callback, qos)
         self._note(node)
         sub: LinkedSubscription[MsgT] = LinkedSubscription(self, node, msg_type, topic, callback, qos)
         self._subscribers.setdefault(sub.topic_name, []).append(sub)
@@ -339,11 +340,14 @@ def heard(publisher: object) -> bool:
 def link_values(prefix: str, subscription: object) -> dict[str, int]:
     """/diagnostics values of a linked subscription (none for a plain one): how many messages came in process,
     how many DDS copies of them were dropped."""
+    if isinstance(subscription, RawSubscription):
+        return {f"{prefix}_malformed": subscription.decode.malformed}
     if not isinstance(subscription, LinkedSubscription):
         return {}
     return {f"{prefix}_in_process": subscription.handed_over,
             f"{prefix}_dds_subscribed": subscription.subscription is not None,
-            f"{prefix}_dds_copies_dropped": subscription.copies_dropped}
+            f"{prefix}_dds_copies_dropped": subscription.copies_dropped,
+            f"{prefix}_malformed": subscription.decode.malformed}
 
 
 LINKS = InProcessLinks()

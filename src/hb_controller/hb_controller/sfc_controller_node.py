@@ -193,7 +193,7 @@ class SfcController(Node):
                   "samples_held_safe": self.held,
                   "links_matched": self.links_matched(), **self.dropped.values("input"),
                   **self.freshness.values("state", self.get_clock().now().nanoseconds),
-                  **link_values("state", self.sub_state)}
+                  **link_values("state", self.sub_state), **link_values("load", self.sub_load)}
         silence = self.freshness.silence_ns(self.get_clock().now().nanoseconds)
         if silence is not None:
             return WARN, f"no state for {silence / 1e9:.2f} s: is the plant running?", values
