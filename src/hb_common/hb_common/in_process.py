@@ -38,10 +38,14 @@ from __future__ import annotations
 import os
 import struct
 import threading
+import time
 from collections import deque
 from contextlib import contextmanager
 from typing import Any, Callable, Generic, Iterator
 
+from hb_core.hop_budget import ARRIVED, PUBLISH_CALLED, EventLog
+
+from hb_common import hop_trace
 from hb_common.messages import NS_PER_S, stamp_to_ns
 from hb_common.rig_wire import Decoder, RawPublisher, RawSubscription
 from rclpy.clock import Clock, ClockType
@@ -129,6 +133,9 @@ class LinkedSubscription(Generic[MsgT]):
 
     def hand_over(self, msg: MsgT) -> None:
         self.handed_over += 1
+        if self._links.log is not None:
+            hop_trace.add(self._links.log, stamp_to_ns(msg.header.stamp), self._links.log.topic_index(self.topic_name),
+                          (ARRIVED, time.monotonic_ns()))
         self.callback(msg)
 
     def _from_dds(self, raw: bytes) -> None:
@@ -184,6 +191,9 @@ class LinkedPublisher(Generic[MsgT]):
         which is which).
         """
         local = self._links.subscribers(self.topic_name)
+        if self._links.log is not None:
+            hop_trace.add(self._links.log, stamp_to_ns(msg.header.stamp), self._links.log.topic_index(self.topic_name),
+                          (PUBLISH_CALLED, time.monotonic_ns()))
         if local:
             stamp_ns = stamp_to_ns(msg.header.stamp)
             for sub in local:
@@ -227,6 +237,8 @@ class InProcessLinks:
         self._linked_publishers: list[LinkedPublisher[Any]] = []
         self._nodes: list[Node] = []
         """the nodes with linked endpoints: the rig nodes of this process"""
+        self.log: EventLog | None = None
+        """this process's hop trace (``HB_HOP_TRACE``): hand-overs stamped, set by the first linked endpoint"""
         self._chain = threading.local()
         self.defer = os.environ.get("HB_IN_PROCESS_DEFER", "on") != "off"
         """Whether a chain defers its DDS publishes (``HB_IN_PROCESS_DEFER=off``: not, for comparison)."""
@@ -312,6 +324,8 @@ class InProcessLinks:
     def _note(self, node: Node) -> None:
         if not any(n is node for n in self._nodes):
             self._nodes.append(node)
+        if self.log is None:
+            self.log = hop_trace.process_log(node)
 
     def clock_readers_outside(self, clock_publisher: Publisher[Any]) -> int:
         """/clock readers matched other than this process's rig nodes' own time sources (a recorder, a monitor,

@@ -12,7 +12,7 @@ from hb_common.rig_wire import RawPublisher, RawSubscription, codec
 from hb_common.testing import spin_until
 from hb_core.hop_budget import ARRIVED, DESERIALISED, PUBLISH_CALLED, SENT, SERIALISED
 from hb_core.rig_cdr import LAYOUTS, encode
-from hb_msgs.msg import RecessPressure
+from hb_msgs.msg import RecessPressure, ShaftState
 from rclpy.node import Node
 from rclpy.qos import QoSProfile
 
@@ -67,6 +67,29 @@ def test_a_typed_reader_reads_what_the_raw_endpoints_send_and_a_malformed_messag
     assert _same(got[3], sent[0])
 
 
+def test_the_raw_endpoints_send_as_many_bytes_as_an_rclpy_publisher_and_the_same_content(graph):
+    """rclpy's publish sends the serialised content only (not serialize_message's larger buffer); so does
+    ours, for a state with and without velocity (an empty last sequence)."""
+    links, (plant, _, recorder), executor = graph
+    ours = links.publisher(plant, ShaftState, "/ours", QOS)
+    theirs = plant.create_publisher(ShaftState, "/theirs", QOS)
+    got: dict[str, list[bytes]] = {"/ours": [], "/theirs": []}
+    for topic in got:
+        recorder.create_subscription(ShaftState, topic, got[topic].append, QOS, raw=True)
+    spin_until(executor, lambda: ours.get_subscription_count() == 1 and theirs.get_subscription_count() == 1,
+               "matching")
+    x = np.array([1e-6, -2e-5, 3e-6, 4e-5])
+    for velocity in (False, True):
+        msg = messages.state_msg(5_000, x, with_velocity=velocity)
+        ours.publish(msg)
+        theirs.publish(msg)
+    spin_until(executor, lambda: all(len(v) == 2 for v in got.values()), "both publishers' messages")
+    for mine, rclpys in zip(got["/ours"], got["/theirs"], strict=True):
+        assert len(mine) == len(rclpys)
+        assert mine[:44] == rclpys[:44]             # header, displacement's count and values (no padding)
+        assert mine[44:48] == rclpys[44:48]         # velocity's count
+
+
 def test_traced_each_step_is_stamped_in_order_on_one_clock(graph, tmp_path, monkeypatch):
     monkeypatch.setenv(hop_trace.ENVIRONMENT, str(tmp_path))
     monkeypatch.setattr(hop_trace, "_log", None)
@@ -94,3 +117,20 @@ def test_a_message_of_another_type_and_the_previous_encoding_go_through_rclpys_c
     assert codec(RecessPressure)[0] is not serialize_message
     monkeypatch.setenv(rig_wire.ENVIRONMENT, "rclpy")
     assert codec(RecessPressure)[0] is serialize_message
+
+
+def test_traced_a_linked_hand_over_is_stamped_publish_called_then_arrived(graph, tmp_path, monkeypatch):
+    monkeypatch.setenv(hop_trace.ENVIRONMENT, str(tmp_path))
+    monkeypatch.setattr(hop_trace, "_log", None)
+    links, (plant, driver, _), _ = graph
+    links.enabled = True            # a composed process
+    got: list = []
+    pub = links.publisher(plant, RecessPressure, "/cmd", QOS)
+    links.subscription(driver, RecessPressure, "/cmd", got.append, QOS)
+    for msg in _sent(2):
+        pub.publish(msg)
+    assert len(got) == 2            # handed over in the publishing call
+    events = links.log.events()
+    for k in range(2):
+        rows = events[events[:, 0] == 1_000 * (k + 1)]
+        assert list(rows[:, 2]) == [PUBLISH_CALLED, ARRIVED] and rows[1, 3] >= rows[0, 3]

@@ -13,7 +13,9 @@ sample the message belongs to (its header stamp) and the topic:
 
 ``stage_table`` joins the events of every process by (sample, topic): for each hop, the time from the
 upstream send to the arrival (transport, wake-up and take), deserialising, the node's own work up to its
-next publish, serialising and sending. No ROS import: the events are plain integers.
+next publish, serialising and sending. In a composed process a linked hand-over has no
+serialising: its publish called and the callback's arrival are stamped (``hardware_stage_table``, the
+hardware path, adds the I/O link's datagrams). No ROS import: the events are plain integers.
 """
 
 from __future__ import annotations
@@ -25,8 +27,12 @@ from typing import Sequence
 import numpy as np
 from numpy.typing import NDArray
 
-ARRIVED, DESERIALISED, PUBLISH_CALLED, SERIALISED, SENT = range(5)
-EVENT_NAMES = ("arrived", "deserialised", "publish called", "serialised", "sent")
+ARRIVED, DESERIALISED, PUBLISH_CALLED, SERIALISED, SENT, READ = range(6)
+EVENT_NAMES = ("arrived", "deserialised", "publish called", "serialised", "sent", "read")
+LINK = "link"
+"""The hardware path's I/O link as a pseudo-topic: ARRIVED (the measurement datagram in the kernel), READ (the
+I/O thread has it), DESERIALISED (decoded and checked), SENT (the valve command datagram's ``sendto`` returned),
+keyed by the stamp the sample is published with."""
 
 
 class EventLog:
@@ -133,6 +139,32 @@ def stage_table(logs: Sequence[EventLog], chain: Sequence[tuple[str, str]]) -> l
         stages.append(Stage(f"{node}: send", _between(ev(topic_out, SERIALISED), ev(topic_out, SENT))))
     stages.append(Stage("the chain (first publish called -> the answer deserialised)",
                         _between(ev(first_topic, PUBLISH_CALLED), ev(chain[-1][1], DESERIALISED))))
+    return stages
+
+
+def hardware_stage_table(logs: Sequence[EventLog], plant: str, chain: Sequence[tuple[str, str]]) -> list[Stage]:
+    """The hardware path composed: from the measurement datagram in the kernel to the valve command sent.
+
+    ``chain``: (node label, the topic it publishes) from the hardware plant (its state) on, each next node
+    taking the previous topic in process; the last topic goes back to ``plant``, which sends the command.
+    """
+    def ev(topic: str, event: int) -> dict[int, int]:
+        return _times(logs, topic, event)
+    first_topic = chain[0][1]
+    stages = [Stage("datagram in the kernel -> read by the I/O thread", _between(ev(LINK, ARRIVED), ev(LINK, READ))),
+              Stage("read -> decoded and checked", _between(ev(LINK, READ), ev(LINK, DESERIALISED))),
+              Stage(f"decoded -> {plant} publishes the state (load, pressures, state built)",
+                    _between(ev(LINK, DESERIALISED), ev(first_topic, PUBLISH_CALLED)))]
+    for i in range(1, len(chain)):
+        node, topic_in, topic_out = chain[i][0], chain[i - 1][1], chain[i][1]
+        stages.append(Stage(f"-> {node} (handed over in process)", _between(ev(topic_in, PUBLISH_CALLED),
+                                                                             ev(topic_in, ARRIVED))))
+        stages.append(Stage(f"{node}: its work", _between(ev(topic_in, ARRIVED), ev(topic_out, PUBLISH_CALLED))))
+    last = chain[-1][1]
+    stages.append(Stage(f"-> {plant} (handed over in process)", _between(ev(last, PUBLISH_CALLED), ev(last, ARRIVED))))
+    stages.append(Stage(f"{plant}: the command datagram built and sent", _between(ev(last, ARRIVED), ev(LINK, SENT))))
+    stages.append(Stage("the host (datagram in the kernel -> command sent)", _between(ev(LINK, ARRIVED),
+                                                                                       ev(LINK, SENT))))
     return stages
 
 

@@ -3,12 +3,15 @@
 Every message of the control path is a ``std_msgs/Header`` followed by float64 sequences
 (``ShaftState``, ``RecessPressure``, ``ValveVoltage``) or float64 scalars (``BearingLoad``). Their
 serialised form is plain CDR (XCDR1, little-endian: the encapsulation ``00 01 00 00``, then each
-primitive aligned to its size, counted from the end of the encapsulation), which is what rclpy's
-``serialize_message`` writes for them: ``encode`` writes the same bytes (tests compare them with
-rclpy's for random messages), ``decode`` reads them into a ``Decoded`` with the same attribute names
-(``header.stamp.sec``, ``header.frame_id``, the fields). rclpy's own conversion builds a Python message
-through its checked setters: 25 µs a ``ShaftState`` here against about 2 µs for ``decode``
-(docs/realtime.md, "The per-hop budget"). No ROS import.
+primitive aligned to its size, counted from the end of the encapsulation). ``encode`` writes the
+bytes an rclpy publisher sends for them (tests compare them with rclpy's on the wire and read them
+with rosbags' strict reader), ``decode`` reads them into a ``Decoded`` with the same attribute names
+(``header.stamp.sec``, ``header.frame_id``, the fields). Two things differ from
+``rclpy.serialization.serialize_message``'s buffer, neither of them content: the alignment padding is
+zeros here (Fast CDR leaves whatever its buffer held), and the buffer is sized as if an empty sequence
+were aligned for its doubles, up to 8 bytes past the content, which no publisher sends. rclpy's own
+conversion builds a Python message through its checked setters: 25 µs a ``ShaftState`` here against
+about 2 µs for ``decode`` (docs/realtime.md, "The per-hop budget"). No ROS import.
 """
 
 from __future__ import annotations
@@ -117,14 +120,12 @@ def encode(layout: Layout, msg: Any) -> bytes:
     """``msg`` (a message object of the layout's type, or a ``Decoded``) as rclpy would serialise it."""
     stamp, frame_id = msg.header.stamp, msg.header.frame_id.encode()
     parts = [LITTLE_ENDIAN, _HEAD.pack(stamp.sec, stamp.nanosec, len(frame_id) + 1), frame_id, b"\x00"]
-    offset = size = 16 + len(frame_id) + 1
+    offset = 16 + len(frame_id) + 1
     for name in layout.sequences:
         values: Sequence[float] = getattr(msg, name)
         pad = _pad(offset, 4)
         parts += [b"\x00" * pad, _COUNT.pack(len(values))]
         offset += pad + 4
-        size += _pad(size, 4) + 4
-        size += _pad(size, 8) + 8 * len(values)
         if len(values):
             pad = _pad(offset, 8)
             parts += [b"\x00" * pad, struct.pack(f"<{len(values)}d", *values)]
@@ -133,8 +134,4 @@ def encode(layout: Layout, msg: Any) -> bytes:
         pad = _pad(offset, 8)
         parts += [b"\x00" * pad, _DOUBLE.pack(getattr(msg, name))]
         offset += pad + 8
-        size += _pad(size, 8) + 8
-    # rmw sizes the payload as if an empty sequence were aligned for its doubles too, though its content
-    # is not: the bytes after the content are padding, as long as rclpy's
-    parts.append(b"\x00" * (size - offset))
     return b"".join(parts)

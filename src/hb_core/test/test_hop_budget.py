@@ -4,8 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hb_core.hop_budget import (ARRIVED, DESERIALISED, PUBLISH_CALLED, SENT, SERIALISED, EventLog, format_table,
-                                load_logs, stage_table)
+from hb_core.hop_budget import (ARRIVED, DESERIALISED, LINK, PUBLISH_CALLED, READ, SENT, SERIALISED, EventLog,
+                                format_table, hardware_stage_table, load_logs, stage_table)
 
 CHAIN = (("plant", "/a"), ("relay", "/b"))
 
@@ -77,3 +77,22 @@ def test_the_table_prints_a_row_per_stage_with_the_baseline_beside_it():
     assert len(lines) == 2 + len(stages)
     assert lines[2].startswith("| plant: serialise | 5 | 5 | 20 | 5 | 5 |")
     assert lines[-1].endswith(" - | - |")        # no baseline row there
+
+
+def test_the_hardware_paths_stages_run_from_the_datagram_in_the_kernel_to_the_command_sent():
+    """One composed process: the link's datagram events, then hand-overs (publish called -> arrived) between
+    the plant, a controller and a driver; each stage a known time (us)."""
+    log = EventLog()
+    link, state, cmd, volt = (log.topic_index(t) for t in (LINK, "/s", "/c", "/v"))
+    us = 1000
+    for k in range(20):
+        stamp, t = k * 10**6, k * 10**6
+        for topic, event, at in ((link, ARRIVED, 0), (link, READ, 25), (link, DESERIALISED, 45),
+                                 (state, PUBLISH_CALLED, 80), (state, ARRIVED, 83), (cmd, PUBLISH_CALLED, 133),
+                                 (cmd, ARRIVED, 135), (volt, PUBLISH_CALLED, 175), (volt, ARRIVED, 176),
+                                 (link, SENT, 200)):
+            log.add(stamp, topic, event, t + at * us)
+    stages = hardware_stage_table([log], "plant", (("plant", "/s"), ("controller", "/c"), ("driver", "/v")))
+    assert [round(s.percentile_us(50)) for s in stages] == [25, 20, 35, 3, 50, 2, 40, 1, 24, 200]
+    assert stages[0].name.startswith("datagram in the kernel") and stages[-1].name.startswith("the host")
+    assert all(s.durations_ns.size == 20 for s in stages)

@@ -29,11 +29,12 @@ import threading
 import time
 from typing import Any, Callable
 
-from hb_common import messages, qos, topics
+from hb_common import hop_trace, messages, qos, topics
 from hb_common.clock import ros_now_ns
 from hb_core.cpu_steal import StealMeter, steal_note
 from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, DropCounter, StatusReport
 from hb_common.in_process import LINKS, heard, link_values
+from hb_core.hop_budget import ARRIVED, DESERIALISED, LINK, READ, SENT
 from hb_core.latency import LatencyStats
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
@@ -72,6 +73,8 @@ class HardwarePlant(LifecycleNode):
         self.timing = CycleTimer(self.period_ns)
         self.steal = StealMeter()       # the hypervisor's share of the CPU, reported beside the loop's
         self.receive_delay = LatencyStats(self.period_ns)
+        self._trace = hop_trace.process_log(self)
+        """this process's hop trace (``HB_HOP_TRACE``; None: not traced): the I/O link's datagrams stamped"""
         self.health = LoopHealth(self.period_ns, round(self.p.loop_health_window * 1e9),
                                  self.p.loop_health_excess_share, round(self.p.loop_health_history * 1e9))
         """the loop's delay as the target applies it, against the design's tolerated delay (docs/hardware.md)"""
@@ -236,18 +239,25 @@ class HardwarePlant(LifecycleNode):
             self.timing.answered(stamp_ns)
         taken = self.session.command(v, stamp_ns, now)
         left_ns = self.send_command(now, stamp_ns) if taken and self.session.gate.armed else None
+        if self._trace is not None and left_ns is not None:
+            hop_trace.add(self._trace, stamp_ns, self._trace.topic_index(LINK), (SENT, left_ns))
         answers = None if v is None else self.session.sequence_answered(stamp_ns)
         if answers is not None:     # the delay counts from when it left: a sample that came meanwhile waited
             self.health.command(answers, now if left_ns is None else left_ns)
 
     # -- the I/O thread -----------------------------------------------------------------
-    def publish_sample(self, s: Sample, received_ns: int, arrivals: list[tuple[int, int, bool]] | None = None) -> None:
+    def publish_sample(self, s: Sample, received_ns: int, arrivals: list[tuple[int, int, bool]] | None = None,
+                       link_times: tuple[int, int, int] | None = None) -> None:
         """Publish sample ``s`` (read at ``received_ns``); with publish_held_voltage also what the valves held at
         every sample taken with it (``arrivals``: (sequence, arrival stamp, the target's applying flag) of it and
         of those it superseded): an identification needs the input at every sample, published or not. A sample
         whose flag says the target held its own safe voltages gets NaN: the host's newest command is not what
-        the valves held there (a stale command, the target's watchdog), whatever the host sent."""
+        the valves held there (a stale command, the target's watchdog), whatever the host sent. ``link_times``:
+        (in the kernel, read, decoded) of its datagram, for the hop trace (``HB_HOP_TRACE``)."""
         stamp_ns = self.now_ns()
+        if self._trace is not None and link_times is not None:
+            hop_trace.add(self._trace, stamp_ns, self._trace.topic_index(LINK), *zip((ARRIVED, READ, DESERIALISED),
+                                                                                      link_times, strict=True))
         self.timing.published(stamp_ns)
         self.session.note_published(stamp_ns, s.sequence, received_ns)
         with LINKS.chain(self._owed):   # composed: the DDS publishes wait until no datagram is waiting
@@ -292,6 +302,7 @@ class HardwarePlant(LifecycleNode):
             now = time.monotonic_ns()
             newest = None
             arrivals: list[tuple[int, int, bool]] = []
+            link_times = None
             while got is not None:
                 data, source, arrived = got
                 now = time.monotonic_ns()
@@ -301,13 +312,15 @@ class HardwarePlant(LifecycleNode):
                 if sample is not None:
                     self.superseded += newest is not None
                     newest = sample
+                    if self._trace is not None:
+                        link_times = (arrived, now, time.monotonic_ns())
                     if self.pub_held is not None:
                         arrivals.append((sample.sequence, arrived, sample.target_applying))
                     self.receive_delay.add(now - arrived, now)
                     self.health.sample(sample.sequence, arrived)
                 got = endpoint.receive_stamped(0.0)
             if newest is not None:
-                if not self._published(self.publish_sample, newest, now, arrivals):
+                if not self._published(self.publish_sample, newest, now, arrivals, link_times):
                     return
                 self.send_command(time.monotonic_ns(), only_if_safe=True)
                 last_send = now

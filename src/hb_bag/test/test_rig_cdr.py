@@ -1,16 +1,20 @@
 """The rig messages' struct codec (hb_core.rig_cdr) against rclpy's own serialisation, byte for byte but for the
-alignment padding (which Fast CDR does not clear: its bytes are whatever its buffer held)."""
+alignment padding (which Fast CDR does not clear: its bytes are whatever its buffer held), and read back by
+rosbags' strict reader."""
 
 import math
 
 import numpy as np
 import pytest
+from hb_bag.bag import rig_typestore
 from hb_common import messages
 from hb_core.rig_cdr import LAYOUTS, MalformedMessage, decode, encode
 from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
 from rclpy.serialization import deserialize_message, serialize_message
 
 TYPES = (ShaftState, RecessPressure, ValveVoltage, BearingLoad)
+STORE = rig_typestore()
+"""rosbags' reader, as the bag tools read the rig messages: an independent decoder"""
 
 
 def _random_message(msg_type, rng):
@@ -54,7 +58,7 @@ def _without_padding(raw: bytes, msg, layout) -> bytes:
         skip_to(8)
         take(8)
     assert offset <= len(raw)
-    return bytes(out)       # what follows the content is padding too (rmw's size aligns empty sequences)
+    return bytes(out)       # what follows the content is not sent (serialize_message's margin)
 
 
 def _same_floats(a, b) -> bool:
@@ -69,8 +73,9 @@ def test_encode_writes_the_bytes_rclpy_writes_and_decode_reads_them_back(msg_typ
         msg, layout = _random_message(msg_type, rng)
         raw = serialize_message(msg)
         mine = encode(layout, msg)
-        assert len(mine) == len(raw)
+        assert len(raw) - 8 <= len(mine) <= len(raw)      # serialize_message's buffer is sized with a margin
         assert _without_padding(mine, msg, layout) == _without_padding(raw, msg, layout)
+        STORE.deserialize_cdr(mine, layout.type_name)      # rosbags' reader refuses a message of the wrong size
         back = decode(layout, raw)
         assert back.header.stamp == msg.header.stamp and back.header.frame_id == msg.header.frame_id
         for name in layout.sequences:
