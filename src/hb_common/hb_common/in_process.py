@@ -295,7 +295,8 @@ class InProcessLinks:
         return self._publishers.get(topic_name, 0)
 
     def publisher(self, node: Node, msg_type: type[MsgT], topic: str, qos: QoSProfile) -> Any:
-        """A publisher of a message with a header: linked while the links are enabled, else a plain one."""
+        """A publisher of a message with a header, sending serialised messages (``rig_wire.RawPublisher``): linked
+        while the links are enabled."""
         publisher = RawPublisher(node, node.create_publisher(msg_type, topic, qos))
         if not self.enabled:
             return publisher
@@ -313,7 +314,8 @@ class InProcessLinks:
 
     def subscription(self, node: Node, msg_type: type[MsgT], topic: str, callback: Callable[[MsgT], None],
                      qos: QoSProfile) -> Any:
-        """A subscription: linked while the links are enabled, else a plain one."""
+        """A subscription: linked while the links are enabled, else one taking serialised messages
+        (``rig_wire.RawSubscription``)."""
         if not self.enabled:
             return RawSubscription(node, msg_type, topic, callback, qos)
         self._note(node)
@@ -352,8 +354,8 @@ def heard(publisher: object) -> bool:
 
 
 def link_values(prefix: str, subscription: object) -> dict[str, int]:
-    """/diagnostics values of a linked subscription (none for a plain one): how many messages came in process,
-    how many DDS copies of them were dropped."""
+    """/diagnostics values of a control-path subscription: how many messages were not a message of the type
+    (dropped); linked, also how many came in process and how many DDS copies of them were dropped."""
     if isinstance(subscription, RawSubscription):
         return {f"{prefix}_malformed": subscription.decode.malformed}
     if not isinstance(subscription, LinkedSubscription):
