@@ -43,14 +43,12 @@ from hb_experiments.graph_run import RigGraph
 sys.path.insert(0, str(Path(__file__).resolve().parent / "support"))
 from machine_state import add_idle_option, hold_for_run  # bench/ is no package: support/ on the path
 from ring_baseline import TOPICS, run_ring
-from udp_baseline import run_udp
+from udp_baseline import HOST_WORK_US, run_udp
 
 RT = ["chrt", "-f", "50"]
 GRAPH_CHAIN = (("sim_plant", "/" + topics.STATE), ("sfc_controller", "/" + topics.PRESSURE_COMMAND),
                ("valve_driver", "/" + topics.VOLTAGE_COMMAND))
 HARDWARE_CHAIN = (("hardware_plant", "/" + topics.STATE), *GRAPH_CHAIN[1:])
-HOST_WORK_US = 250.0
-"""the bare UDP round trip's host work, as bench/realtime_loop.py has it (issue 26's baseline)"""
 RING_CHAIN = (("ring plant", "/" + TOPICS[0]), ("relay 0", "/" + TOPICS[1]), ("relay 1", "/" + TOPICS[2]))
 
 

@@ -3,9 +3,10 @@ every 0.8 ms (the loop's cadence: each end sleeps between datagrams), with the c
 ``/dev/cpu_dma_latency`` held at 0 (the kernel's PM QoS request: no idle state with an exit latency above
 0 us, as cyclictest asks by default), and with one core kept busy by a spinning process.
 
-    python bench/idle_wakeup.py [--rounds 3000]
+    python bench/idle_wakeup.py [--rounds 3000]   (after `source scripts/env.sh`)
 
-No project code: the figure is the machine's. Prints the load average, each row's p50 and p99 (us) and their
+No project code on the measured path (the request is held by ``hb_core.realtime.hold_wakeup_latency``):
+the figure is the machine's. Prints the load average, each row's p50 and p99 (us) and their
 ratios to the idle row, run after run in one process (the echo process is stopped by its pid at the end).
 """
 
@@ -14,7 +15,6 @@ from __future__ import annotations
 import argparse
 import os
 import socket
-import struct
 import subprocess
 import sys
 import time
@@ -22,6 +22,7 @@ from contextlib import contextmanager
 from typing import Iterator
 
 import numpy as np
+from hb_core.realtime import hold_wakeup_latency
 
 GAP_S = 0.0008
 """s between round trips: a 1 kHz loop's idle time between a command and the next sample"""
@@ -51,21 +52,6 @@ def round_trips(sock: socket.socket, port: int, rounds: int) -> tuple[float, flo
 
 
 @contextmanager
-def no_deep_idle() -> Iterator[bool]:
-    """Hold /dev/cpu_dma_latency at 0 while inside; yields False where it cannot be opened (not root)."""
-    try:
-        fd = os.open("/dev/cpu_dma_latency", os.O_WRONLY)
-    except OSError:
-        yield False
-        return
-    try:
-        os.write(fd, struct.pack("i", 0))
-        yield True
-    finally:
-        os.close(fd)        # the request ends with the file
-
-
-@contextmanager
 def busy_core() -> Iterator[None]:
     spin = subprocess.Popen([sys.executable, "-c", "while True: pass"])
     try:
@@ -92,9 +78,12 @@ def main() -> int:
     try:
         time.sleep(0.5)         # the echo process binds its port
         rows["cores free to idle"] = round_trips(sock, args.port, args.rounds)
-        with no_deep_idle() as held:
-            if held:
+        hold = hold_wakeup_latency(0.0)       # where refused (not root), the row is left out
+        try:
+            if hold.held:
                 rows["/dev/cpu_dma_latency held at 0"] = round_trips(sock, args.port, args.rounds)
+        finally:
+            hold.release()
         with busy_core():
             rows["one core kept busy"] = round_trips(sock, args.port, args.rounds)
         rows["cores free to idle, again"] = round_trips(sock, args.port, args.rounds)

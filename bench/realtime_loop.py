@@ -57,13 +57,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parent / "support"))
 from machine_state import add_idle_option, hold_for_run  # bench/ is no package: support/ on the path
 from ring_baseline import run_ring
 from targets import Target, exit_status, report
-from udp_baseline import run_udp
+from udp_baseline import HOST_WORK_US, run_udp
 
 RT = ["chrt", "-f", "50"]
 
 
-HOST_WORK_US = 250.0
-"""The bare UDP baseline's pure-Python work per datagram: about the hardware host side's median."""
 
 
 def _row(name: str, f: dict[str, float], since: list[int], baseline_p99: float | None = None,

@@ -28,6 +28,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from ring_baseline import figures, stop_all  # bench/support is no package
 
 PERIOD_NS = 1_000_000
+HOST_WORK_US = 250.0
+"""The host work of the baseline the hardware path is held against (issue 26): about the hardware path's host
+side at the median when it was chosen (bench/realtime_loop.py, bench/hop_budget.py)."""
 SO_TIMESTAMPNS = getattr(socket, "SO_TIMESTAMPNS", 35)     # Linux; Python names it from 3.13 on
 SIZE = 96
 

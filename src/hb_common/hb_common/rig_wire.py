@@ -37,6 +37,7 @@ ENVIRONMENT = "HB_RIG_CDR"
 def codec(msg_type: type[Any]) -> tuple[Callable[[Any], bytes], Callable[[bytes], Any]]:
     """(encode, decode) of ``msg_type``: struct for the rig messages, rclpy's for the rest (or all, by choice)."""
     layout = LAYOUTS.get(type_name(msg_type))
+    # the name written out, with its default: tests/test_switches.py finds every switch read that way
     if layout is None or os.environ.get("HB_RIG_CDR", "struct") == "rclpy":
         return serialize_message, lambda raw: deserialize_message(raw, msg_type)
     return (lambda msg: encode(layout, msg)), (lambda raw: decode(layout, raw))

@@ -20,9 +20,10 @@ hardware path, adds the I/O link's datagrams). No ROS import: the events are pla
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Sequence
+from typing import Callable, Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -101,6 +102,11 @@ def _times(logs: Sequence[EventLog], topic: str, event: int) -> dict[int, int]:
     return out
 
 
+def _event_times(logs: Sequence[EventLog]) -> Callable[[str, int], dict[int, int]]:
+    """``_times`` of ``logs`` by (topic, event), each computed once: a table asks for most of them twice."""
+    return functools.cache(lambda topic, event: _times(logs, topic, event))
+
+
 def _between(start: dict[int, int], end: dict[int, int]) -> NDArray[np.int64]:
     common = start.keys() & end.keys()
     return np.array([end[k] - start[k] for k in sorted(common)], dtype=np.int64)
@@ -118,9 +124,7 @@ def stage_table(logs: Sequence[EventLog], chain: Sequence[tuple[str, str]]) -> l
     """
     stages: list[Stage] = []
     first_node, first_topic = chain[0]
-
-    def ev(topic: str, event: int) -> dict[int, int]:
-        return _times(logs, topic, event)
+    ev = _event_times(logs)
 
     stages.append(Stage(f"{first_node}: serialise", _between(ev(first_topic, PUBLISH_CALLED),
                                                               ev(first_topic, SERIALISED))))
@@ -148,8 +152,7 @@ def hardware_stage_table(logs: Sequence[EventLog], plant: str, chain: Sequence[t
     ``chain``: (node label, the topic it publishes) from the hardware plant (its state) on, each next node
     taking the previous topic in process; the last topic goes back to ``plant``, which sends the command.
     """
-    def ev(topic: str, event: int) -> dict[int, int]:
-        return _times(logs, topic, event)
+    ev = _event_times(logs)
     first_topic = chain[0][1]
     stages = [Stage("datagram in the kernel -> read by the I/O thread", _between(ev(LINK, ARRIVED), ev(LINK, READ))),
               Stage("read -> decoded and checked", _between(ev(LINK, READ), ev(LINK, DESERIALISED))),
