@@ -27,6 +27,7 @@ from hb_common.diagnostics import ERROR, OK, WARN, DiagnosticsPublisher, StatusR
 from hb_common.node_main import run_node
 from hb_core.param_spec import ParamSpec
 from hb_common.params import declare_parameters
+from hb_common.timer_callback import timer_callback
 from hb_model.errors import ParameterError
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
@@ -72,8 +73,8 @@ class BagRecorder(Node):
         self.subscriptions_by_topic: dict[str, Subscription] = {}
         self.refused: dict[str, str] = {}
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(p["discovery_period"], self.discover, clock=steady)
-        self.create_timer(p["flush_period"], self.flush, clock=steady)
+        self.create_timer(p["discovery_period"], timer_callback(self.discover), clock=steady)
+        self.create_timer(p["flush_period"], timer_callback(self.flush), clock=steady)
         self._stop_logged = False
         self.discover()
         self.diagnostics = DiagnosticsPublisher(self, self.report, period=0.2)

@@ -19,6 +19,7 @@ from hb_common.node_main import run_node
 from hb_core.param_spec import ParamSpec
 from hb_common.params import declare_parameters
 from hb_common.readiness import ReadinessService, input_waits, links_ready, output_waits, waiting_for
+from hb_common.timer_callback import timer_callback
 from hb_core.run_span import RunSpan
 from hb_model.errors import ParameterError
 from rclpy.clock import Clock, ClockType
@@ -74,7 +75,7 @@ class BagReplay(Node):
         """from the start to the last step answered (lockstep) or published"""
         if p["wait_for_start"]:
             self.create_service(Trigger, "~/start", self.on_start)
-        self.create_timer(0.001 if not self.lockstep else 0.01, self.tick,
+        self.create_timer(0.001 if not self.lockstep else 0.01, timer_callback(self.tick),
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.diagnostics = DiagnosticsPublisher(self, self.report)
         self.readiness = ReadinessService(self, links_ready(self.links_waiting))

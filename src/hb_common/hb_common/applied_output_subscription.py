@@ -7,6 +7,7 @@ from rclpy.node import Node
 from std_msgs.msg import Bool
 
 from hb_common import qos, topics
+from hb_common.timer_callback import timer_callback
 from hb_core.applied_output import AppliedOutput
 
 REPORTERS_CHECK_PERIOD = 0.25
@@ -22,5 +23,6 @@ def subscribe_applied_output(node: Node) -> AppliedOutput:
     def count_reporters() -> None:
         outputs.reporters = subscription.get_publisher_count()
     count_reporters()
-    node.create_timer(REPORTERS_CHECK_PERIOD, count_reporters, clock=Clock(clock_type=ClockType.STEADY_TIME))
+    node.create_timer(REPORTERS_CHECK_PERIOD, timer_callback(count_reporters),
+                      clock=Clock(clock_type=ClockType.STEADY_TIME))
     return outputs

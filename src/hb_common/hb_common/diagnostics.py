@@ -9,6 +9,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 
 from hb_common import qos, topics
+from hb_common.timer_callback import timer_callback
 from hb_core.realtime import ThreadSettings, WakeupLatencyHold
 
 OK, WARN, ERROR, STALE = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR, DiagnosticStatus.STALE
@@ -46,9 +47,9 @@ class DiagnosticsPublisher:
         ``hb_core.realtime``): reported with every status; a refused setting raises the level to WARN."""
         self._pub = node.create_publisher(DiagnosticArray, topics.DIAGNOSTICS, qos.DIAGNOSTICS)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._timer = node.create_timer(period, self.publish, clock=steady)
+        self._timer = node.create_timer(period, timer_callback(self.publish), clock=steady)
         self._first_polls = max(1, round(period / FIRST_REPORT_POLL))
-        self._first = node.create_timer(FIRST_REPORT_POLL, self._first_report, clock=steady)
+        self._first = node.create_timer(FIRST_REPORT_POLL, timer_callback(self._first_report), clock=steady)
 
     def _first_report(self) -> None:
         self._first_polls -= 1

@@ -48,6 +48,7 @@ from hb_core.hop_budget import ARRIVED, PUBLISH_CALLED, EventLog
 from hb_common import hop_trace
 from hb_common.messages import NS_PER_S, stamp_to_ns
 from hb_common.rig_wire import Decoder, RawPublisher, RawSubscription
+from hb_common.timer_callback import timer_callback
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.publisher import Publisher
@@ -106,7 +107,8 @@ class LinkedSubscription(Generic[MsgT]):
         if links.dds_always:
             self.subscribe_over_dds()
         else:
-            self._outsider_check = node.create_timer(OUTSIDER_CHECK_PERIOD, self.look_for_outsiders,
+            self._outsider_check = node.create_timer(OUTSIDER_CHECK_PERIOD,
+                                                     timer_callback(self.look_for_outsiders),
                                                      clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def look_for_outsiders(self) -> None:
@@ -179,7 +181,7 @@ class LinkedPublisher(Generic[MsgT]):
         self._outside_readers = 0
         """DDS readers matched at the last look, less this process's linked subscriptions subscribed over DDS"""
         self.get_subscription_count()
-        node.create_timer(READERS_CHECK_PERIOD, self.get_subscription_count,
+        node.create_timer(READERS_CHECK_PERIOD, timer_callback(self.get_subscription_count),
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     def publish(self, msg: Any) -> None:

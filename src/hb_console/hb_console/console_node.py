@@ -30,6 +30,7 @@ from hb_common.messages import TOPIC_TYPES, type_name
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
 from hb_common.readiness import ReadinessService
+from hb_common.timer_callback import timer_callback
 from hb_model.errors import ParameterError
 from lifecycle_msgs.msg import Transition
 from lifecycle_msgs.srv import ChangeState, GetState
@@ -86,7 +87,7 @@ class FoxgloveConsole(Node):
         # the server's threads only note what clients want; a steady 20 Hz timer of the executor thread
         # subscribes (rclpy's EventsExecutor has no guard conditions; nothing is ever created off its thread)
         self._changed = threading.Event()
-        self.create_timer(SUBSCRIPTION_CHECK_PERIOD, self._update_subscriptions,
+        self.create_timer(SUBSCRIPTION_CHECK_PERIOD, timer_callback(self._update_subscriptions),
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
         self._types: dict[str, int] = {}
         # channels: one per rig topic, in this node's namespace

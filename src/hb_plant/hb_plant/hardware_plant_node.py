@@ -39,10 +39,10 @@ from hb_core.latency import LatencyStats
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
 from hb_common.readiness import ReadinessService, input_waits, links_ready, output_waits, waiting_for
+from hb_common.timer_callback import timer_callback
 from hb_core.realtime import NO_AFFINITY, apply_thread_settings, name_this_thread, requested
 from hb_model.errors import ParameterError
 from hb_msgs.msg import BearingLoad, HeldVoltage, RecessPressure, ShaftState, ValveVoltage
-from rclpy.clock import Clock, ClockType
 from rclpy.lifecycle import LifecycleNode, LifecycleState, TransitionCallbackReturn
 from std_msgs.msg import Bool, UInt32
 
@@ -104,11 +104,10 @@ class HardwarePlant(LifecycleNode):
                          if self.p.publish_held_voltage else None)
         self.create_subscription(UInt32, topics.TOLERATED_DELAY, self.on_tolerated_delay, qos.LATCHED)
         self.pub_applied.publish(Bool(data=False))
-        self.create_timer(0.005, self.act_on_link_loss, clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.diagnostics = DiagnosticsPublisher(self, self.report)
         self.readiness = ReadinessService(self, self.ready)
         if self.p.configure_on_start:
-            self._configure_timer = self.create_timer(0.0, self._configure_once)
+            self._configure_timer = self.create_timer(0.0, timer_callback(self._configure_once))
         self.get_logger().info(f"hardware_plant: target {self.p.target_address}:{self.p.target_port}, "
                                f"listening on {self.p.local_address}:{self.p.local_port}; "
                                f"unconfigured, outputs not driven")
@@ -358,6 +357,12 @@ class HardwarePlant(LifecycleNode):
         self.pub_applied.publish(Bool(data=False))
         self.fault = reason
         self._deactivate_requested = True
+        # the executor's side, handed to it once: a timer polling for this woke the executor every 5 ms, and
+        # each wake-up held the interpreter for 70 to 230 us (rclpy's EventsExecutor inspects the callback's
+        # signature on every call), a sample's command late behind it when the two met (docs/realtime.md)
+        executor = self.executor
+        if executor is not None:
+            executor.create_task(self.act_on_link_loss)
 
     def _published(self, publish: Callable[..., None], *args: Any) -> bool:
         """Run a publishing step of the I/O thread; False if Ctrl-C invalidated the context meanwhile (stop)."""

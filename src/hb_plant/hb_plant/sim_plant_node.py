@@ -19,6 +19,7 @@ from hb_common.in_process import LINKS, heard, link_values
 from hb_common.node_main import run_node
 from hb_common.params import declare_parameters
 from hb_common.readiness import ReadinessService, input_waits, links_ready, output_waits, waiting_for
+from hb_common.timer_callback import timer_callback
 from hb_core.realtime import NO_AFFINITY, apply_thread_settings, name_this_thread, requested
 from hb_core.rig_parameters import film_summary
 from hb_core.run_span import RunSpan
@@ -69,7 +70,7 @@ class SimPlant(Node):
             self._last_send_ns = 0
             self._sending = False
             self._answered_in_send = False
-            self.create_timer(0.01, self.lockstep_watch, clock=steady)
+            self.create_timer(0.01, timer_callback(self.lockstep_watch), clock=steady)
         else:
             self.cycle_timer = CycleTimer(self.period_ns)
             self.steal = StealMeter()       # the hypervisor's share of the CPU, reported beside the loop's
@@ -82,7 +83,8 @@ class SimPlant(Node):
             if self.own_thread:
                 self._loop = threading.Thread(target=self.realtime_loop, name="plant_loop", daemon=True)
             else:
-                self._tick_timer = self.create_timer(self.p.control_period, self.realtime_tick, clock=steady)
+                self._tick_timer = self.create_timer(self.p.control_period, timer_callback(self.realtime_tick),
+                                                     clock=steady)
         self.diagnostics = DiagnosticsPublisher(self, self.report)
         self.readiness = ReadinessService(self, links_ready(self.links_waiting))
         if not self.lockstep and self.own_thread:

@@ -26,6 +26,7 @@ from hb_core.output_gate import OutputGate
 from hb_core.param_spec import ParamSnapshot
 from hb_common.params import declare_parameters
 from hb_common.readiness import ReadinessService, input_waits, links_ready, output_waits, waiting_for
+from hb_common.timer_callback import timer_callback
 from hb_core.replies import ReplyCache, Verdict
 from hb_core.rig_parameters import safe_voltage
 from hb_msgs.msg import RecessPressure, ValveVoltage
@@ -67,7 +68,7 @@ class ValveDriver(Node):
         self.sub_command = LINKS.subscription(self, RecessPressure, topics.PRESSURE_COMMAND, self.on_command,
                                               qos.control_input(lockstep))
         self.outputs = subscribe_applied_output(self)
-        self._watchdog = self.create_timer(self.p.watchdog_timeout / 2.0, self.check_watchdog)
+        self._watchdog = self.create_timer(self.p.watchdog_timeout / 2.0, timer_callback(self.check_watchdog))
         self.diagnostics = DiagnosticsPublisher(self, self.report)
         self.readiness = ReadinessService(self, links_ready(self.links_waiting))
         v_min, v_max = self.bank.voltage_limits
