@@ -145,9 +145,9 @@ def _true_plant(truth: dict) -> dict:
 
 
 def _check_film_and_design(record: CommissioningRecord, folder: Path, truth: dict) -> None:
-    """The film of stage 4 within its stated uncertainty of the truth; where stage 4 trusted it, the chosen design
-    no worse than the default on the true plant and within PEAK_OF_BEST of the best design for it; where it did
-    not, the reason named and the robust default kept."""
+    """The film of stage 4 within its stated uncertainty of the truth; where stage 4 did not trust it, the reason
+    named and the robust default kept; either way the design the run leaves (the chosen one, or the default) no
+    worse than the default on the true plant and within PEAK_OF_BEST of the best design for it."""
     film_stage = record.latest("film")
     f = film_stage.figures
     true_theta = np.array([*truth["film_stiffness"], *truth["film_damping"]])
@@ -168,9 +168,8 @@ def _check_film_and_design(record: CommissioningRecord, folder: Path, truth: dic
     print(f"film: {film_stage.reason}; redesign: {record.latest('redesign').reason}")
     if not trusted:
         assert "Not trusted" in film_stage.reason and redesign["chosen_is_default"].value == 1.0
-        return
     commissioned = yaml.safe_load((folder / "commissioned.yaml").read_text())
-    controller = commissioned["sfc_controller"]["ros__parameters"]
+    controller = commissioned["sfc_controller"]["ros__parameters"]      # what the launch file takes next time
     identified_valves = commissioned["valve_driver"]["ros__parameters"]
     plant = _true_plant(truth)
     ours = predicted_step([], plant, controller, identified_valves)["peak_eccentricity_m"]
@@ -181,6 +180,7 @@ def _check_film_and_design(record: CommissioningRecord, folder: Path, truth: dic
     best = offline.figures(offline.chosen).peak_nominal_um * 1e-6
     print(f"step peak on the true plant: commissioned {ours * 1e6:.2f} um, default {default * 1e6:.2f} um, best "
           f"offline ({offline.chosen}) {best * 1e6:.2f} um")
+    # the default kept (film not trusted) must meet the same bound: the rig the user gets is within it either way
     assert ours <= default * (1 + 1e-9) and ours <= PEAK_OF_BEST * best, (ours, default, best)
 
 
