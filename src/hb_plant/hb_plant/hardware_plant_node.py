@@ -358,7 +358,7 @@ class HardwarePlant(LifecycleNode):
         self.fault = reason
         self._deactivate_requested = True
         # the executor's side, handed to it once: a timer polling for this woke the executor every 5 ms, and
-        # each wake-up held the interpreter for 70 to 230 us (rclpy's EventsExecutor inspects the callback's
+        # each wake-up held the interpreter for 40 to 250 us (rclpy's EventsExecutor inspects the callback's
         # signature on every call), a sample's command late behind it when the two met (docs/realtime.md)
         executor = self.executor
         if executor is not None:
