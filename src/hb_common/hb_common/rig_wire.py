@@ -5,7 +5,7 @@ setters: 25 µs to take a ``ShaftState`` here, 10 µs to send one. The control p
 (``LINKS`` hands these out) take and send the serialised bytes instead, and read and write the
 rig messages with ``hb_core.rig_cdr`` (about 2 µs each way): the same topics, types and QoS, and
 the same bytes on the wire, so ``ros2 topic echo``, the recorder and Foxglove see what they saw.
-A callback gets a ``rig_cdr.Decoded`` with the message's attribute names. A message of another
+A callback gets a ``rig_cdr.RigMessage`` with the message's attribute names. A message of another
 type goes through rclpy's conversion as before. ``HB_RIG_CDR=rclpy`` uses rclpy's conversion for
 every type (the previous encoding, for comparison: bench/hop_budget.py).
 

@@ -5,7 +5,7 @@ Every message of the control path is a ``std_msgs/Header`` followed by float64 s
 serialised form is plain CDR (XCDR1, little-endian: the encapsulation ``00 01 00 00``, then each
 primitive aligned to its size, counted from the end of the encapsulation). ``encode`` writes the
 bytes an rclpy publisher sends for them (tests compare them with rclpy's on the wire and read them
-with rosbags' strict reader), ``decode`` reads them into a ``Decoded`` with the same attribute names
+with rosbags' strict reader), ``decode`` reads them into a ``RigMessage`` with the same attribute names
 (``header.stamp.sec``, ``header.frame_id``, the fields). Two things differ from
 ``rclpy.serialization.serialize_message``'s buffer, neither of them content: the alignment padding is
 zeros here (Fast CDR leaves whatever its buffer held), and the buffer is sized as if an empty sequence
@@ -63,7 +63,7 @@ class Header:
         self.stamp, self.frame_id = stamp, frame_id
 
 
-class Decoded:
+class RigMessage:
     """A decoded rig message: ``header`` and the layout's fields as attributes (sequences as tuples of
     floats), as a message object of the type has them."""
 
@@ -88,7 +88,7 @@ class MalformedMessage(ValueError):
     """The bytes are not a little-endian plain-CDR message of the layout."""
 
 
-def decode(layout: Layout, raw: bytes) -> Decoded:
+def decode(layout: Layout, raw: bytes) -> RigMessage:
     """The message in ``raw``; MalformedMessage if it is not one of ``layout`` (too short, another encoding)."""
     if raw[:4] != LITTLE_ENDIAN:
         raise MalformedMessage(f"{layout.type_name}: encapsulation {raw[:4].hex()}, expected little-endian CDR")
@@ -113,11 +113,11 @@ def decode(layout: Layout, raw: bytes) -> Decoded:
             offset += 8
     except (struct.error, UnicodeDecodeError) as err:
         raise MalformedMessage(f"{layout.type_name}: {err}") from err
-    return Decoded(Header(Stamp(sec, nanosec), frame_id), fields)
+    return RigMessage(Header(Stamp(sec, nanosec), frame_id), fields)
 
 
 def encode(layout: Layout, msg: Any) -> bytes:
-    """``msg`` (a message object of the layout's type, or a ``Decoded``) as rclpy would serialise it."""
+    """``msg`` (a message object of the layout's type, or a ``RigMessage``) as rclpy would serialise it."""
     stamp, frame_id = msg.header.stamp, msg.header.frame_id.encode()
     parts = [LITTLE_ENDIAN, _HEAD.pack(stamp.sec, stamp.nanosec, len(frame_id) + 1), frame_id, b"\x00"]
     offset = 16 + len(frame_id) + 1
