@@ -3,6 +3,11 @@
 Receivers never trust a message: ``*_from_msg`` return ``None`` and a reason for any
 array of the wrong length or with a non-finite value, so the node can drop, count and
 report it.
+
+``*_msg`` build ROS message objects, for any publisher. ``*_out`` build the same messages as
+``rig_cdr.RigMessage``, for the control path's publishers only (``LINKS.publisher``, which encode
+them with ``struct``): no ROS message object on the hot path (docs/realtime.md, "Message
+conversion and the per-cycle graph query").
 """
 
 from __future__ import annotations
@@ -12,6 +17,7 @@ from typing import Any, Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from hb_core.rig_cdr import RigMessage, message
 from hb_msgs.msg import BearingLoad, HeldVoltage, RecessPressure, ShaftState, ValveVoltage
 from numpy.typing import NDArray
 
@@ -78,6 +84,13 @@ def state_msg(stamp_ns: int, x: NDArray[np.float64], *, with_velocity: bool = Tr
     return msg
 
 
+def state_out(stamp_ns: int, x: NDArray[np.float64], *, with_velocity: bool = True) -> RigMessage:
+    """``state_msg`` for a control-path publisher."""
+    sec, nanosec = divmod(stamp_ns, NS_PER_S)
+    return message(sec, nanosec, FRAME_ID, displacement=(float(x[0]), float(x[2])),
+                   velocity=(float(x[1]), float(x[3])) if with_velocity else ())
+
+
 def pressure_from_msg(msg: RecessPressure) -> Checked:
     """P_s1..P_s4 (Pa) or (None, reason)."""
     return _finite_vector(msg.pressure, 4, "pressure")
@@ -89,6 +102,12 @@ def pressure_msg(stamp_ns: int, pressure: NDArray[np.float64]) -> RecessPressure
     return msg
 
 
+def pressure_out(stamp_ns: int, pressure: NDArray[np.float64]) -> RigMessage:
+    """``pressure_msg`` for a control-path publisher."""
+    sec, nanosec = divmod(stamp_ns, NS_PER_S)
+    return message(sec, nanosec, FRAME_ID, pressure=_floats(pressure))
+
+
 def voltage_from_msg(msg: ValveVoltage) -> Checked:
     """Valve voltages (V, 4) or (None, reason)."""
     return _finite_vector(msg.voltage, 4, "voltage")
@@ -98,6 +117,12 @@ def voltage_msg(stamp_ns: int, voltage: NDArray[np.float64]) -> ValveVoltage:
     msg = _stamped(ValveVoltage(), stamp_ns)
     msg.voltage = _floats(voltage)
     return msg
+
+
+def voltage_out(stamp_ns: int, voltage: NDArray[np.float64]) -> RigMessage:
+    """``voltage_msg`` for a control-path publisher."""
+    sec, nanosec = divmod(stamp_ns, NS_PER_S)
+    return message(sec, nanosec, FRAME_ID, voltage=_floats(voltage))
 
 
 def held_voltage_msg(stamp_ns: int, sample: int, voltage: NDArray[np.float64], margin_ns: int) -> HeldVoltage:
@@ -121,6 +146,12 @@ def load_msg(stamp_ns: int, load: tuple[float, float]) -> BearingLoad:
     msg = _stamped(BearingLoad(), stamp_ns)
     msg.magnitude, msg.angle = float(load[0]), float(load[1])
     return msg
+
+
+def load_out(stamp_ns: int, load: tuple[float, float]) -> RigMessage:
+    """``load_msg`` for a control-path publisher."""
+    sec, nanosec = divmod(stamp_ns, NS_PER_S)
+    return message(sec, nanosec, FRAME_ID, magnitude=float(load[0]), angle=float(load[1]))
 
 
 def _topic_types() -> dict[str, type]:

@@ -5,9 +5,11 @@ setters: 25 µs to take a ``ShaftState`` here, 10 µs to send one. The control p
 (``LINKS`` hands these out) take and send the serialised bytes instead, and read and write the
 rig messages with ``hb_core.rig_cdr`` (about 2 µs each way): the same topics, types and QoS, and
 the same bytes on the wire, so ``ros2 topic echo``, the recorder and Foxglove see what they saw.
-A callback gets a ``rig_cdr.RigMessage`` with the message's attribute names. A message of another
-type goes through rclpy's conversion as before. ``HB_RIG_CDR=rclpy`` uses rclpy's conversion for
-every type (the previous encoding, for comparison: bench/hop_budget.py).
+A callback gets a ``rig_cdr.RigMessage`` with the message's attribute names, and the nodes publish
+one (``messages.*_out``). A message of another type goes through rclpy's conversion as before.
+``HB_RIG_CDR=rclpy`` uses rclpy's conversion for every type (the previous encoding, for comparison:
+bench/hop_budget.py); a ``RigMessage`` is then first made the ROS message object the nodes built
+before.
 
 Bytes that are not a message of the type (another encoding, cut short) never reach the callback:
 ``Decoder.malformed`` counts them and the node reports it (``in_process.link_values``).
@@ -22,7 +24,7 @@ import time
 from typing import Any, Callable
 
 from hb_core.hop_budget import ARRIVED, DESERIALISED, PUBLISH_CALLED, SENT, SERIALISED
-from hb_core.rig_cdr import LAYOUTS, MalformedMessage, decode, encode
+from hb_core.rig_cdr import LAYOUTS, Layout, MalformedMessage, RigMessage, decode, encode
 from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import QoSProfile
@@ -35,12 +37,30 @@ ENVIRONMENT = "HB_RIG_CDR"
 
 
 def codec(msg_type: type[Any]) -> tuple[Callable[[Any], bytes], Callable[[bytes], Any]]:
-    """(encode, decode) of ``msg_type``: struct for the rig messages, rclpy's for the rest (or all, by choice)."""
+    """(encode, decode) of ``msg_type``: struct for the rig messages, rclpy's for the rest (or all, by choice).
+    Either encode takes a ROS message object or a ``RigMessage`` of the type (``messages.*_out``)."""
     layout = LAYOUTS.get(type_name(msg_type))
-    # the name written out, with its default: tests/test_switches.py finds every switch read that way
-    if layout is None or os.environ.get("HB_RIG_CDR", "struct") == "rclpy":
+    if layout is None:
         return serialize_message, lambda raw: deserialize_message(raw, msg_type)
+    # the name written out, with its default: tests/test_switches.py finds every switch read that way
+    if os.environ.get("HB_RIG_CDR", "struct") == "rclpy":
+        return (lambda msg: serialize_message(as_ros_message(msg_type, layout, msg))), \
+            lambda raw: deserialize_message(raw, msg_type)
     return (lambda msg: encode(layout, msg)), (lambda raw: decode(layout, raw))
+
+
+def as_ros_message(msg_type: type[Any], layout: Layout, msg: Any) -> Any:
+    """``msg`` as a ROS message object of ``msg_type`` (a ``RigMessage`` converted; an object as it is)."""
+    if not isinstance(msg, RigMessage):
+        return msg
+    ros = msg_type()
+    ros.header.stamp.sec, ros.header.stamp.nanosec = msg.header.stamp.sec, msg.header.stamp.nanosec
+    ros.header.frame_id = msg.header.frame_id
+    for name in layout.sequences:
+        setattr(ros, name, list(getattr(msg, name)))
+    for name in layout.scalars:
+        setattr(ros, name, getattr(msg, name))
+    return ros
 
 
 class RawPublisher:

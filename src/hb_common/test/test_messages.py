@@ -6,9 +6,10 @@ import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
 from hb_common import messages
+from hb_common import rig_wire
 from hb_core.applied_output import AppliedOutput
-from hb_msgs.msg import RecessPressure, ShaftState
-from rclpy.serialization import serialize_message
+from hb_msgs.msg import BearingLoad, RecessPressure, ShaftState, ValveVoltage
+from rclpy.serialization import deserialize_message, serialize_message
 
 STAMP_NS = 1_797_798_852_845_815_497
 
@@ -38,6 +39,52 @@ def test_a_message_built_here_serialises_as_one_built_field_by_field():
     plain.header.frame_id = messages.FRAME_ID
     plain.pressure = [float(v) for v in p]
     assert serialize_message(messages.pressure_msg(STAMP_NS, p)) == serialize_message(plain)
+
+
+def _built_both_ways(rng, specials: bool):
+    """(for the control path, ROS object, type) of every rig message the nodes publish, from one random draw."""
+    stamp = int(rng.integers(0, 2**31 * 10**9))     # header.stamp.sec is an int32
+    x, p = rng.normal(size=4) * 1e-6, rng.normal(size=4) * 1e6
+    if specials:
+        x[int(rng.integers(4))] = rng.choice([math.nan, math.inf, -math.inf, -0.0])
+        p[int(rng.integers(4))] = rng.choice([math.nan, -math.inf, 5e-324])
+    load = (abs(float(x[0])) * 1e8, float(x[1]))
+    return [(messages.state_out(stamp, x), messages.state_msg(stamp, x), ShaftState),
+            (messages.state_out(stamp, x, with_velocity=False), messages.state_msg(stamp, x, with_velocity=False),
+             ShaftState),
+            (messages.pressure_out(stamp, p), messages.pressure_msg(stamp, p), RecessPressure),
+            (messages.voltage_out(stamp, p), messages.voltage_msg(stamp, p), ValveVoltage),
+            (messages.load_out(stamp, load), messages.load_msg(stamp, load), BearingLoad)]
+
+
+def test_a_message_built_for_the_control_path_is_the_ros_objects_message_byte_for_byte():
+    """``*_out`` (no ROS object) against ``*_msg`` through the struct codec: the same bytes, NaN and inf too."""
+    rng = np.random.default_rng(11)
+    for k in range(200):
+        for out, ros, msg_type in _built_both_ways(rng, specials=k % 2 == 1):
+            encode, decode = rig_wire.codec(msg_type)
+            assert encode(out) == encode(ros), msg_type.__name__
+            assert encode(decode(encode(out))) == encode(out)
+
+
+def test_with_the_previous_encoding_a_message_built_for_the_control_path_is_made_the_ros_object(monkeypatch):
+    monkeypatch.setenv(rig_wire.ENVIRONMENT, "rclpy")
+    rng = np.random.default_rng(12)
+    for _ in range(50):
+        for out, ros, msg_type in _built_both_ways(rng, specials=False):
+            encode, decode = rig_wire.codec(msg_type)
+            assert deserialize_message(encode(out), msg_type) == ros and decode(encode(out)) == ros
+
+
+def test_the_checks_read_a_message_built_for_the_control_path_as_the_ros_object():
+    rng = np.random.default_rng(13)
+    read = {ShaftState: messages.state_from_msg, RecessPressure: messages.pressure_from_msg,
+            ValveVoltage: messages.voltage_from_msg, BearingLoad: messages.load_from_msg}
+    for k in range(100):
+        for out, ros, msg_type in _built_both_ways(rng, specials=k % 2 == 1):
+            (a, why_a), (b, why_b) = read[msg_type](out), read[msg_type](ros)
+            assert why_a == why_b and messages.stamp_to_ns(out.header.stamp) == messages.stamp_to_ns(ros.header.stamp)
+            assert (a is None and b is None) or np.array_equal(a, b, equal_nan=True)
 
 
 @pytest.mark.parametrize("bad, reason", [([1.0, math.nan, 0.0, 0.0], "non-finite"),

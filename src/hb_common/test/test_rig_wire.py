@@ -116,7 +116,9 @@ def test_a_message_of_another_type_and_the_previous_encoding_go_through_rclpys_c
     assert codec(HeldVoltage)[0] is serialize_message
     assert codec(RecessPressure)[0] is not serialize_message
     monkeypatch.setenv(rig_wire.ENVIRONMENT, "rclpy")
-    assert codec(RecessPressure)[0] is serialize_message
+    encode, decode = codec(RecessPressure)
+    msg = messages.pressure_msg(7, [1.0, 2.0, 3.0, 4.0])
+    assert encode(msg) == serialize_message(msg) and type(decode(encode(msg))) is RecessPressure
 
 
 def test_traced_a_linked_hand_over_is_stamped_publish_called_then_arrived(graph, tmp_path, monkeypatch):

@@ -173,7 +173,7 @@ class SfcController(Node):
             self.switch_stamp_ns, self._switched = stamp_ns, False
         self.saturations += command.saturated
         self.commands += 1
-        reply = messages.pressure_msg(stamp_ns, command.pressure)
+        reply = messages.pressure_out(stamp_ns, command.pressure)
         self.replies.store(stamp_ns, reply)
         self.pub_command.publish(reply)
 

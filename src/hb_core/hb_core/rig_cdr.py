@@ -64,19 +64,25 @@ class Header:
 
 
 class RigMessage:
-    """A decoded rig message: ``header`` and the layout's fields as attributes (sequences as tuples of
-    floats), as a message object of the type has them."""
+    """A rig message without a ROS message object: ``header`` and the layout's fields as attributes
+    (sequences as sequences of floats), as a message object of the type has them. ``decode`` gives one;
+    ``message`` builds one to publish (a control-path publisher encodes it: ``hb_common.rig_wire``)."""
 
-    __slots__ = ("_fields", "header")
+    header: Header
 
     def __init__(self, header: Header, fields: dict[str, Any]) -> None:
-        self.header, self._fields = header, fields
+        # plain attributes: a field read through __getattr__ costs ten times as much, a few times a message
+        self.__dict__.update(fields)
+        self.header = header
 
-    def __getattr__(self, name: str) -> Any:
-        try:
-            return self._fields[name]
-        except KeyError:
-            raise AttributeError(name) from None
+    def __getattr__(self, name: str) -> Any:     # only for a field it does not have: for the type checker
+        raise AttributeError(name)
+
+
+def message(sec: int, nanosec: int, frame_id: str, **fields: Any) -> RigMessage:
+    """A rig message built from its values: about a fifth of the cost of a ROS message object through its
+    checked setters (docs/realtime.md, "Message conversion and the per-cycle graph query")."""
+    return RigMessage(Header(Stamp(sec, nanosec), frame_id), fields)
 
 
 def _pad(offset: int, size: int) -> int:

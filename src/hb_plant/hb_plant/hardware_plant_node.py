@@ -261,10 +261,10 @@ class HardwarePlant(LifecycleNode):
         self.session.note_published(stamp_ns, s.sequence, received_ns)
         with LINKS.chain(self._owed):   # composed: the DDS publishes wait until no datagram is waiting
             if self.p.load_cell:
-                self.pub_load.publish(messages.load_msg(stamp_ns, s.load))
+                self.pub_load.publish(messages.load_out(stamp_ns, s.load))
             if heard(self.pub_pressure):     # composed, read by no node: built only for a reader outside
-                self.pub_pressure.publish(messages.pressure_msg(stamp_ns, s.pressure))
-            self.pub_state.publish(messages.state_msg(stamp_ns, s.state, with_velocity=self.p.publish_velocity))
+                self.pub_pressure.publish(messages.pressure_out(stamp_ns, s.pressure))
+            self.pub_state.publish(messages.state_out(stamp_ns, s.state, with_velocity=self.p.publish_velocity))
             sent = self.session.sent
             if self.pub_held is not None and sent is not None and arrivals:
                 for sequence, arrived_ns, applying in arrivals:

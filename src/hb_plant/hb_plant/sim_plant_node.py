@@ -103,10 +103,10 @@ class SimPlant(Node):
                 self.publish_clock(stamp_ns)
             else:
                 self._clock_owed_ns = stamp_ns
-        self.pub_load.publish(messages.load_msg(stamp_ns, m.load))
-        self.pub_state.publish(messages.state_msg(stamp_ns, m.state, with_velocity=self.p.publish_velocity))
+        self.pub_load.publish(messages.load_out(stamp_ns, m.load))
+        self.pub_state.publish(messages.state_out(stamp_ns, m.state, with_velocity=self.p.publish_velocity))
         if heard(self.pub_pressure):     # composed, read by no node: built only for a reader outside
-            self.pub_pressure.publish(messages.pressure_msg(stamp_ns, m.pressure))
+            self.pub_pressure.publish(messages.pressure_out(stamp_ns, m.pressure))
 
     # -- lockstep -----------------------------------------------------------------
     def links_waiting(self) -> list[str]:

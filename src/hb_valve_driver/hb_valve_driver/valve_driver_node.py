@@ -126,7 +126,7 @@ class ValveDriver(Node):
         self.clamped += clamped
         self.commands += 1
         self.gate.command(voltage, self.now_ns())
-        reply = messages.voltage_msg(stamp_ns, voltage)
+        reply = messages.voltage_out(stamp_ns, voltage)
         self.replies.store(stamp_ns, reply)
         self.pub_voltage.publish(reply)
 
@@ -148,7 +148,7 @@ class ValveDriver(Node):
             self.get_logger().error(f"no valid pressure command for {self.p.watchdog_timeout:g} s: "
                                     f"sending the safe voltage {self.safe_voltage[0]:.4f} V")
             self.diagnostics.publish()
-        self.pub_voltage.publish(messages.voltage_msg(now_ns, voltage))
+        self.pub_voltage.publish(messages.voltage_out(now_ns, voltage))
 
     def links_waiting(self) -> list[str]:
         return waiting_for(input_waits(self.sub_command), output_waits(self, self.pub_voltage, loop_peer=True))
