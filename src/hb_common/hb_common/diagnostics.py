@@ -10,7 +10,7 @@ from rclpy.node import Node
 
 from hb_common import qos, topics
 from hb_common.timer_callback import timer_callback
-from hb_core.realtime import ThreadSettings, WakeupLatencyHold
+from hb_core.realtime import ThreadSettings, WakeupLatencyHold, interpreter_handed_over_often
 
 OK, WARN, ERROR, STALE = DiagnosticStatus.OK, DiagnosticStatus.WARN, DiagnosticStatus.ERROR, DiagnosticStatus.STALE
 
@@ -60,6 +60,12 @@ class DiagnosticsPublisher:
                 self.publish()
 
     def publish(self) -> None:
+        # a report holds the interpreter for 0.5 to 2 ms (its figures, the message, the publish): with CPython's
+        # 5 ms switch interval a loop or I/O thread of this process would wait for all of it, samples late
+        with interpreter_handed_over_often():
+            self._publish()
+
+    def _publish(self) -> None:
         level, message, values = self._report()
         settings = list(self.thread_settings)
         if settings:

@@ -463,7 +463,7 @@ class HardwarePlant(LifecycleNode):
                                      "tolerated_delay_samples": self.health.tolerated if self.health.tolerated
                                      is not None else "-", "loop_health_trips": self.health.trips,
                                      "activation_refused": self.activation_refused or "-",
-                                     "arming_refusal": (self.health.arming_refusal(now) if self.p.loop_health_gate
+                                     "arming_refusal": (self.health.arming_refusal(now, f) if self.p.loop_health_gate
                                                         else None) or "-"}
         if f is not None:
             values.update({"loop_delay_p50_samples": f.p50, "loop_delay_p99_samples": f.p99,

@@ -169,17 +169,22 @@ class LoopHealth:
             return None
         beyond = d > tolerated
         w = min(self.window, d.size)
-        worst = float(np.convolve(beyond, np.ones(w), "valid").max()) / w
-        return HealthFigures(samples=int(d.size), p50=float(np.percentile(d, 50)), p99=float(np.percentile(d, 99)),
-                             max=float(d.max()), excess_share=float(beyond.mean()), worst_window_share=worst)
+        # each window's count as a difference of running sums: exact on integers, a fraction of a convolution's cost
+        # (the report runs in the executor's thread, and holds up the loop's thread for as long as it runs)
+        counts = np.concatenate(([0], np.cumsum(beyond)))
+        worst = float((counts[w:] - counts[:-w]).max()) / w
+        p50, p99 = np.percentile(d, (50, 99))
+        return HealthFigures(samples=int(d.size), p50=float(p50), p99=float(p99), max=float(d.max()),
+                             excess_share=float(beyond.mean()), worst_window_share=worst)
 
-    def arming_refusal(self, now_ns: int) -> str | None:
-        """Why arming must be refused now, or None if the loop's delay allows it."""
+    def arming_refusal(self, now_ns: int, figures: HealthFigures | None = None) -> str | None:
+        """Why arming must be refused now, or None if the loop's delay allows it. ``figures``: this moment's
+        ``figures(now_ns)``, where the caller has them already (a report: once, not twice)."""
         if self.tolerated is None:
             return f"{NO_TOLERANCE} (/controller/tolerated_delay)"
         with self._lock:
             watched_ns = now_ns - self._times[0] if self._times else 0
-        f = self.figures(now_ns)
+        f = self.figures(now_ns) if figures is None else figures
         need_ns = self.history * self.period_ns // 2
         if f is None or watched_ns < need_ns:
             return f"{NOT_YET}: the loop watched for {watched_ns / 1e9:.2f} s, {need_ns / 1e9:g} s needed"

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import numpy as np
 from hb_plant.io_layout import SEQUENCE_MODULUS
 from hb_plant.loop_health import NO_TOLERANCE, NOT_YET, LoopHealth
 
@@ -96,3 +97,24 @@ def test_a_new_tolerance_is_applied_to_the_samples_already_kept():
     assert h.excess(now) is not None
     h.reset()
     assert h.excess(now) is None and h.figures(now) is None
+
+
+def test_the_figures_are_those_of_the_delays_kept_and_a_report_may_hand_them_to_the_gate():
+    """p50 and p99 as numpy's percentiles, the worst window's share as the largest mean of ``window``
+    consecutive samples (written out here as a convolution, independently of the core's running sums)."""
+    rng = np.random.default_rng(5)
+    h = _health()
+    now, seq = 0, 0
+    for k in range(120):                      # on-time stretches between short late ones, about 3,000 samples
+        late = float(rng.choice([2.5, 4.5])) if k % 2 else 0.3
+        count = int(rng.integers(3, 15)) if k % 2 else int(rng.integers(20, 60))
+        now = _run(h, now, count, late, first_seq=seq)
+        seq += count
+    f = h.figures(now)
+    times, delays = np.array(h._times), np.array(h._delays)
+    delays = delays[times > now - HISTORY]      # what it kept, within the history's span
+    beyond = delays > 2
+    assert f.samples == delays.size and f.p50 == np.percentile(delays, 50) and f.p99 == np.percentile(delays, 99)
+    assert f.worst_window_share == np.convolve(beyond, np.ones(50), "valid").max() / 50
+    assert 0.0 < f.worst_window_share < 1.0 and f.excess_share == beyond.mean()
+    assert h.arming_refusal(now, f) == h.arming_refusal(now) is not None
