@@ -84,11 +84,15 @@ def state_msg(stamp_ns: int, x: NDArray[np.float64], *, with_velocity: bool = Tr
     return msg
 
 
+def _out(stamp_ns: int, **fields: Any) -> RigMessage:
+    """A rig message of rig data (``FRAME_ID``) stamped ``stamp_ns``, for a control-path publisher."""
+    return message(*divmod(stamp_ns, NS_PER_S), FRAME_ID, **fields)
+
+
 def state_out(stamp_ns: int, x: NDArray[np.float64], *, with_velocity: bool = True) -> RigMessage:
     """``state_msg`` for a control-path publisher."""
-    sec, nanosec = divmod(stamp_ns, NS_PER_S)
-    return message(sec, nanosec, FRAME_ID, displacement=(float(x[0]), float(x[2])),
-                   velocity=(float(x[1]), float(x[3])) if with_velocity else ())
+    return _out(stamp_ns, displacement=(float(x[0]), float(x[2])),
+                velocity=(float(x[1]), float(x[3])) if with_velocity else ())
 
 
 def pressure_from_msg(msg: RecessPressure) -> Checked:
@@ -104,8 +108,7 @@ def pressure_msg(stamp_ns: int, pressure: NDArray[np.float64]) -> RecessPressure
 
 def pressure_out(stamp_ns: int, pressure: NDArray[np.float64]) -> RigMessage:
     """``pressure_msg`` for a control-path publisher."""
-    sec, nanosec = divmod(stamp_ns, NS_PER_S)
-    return message(sec, nanosec, FRAME_ID, pressure=_floats(pressure))
+    return _out(stamp_ns, pressure=_floats(pressure))
 
 
 def voltage_from_msg(msg: ValveVoltage) -> Checked:
@@ -121,8 +124,7 @@ def voltage_msg(stamp_ns: int, voltage: NDArray[np.float64]) -> ValveVoltage:
 
 def voltage_out(stamp_ns: int, voltage: NDArray[np.float64]) -> RigMessage:
     """``voltage_msg`` for a control-path publisher."""
-    sec, nanosec = divmod(stamp_ns, NS_PER_S)
-    return message(sec, nanosec, FRAME_ID, voltage=_floats(voltage))
+    return _out(stamp_ns, voltage=_floats(voltage))
 
 
 def held_voltage_msg(stamp_ns: int, sample: int, voltage: NDArray[np.float64], margin_ns: int) -> HeldVoltage:
@@ -150,8 +152,7 @@ def load_msg(stamp_ns: int, load: tuple[float, float]) -> BearingLoad:
 
 def load_out(stamp_ns: int, load: tuple[float, float]) -> RigMessage:
     """``load_msg`` for a control-path publisher."""
-    sec, nanosec = divmod(stamp_ns, NS_PER_S)
-    return message(sec, nanosec, FRAME_ID, magnitude=float(load[0]), angle=float(load[1]))
+    return _out(stamp_ns, magnitude=float(load[0]), angle=float(load[1]))
 
 
 def _topic_types() -> dict[str, type]:

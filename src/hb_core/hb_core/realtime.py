@@ -19,7 +19,8 @@ millisecond pays that on every wake-up (bench/idle_wakeup.py: 0.32x of the bare 
 p50 with the request held here).
 
 Work that holds the interpreter for milliseconds beside a loop in the same process (the
-controller's redesign on a parameter change) runs under ``interpreter_handed_over_often``:
+controller's redesign on a parameter change, every node's /diagnostics report) runs under
+``interpreter_handed_over_often``:
 the loop's thread then waits for the interpreter at most ``HANDOVER_INTERVAL``, not
 CPython's 5 ms switch interval.
 """

@@ -80,7 +80,7 @@ class RigMessage:
 
 
 def message(sec: int, nanosec: int, frame_id: str, **fields: Any) -> RigMessage:
-    """A rig message built from its values: about a fifth of the cost of a ROS message object through its
+    """A rig message built from its values: about a third of the cost of a ROS message object through its
     checked setters (docs/realtime.md, "Message conversion and the per-cycle graph query")."""
     return RigMessage(Header(Stamp(sec, nanosec), frame_id), fields)
 
