@@ -97,14 +97,20 @@ class SimPlant(Node):
     def publish_measurement(self, m: Measurement, stamp_ns: int, clock: bool = True) -> None:
         """Publish one sample: the load before the state (the controller pairs them by stamp), the state as
         soon as it can go (it starts the loop's chain), the pressures, which no rig node reads, last.
-        In lockstep /clock first; with ``clock`` false it is owed instead (``publish_owed_clock``)."""
+
+        In lockstep /clock goes right after the state: a node in another process takes its messages in the
+        order sent, and with /clock first its time source's callback came before the state in the controller
+        and before the command in the driver, on the chain of every step. After the state, the controller
+        takes it once it has answered, the driver while the controller works. Nothing on the chain reads the
+        simulated time (a lockstep node's freshness check is off; the driver's 50 ms watchdog does not mind
+        one period). With ``clock`` false /clock is owed instead (``publish_owed_clock``)."""
+        self.pub_load.publish(messages.load_out(stamp_ns, m.load))
+        self.pub_state.publish(messages.state_out(stamp_ns, m.state, with_velocity=self.p.publish_velocity))
         if self.lockstep:
             if clock:
                 self.publish_clock(stamp_ns)
             else:
                 self._clock_owed_ns = stamp_ns
-        self.pub_load.publish(messages.load_out(stamp_ns, m.load))
-        self.pub_state.publish(messages.state_out(stamp_ns, m.state, with_velocity=self.p.publish_velocity))
         if heard(self.pub_pressure):     # composed, read by no node: built only for a reader outside
             self.pub_pressure.publish(messages.pressure_out(stamp_ns, m.pressure))
 
