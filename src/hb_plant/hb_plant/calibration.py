@@ -7,7 +7,7 @@ parameter YAML and agree by construction.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 import numpy as np
@@ -52,9 +52,20 @@ class SensorCalibration:
     pressure: LinearCalibration
     load: LinearCalibration
 
+    _gain: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+    _offset: NDArray[np.float64] = field(init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        # every channel in one product and one sum: a group at a time is three times the numpy calls, in the I/O
+        # thread, for every datagram
+        groups = ((self.displacement, N_DISPLACEMENT), (self.pressure, N_PRESSURE), (self.load, N_LOAD))
+        object.__setattr__(self, "_gain", np.concatenate([np.broadcast_to(g.gain, n) for g, n in groups]))
+        object.__setattr__(self, "_offset", np.concatenate([np.broadcast_to(g.offset, n) for g, n in groups]))
+
     def apply(self, m: RawMeasurement) -> Calibrated:
-        return Calibrated(self.displacement.to_si(m.displacement), self.pressure.to_si(m.pressure),
-                          self.load.to_si(m.load))
+        si = self._gain * np.concatenate((m.displacement, m.pressure, m.load)) + self._offset
+        i, j = N_DISPLACEMENT, N_DISPLACEMENT + N_PRESSURE
+        return Calibrated(si[:i], si[i:j], si[j:])
 
 
 def calibration_from_parameters(p: Mapping[str, Any]) -> SensorCalibration:

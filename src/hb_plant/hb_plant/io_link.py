@@ -13,6 +13,7 @@ The order of the checks is docs/io_target_protocol.md's "Checks on receipt".
 from __future__ import annotations
 
 import secrets
+import select
 import socket
 import struct
 import time
@@ -241,6 +242,11 @@ def free_udp_ports(n: int, host: str = "127.0.0.1") -> list[int]:
 class UdpEndpoint:
     """A bound UDP socket with a receive timeout.
 
+    The socket is non-blocking from the start and a wait is a ``poll`` on it: a receive then makes no
+    ``settimeout`` system call (an ``ioctl`` each, letting go of the interpreter lock), and finding nothing
+    waiting is an empty ``poll``, not a failed ``recvmsg`` raising ``BlockingIOError`` (0.75 against 2.8 us
+    back to back; the I/O thread looks once a cycle, on the command's path).
+
     Args:
         local: (host, port) to bind; port 0 picks a free one (see ``address``).
         peer: where ``send`` goes.
@@ -250,6 +256,9 @@ class UdpEndpoint:
         self.peer = peer
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(local)
+        self.sock.setblocking(False)
+        self._poll = select.poll()
+        self._poll.register(self.sock, select.POLLIN)
 
     @property
     def address(self) -> Address:
@@ -278,11 +287,12 @@ class UdpEndpoint:
     def receive_stamped(self, timeout: float) -> tuple[bytes, Address, int] | None:
         """``receive``, with the datagram's arrival on the monotonic clock (ns): the kernel's stamp
         (``stamp_arrivals``) or, without one, the time it was read."""
-        self.sock.settimeout(timeout if timeout > 0 else 0.0)
+        if not self._poll.poll(timeout * 1e3 if timeout > 0 else 0):    # ms, rounded up
+            return None
         try:
             data, ancillary, _, source = self.sock.recvmsg(2048, socket.CMSG_SPACE(_TIMESPEC.size))
-        except (socket.timeout, BlockingIOError):
-            return None
+        except BlockingIOError:
+            return None     # readable, yet nothing to read (a datagram with a bad checksum, dropped)
         except OSError:
             return None     # ICMP port unreachable from an earlier send, on Linux
         now = time.monotonic_ns()

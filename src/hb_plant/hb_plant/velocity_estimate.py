@@ -35,16 +35,18 @@ class VelocityEstimator:
 
     def reset(self) -> None:
         """Forget the history: the next sample restarts the estimate at zero velocity."""
-        self._last_d: NDArray[np.float64] | None = None
+        self._last_d: list[float] | None = None
         self._last_t_ns = 0
-        self._v = np.zeros(self._n)
+        self._v = [0.0] * self._n
 
     def update(self, displacement: NDArray[np.float64], t_ns: int) -> NDArray[np.float64]:
         """Add the sample taken at ``t_ns`` (ns, target time) and return the velocity (m/s)."""
-        d = np.asarray(displacement, dtype=float)
+        # floats, not arrays: for two channels a numpy operation costs more than its arithmetic, and this runs
+        # in the I/O thread for every datagram, before the command
+        d = [float(x) for x in displacement]
         if self._last_d is not None and t_ns > self._last_t_ns:
             dt = (t_ns - self._last_t_ns) / 1e9
-            v_raw = (d - self._last_d) / dt
-            self._v = self._v + (1.0 - math.exp(-self.corner * dt)) * (v_raw - self._v)
+            a = 1.0 - math.exp(-self.corner * dt)
+            self._v = [v + a * ((x - x0) / dt - v) for v, x, x0 in zip(self._v, d, self._last_d, strict=True)]
         self._last_d, self._last_t_ns = d, t_ns
-        return self._v.copy()
+        return np.array(self._v)

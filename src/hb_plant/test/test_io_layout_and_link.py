@@ -2,6 +2,7 @@
 
 import math
 import struct
+import time
 import zlib
 
 import numpy as np
@@ -14,7 +15,7 @@ from hb_plant.hardware_config import HARDWARE_PLANT_PARAMETERS
 from hb_plant.io_layout import (COMMAND_SIZE, COMMAND_SIZE_V2, MEASUREMENT_SIZE, MEASUREMENT_SIZE_V2,
                                 AuthenticationError, Command, LayoutError, LinkKey, RawMeasurement, decode_command,
                                 decode_measurement, encode_command, encode_measurement, sequence_newer)
-from hb_plant.io_link import DatagramFilter, LinkMonitor, PeerBinding, sequence_window
+from hb_plant.io_link import DatagramFilter, LinkMonitor, PeerBinding, UdpEndpoint, sequence_window
 from hb_plant.link_key import load_link_key, write_link_key
 from hb_core.output_gate import OutputGate
 from hb_plant.target_session import TargetSession
@@ -384,3 +385,42 @@ def test_the_link_key_must_be_private_and_is_named_when_wrong(tmp_path):
         TargetSession(defaults(HARDWARE_PLANT_PARAMETERS, link_layout_version=2))
     with pytest.raises(FileExistsError):
         write_link_key(key_file)
+
+
+def test_the_endpoint_waits_at_most_its_timeout_and_reads_every_datagram_in_order_stamped():
+    a = UdpEndpoint(("127.0.0.1", 0), ("127.0.0.1", 9))
+    b = UdpEndpoint(("127.0.0.1", 0), a.address)
+    try:
+        assert a.stamp_arrivals()
+        assert a.receive_stamped(0.0) is None                  # nothing waiting: at once, no exception
+        t0 = time.monotonic_ns()
+        assert a.receive_stamped(0.02) is None
+        assert time.monotonic_ns() - t0 >= 20_000_000           # waited the timeout
+        before = time.monotonic_ns()
+        for payload in (b"one", b"two"):
+            b.send(payload)
+        first = a.receive_stamped(1.0)
+        second = a.receive_stamped(0.0)
+        assert first is not None and second is not None
+        assert (first[0], second[0]) == (b"one", b"two") and first[1] == b.address
+        assert before - 1_000_000 <= first[2] <= second[2] <= time.monotonic_ns()   # the kernel's arrival stamps
+        assert a.receive_stamped(0.0) is None
+    finally:
+        a.close()
+        b.close()
+
+
+def test_one_calibration_of_every_channel_equals_each_group_on_its_own():
+    rng = np.random.default_rng(5)
+    for _ in range(50):
+        p = defaults(HARDWARE_PLANT_PARAMETERS, **{f"{g}_{kind}": tuple(float(x) for x in rng.uniform(-1, 1, n))
+                                                   for g, n in (("displacement", 2), ("pressure", 4), ("load", 2))
+                                                   for kind in ("gain", "offset")})
+        c = calibration_from_parameters(p)
+        m = sample(3)
+        m = type(m)(**{**m.__dict__, "displacement": rng.normal(size=2), "pressure": rng.normal(size=4),
+                       "load": rng.normal(size=2)})
+        si = c.apply(m)
+        for got, group, raw in ((si.displacement, c.displacement, m.displacement),
+                                (si.pressure, c.pressure, m.pressure), (si.load_force, c.load, m.load)):
+            assert got.shape == raw.shape and np.array_equal(got, group.gain * raw + group.offset)
