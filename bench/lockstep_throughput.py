@@ -10,7 +10,9 @@ and, as the baseline in the same invocation, (d) the bare rclpy ring paced by it
 (bench/support/ring_baseline.py --pace answer): the rounds per second a three-hop Python
 ring with no project code closes here, in three processes and in one; and (e) the composed
 rows with the in-process links off (``HB_IN_PROCESS=off``: each hop over DDS inside the
-process), which shows what the links save.
+process), which shows what the links save; and (f) the bare ring shaped like the rig
+(``--shape rig``: a load before each state, a pressure and a /clock after it, no project code), so
+that the three-process rows' ratio to it is the project's code alone, against the same messages.
 Targets (issue 26), ratios to the bare three-process ring of the same run, printed at the end; the exit
 status is 1 when one is missed (a benchmark's verdict, not a test): three processes >= 0.9x, three
 processes with the recorder >= 0.7x. The absolute figures of issue 9 (2,000 steps/s three processes, 4,000
@@ -56,9 +58,11 @@ def main() -> None:
     in_process = n / (time.perf_counter() - t0)
     print(f"in-process loop:            {in_process:8.0f} steps/s; load average {os.getloadavg()[0]:.2f}")
     ring = {}
-    for mode, label in (("three", "bare ring, 3 processes:"), ("one", "bare ring, 1 process:")):
-        ring[mode] = run_ring(mode, args.ring_duration, pace="answer")["rounds_per_s"]
-        print(f"{label:27s} {ring[mode]:8.0f} rounds/s (paced by its answers); "
+    for key, mode, shape, label in (("three", "three", "ring", "bare ring, 3 processes:"),
+                                    ("one", "one", "ring", "bare ring, 1 process:"),
+                                    ("rig", "three", "rig", "bare ring, rig's messages:")):
+        ring[key] = run_ring(mode, args.ring_duration, pace="answer", shape=shape)["rounds_per_s"]
+        print(f"{label:27s} {ring[key]:8.0f} rounds/s (paced by its answers); "
               f"load average {os.getloadavg()[0]:.2f}", flush=True)
     targets: list[Target] = []
     with tempfile.TemporaryDirectory() as tmp:
@@ -76,9 +80,10 @@ def main() -> None:
                 rates.append(n / r.wall_time)
             best = max(rates)
             baseline = ring["one" if composed else "three"]
+            shaped = "" if composed else f"graph / bare ring with the rig's messages = {best / ring['rig']:.2f}; "
             print(f"{label:27s} {best:8.0f} steps/s (best of {args.repeats}: "
                   f"{', '.join(f'{x:.0f}' for x in rates)}); graph / in-process = {best / in_process:.3f}; "
-                  f"graph / bare ring = {best / baseline:.2f}; "
+                  f"graph / bare ring = {best / baseline:.2f}; {shaped}"
                   f"target {target} steps/s: {'met' if best >= target else 'NOT met'}; "
                   f"load average {os.getloadavg()[0]:.2f}", flush=True)
             if (composed, record, links) in RATIO_TARGETS:

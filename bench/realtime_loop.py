@@ -6,7 +6,9 @@
 Rows, each ``--duration`` seconds at 1 kHz, one after the other on this machine:
 
 - the bare rclpy ring (bench/support/ring_baseline.py): three processes; three under ``chrt -f 50``;
-  one process, one EventsExecutor;
+  one process, one EventsExecutor; three under ``chrt -f 50`` with the rig's messages (``--shape rig``:
+  a load before each state and a pressure after it, no project code), so that the graph's ratio to it
+  is the project's code alone, against the same messages (printed beside the issue's ratio);
 - the project's graph (sim_plant in real time, sfc_controller, valve_driver): three processes;
   three under ``chrt -f 50``, with the rig messages converted by ``hb_core.rig_cdr`` and by rclpy
   (``HB_RIG_CDR=rclpy``: the previous encoding); composed (``rig_container``); composed under
@@ -167,12 +169,15 @@ def main() -> None:
     ring: dict[str, float] = {}         # mode -> the bare ring's p99 (us)
     ring_share: dict[str, float] = {}   # mode -> the bare ring's share within the period
     if "ring" in groups:
-        for mode, label in (("three", "bare ring, 3 processes"), ("three_rt", "bare ring, 3 processes, chrt -f 50"),
-                            ("one", "bare ring, 1 process")):
+        for key, mode, shape, label in (
+                ("three", "three", "ring", "bare ring, 3 processes"),
+                ("three_rt", "three_rt", "ring", "bare ring, 3 processes, chrt -f 50"),
+                ("one", "one", "ring", "bare ring, 1 process"),
+                ("rig_rt", "three_rt", "rig", "bare ring with the rig's messages, 3 processes, chrt -f 50")):
             since = cpu_times()
-            f = run_ring(mode, args.duration)
-            ring[mode] = f["p99_us"]
-            ring_share[mode] = f["on_time"]
+            f = run_ring(mode, args.duration, shape=shape)
+            ring[key] = f["p99_us"]
+            ring_share[key] = f["on_time"]
             _row(label, f, since)
     targets: list[Target] = []
     if "graph" in groups:
@@ -186,6 +191,10 @@ def main() -> None:
             since = cpu_times()
             f = sim_graph(args.duration, composed, prefix, env)
             _row(label, f, since, ring.get(mode))
+            if mode == "three_rt" and "rig_rt" in ring and env is None:
+                print(f"  the same against the bare ring with the rig's messages: p99 "
+                      f"{f['p99_us'] / ring['rig_rt']:.2f}x, within 1 ms "
+                      f"{100 * (ring_share['rig_rt'] - f['on_time']):.2f} points below", flush=True)
             if mode == "three_rt" and mode in ring and env is None:
                 targets += [Target(label, "p99 / bare ring's (3 processes, chrt)", f["p99_us"] / ring[mode], 1.5),
                             Target(label, "within 1 ms, points below the bare ring's",

@@ -9,6 +9,13 @@ the three nodes in one process with one EventsExecutor. bench/realtime_loop.py r
 rows beside the project's graph in the same invocation; this file is also the node
 process (``--role``).
 
+``--shape rig`` sends the rig's messages instead of one per hop, still with no project code: the
+plant publishes a load (3 doubles) before each state and a pressure (4 doubles, no reader) after it,
+and in lockstep a /clock-typed message on a topic of its own after the state, which both relays read
+as a time source does (best effort, depth 1, a callback that keeps it); the first relay answers once
+it has the load and the state of a count. So a ratio to this ring is the project's code against the
+same messages per step, where a ratio to the plain ring also counts the contract's extra messages.
+
 ``--pace answer`` is the lockstep counterpart: the plant sends the next message as soon as
 the previous one is back, so rounds per second is the most a three-hop Python ring closes
 here (bench/lockstep_throughput.py prints it beside the graph's steps per second).
@@ -30,17 +37,25 @@ import numpy as np
 
 TOPICS = ("ring/a", "ring/b", "ring/c")
 """plant -> a -> relay 1 -> b -> relay 2 -> c -> plant"""
+RIG_SHAPE_TOPICS = ("ring/load", "ring/pressure", "ring/clock")
+"""--shape rig: the load before a, the pressure after it, the clock (lockstep) after it"""
 
 
-def _nodes(role: str, duration: float, out: Path | None, pace: str = "timer", trace: Path | None = None):
+def _nodes(role: str, duration: float, out: Path | None, pace: str = "timer", trace: Path | None = None,
+           shape: str = "ring"):
     import rclpy
     from hb_core.hop_budget import ARRIVED, DESERIALISED, PUBLISH_CALLED, SENT, SERIALISED, EventLog
     from rclpy.clock import Clock, ClockType
     from rclpy.node import Node
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rclpy.serialization import deserialize_message, serialize_message
+    from builtin_interfaces.msg import Time
+    from rosgraph_msgs.msg import Clock as ClockMsg
     from std_msgs.msg import Float64MultiArray
     qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+    time_source_qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+    rig = shape == "rig"
+    clock = rig and pace == "answer"
     log = EventLog()
 
     def traced_publish(pub, msg) -> None:
@@ -80,12 +95,31 @@ def _nodes(role: str, duration: float, out: Path | None, pace: str = "timer", tr
         def __init__(self, i: int) -> None:
             super().__init__(f"ring_relay{i}")
             self.pub, publish = publisher(self, TOPICS[i + 1])
-            subscription(self, TOPICS[i], publish)
+            if rig and i == 0:      # the controller's place: answers once the load and the state of a count are in
+                self.loads: set[float] = set()
+                self.states: dict[float, Float64MultiArray] = {}
+
+                def paired(k: float) -> None:
+                    if k in self.loads and k in self.states:
+                        self.loads.discard(k)
+                        publish(self.states.pop(k))
+                subscription(self, RIG_SHAPE_TOPICS[0], lambda m: (self.loads.add(m.data[0]), paired(m.data[0])))
+                subscription(self, TOPICS[i], lambda m: (self.states.__setitem__(m.data[0], m), paired(m.data[0])))
+            else:
+                subscription(self, TOPICS[i], publish)
+            if clock:
+                self.time = None
+                self.create_subscription(ClockMsg, RIG_SHAPE_TOPICS[2], lambda m: setattr(self, "time", m.clock),
+                                         time_source_qos)
 
     class Plant(Node):
         def __init__(self) -> None:
             super().__init__("ring_plant")
             self.pub, self.publish = publisher(self, TOPICS[0])
+            if rig:
+                self.pub_load = self.create_publisher(Float64MultiArray, RIG_SHAPE_TOPICS[0], qos)
+                self.pub_pressure = self.create_publisher(Float64MultiArray, RIG_SHAPE_TOPICS[1], qos)
+                self.pub_clock = self.create_publisher(ClockMsg, RIG_SHAPE_TOPICS[2], qos)
             subscription(self, TOPICS[2], self.on_back)
             self.sent: dict[int, int] = {}
             self.latency: list[int] = []
@@ -122,7 +156,13 @@ def _nodes(role: str, duration: float, out: Path | None, pace: str = "timer", tr
 
         def send(self, now: int) -> None:
             self.sent[self.k] = self.last_send_ns = now
+            if rig:
+                self.pub_load.publish(Float64MultiArray(data=[float(self.k), 0.0, 0.0]))
             self.publish(Float64MultiArray(data=[float(self.k), 0.0, 0.0, 0.0]))
+            if clock:
+                self.pub_clock.publish(ClockMsg(clock=Time(sec=self.k // 1000, nanosec=self.k % 1000 * 1_000_000)))
+            if rig:
+                self.pub_pressure.publish(Float64MultiArray(data=[float(self.k), 0.0, 0.0, 0.0, 0.0]))
             self.k += 1
             if now - self.t0 >= duration * 1e9:
                 self.done = True
@@ -185,15 +225,16 @@ def stop_all(procs: list[subprocess.Popen[bytes]], roles: list[str], grace: floa
             p.wait()
 
 
-def run_ring(mode: str, duration: float, pace: str = "timer", trace: Path | None = None) -> dict[str, float]:
+def run_ring(mode: str, duration: float, pace: str = "timer", trace: Path | None = None,
+             shape: str = "ring") -> dict[str, float]:
     """One ring run: mode 'three' (three processes), 'three_rt' (the same, chrt -f 50), 'one' (one process);
     pace 'timer' (1 kHz) or 'answer' (lockstep: the next message once the last is back; adds rounds_per_s);
     with ``trace``, each process stamps every step as the project's traced nodes do (hb_common.hop_trace) and
-    leaves its log there."""
+    leaves its log there; ``shape`` 'rig': the rig's messages per step (the module's docstring)."""
     with tempfile.TemporaryDirectory() as tmp:
         out = Path(tmp) / "ring.json"
         me = [sys.executable, str(Path(__file__).resolve()), "--duration", str(duration), "--pace", pace,
-              *(["--trace", str(trace)] if trace else [])]
+              "--shape", shape, *(["--trace", str(trace)] if trace else [])]
         prefix = ["chrt", "-f", "50"] if mode == "three_rt" else []
         roles = ["all"] if mode == "one" else ["relay1", "relay0", "plant"]
         procs = [subprocess.Popen([*prefix, *me, "--role", r, "--out", str(out)], stdin=subprocess.DEVNULL)
@@ -217,18 +258,20 @@ def main() -> None:
     parser.add_argument("--trace", type=Path, help=argparse.SUPPRESS)
     parser.add_argument("--pace", choices=("timer", "answer"), default="timer",
                         help="timer: 1 kHz; answer: lockstep, the next message once the last is back")
+    parser.add_argument("--shape", choices=("ring", "rig"), default="ring",
+                        help="ring: one message a hop; rig: the rig's messages per step, no project code")
     args, _ = parser.parse_known_args()
     if args.role:
-        _nodes(args.role, args.duration, args.out, args.pace, args.trace)
+        _nodes(args.role, args.duration, args.out, args.pace, args.trace, args.shape)
         return
     if args.pace == "answer":
         for mode in ("three", "one"):
-            f = run_ring(mode, args.duration, "answer")
+            f = run_ring(mode, args.duration, "answer", shape=args.shape)
             print(f"bare ring lockstep {mode:5s} load {os.getloadavg()[0]:.2f}: {f['rounds_per_s']:.0f} rounds/s, "
                   f"round p50 {f['p50_us']:.0f} us, p99 {f['p99_us']:.0f} us")
         return
     for mode in ("three", "three_rt", "one"):
-        f = run_ring(mode, args.duration)
+        f = run_ring(mode, args.duration, shape=args.shape)
         print(f"bare ring {mode:8s} load {os.getloadavg()[0]:.2f}: p50 {f['p50_us']:.0f} us, p99 {f['p99_us']:.0f} "
               f"us, max {f['max_us']:.0f} us, {100 * f['on_time']:.2f} % within 1 ms, {f['missed']} missed")
 
