@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+from array import array
+
 import numpy as np
 from hb_model.errors import require_range
+from numpy.typing import NDArray
 
 
 class LatencyStats:
@@ -34,10 +37,16 @@ class LatencyStats:
         require_range("period_ns", period_ns, 1.0, np.inf, high_open=True)
         self.period_ns = period_ns
         self.bin_ns = bin_ns
-        self._hist = np.zeros(range_ns // bin_ns + 1, dtype=np.int64)
-        self._block_counts = np.zeros(-(-self._hist.size // self.BLOCK), dtype=np.int64)
-        self._ring_at = np.zeros(window, dtype=np.int64)
-        self._ring_latency = np.zeros(window, dtype=np.int64)
+        # add() writes through array('q') stores, whose item access costs a fraction of a numpy scalar
+        # write (it runs for every sample, on the loop's path); the numpy arrays are views of the same memory,
+        # for the percentiles and the window
+        bins = range_ns // bin_ns + 1
+        self._hist_store, self._hist = _counts(bins)
+        self._block_store, self._block_counts = _counts(-(-bins // self.BLOCK))
+        self._at_store, self._ring_at = _counts(window)
+        self._latency_store, self._ring_latency = _counts(window)
+        self._bins = bins
+        self._window = window
         self._ring_next = 0
         self._ring_filled = 0
         self.count = 0
@@ -51,14 +60,15 @@ class LatencyStats:
             self.late += 1
         if latency_ns > self.max_ns:
             self.max_ns = latency_ns
-        b = min(max(latency_ns, 0) // self.bin_ns, self._hist.size - 1)
-        self._hist[b] += 1
-        self._block_counts[b // self.BLOCK] += 1
+        b = min(max(latency_ns, 0) // self.bin_ns, self._bins - 1)
+        self._hist_store[b] += 1
+        self._block_store[b // self.BLOCK] += 1
         i = self._ring_next
-        self._ring_at[i] = at_ns
-        self._ring_latency[i] = latency_ns
-        self._ring_next = (i + 1) % self._ring_at.size
-        self._ring_filled = min(self._ring_filled + 1, self._ring_at.size)
+        self._at_store[i] = at_ns
+        self._latency_store[i] = latency_ns
+        self._ring_next = (i + 1) % self._window
+        if self._ring_filled < self._window:
+            self._ring_filled += 1
 
     def percentile_ns(self, q: float) -> float:
         """Upper edge of the histogram bin holding the ``q``-th percentile of the whole run (ns)."""
@@ -119,3 +129,9 @@ def late_loop_warning(stats: LatencyStats, samples: int, now_ns: int) -> str | N
     worst_ms = stats.worst_recent_ns(now_ns) / 1e6
     return (f"loop late: {100 * share:.0f} % of the last second's {samples} samples answered within the period "
             f"(worst {worst_ms:.1f} ms); the designs are checked for 0 to 2 samples of delay")
+
+
+def _counts(n: int) -> tuple[array[int], NDArray[np.int64]]:
+    """n zeros as an ``array('q')`` and a numpy view of the same memory."""
+    store = array("q", bytes(8 * n))
+    return store, np.frombuffer(store, dtype=np.int64)
