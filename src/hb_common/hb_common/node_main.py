@@ -17,6 +17,7 @@ from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedE
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
+from hb_core.fastdds_shm import remove_zombies
 from hb_common import in_process
 from hb_core.realtime import (ThreadSettings, WakeupLatencyHold, apply_thread_settings, freeze_garbage_collector,
                               hold_wakeup_latency, requested, runs_real_time)
@@ -132,6 +133,8 @@ def _refusing_nodes(err: BaseException, made: Sequence[Node]) -> list[Node]:
 def _spin_nodes(make_nodes: Sequence[Callable[[], Node]], args: list[str] | None, stop: threading.Event) -> int:
     if len(make_nodes) > 1 and os.environ.get("HB_IN_PROCESS", "on") != "off":
         in_process.enable()     # composed: the control path between these nodes is handed over in process
+    # before this process's participant: zombie shared-memory files slow every DDS transfer on the machine
+    cleaning = remove_zombies()
     with rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO):
         nodes: list[Node] = []
         try:
@@ -144,6 +147,9 @@ def _spin_nodes(make_nodes: Sequence[Callable[[], Node]], args: list[str] | None
             for node in nodes:
                 node.destroy_node()
             return 2
+        if cleaning.zombie_segments or cleaning.zombie_ports:
+            nodes[0].get_logger().warning(f"{cleaning.summary()}: they slow every DDS transfer on this machine "
+                                          f"(docs/realtime.md, \"Zombie shared-memory files\")")
         executor = make_executor()
         for node in nodes:
             executor.add_node(node)
