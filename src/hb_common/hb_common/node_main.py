@@ -17,8 +17,8 @@ from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedE
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 
-from hb_core.fastdds_shm import remove_zombies
 from hb_common import in_process
+from hb_core.fastdds_shm import remove_zombies
 from hb_core.realtime import (ThreadSettings, WakeupLatencyHold, apply_thread_settings, freeze_garbage_collector,
                               hold_wakeup_latency, requested, runs_real_time)
 

@@ -41,7 +41,7 @@ class ShmCleaning:
 
     def summary(self) -> str:
         return (f"removed {self.zombie_segments} zombie Fast DDS shared-memory segments and {self.zombie_ports} "
-                f"ports (files of processes that died; {self.kept} left in use)")
+                f"ports (files of processes that died; {self.kept} kept: held, or too young to tell)")
 
 
 def _held(lock_file: Path) -> bool:
